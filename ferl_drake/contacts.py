@@ -1,0 +1,40 @@
+"""Which feet touch the ground, read from the plant's (sampled) contact results."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ferl_drake.model import FOOT_BODIES
+
+
+class FootContacts:
+    """Per-foot contact flags and normal force sums from MultibodyPlant contact results.
+
+    With the plant's sampled output ports (the default), the contact results are state of the
+    last step, so reading them costs no extra contact solve.
+    """
+
+    def __init__(self, plant):
+        self.plant = plant
+        self._feet = [int(plant.GetBodyByName(n).index()) for n in FOOT_BODIES]
+        self._port = plant.get_contact_results_output_port()
+
+    def forces(self, plant_context) -> np.ndarray:
+        """[left, right] total contact force magnitudes on each foot (N)."""
+        results = self._port.Eval(plant_context)
+        out = np.zeros(2)
+        left, right = self._feet
+        for i in range(results.num_point_pair_contacts()):
+            info = results.point_pair_contact_info(i)
+            a, b = int(info.bodyA_index()), int(info.bodyB_index())
+            f = info.contact_force()
+            mag = (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]) ** 0.5
+            if a == left or b == left:
+                out[0] += mag
+            if a == right or b == right:
+                out[1] += mag
+        return out
+
+    def flags(self, plant_context) -> tuple[bool, bool]:
+        f = self.forces(plant_context)
+        return bool(f[0] > 0.0), bool(f[1] > 0.0)

@@ -1,0 +1,1 @@
+"""Drake LeafSystems of the FERL controller: feedforward state machine, observation, neural policy."""

@@ -1,0 +1,182 @@
+"""One function that builds the FERL diagram: plant, feedforward + feedback, Adder, built-in PD."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import (
+    Adder,
+    AffineSystem,
+    ConstantVectorSource,
+    Demultiplexer,
+    MatrixGain,
+)
+
+from ferl_drake.control.feedforward import FeedforwardParams, FeedforwardStateMachine
+from ferl_drake.control.policy import NeuralPolicy, PolicyFile
+from ferl_drake.model import MODEL_PATH, PlantOptions, StateLayout, add_ranger_max
+
+
+@dataclasses.dataclass(frozen=True)
+class Case:
+    name: str
+    feedforward: bool  # feedforward angles added to the feedback
+    varied_period: bool  # T_step is the policy's 9th action
+
+    @property
+    def action_dim(self) -> int:
+        return 9 if self.varied_period else 8
+
+
+CASES = {
+    "rl": Case("rl", feedforward=False, varied_period=False),
+    "ferl_fixed": Case("ferl_fixed", feedforward=True, varied_period=False),
+    "ferl_varied": Case("ferl_varied", feedforward=True, varied_period=True),
+}
+
+
+def get_case(name: str) -> Case:
+    try:
+        return CASES[name]
+    except KeyError:
+        raise ValueError(f"unknown case {name!r}; choose one of {sorted(CASES)}") from None
+
+
+@dataclasses.dataclass(frozen=True)
+class ActionScale:
+    """Maps an action a ∈ [−1, 1] to joint-target offsets and T_step (docs/env.md#actions)."""
+
+    joint: tuple[float, float, float, float] = (0.3, 1.0, 1.0, 0.6)  # hip roll, hip pitch, knee, ankle (rad)
+    fixed_t_step: float = 0.4  # s, the paper's fixed period
+    t_step_range: tuple[float, float] = (0.2, 0.6)  # s, varied case
+
+    def matrix(self, case: Case) -> tuple[np.ndarray, np.ndarray]:
+        """(D, y0) with [8 offsets, T_step] = D a + y0."""
+        D = np.zeros((9, case.action_dim))
+        D[:8, :8] = np.diag(np.tile(self.joint, 2))
+        y0 = np.zeros(9)
+        if case.varied_period:
+            lo, hi = self.t_step_range
+            D[8, 8] = (hi - lo) / 2
+            y0[8] = (hi + lo) / 2
+        else:
+            y0[8] = self.fixed_t_step
+        return D, y0
+
+
+@dataclasses.dataclass
+class FerlDiagram:
+    diagram: Diagram
+    plant: object
+    scene_graph: object
+    feedforward: FeedforwardStateMachine
+    feedback: LeafSystem | None  # None: the action is the diagram's exported input port
+    layout: StateLayout
+    case: Case
+    plant_options: PlantOptions
+    action_scale: ActionScale
+
+    def action_input_port(self):
+        return self.diagram.GetInputPort("action")
+
+
+def build_diagram(
+    case: str = "ferl_fixed",
+    *,
+    feedback: LeafSystem | PolicyFile | str | Path | None = None,
+    plant_options: PlantOptions = PlantOptions(),
+    feedforward: FeedforwardParams = FeedforwardParams(),
+    action_scale: ActionScale = ActionScale(),
+    model_path: str | Path = MODEL_PATH,
+    hang_height: float | None = None,
+    control_period: float = 0.01,
+    meshcat=None,
+) -> FerlDiagram:
+    """Ranger Max under FERL control (Fig. 1 of the paper)::
+
+        feedback ──action──> scale ──offsets──> Adder ──> [q_d; 0] ──> plant (built-in PD)
+                                   └─T_step─> feedforward ──angles──┘
+
+    `feedback` is None (the diagram exports an ``action`` input port: the Gymnasium env),
+    a policy file / PolicyFile (a NeuralPolicy system), or any LeafSystem with an ``action``
+    output and optional ``plant_state`` and ``phase`` inputs (a user's own controller).
+    `hang_height` welds the torso at that height (the paper's robot hung in the air).
+    The feedforward ticks every `control_period` (the paper's 0.01 s); a NeuralPolicy acts
+    at every plant step, so it matches the env exactly when the plant step equals it (default).
+    """
+    case_ = get_case(case)
+    ratio = control_period / plant_options.time_step
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise ValueError(f"control_period {control_period} must be a whole multiple of the "
+                         f"plant step {plant_options.time_step}")
+    builder = DiagramBuilder()
+    plant, scene_graph = add_ranger_max(builder, plant_options, model_path, hang_height)
+    plant.set_name("plant")
+    layout = StateLayout.of(plant)
+
+    ff = builder.AddNamedSystem(
+        "feedforward",
+        FeedforwardStateMachine(feedforward, period=control_period,
+                                enabled=case_.feedforward),
+    )
+    D, y0 = action_scale.matrix(case_)
+    scale = builder.AddNamedSystem(
+        "action_scale",
+        AffineSystem(A=np.zeros((0, 0)), B=np.zeros((0, case_.action_dim)), f0=np.zeros(0),
+                     C=np.zeros((9, 0)), D=D, y0=y0),
+    )
+    split = builder.AddNamedSystem("split", Demultiplexer([8, 1]))
+    adder = builder.AddNamedSystem("adder", Adder(2, 8))
+    # Canonical joint order -> the plant's actuator order, desired velocities zero.
+    to_state = np.zeros((16, 8))
+    to_state[np.arange(8), layout.actuated_joints] = 1.0
+    desired = builder.AddNamedSystem("desired_state", MatrixGain(to_state))
+
+    builder.Connect(scale.get_output_port(), split.get_input_port())
+    builder.Connect(split.get_output_port(1), ff.GetInputPort("t_step"))
+    builder.Connect(ff.GetOutputPort("joint_angles"), adder.get_input_port(0))
+    builder.Connect(split.get_output_port(0), adder.get_input_port(1))
+    builder.Connect(adder.get_output_port(), desired.get_input_port())
+    builder.Connect(desired.get_output_port(), plant.get_desired_state_input_port(
+        plant.GetModelInstanceByName("ranger_max")))
+
+    if isinstance(feedback, (str, Path)):
+        feedback = PolicyFile.load(feedback)
+    if isinstance(feedback, PolicyFile):
+        if feedback.act_dim != case_.action_dim:
+            raise ValueError(
+                f"policy outputs {feedback.act_dim} actions but case {case_.name!r} takes "
+                f"{case_.action_dim}")
+        feedback = NeuralPolicy(feedback, layout)
+    if feedback is None:
+        builder.ExportInput(scale.get_input_port(), "action")
+    else:
+        builder.AddSystem(feedback)
+        if not feedback.get_name() or feedback.get_name().startswith("drake/"):
+            feedback.set_name("feedback")
+        if feedback.HasInputPort("plant_state"):
+            builder.Connect(plant.get_state_output_port(), feedback.GetInputPort("plant_state"))
+        if feedback.HasInputPort("phase"):
+            builder.Connect(ff.GetOutputPort("phase"), feedback.GetInputPort("phase"))
+        out = (feedback.GetOutputPort("action") if feedback.HasOutputPort("action")
+               else feedback.get_output_port())
+        if out.size() != case_.action_dim:
+            raise ValueError(f"feedback output has size {out.size()}, case {case_.name!r} "
+                             f"takes {case_.action_dim} actions")
+        builder.Connect(out, scale.get_input_port())
+    if meshcat is not None:
+        from pydrake.visualization import AddDefaultVisualization
+
+        AddDefaultVisualization(builder, meshcat)
+    diagram = builder.Build()
+    diagram.set_name(f"ferl_{case_.name}")
+    return FerlDiagram(diagram, plant, scene_graph, ff, feedback, layout, case_, plant_options,
+                       action_scale)
+
+
+def hold_still_feedback(case: str = "ferl_fixed") -> LeafSystem:
+    """A feedback source that outputs the zero action (feedforward alone; T_step mid-range)."""
+    return ConstantVectorSource(np.zeros(get_case(case).action_dim))

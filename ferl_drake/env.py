@@ -1,0 +1,161 @@
+"""The Gymnasium env `ferl_drake/RangerMax-v0`: the FERL diagram stepped at the paper's 0.01 s."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+from pydrake.systems.analysis import Simulator
+
+from ferl_drake.contacts import FootContacts
+from ferl_drake.control.feedforward import FeedforwardParams, feedforward_angles
+from ferl_drake.control.observation import FALL_DROP, OBS_DIM, ObservationBuilder, reward
+from ferl_drake.diagram import ActionScale, build_diagram
+from ferl_drake.model import MODEL_PATH, PlantOptions, standing_positions
+
+CONTROL_PERIOD = 0.01  # s, the paper's fixed time step
+
+
+class RangerMaxEnv(gym.Env):
+    """Ranger Max under FERL control; one step = one 0.01 s control period.
+
+    ``case``: "rl" (8 actions, no feedforward), "ferl_fixed" (8, T_step 0.4 s) or
+    "ferl_varied" (9, the last sets T_step in ActionScale.t_step_range). Actions in [−1, 1]
+    (clipped) are scaled by ActionScale and added to the feedforward angles.
+
+    ``terminated``: the torso dropped FALL_DROP (0.4 m) below its start height.
+    ``truncated``: ``max_episode_steps`` reached (a time limit, not a failure), or the
+    simulation diverged (``info["sim_error"]`` says how; the last finite observation is kept).
+
+    Reset options: ``joint_angles`` (8 canonical start angles), ``init_noise`` (rad, uniform).
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(
+        self,
+        case: str = "ferl_fixed",
+        *,
+        plant_options: PlantOptions = PlantOptions(),
+        feedforward: FeedforwardParams = FeedforwardParams(),
+        action_scale: ActionScale = ActionScale(),
+        max_episode_steps: int = 1000,
+        init_noise: float = 0.01,
+        model_path: str | Path = MODEL_PATH,
+    ):
+        super().__init__()
+        if max_episode_steps < 1:
+            raise ValueError(f"max_episode_steps must be >= 1, got {max_episode_steps}")
+        self.fd = build_diagram(case, plant_options=plant_options, feedforward=feedforward,
+                                action_scale=action_scale, model_path=model_path,
+                                control_period=CONTROL_PERIOD)
+        self.case = self.fd.case
+        self.max_episode_steps = int(max_episode_steps)
+        self.init_noise = float(init_noise)
+        plant, diagram = self.fd.plant, self.fd.diagram
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (self.case.action_dim,), np.float32)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float64)
+
+        self._context = diagram.CreateDefaultContext()
+        self._plant_context = plant.GetMyMutableContextFromRoot(self._context)
+        self._ff_context = self.fd.feedforward.GetMyContextFromRoot(self._context)
+        self._ff_state = self.fd.feedforward.phase_state_index()
+        self._default_context = self._context.Clone()
+        self._action = self.fd.action_input_port().FixValue(
+            self._context, np.zeros(self.case.action_dim))
+        self._simulator = Simulator(diagram, self._context)
+        self._observe = ObservationBuilder(self.fd.layout)
+        self._contacts = FootContacts(plant)
+        self._start_angles = feedforward_angles(3, 0.0, action_scale.fixed_t_step, feedforward)
+        self._q_start = standing_positions(plant, self.fd.scene_graph, self._start_angles)
+        self._z0 = float(self._q_start[6])
+        D, y0 = action_scale.matrix(self.case)
+        self._t_step_row, self._t_step_offset = D[8], y0[8]
+        self._steps = 0
+        self._obs = None
+
+    # -- gymnasium API ------------------------------------------------------------------------
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        options = dict(options or {})
+        angles = options.pop("joint_angles", None)
+        noise = float(options.pop("init_noise", self.init_noise))
+        if options:
+            raise ValueError(f"unknown reset options {sorted(options)}; "
+                             "known: joint_angles, init_noise")
+        plant = self.fd.plant
+        if angles is None:
+            q = self._q_start.copy()
+        else:
+            angles = np.asarray(angles, dtype=float)
+            if angles.shape != (8,) or not np.all(np.isfinite(angles)):
+                raise ValueError(f"reset option joint_angles must be 8 finite angles, got "
+                                 f"{angles}")
+            q = standing_positions(plant, self.fd.scene_graph, angles)
+        self._context.SetTimeStateAndParametersFrom(self._default_context)
+        q[self.fd.layout.q_joints] += self.np_random.uniform(-noise, noise, 8)
+        plant.SetPositions(self._plant_context, q)
+        self._z0 = float(q[6])
+        a = np.zeros(self.case.action_dim)
+        self._action.GetMutableData().get_mutable_value().SetFromVector(a)
+        self._simulator.Initialize()
+        self._steps = 0
+        self._obs = self._observation()
+        self._last_info = self._info(self._obs, a)
+        return self._obs.copy(), dict(self._last_info)
+
+    def step(self, action):
+        if self._obs is None:
+            raise RuntimeError("call reset() before step()")
+        a = np.asarray(action, dtype=float)
+        if a.shape != (self.case.action_dim,):
+            raise ValueError(f"action must have shape ({self.case.action_dim},) for case "
+                             f"{self.case.name!r}, got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action contains NaN or inf: {a}")
+        a = np.clip(a, -1.0, 1.0)
+        self._action.GetMutableData().get_mutable_value().SetFromVector(a)
+        self._steps += 1
+        sim_error = None
+        try:
+            self._simulator.AdvanceTo(self._steps * CONTROL_PERIOD)
+            obs = self._observation()
+            if not np.all(np.isfinite(obs)):
+                sim_error = "non-finite state after the step"
+        except RuntimeError as e:  # e.g. the contact solver failed to converge
+            sim_error = f"{type(e).__name__}: {e}"
+        if sim_error is not None:
+            # Diverged: end the episode as a truncation, keep the last finite observation.
+            info = dict(self._last_info, sim_error=sim_error)
+            return self._obs.copy(), 0.0, False, True, info
+        self._obs = obs
+        info = self._last_info = self._info(obs, a)
+        terminated = info["base_height"] < self._z0 - FALL_DROP
+        truncated = (not terminated) and self._steps >= self.max_episode_steps
+        return obs.copy(), reward(obs), bool(terminated), bool(truncated), dict(info)
+
+    # -- helpers ------------------------------------------------------------------------------
+    def _observation(self) -> np.ndarray:
+        x = self._x = self.fd.plant.GetPositionsAndVelocities(self._plant_context)
+        phase = self._ff_context.get_discrete_state(self._ff_state).value()
+        return self._observe(x, phase)
+
+    def _t_step(self, a) -> float:
+        return float(self._t_step_row @ a + self._t_step_offset)
+
+    def _info(self, obs, a) -> dict:
+        left, right = self._contacts.flags(self._plant_context)
+        return {
+            "vx": float(obs[7]),
+            "base_height": float(self._x[6]),
+            "left_contact": left,
+            "right_contact": right,
+            "t_step": self._t_step(a),
+            "k_p": int(obs[26]),
+        }
+
+    @property
+    def start_height(self) -> float:
+        return self._z0

@@ -1,0 +1,172 @@
+"""The Ranger Max model: loading the SDF into a MultibodyPlant, joint order, PD gains, start pose."""
+
+from __future__ import annotations
+
+import dataclasses
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+from pydrake.geometry import AddContactMaterial, HalfSpace, ProximityProperties, Sphere
+from pydrake.math import RigidTransform
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import (
+    AddMultibodyPlant,
+    CoulombFriction,
+    MultibodyPlant,
+    MultibodyPlantConfig,
+)
+from pydrake.multibody.tree import PdControllerGains
+
+MODEL_PATH = Path(__file__).resolve().parent.parent / "models" / "ranger_max.sdf"
+
+SIDES = ("left", "right")
+JOINTS_PER_LEG = ("hip_roll", "hip_pitch", "knee", "ankle")
+#: Canonical joint order used by actions, observations and the feedforward.
+JOINT_NAMES = tuple(f"{s}_{j}" for s in SIDES for j in JOINTS_PER_LEG)
+FOOT_BODIES = ("left_foot", "right_foot")
+BASE_BODY = "torso"
+
+
+class ModelError(ValueError):
+    """The robot model file is missing or does not describe Ranger Max."""
+
+
+@dataclasses.dataclass(frozen=True)
+class PlantOptions:
+    """Physics settings of the plant (docs/model.md#simulation-settings justifies the defaults)."""
+
+    time_step: float = 0.01
+    discrete_contact_approximation: str = "lagged"
+    kp: float = 1000.0  # Nm/rad, built-in PD of every actuator
+    kd: float = 50.0  # Nm s/rad
+    ground_friction: float = 1.0
+
+    def __post_init__(self):
+        if not (self.time_step > 0):
+            raise ValueError(f"PlantOptions.time_step must be > 0, got {self.time_step}")
+        if self.discrete_contact_approximation not in ("sap", "lagged", "similar"):
+            # The built-in PD controllers are silently ignored under TAMSI.
+            raise ValueError(
+                "PlantOptions.discrete_contact_approximation must be one of sap/lagged/similar "
+                f"(the built-in PD needs a SAP-family solver), got "
+                f"{self.discrete_contact_approximation!r}"
+            )
+        if not (self.kp > 0 and self.kd >= 0):
+            raise ValueError(f"PD gains must be kp > 0, kd >= 0, got kp={self.kp}, kd={self.kd}")
+
+
+def check_model_file(path: Path) -> None:
+    """Raises ModelError naming the problem if `path` is not a readable Ranger Max SDF."""
+    path = Path(path)
+    if not path.is_file():
+        raise ModelError(f"robot model not found: {path}")
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as e:
+        raise ModelError(f"robot model {path} is not well-formed XML: {e}") from None
+    joints = {j.get("name"): j for j in root.iter("joint")}
+    missing = [n for n in JOINT_NAMES if n not in joints]
+    if missing:
+        raise ModelError(f"robot model {path} lacks the joints {missing}")
+    for name in JOINT_NAMES:
+        if joints[name].get("type") != "revolute":
+            raise ModelError(f"robot model {path}: joint {name} must be revolute")
+        effort = joints[name].find("axis/limit/effort")
+        if effort is None or float(effort.text) <= 0:
+            raise ModelError(f"robot model {path}: joint {name} needs a positive effort limit")
+
+
+def add_ranger_max(
+    builder,
+    options: PlantOptions = PlantOptions(),
+    model_path: Path | str = MODEL_PATH,
+    weld_base_height: float | None = None,
+):
+    """Adds plant + scene graph with Ranger Max on flat ground; returns (plant, scene_graph).
+
+    The plant is finalized, each actuator has the built-in (implicit) PD controller with the
+    options' gains, so the plant's desired-state input drives the joints. With
+    `weld_base_height` the torso is welded upright at that height: the robot hangs in the air.
+    """
+    model_path = Path(model_path)
+    check_model_file(model_path)
+    plant, scene_graph = AddMultibodyPlant(
+        MultibodyPlantConfig(
+            time_step=options.time_step,
+            discrete_contact_approximation=options.discrete_contact_approximation,
+            contact_model="point",  # sphere-vs-halfspace only: no hydroelastic meshes needed
+        ),
+        builder,
+    )
+    try:
+        (instance,) = Parser(plant).AddModels(str(model_path))
+    except RuntimeError as e:
+        raise ModelError(f"robot model {model_path} failed to parse: {e}") from None
+    ground = ProximityProperties()
+    mu = options.ground_friction
+    AddContactMaterial(friction=CoulombFriction(mu, mu), properties=ground)
+    plant.RegisterCollisionGeometry(
+        plant.world_body(), RigidTransform(), HalfSpace(), "ground", ground
+    )
+    if weld_base_height is not None:
+        plant.WeldFrames(
+            plant.world_frame(),
+            plant.GetFrameByName(BASE_BODY, instance),
+            RigidTransform([0.0, 0.0, weld_base_height]),
+        )
+    for name in JOINT_NAMES:
+        actuator = plant.GetJointActuatorByName(name, instance)
+        actuator.set_controller_gains(PdControllerGains(p=options.kp, d=options.kd))
+    plant.Finalize()
+    return plant, scene_graph
+
+
+@dataclasses.dataclass(frozen=True)
+class StateLayout:
+    """Indices into the plant state x = [q; v] for the canonical joint order."""
+
+    q_joints: np.ndarray  # into q
+    v_joints: np.ndarray  # into v
+    nq: int
+    nv: int
+    actuated_joints: np.ndarray  # actuator k drives canonical joint actuated_joints[k]
+    floating: bool  # False when the torso is welded to the world (robot hung in the air)
+
+    @classmethod
+    def of(cls, plant: MultibodyPlant) -> "StateLayout":
+        q = np.array([plant.GetJointByName(n).position_start() for n in JOINT_NAMES])
+        v = np.array([plant.GetJointByName(n).velocity_start() for n in JOINT_NAMES])
+        # The desired-state port is ordered by actuator index; map canonical order onto it.
+        order = []
+        for k in plant.GetJointActuatorIndices():
+            order.append(JOINT_NAMES.index(plant.get_joint_actuator(k).joint().name()))
+        floating = plant.GetBodyByName(BASE_BODY).is_floating_base_body()
+        return cls(q, v, plant.num_positions(), plant.num_velocities(), np.array(order), floating)
+
+
+def standing_positions(plant: MultibodyPlant, scene_graph, joint_angles) -> np.ndarray:
+    """Generalized positions with the given canonical joint angles, torso upright at the origin,
+    lowered until the lowest foot collision sphere touches the ground (z = 0)."""
+    context = plant.CreateDefaultContext()
+    layout = StateLayout.of(plant)
+    q = plant.GetPositions(context)
+    q[layout.q_joints] = joint_angles
+    if layout.floating:
+        q[6] = 0.0
+    plant.SetPositions(context, q)
+    inspector = scene_graph.model_inspector()
+    lowest = np.inf
+    for foot in FOOT_BODIES:
+        body = plant.GetBodyByName(foot)
+        X_WF = plant.EvalBodyPoseInWorld(context, body)
+        for gid in plant.GetCollisionGeometriesForBody(body):
+            shape = inspector.GetShape(gid)
+            radius = shape.radius() if isinstance(shape, Sphere) else 0.0
+            p_W = X_WF.multiply(inspector.GetPoseInFrame(gid).translation())
+            lowest = min(lowest, p_W[2] - radius)
+    if not np.isfinite(lowest):
+        raise ModelError("the feet have no collision geometry")
+    if layout.floating:
+        q[6] = -lowest
+    return q

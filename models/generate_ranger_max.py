@@ -1,0 +1,228 @@
+"""Writes models/ranger_max.sdf from the dimensions below (the numbers docs/model.md explains).
+
+Run `python models/generate_ranger_max.py` after changing a number; tests check the committed SDF
+is what this script writes.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+# --- dimensions (m), masses (kg); see docs/model.md for the reasoning -------------------------
+TORSO = dict(mass=30.0, size=(0.25, 0.36, 0.60), com_z=0.25)  # box centre above the hip axis
+HEAD_RADIUS, HEAD_Z = 0.10, 0.66  # visual only, its mass is part of the torso
+HIP_Y = 0.10  # lateral offset of each hip joint from the pelvis centre
+HIP_LINK = dict(mass=0.5, radius=0.05)  # roll-to-pitch yoke
+THIGH = dict(mass=5.0, length=0.45, radius=0.055, com=0.40)  # com: fraction of length from hip
+SHANK = dict(mass=3.0, length=0.45, radius=0.045, com=0.40)
+FOOT = dict(mass=1.0, size=(0.24, 0.10, 0.05), heel=0.07, ankle_height=0.06)
+SOLE_SPHERE_R = 0.01  # four per foot, at the sole corners
+KNEE_SPHERE_R = 0.05  # knee-cap contact, only touches when falling
+TORSO_SPHERE_R = 0.03  # eight torso corners, only touch when fallen
+ROTOR_INERTIA = 0.02  # reflected inertia of each chain drive (kg m^2)
+EFFORT, VELOCITY = 200.0, 10.0  # paper: ~200 Nm and ~10 rad/s peak per joint
+LIMITS = {  # rad; flexion / dorsiflexion / abduction positive
+    "hip_roll": (-0.5, 0.5),
+    "hip_pitch": (-1.0, 2.0),
+    "knee": (0.0, 2.5),
+    "ankle": (-1.0, 0.8),
+}
+FRICTION = 1.0
+POINT_STIFFNESS = 2.0e5  # N/m per contact point
+RELAXATION_TIME = 0.05  # s, dissipation for discrete_contact_approximation "sap"
+HUNT_CROSSLEY = 20.0  # s/m, dissipation for "lagged" / "similar" (restitution ~0)
+
+
+def box_inertia(m, x, y, z):
+    return (m / 12 * (y * y + z * z), m / 12 * (x * x + z * z), m / 12 * (x * x + y * y))
+
+
+def rod_inertia(m, length, r):
+    transverse = m * (3 * r * r + length * length) / 12
+    return (transverse, transverse, m * r * r / 2)
+
+
+def inertial(m, ixyz, pose=(0, 0, 0)):
+    ixx, iyy, izz = ixyz
+    px, py, pz = pose
+    return f"""      <inertial>
+        <pose>{px:g} {py:g} {pz:g} 0 0 0</pose>
+        <mass>{m:g}</mass>
+        <inertia><ixx>{ixx:.6g}</ixx><iyy>{iyy:.6g}</iyy><izz>{izz:.6g}</izz>
+          <ixy>0</ixy><ixz>0</ixz><iyz>0</iyz></inertia>
+      </inertial>"""
+
+
+def material(rgba):
+    return f"<material><diffuse>{rgba}</diffuse></material>"
+
+
+def contact_props():
+    return f"""<drake:proximity_properties>
+            <drake:mu_dynamic>{FRICTION}</drake:mu_dynamic>
+            <drake:mu_static>{FRICTION}</drake:mu_static>
+            <drake:point_contact_stiffness>{POINT_STIFFNESS:g}</drake:point_contact_stiffness>
+            <drake:relaxation_time>{RELAXATION_TIME:g}</drake:relaxation_time>
+            <drake:hunt_crossley_dissipation>{HUNT_CROSSLEY:g}</drake:hunt_crossley_dissipation>
+          </drake:proximity_properties>"""
+
+
+def sphere_collision(name, pos, r):
+    return f"""      <collision name="{name}">
+        <pose>{pos[0]:g} {pos[1]:g} {pos[2]:g} 0 0 0</pose>
+        <geometry><sphere><radius>{r:g}</radius></sphere></geometry>
+          {contact_props()}
+      </collision>"""
+
+
+def link(name, pose, body):
+    return f"""    <link name="{name}">
+      <pose relative_to="{pose[0]}">{pose[1]}</pose>
+{body}
+    </link>"""
+
+
+def joint(name, parent, child, axis, limits):
+    lo, hi = limits
+    return f"""    <joint name="{name}" type="revolute">
+      <parent>{parent}</parent>
+      <child>{child}</child>
+      <axis>
+        <xyz expressed_in="__model__">{axis}</xyz>
+        <limit><lower>{lo}</lower><upper>{hi}</upper><effort>{EFFORT:g}</effort><velocity>{VELOCITY:g}</velocity></limit>
+        <dynamics><damping>0</damping></dynamics>
+      </axis>
+      <drake:rotor_inertia>{ROTOR_INERTIA:g}</drake:rotor_inertia>
+      <drake:gear_ratio>1</drake:gear_ratio>
+    </joint>"""
+
+
+def torso():
+    sx, sy, sz = TORSO["size"]
+    cz = TORSO["com_z"]
+    corners = [
+        sphere_collision(f"torso_corner_{i}", (x, y, z), TORSO_SPHERE_R)
+        for i, (x, y, z) in enumerate(
+            (x, y, z)
+            for x in (-sx / 2, sx / 2)
+            for y in (-sy / 2, sy / 2)
+            for z in (cz - sz / 2, cz + sz / 2)
+        )
+    ]
+    body = "\n".join(
+        [
+            inertial(TORSO["mass"], box_inertia(TORSO["mass"], sx, sy, sz), (0, 0, cz)),
+            f"""      <visual name="torso_visual">
+        <pose>0 0 {cz:g} 0 0 0</pose>
+        <geometry><box><size>{sx:g} {sy:g} {sz:g}</size></box></geometry>
+        {material("0.20 0.35 0.65 1")}
+      </visual>
+      <visual name="head_visual">
+        <pose>0 0 {HEAD_Z:g} 0 0 0</pose>
+        <geometry><sphere><radius>{HEAD_RADIUS:g}</radius></sphere></geometry>
+        {material("0.85 0.85 0.85 1")}
+      </visual>""",
+            *corners,
+        ]
+    )
+    return f"""    <link name="torso">
+{body}
+    </link>"""
+
+
+def leg(side):
+    s = 1.0 if side == "left" else -1.0
+    tl, sl = THIGH["length"], SHANK["length"]
+    fx, fy, fz = FOOT["size"]
+    ah = FOOT["ankle_height"]
+    foot_cx = fx / 2 - FOOT["heel"]
+    sole_z = -ah + SOLE_SPHERE_R
+    soles = [
+        sphere_collision(f"{side}_sole_{i}", (x, y, sole_z), SOLE_SPHERE_R)
+        for i, (x, y) in enumerate(
+            (x, y) for x in (-FOOT["heel"], fx - FOOT["heel"]) for y in (-0.04, 0.04)
+        )
+    ]
+    color = "0.75 0.30 0.20 1" if side == "left" else "0.30 0.60 0.30 1"
+    parts = [
+        link(
+            f"{side}_hip",
+            ("torso", f"0 {s * HIP_Y:g} 0 0 0 0"),
+            inertial(HIP_LINK["mass"], (1e-3, 1e-3, 1e-3))
+            + f"""
+      <visual name="{side}_hip_visual">
+        <geometry><sphere><radius>{HIP_LINK["radius"]:g}</radius></sphere></geometry>
+        {material("0.3 0.3 0.3 1")}
+      </visual>""",
+        ),
+        link(
+            f"{side}_thigh",
+            (f"{side}_hip", "0 0 0 0 0 0"),
+            inertial(
+                THIGH["mass"],
+                rod_inertia(THIGH["mass"], tl, THIGH["radius"]),
+                (0, 0, -THIGH["com"] * tl),
+            )
+            + f"""
+      <visual name="{side}_thigh_visual">
+        <pose>0 0 {-tl / 2:g} 0 0 0</pose>
+        <geometry><capsule><radius>{THIGH["radius"]:g}</radius><length>{tl - 2 * THIGH["radius"]:g}</length></capsule></geometry>
+        {material(color)}
+      </visual>""",
+        ),
+        link(
+            f"{side}_shank",
+            (f"{side}_thigh", f"0 0 {-tl:g} 0 0 0"),
+            inertial(
+                SHANK["mass"],
+                rod_inertia(SHANK["mass"], sl, SHANK["radius"]),
+                (0, 0, -SHANK["com"] * sl),
+            )
+            + f"""
+      <visual name="{side}_shank_visual">
+        <pose>0 0 {-sl / 2:g} 0 0 0</pose>
+        <geometry><capsule><radius>{SHANK["radius"]:g}</radius><length>{sl - 2 * SHANK["radius"]:g}</length></capsule></geometry>
+        {material(color)}
+      </visual>
+"""
+            + sphere_collision(f"{side}_knee_cap", (0.0, 0.0, 0.0), KNEE_SPHERE_R),
+        ),
+        link(
+            f"{side}_foot",
+            (f"{side}_shank", f"0 0 {-sl:g} 0 0 0"),
+            inertial(FOOT["mass"], box_inertia(FOOT["mass"], fx, fy, fz), (foot_cx, 0, -ah + fz / 2))
+            + f"""
+      <visual name="{side}_foot_visual">
+        <pose>{foot_cx:g} 0 {-ah + fz / 2:g} 0 0 0</pose>
+        <geometry><box><size>{fx:g} {fy:g} {fz:g}</size></box></geometry>
+        {material("0.15 0.15 0.15 1")}
+      </visual>
+"""
+            + "\n".join(soles),
+        ),
+        joint(f"{side}_hip_roll", "torso", f"{side}_hip", f"{s:g} 0 0", LIMITS["hip_roll"]),
+        joint(f"{side}_hip_pitch", f"{side}_hip", f"{side}_thigh", "0 -1 0", LIMITS["hip_pitch"]),
+        joint(f"{side}_knee", f"{side}_thigh", f"{side}_shank", "0 1 0", LIMITS["knee"]),
+        joint(f"{side}_ankle", f"{side}_shank", f"{side}_foot", "0 -1 0", LIMITS["ankle"]),
+    ]
+    return "\n".join(parts)
+
+
+def sdf_text() -> str:
+    return f"""<?xml version="1.0"?>
+<!-- Generated by models/generate_ranger_max.py: edit that script, not this file. -->
+<sdf version="1.9" xmlns:drake="http://drake.mit.edu">
+  <model name="ranger_max">
+{torso()}
+{leg("left")}
+{leg("right")}
+  </model>
+</sdf>
+"""
+
+
+if __name__ == "__main__":
+    out = Path(__file__).with_name("ranger_max.sdf")
+    out.write_text(sdf_text())
+    print(f"wrote {out}", file=sys.stderr)
