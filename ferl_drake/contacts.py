@@ -36,5 +36,15 @@ class FootContacts:
         return out
 
     def flags(self, plant_context) -> tuple[bool, bool]:
-        f = self.forces(plant_context)
-        return bool(f[0] > 0.0), bool(f[1] > 0.0)
+        """(left, right): does any contact pair of the last step involve that foot?"""
+        results = self._port.Eval(plant_context)
+        left_foot, right_foot = self._feet
+        left = right = False
+        for i in range(results.num_point_pair_contacts()):
+            info = results.point_pair_contact_info(i)
+            a, b = int(info.bodyA_index()), int(info.bodyB_index())
+            left = left or a == left_foot or b == left_foot
+            right = right or a == right_foot or b == right_foot
+            if left and right:
+                break
+        return left, right

@@ -13,9 +13,11 @@ from pydrake.systems.primitives import (
     ConstantVectorSource,
     Demultiplexer,
     MatrixGain,
+    Multiplexer,
 )
 
 from ferl_drake.control.feedforward import FeedforwardParams, FeedforwardStateMachine
+from ferl_drake.control.observation import OBS_DIM, observation_map
 from ferl_drake.control.policy import NeuralPolicy, PolicyFile
 from ferl_drake.model import MODEL_PATH, PlantOptions, StateLayout, add_ranger_max
 
@@ -82,6 +84,10 @@ class FerlDiagram:
     def action_input_port(self):
         return self.diagram.GetInputPort("action")
 
+    def observation_with_height_port(self):
+        """The subsystem port giving [observation (28); base height] in one evaluation."""
+        return self.diagram.GetSubsystemByName("observation").get_output_port()
+
 
 def build_diagram(
     case: str = "ferl_fixed",
@@ -101,8 +107,10 @@ def build_diagram(
                                    └─T_step─> feedforward ──angles──┘
 
     `feedback` is None (the diagram exports an ``action`` input port: the Gymnasium env),
-    a policy file / PolicyFile (a NeuralPolicy system), or any LeafSystem with an ``action``
-    output and optional ``plant_state`` and ``phase`` inputs (a user's own controller).
+    a policy file / PolicyFile (a NeuralPolicy system), or any system with an ``action``
+    output (or a single output) and optional inputs ``observation`` (the paper's 28),
+    ``plant_state`` and ``phase``, connected when present (a user's own controller).
+    The diagram always exports the ``observation`` (28) and ``base_height`` (1) outputs.
     `hang_height` welds the torso at that height (the paper's robot hung in the air).
     The feedforward ticks every `control_period` (the paper's 0.01 s); a NeuralPolicy acts
     at every plant step, so it matches the env exactly when the plant step equals it (default).
@@ -119,8 +127,9 @@ def build_diagram(
 
     ff = builder.AddNamedSystem(
         "feedforward",
-        FeedforwardStateMachine(feedforward, period=control_period,
-                                enabled=case_.feedforward),
+        FeedforwardStateMachine(
+            feedforward, period=control_period, enabled=case_.feedforward,
+            t_step=None if case_.varied_period else action_scale.fixed_t_step),
     )
     D, y0 = action_scale.matrix(case_)
     scale = builder.AddNamedSystem(
@@ -128,7 +137,7 @@ def build_diagram(
         AffineSystem(A=np.zeros((0, 0)), B=np.zeros((0, case_.action_dim)), f0=np.zeros(0),
                      C=np.zeros((9, 0)), D=D, y0=y0),
     )
-    split = builder.AddNamedSystem("split", Demultiplexer([8, 1]))
+    split = builder.AddNamedSystem("split", Demultiplexer([8, 1]))  # offsets, T_step
     adder = builder.AddNamedSystem("adder", Adder(2, 8))
     # Canonical joint order -> the plant's actuator order, desired velocities zero.
     to_state = np.zeros((16, 8))
@@ -136,12 +145,32 @@ def build_diagram(
     desired = builder.AddNamedSystem("desired_state", MatrixGain(to_state))
 
     builder.Connect(scale.get_output_port(), split.get_input_port())
-    builder.Connect(split.get_output_port(1), ff.GetInputPort("t_step"))
+    if case_.varied_period:
+        builder.Connect(split.get_output_port(1), ff.GetInputPort("t_step"))
     builder.Connect(ff.GetOutputPort("joint_angles"), adder.get_input_port(0))
     builder.Connect(split.get_output_port(0), adder.get_input_port(1))
     builder.Connect(adder.get_output_port(), desired.get_input_port())
     builder.Connect(desired.get_output_port(), plant.get_desired_state_input_port(
         plant.GetModelInstanceByName("ranger_max")))
+
+    # Observation (paper Sec. 2.3) and base height as one C++ system: one Eval per env step.
+    obs_in = builder.AddNamedSystem("observation_input", Multiplexer(
+        [layout.nq + layout.nv, 2]))
+    D_obs, y0_obs = observation_map(layout)
+    D_z = np.zeros((1, D_obs.shape[1]))
+    if layout.floating:
+        D_z[0, 6] = 1.0  # q = [quaternion 4, position 3, joints]
+    y0_z = [0.0 if layout.floating else hang_height]
+    obs = builder.AddNamedSystem("observation", AffineSystem(
+        A=np.zeros((0, 0)), B=np.zeros((0, D_obs.shape[1])), f0=np.zeros(0),
+        C=np.zeros((OBS_DIM + 1, 0)), D=np.vstack([D_obs, D_z]), y0=np.r_[y0_obs, y0_z]))
+    obs_split = builder.AddNamedSystem("observation_split", Demultiplexer([OBS_DIM, 1]))
+    builder.Connect(plant.get_state_output_port(), obs_in.get_input_port(0))
+    builder.Connect(ff.GetOutputPort("phase"), obs_in.get_input_port(1))
+    builder.Connect(obs_in.get_output_port(), obs.get_input_port())
+    builder.Connect(obs.get_output_port(), obs_split.get_input_port())
+    builder.ExportOutput(obs_split.get_output_port(0), "observation")
+    builder.ExportOutput(obs_split.get_output_port(1), "base_height")
 
     if isinstance(feedback, (str, Path)):
         feedback = PolicyFile.load(feedback)
@@ -150,13 +179,15 @@ def build_diagram(
             raise ValueError(
                 f"policy outputs {feedback.act_dim} actions but case {case_.name!r} takes "
                 f"{case_.action_dim}")
-        feedback = NeuralPolicy(feedback, layout)
+        feedback = NeuralPolicy(feedback)
     if feedback is None:
         builder.ExportInput(scale.get_input_port(), "action")
     else:
         builder.AddSystem(feedback)
         if not feedback.get_name() or feedback.get_name().startswith("drake/"):
             feedback.set_name("feedback")
+        if feedback.HasInputPort("observation"):
+            builder.Connect(obs_split.get_output_port(0), feedback.GetInputPort("observation"))
         if feedback.HasInputPort("plant_state"):
             builder.Connect(plant.get_state_output_port(), feedback.GetInputPort("plant_state"))
         if feedback.HasInputPort("phase"):

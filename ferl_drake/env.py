@@ -11,7 +11,7 @@ from pydrake.systems.analysis import Simulator
 
 from ferl_drake.contacts import FootContacts
 from ferl_drake.control.feedforward import FeedforwardParams, feedforward_angles
-from ferl_drake.control.observation import FALL_DROP, OBS_DIM, ObservationBuilder, reward
+from ferl_drake.control.observation import FALL_DROP, OBS_DIM, reward
 from ferl_drake.diagram import ActionScale, build_diagram
 from ferl_drake.model import MODEL_PATH, PlantOptions, standing_positions
 
@@ -60,19 +60,19 @@ class RangerMaxEnv(gym.Env):
 
         self._context = diagram.CreateDefaultContext()
         self._plant_context = plant.GetMyMutableContextFromRoot(self._context)
-        self._ff_context = self.fd.feedforward.GetMyContextFromRoot(self._context)
-        self._ff_state = self.fd.feedforward.phase_state_index()
         self._default_context = self._context.Clone()
         self._action = self.fd.action_input_port().FixValue(
             self._context, np.zeros(self.case.action_dim))
         self._simulator = Simulator(diagram, self._context)
-        self._observe = ObservationBuilder(self.fd.layout)
+        self._obs_port = self.fd.observation_with_height_port()
+        self._obs_context = self._obs_port.get_system().GetMyContextFromRoot(self._context)
         self._contacts = FootContacts(plant)
         self._start_angles = feedforward_angles(3, 0.0, action_scale.fixed_t_step, feedforward)
         self._q_start = standing_positions(plant, self.fd.scene_graph, self._start_angles)
         self._z0 = float(self._q_start[6])
-        D, y0 = action_scale.matrix(self.case)
-        self._t_step_row, self._t_step_offset = D[8], y0[8]
+        lo, hi = action_scale.t_step_range
+        self._t_step_mid, self._t_step_half = (hi + lo) / 2, (hi - lo) / 2
+        self._fixed_t_step = action_scale.fixed_t_step
         self._steps = 0
         self._obs = None
 
@@ -95,6 +95,7 @@ class RangerMaxEnv(gym.Env):
                                  f"{angles}")
             q = standing_positions(plant, self.fd.scene_graph, angles)
         self._context.SetTimeStateAndParametersFrom(self._default_context)
+        self.fd.feedforward.reset(self._context)
         q[self.fd.layout.q_joints] += self.np_random.uniform(-noise, noise, 8)
         plant.SetPositions(self._plant_context, q)
         self._z0 = float(q[6])
@@ -113,16 +114,16 @@ class RangerMaxEnv(gym.Env):
         if a.shape != (self.case.action_dim,):
             raise ValueError(f"action must have shape ({self.case.action_dim},) for case "
                              f"{self.case.name!r}, got {a.shape}")
-        if not np.all(np.isfinite(a)):
+        if not np.isfinite(a).all():
             raise ValueError(f"action contains NaN or inf: {a}")
-        a = np.clip(a, -1.0, 1.0)
+        a = a.clip(-1.0, 1.0)
         self._action.GetMutableData().get_mutable_value().SetFromVector(a)
         self._steps += 1
         sim_error = None
         try:
             self._simulator.AdvanceTo(self._steps * CONTROL_PERIOD)
             obs = self._observation()
-            if not np.all(np.isfinite(obs)):
+            if not math.isfinite(obs.sum()):  # one reduction: cheaper than isfinite().all()
                 sim_error = "non-finite state after the step"
         except RuntimeError as e:  # e.g. the contact solver failed to converge
             sim_error = f"{type(e).__name__}: {e}"
@@ -132,24 +133,27 @@ class RangerMaxEnv(gym.Env):
             return self._obs.copy(), 0.0, False, True, info
         self._obs = obs
         info = self._last_info = self._info(obs, a)
-        terminated = info["base_height"] < self._z0 - FALL_DROP
+        terminated = bool(self._z < self._z0 - FALL_DROP)
         truncated = (not terminated) and self._steps >= self.max_episode_steps
-        return obs.copy(), reward(obs), bool(terminated), bool(truncated), dict(info)
+        return obs.copy(), reward(obs), terminated, truncated, dict(info)
 
     # -- helpers ------------------------------------------------------------------------------
     def _observation(self) -> np.ndarray:
-        x = self._x = self.fd.plant.GetPositionsAndVelocities(self._plant_context)
-        phase = self._ff_context.get_discrete_state(self._ff_state).value()
-        return self._observe(x, phase)
+        y = self._obs_port.Eval(self._obs_context)
+        self._z = y[OBS_DIM]
+        return y[:OBS_DIM]
 
     def _t_step(self, a) -> float:
-        return float(self._t_step_row @ a + self._t_step_offset)
+        """T_step the action commands (ActionScale.matrix's last row, without the matmul)."""
+        if self.case.varied_period:
+            return self._t_step_mid + self._t_step_half * float(a[8])
+        return self._fixed_t_step
 
     def _info(self, obs, a) -> dict:
         left, right = self._contacts.flags(self._plant_context)
         return {
             "vx": float(obs[7]),
-            "base_height": float(self._x[6]),
+            "base_height": float(self._z),
             "left_contact": left,
             "right_contact": right,
             "t_step": self._t_step(a),

@@ -6,13 +6,13 @@ import dataclasses
 import math
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.symbolic import Expression, Variable, cos, floor, if_then_else
+from pydrake.symbolic import max as sym_max
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import Demultiplexer, SymbolicVectorSystem
 
 # States of the machine, in the order the paper's Fig. 2 cycles through them.
 LEFT_LIFT, DOUBLE_STANCE_1, RIGHT_LIFT, DOUBLE_STANCE_2 = 0, 1, 2, 3
-# Canonical joint slots (ferl_drake.model.JOINT_NAMES) of hip pitch, knee, ankle per leg.
-_LEFT_SLOTS = np.array([1, 2, 3])
-_RIGHT_SLOTS = np.array([5, 6, 7])
 _TOL = 1e-6  # phase-time tolerance for switching on an exact multiple of the period
 
 
@@ -43,14 +43,13 @@ def lift_angles(t_p: float, t_step: float, params: FeedforwardParams) -> np.ndar
 
 def feedforward_angles(k_p: int, t_p: float, t_step: float, params: FeedforwardParams):
     """The 8 canonical joint targets in machine state k_p at phase time t_p; hip roll is 0."""
-    out = np.zeros(8)
-    out[_LEFT_SLOTS] = params.theta_down
-    out[_RIGHT_SLOTS] = params.theta_down
-    if k_p == LEFT_LIFT:
-        out[_LEFT_SLOTS] = lift_angles(t_p, t_step, params)
-    elif k_p == RIGHT_LIFT:
-        out[_RIGHT_SLOTS] = lift_angles(t_p, t_step, params)
-    return out
+    th1 = params.theta_down
+    stance = [0.0, *th1]
+    if k_p == LEFT_LIFT or k_p == RIGHT_LIFT:
+        s = 0.5 * (1.0 - math.cos(2.0 * math.pi * t_p / t_step))
+        lift = [0.0] + [a + (b - a) * s for a, b in zip(th1, params.theta_up)]
+        return np.array(lift + stance if k_p == LEFT_LIFT else stance + lift)
+    return np.array(stance + stance)
 
 
 def state_duration(k_p: int, t_step: float, params: FeedforwardParams) -> float:
@@ -67,57 +66,84 @@ def advance_phase(k_p: int, t_p: float, t_step: float, dt: float, params: Feedfo
     return k_p, t_p
 
 
-class FeedforwardStateMachine(LeafSystem):
-    """Discrete state: phase (k_p, t_p) and the 8 joint targets, ticked every `period` s.
+def _symbolic_machine(params: FeedforwardParams, period: float, enabled: bool,
+                      t_step: float | None) -> SymbolicVectorSystem:
+    """The machine as x[n+1] = f(x[n], u[n]), y = g(x): the same rules as advance_phase and
+    feedforward_angles, written symbolically so Drake evaluates them in C++."""
+    k, t, t_held = Variable("k_p"), Variable("t_p"), Variable("t_step_held")
+    inputs = []
+    if t_step is None:
+        u = Variable("t_step")
+        inputs = [u]
+        t_in = sym_max(u, params.min_t_step)
+    else:
+        t_in = Expression(t_step)
+    is_lift = abs(k - 2.0 * floor(k / 2.0)) < 0.5  # k_p = 0 or 2
+    duration = if_then_else(is_lift, t_in, params.double_stance_fraction * t_in)
+    t_next = t + period
+    switch = t_next >= duration - _TOL
+    dynamics = [
+        if_then_else(switch, if_then_else(k > 2.5, Expression(0.0), k + 1.0), k),
+        if_then_else(switch, Expression(0.0), t_next),
+        t_in,
+    ]
+    # The default context holds T = 0: guard the division (t_p = 0 there, so s = 0 anyway).
+    s = 0.5 * (1.0 - cos(2.0 * math.pi * t / sym_max(t_held, params.min_t_step)))
+    angles = []
+    for lift_state in (LEFT_LIFT, RIGHT_LIFT):
+        lifting = if_then_else(abs(k - lift_state) < 0.5, Expression(1.0), Expression(0.0))
+        angles.append(Expression(0.0))  # hip roll
+        for th1, th2 in zip(params.theta_down, params.theta_up):
+            angles.append(th1 + (th2 - th1) * s * lifting if enabled else Expression(0.0))
+    return SymbolicVectorSystem(state=[k, t, t_held], input=inputs, dynamics=dynamics,
+                                output=angles + [k, t], time_period=period)
 
-    Input  ``t_step`` (1): the lift duration T_step in s (a constant in the fixed case, the
-    policy's 9th action in the varied case), read at each tick: it decides when the current
-    state ends and sets the targets of the next period.
-    Output ``joint_angles`` (8): canonical joint targets for the current phase (zeros when
-    ``enabled`` is False: the paper's pure-RL case, which still observes the phase clock).
-    Output ``phase`` (2): (k_p, t_p).
 
-    Both outputs are state output ports (evaluated in C++, no feedthrough): the only Python
-    call per control period is the tick, which keeps the hot simulation loop cheap.
+class FeedforwardStateMachine(Diagram):
+    """The feedforward of Fig. 2 as a Drake system with named ports.
+
+    Discrete state (k_p, t_p, T_step held), ticked every `period` s: phase time grows by the
+    period; at the end of a state the next begins (left lift → double stance → right lift →
+    double stance). A lift lasts T_step, a double stance ``double_stance_fraction``·T_step.
+
+    Input  ``t_step`` (1), only when built with ``t_step=None`` (the varied case): the
+    lift duration in s, read at each tick. Otherwise T_step is the constant ``t_step``.
+    Output ``joint_angles`` (8): canonical joint targets, Eq. (1) for the lifting leg, θ1 for
+    the other; zeros when ``enabled`` is False (the pure-RL case still observes the phase).
+    Output ``phase`` (2): (k_p, t_p). Neither output has direct feedthrough.
+
+    Inside, a SymbolicVectorSystem (a LeafSystem evaluated in C++) holds the rules: no Python
+    runs while the simulator steps, which keeps the env cheap (docs/PERFORMANCE.md).
     """
 
     def __init__(self, params: FeedforwardParams = FeedforwardParams(), period: float = 0.01,
-                 enabled: bool = True, initial_state: int = LEFT_LIFT,
-                 initial_t_step: float = 0.4):
+                 enabled: bool = True, t_step: float | None = 0.4):
         super().__init__()
-        self.params = params
-        self.period = period
-        self.enabled = enabled
-        self._t_step = self.DeclareVectorInputPort("t_step", 1)
-        self._phase = self.DeclareDiscreteState(
-            BasicVector(np.array([float(initial_state), 0.0])))
-        self._angles = self.DeclareDiscreteState(
-            BasicVector(self._targets(initial_state, 0.0, initial_t_step)))
-        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._tick)
-        self.DeclareStateOutputPort("joint_angles", self._angles)
-        self.DeclareStateOutputPort("phase", self._phase)
+        self.params, self.period, self.enabled, self.fixed_t_step = params, period, enabled, t_step
+        builder = DiagramBuilder()
+        self.machine = builder.AddNamedSystem(
+            "machine", _symbolic_machine(params, period, enabled, t_step))
+        split = builder.AddNamedSystem("outputs", Demultiplexer([8, 2]))
+        builder.Connect(self.machine.get_output_port(), split.get_input_port())
+        if t_step is None:
+            builder.ExportInput(self.machine.get_input_port(), "t_step")
+        builder.ExportOutput(split.get_output_port(0), "joint_angles")
+        builder.ExportOutput(split.get_output_port(1), "phase")
+        builder.BuildInto(self)
+        self._initial = np.array([float(LEFT_LIFT), 0.0, t_step if t_step is not None else 0.4])
 
-    def _targets(self, k_p: int, t_p: float, t_step: float) -> np.ndarray:
-        if not self.enabled:
-            return np.zeros(8)
-        return feedforward_angles(k_p, t_p, t_step, self.params)
+    def machine_context(self, root_context):
+        return self.machine.GetMyMutableContextFromRoot(root_context)
 
-    def _tick(self, context, discrete_state):
-        t_step = self._t_step.Eval(context)[0]
-        if not math.isfinite(t_step):
-            raise ValueError(f"feedforward T_step input is not finite: {t_step}")
-        t_step = max(t_step, self.params.min_t_step)
-        k_p, t_p = context.get_discrete_state(self._phase).value()
-        k_p, t_p = advance_phase(int(k_p), t_p, t_step, self.period, self.params)
-        discrete_state.get_mutable_vector(self._phase).SetFromVector(
-            np.array([float(k_p), t_p]))
-        discrete_state.get_mutable_vector(self._angles).SetFromVector(
-            self._targets(k_p, t_p, t_step))
+    def phase(self, root_context) -> np.ndarray:
+        """(k_p, t_p) in a context of the enclosing diagram."""
+        return self.machine.GetMyContextFromRoot(root_context).get_discrete_state_vector() \
+            .value()[:2]
 
-    def phase_state_index(self):
-        return self._phase
+    def set_phase(self, root_context, k_p: int, t_p: float, t_step: float) -> None:
+        self.machine.GetMyMutableContextFromRoot(root_context).SetDiscreteState(
+            np.array([float(k_p), t_p, t_step]))
 
-    def set_phase(self, context, k_p: int, t_p: float, t_step: float) -> None:
-        """Puts the machine (in `context`, the feedforward's own) at phase (k_p, t_p)."""
-        context.SetDiscreteState(self._phase, np.array([float(k_p), t_p]))
-        context.SetDiscreteState(self._angles, self._targets(k_p, t_p, t_step))
+    def reset(self, root_context) -> None:
+        """Back to the start of a left lift (the default state)."""
+        self.machine.GetMyMutableContextFromRoot(root_context).SetDiscreteState(self._initial)

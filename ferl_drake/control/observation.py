@@ -19,34 +19,41 @@ FALL_DROP = 0.4  # m below the start height ends the episode (paper Sec. 2.4)
 UPRIGHT_WEIGHT = 0.05
 
 
-class ObservationBuilder:
-    """Maps the plant state x = [q; v] and the phase (k_p, t_p) to the 28-vector.
+def observation_map(layout: StateLayout) -> tuple[np.ndarray, np.ndarray]:
+    """(D, y0) with obs = D [x; phase] + y0, x = [q; v] the plant state.
 
     Base quaternion (w, x, y, z), angular and linear velocity of the torso are Drake's floating
     state: expressed in the world frame. A welded (hung) robot reports an identity quaternion
     and zero base velocity.
     """
+    nq, nx = layout.nq, layout.nq + layout.nv
+    rows = []
+    if layout.floating:
+        rows += [0, 1, 2, 3] + [nq + i for i in range(6)]
+    else:
+        rows += [None] * 10
+    rows += list(layout.q_joints) + [nq + i for i in layout.v_joints] + [nx, nx + 1]
+    D = np.zeros((OBS_DIM, nx + 2))
+    for r, c in enumerate(rows):
+        if c is not None:
+            D[r, c] = 1.0
+    y0 = np.zeros(OBS_DIM)
+    if not layout.floating:
+        y0[0] = 1.0
+    return D, y0
+
+
+class ObservationBuilder:
+    """The 28-vector from x = [q; v] and (k_p, t_p) in numpy (observation_map's rule)."""
 
     def __init__(self, layout: StateLayout):
-        self.layout = layout
-        nq = layout.nq
-        if layout.floating:
-            base = [0, 1, 2, 3, nq + 0, nq + 1, nq + 2, nq + 3, nq + 4, nq + 5]
-        else:
-            base = []
-        self._index = np.array(
-            base + list(layout.q_joints) + list(nq + layout.v_joints), dtype=np.intp
-        )
-        self._buffer = np.zeros(OBS_DIM)
-        if not layout.floating:
-            self._buffer[0] = 1.0
-        self._start = 0 if layout.floating else 10
+        self._D, self._y0 = observation_map(layout)
+        self._src = self._D.argmax(axis=1)
+        self._mask = self._D.max(axis=1) > 0
 
     def __call__(self, x: np.ndarray, phase: np.ndarray) -> np.ndarray:
-        obs = self._buffer.copy()
-        obs[self._start:26] = x[self._index]
-        obs[26:] = phase
-        return obs
+        xp = np.concatenate([x, phase])
+        return np.where(self._mask, xp[self._src], self._y0)
 
 
 def rpy(qw: float, qx: float, qy: float, qz: float) -> tuple[float, float, float]:

@@ -11,8 +11,7 @@ import numpy as np
 import torch
 from pydrake.systems.framework import LeafSystem
 
-from ferl_drake.control.observation import OBS_DIM, ObservationBuilder
-from ferl_drake.model import StateLayout
+from ferl_drake.control.observation import OBS_DIM
 
 POLICY_FORMAT = "ferl_drake.policy.v1"
 
@@ -108,23 +107,21 @@ class PolicyFile:
 class NeuralPolicy(LeafSystem):
     """Deterministic MLP feedback a = clip(MLP(normalize(obs)), −1, 1).
 
-    Inputs ``plant_state`` (nq + nv) and ``phase`` (k_p, t_p); output ``action`` (8 or 9).
-    The output is direct feedthrough: the diagram evaluates it once per plant step from the
-    state at the start of the step, exactly as the Gymnasium env applies an action.
+    Input ``observation`` (the paper's 28); output ``action`` (8 or 9). The output is direct
+    feedthrough: the diagram evaluates it once per plant step from the state at the start of
+    the step, exactly as the Gymnasium env applies an action.
     """
 
-    def __init__(self, policy: PolicyFile, layout: StateLayout):
+    def __init__(self, policy: PolicyFile):
         super().__init__()
         policy.validate()
         self.policy = policy
         self._net = policy.build_mlp()
-        self._obs = ObservationBuilder(layout)
-        self._x = self.DeclareVectorInputPort("plant_state", layout.nq + layout.nv)
-        self._phase = self.DeclareVectorInputPort("phase", 2)
+        self._obs = self.DeclareVectorInputPort("observation", OBS_DIM)
         self.DeclareVectorOutputPort("action", policy.act_dim, self._calc_action)
 
     def observation(self, context) -> np.ndarray:
-        return self._obs(self._x.Eval(context), self._phase.Eval(context))
+        return self._obs.Eval(context)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         with torch.inference_mode():
