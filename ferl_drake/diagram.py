@@ -17,6 +17,7 @@ from pydrake.systems.primitives import (
 )
 
 from ferl_drake.control.feedforward import FeedforwardParams, FeedforwardStateMachine
+from ferl_drake.control.latch import ActionLatch
 from ferl_drake.control.observation import OBS_DIM, observation_map
 from ferl_drake.control.policy import NeuralPolicy, PolicyFile
 from ferl_drake.model import MODEL_PATH, PlantOptions, StateLayout, add_ranger_max
@@ -145,8 +146,6 @@ def build_diagram(
     desired = builder.AddNamedSystem("desired_state", MatrixGain(to_state))
 
     builder.Connect(scale.get_output_port(), split.get_input_port())
-    if case_.varied_period:
-        builder.Connect(split.get_output_port(1), ff.GetInputPort("t_step"))
     builder.Connect(ff.GetOutputPort("joint_angles"), adder.get_input_port(0))
     builder.Connect(split.get_output_port(0), adder.get_input_port(1))
     builder.Connect(adder.get_output_port(), desired.get_input_port())
@@ -180,6 +179,7 @@ def build_diagram(
                 f"policy outputs {feedback.act_dim} actions but case {case_.name!r} takes "
                 f"{case_.action_dim}")
         feedback = NeuralPolicy(feedback)
+    t_step_source = split.get_output_port(1)
     if feedback is None:
         builder.ExportInput(scale.get_input_port(), "action")
     else:
@@ -198,6 +198,12 @@ def build_diagram(
             raise ValueError(f"feedback output has size {out.size()}, case {case_.name!r} "
                              f"takes {case_.action_dim} actions")
         builder.Connect(out, scale.get_input_port())
+        if case_.varied_period:
+            latch = builder.AddNamedSystem("t_step_latch", ActionLatch(1, control_period))
+            builder.Connect(t_step_source, latch.get_input_port())
+            t_step_source = latch.get_output_port()
+    if case_.varied_period:
+        builder.Connect(t_step_source, ff.GetInputPort("t_step"))
     if meshcat is not None:
         from pydrake.visualization import AddDefaultVisualization
 

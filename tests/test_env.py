@@ -1,0 +1,134 @@
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import ferl_drake
+from ferl_drake.control.observation import reward, rpy
+from ferl_drake.env import RangerMaxEnv
+
+
+def make(case="ferl_fixed", **kw):
+    return gym.make(ferl_drake.ENV_ID, case=case, **kw)
+
+
+@pytest.mark.parametrize("case,dim", [("rl", 8), ("ferl_fixed", 8), ("ferl_varied", 9)])
+def test_check_env_passes_and_spaces_fit_the_case(case, dim):
+    env = make(case)
+    check_env(env.unwrapped, skip_render_check=True)
+    assert env.action_space.shape == (dim,)
+    assert env.observation_space.shape == (28,)
+
+
+def test_reward_is_the_papers_formula_on_a_known_state():
+    # Rotation of 0.3 rad about z (yaw), forward speed 1.5 m/s.
+    obs = np.zeros(28)
+    obs[0], obs[3] = np.cos(0.15), np.sin(0.15)
+    obs[7] = 1.5
+    assert rpy(*obs[:4]) == pytest.approx((0.0, 0.0, 0.3))
+    assert reward(obs) == pytest.approx(1 - 0.05 * 0.3 + 1.5)
+    # Negative pitch counts by its magnitude.
+    obs = np.zeros(28)
+    obs[0], obs[2] = np.cos(-0.1), np.sin(-0.1)
+    assert reward(obs) == pytest.approx(1 - 0.05 * 0.2)
+
+
+def test_observation_layout_and_info():
+    env = make("ferl_varied")
+    obs, info = env.reset(seed=1)
+    np.testing.assert_allclose(obs[:4], [1, 0, 0, 0], atol=1e-12)  # upright
+    np.testing.assert_allclose(obs[18:26], 0)  # at rest
+    assert tuple(obs[26:]) == (0.0, 0.0)  # k_p, t_p at the start of a left lift
+    a = np.zeros(9)
+    a[8] = 1.0  # longest period
+    for _ in range(5):
+        obs, r, term, trunc, info = env.step(a)
+    assert set(info) >= {"vx", "base_height", "left_contact", "right_contact", "t_step", "k_p"}
+    assert info["t_step"] == pytest.approx(0.6)
+    assert info["left_contact"] and info["right_contact"]  # both feet down early on
+    assert obs[27] == pytest.approx(0.05)
+    assert info["vx"] == obs[7]
+
+
+def test_falling_terminates_and_time_limit_truncates(standing_action_rl):
+    env = make("ferl_fixed")
+    env.reset(seed=0)
+    for k in range(1000):
+        _, _, term, trunc, info = env.step(np.zeros(8))
+        if term or trunc:
+            break
+    assert term and not trunc  # feedforward alone: it falls
+    assert info["base_height"] < env.unwrapped.start_height - 0.4
+
+    env = make("rl")
+    env.reset(seed=0)
+    for k in range(1000):
+        _, _, term, trunc, _ = env.step(standing_action_rl)
+        assert not term
+        if trunc:
+            break
+    assert trunc and k == 999  # a time limit, not a termination, at step 1000
+
+
+def test_same_seed_same_trajectory():
+    def rollout(seed):
+        env = make("ferl_varied")
+        obs, _ = env.reset(seed=seed)
+        rng = np.random.default_rng(5)
+        out = [obs]
+        for _ in range(60):
+            obs, *_ = env.step(rng.uniform(-1, 1, 9))
+            out.append(obs)
+        return np.array(out)
+
+    a, b, c = rollout(3), rollout(3), rollout(4)
+    np.testing.assert_array_equal(a, b)
+    assert not np.allclose(a[0], c[0])  # the seed sets the initial joint noise
+
+
+@pytest.mark.parametrize("bad,match", [
+    (np.full(8, np.nan), "NaN or inf"),
+    (np.array([np.inf] + [0] * 7), "NaN or inf"),
+    (np.zeros(9), r"shape \(8,\)"),
+    (np.zeros((2, 8)), r"shape \(8,\)"),
+])
+def test_bad_actions_are_rejected(bad, match):
+    env = make("ferl_fixed")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=match):
+        env.step(bad)
+
+
+def test_bad_case_and_reset_options_are_rejected():
+    with pytest.raises(ValueError, match="unknown case"):
+        make("hop")
+    env = make()
+    with pytest.raises(ValueError, match="unknown reset options"):
+        env.reset(options={"height": 2})
+    with pytest.raises(ValueError, match="8 finite angles"):
+        env.reset(options={"joint_angles": [0.0] * 3})
+    with pytest.raises(RuntimeError, match="reset"):
+        RangerMaxEnv().step(np.zeros(8))
+
+
+def test_reset_options_set_the_start_posture():
+    env = make()
+    angles = np.array([0, 0.3, 0.6, 0.3] * 2)
+    obs, _ = env.reset(seed=0, options={"joint_angles": angles, "init_noise": 0.0})
+    np.testing.assert_allclose(obs[10:18], angles)
+    assert env.unwrapped.start_height < 0.95  # crouched: lower than the default
+
+
+def test_a_diverging_simulation_ends_as_truncated_with_sim_error():
+    env = make().unwrapped
+    obs0, _ = env.reset(seed=0)
+
+    class Exploding:
+        def AdvanceTo(self, t):
+            raise RuntimeError("SAP solver failed to converge")
+
+    env._simulator = Exploding()
+    obs, r, term, trunc, info = env.step(np.zeros(8))
+    assert trunc and not term and r == 0.0
+    assert "SAP solver failed" in info["sim_error"]
+    assert np.all(np.isfinite(obs)) and np.array_equal(obs, obs0)

@@ -1,0 +1,99 @@
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pydrake.systems.framework import DiagramBuilder
+
+from ferl_drake.model import (
+    JOINT_NAMES,
+    MODEL_PATH,
+    ModelError,
+    PlantOptions,
+    StateLayout,
+    add_ranger_max,
+    standing_positions,
+)
+
+
+def build(**kw):
+    builder = DiagramBuilder()
+    plant, sg = add_ranger_max(builder, **kw)
+    return plant, sg
+
+
+def test_sdf_has_named_joints_limits_and_actuators():
+    plant, _ = build()
+    assert plant.num_actuators() == 8
+    assert plant.num_positions() == 7 + 8  # floating base + 8 joints
+    for name in JOINT_NAMES:
+        joint = plant.GetJointByName(name)
+        assert joint.type_name() == "revolute"
+        lo, hi = joint.position_lower_limits()[0], joint.position_upper_limits()[0]
+        assert -np.pi < lo < hi < np.pi, name
+        assert joint.velocity_upper_limits()[0] == pytest.approx(10.0)
+        actuator = plant.GetJointActuatorByName(name)
+        assert actuator.effort_limit() == pytest.approx(200.0)
+    knee = plant.GetJointByName("left_knee")
+    assert knee.position_lower_limits()[0] == 0.0  # knees do not hyper-extend
+
+
+def test_mass_is_human_size_and_symmetric():
+    plant, _ = build()
+    ctx = plant.CreateDefaultContext()
+    assert 40.0 < plant.CalcTotalMass(ctx) < 80.0
+    for part in ("hip", "thigh", "shank", "foot"):
+        left = plant.GetBodyByName(f"left_{part}")
+        right = plant.GetBodyByName(f"right_{part}")
+        assert left.default_mass() == right.default_mass() > 0
+
+
+def test_pd_gains_are_set_on_every_actuator():
+    plant, _ = build(options=PlantOptions(kp=321.0, kd=12.0))
+    for name in JOINT_NAMES:
+        gains = plant.GetJointActuatorByName(name).get_controller_gains()
+        assert (gains.p, gains.d) == (321.0, 12.0)
+
+
+def test_standing_positions_put_the_soles_on_the_ground():
+    plant, sg = build()
+    q = standing_positions(plant, sg, np.zeros(8))
+    layout = StateLayout.of(plant)
+    # Straight legs: hip height = thigh + shank + ankle height (0.45 + 0.45 + 0.06).
+    assert q[6] == pytest.approx(0.96, abs=1e-9)
+    assert np.all(q[layout.q_joints] == 0)
+
+
+def test_committed_sdf_is_what_the_generator_writes(tmp_path):
+    gen = Path(MODEL_PATH).with_name("generate_ranger_max.py")
+    out = subprocess.run([sys.executable, "-c", (
+        "import importlib.util, sys;"
+        f"spec = importlib.util.spec_from_file_location('g', {str(gen)!r});"
+        "m = importlib.util.module_from_spec(spec); spec.loader.exec_module(m);"
+        "sys.stdout.write(m.sdf_text())")], capture_output=True, text=True, check=True)
+    assert out.stdout == Path(MODEL_PATH).read_text()
+
+
+def test_missing_model_is_a_clear_error(tmp_path):
+    with pytest.raises(ModelError, match="not found"):
+        build(model_path=tmp_path / "nope.sdf")
+
+
+def test_malformed_model_is_a_clear_error(tmp_path):
+    bad = tmp_path / "bad.sdf"
+    bad.write_text("<sdf version='1.9'><model name='x'><link name='a'></model>")
+    with pytest.raises(ModelError, match="not well-formed"):
+        build(model_path=bad)
+
+
+def test_model_without_the_joints_is_a_clear_error(tmp_path):
+    bad = tmp_path / "other.sdf"
+    bad.write_text("<sdf version='1.9'><model name='x'><link name='a'/></model></sdf>")
+    with pytest.raises(ModelError, match="lacks the joints"):
+        build(model_path=bad)
+
+
+def test_tamsi_is_rejected_because_it_ignores_the_pd_gains():
+    with pytest.raises(ValueError, match="sap/lagged/similar"):
+        PlantOptions(discrete_contact_approximation="tamsi")

@@ -1,0 +1,86 @@
+import numpy as np
+import pytest
+import torch
+from conftest import random_policy
+from pydrake.systems.analysis import Simulator
+
+import gymnasium as gym
+
+import ferl_drake
+from ferl_drake.control.policy import NeuralPolicy, PolicyFile, PolicyFileError
+from ferl_drake.diagram import build_diagram
+
+
+def test_save_load_round_trip(tmp_path):
+    pf = random_policy()
+    path = tmp_path / "p.pt"
+    pf.save(path)
+    back = PolicyFile.load(path)
+    obs = np.random.default_rng(0).normal(size=28)
+    np.testing.assert_array_equal(NeuralPolicy(pf).act(obs), NeuralPolicy(back).act(obs))
+    assert not list(tmp_path.glob("*.tmp"))  # atomic write leaves no temp file
+
+
+def test_policy_system_is_normalize_mlp_clip():
+    pf = random_policy(act_dim=8, case="ferl_fixed")
+    obs = np.random.default_rng(1).normal(size=28) * 3
+    n = np.clip((obs - pf.obs_mean) / np.sqrt(pf.obs_var + pf.epsilon), -10, 10)
+    x = torch.as_tensor(n, dtype=torch.float64)
+    sd = {k: torch.as_tensor(v, dtype=torch.float64) for k, v in pf.state_dict.items()}
+    h = torch.tanh(sd["0.weight"] @ x + sd["0.bias"])
+    h = torch.tanh(sd["2.weight"] @ h + sd["2.bias"])
+    expected = np.clip((sd["4.weight"] @ h + sd["4.bias"]).numpy(), -1, 1)
+    np.testing.assert_allclose(NeuralPolicy(pf).act(obs), expected, atol=1e-12)
+
+
+def test_closed_loop_diagram_reproduces_the_env():
+    """The policy inside the Drake diagram and the policy driving the Gymnasium env see the
+    same observations and take the same actions."""
+    pf = random_policy(seed=3)
+    policy = NeuralPolicy(pf)
+    env = gym.make(ferl_drake.ENV_ID, case="ferl_varied").unwrapped
+    obs, _ = env.reset(seed=0, options={"init_noise": 0.0})
+    env_obs = [obs]
+    for _ in range(80):
+        obs, *_ = env.step(policy.act(obs))
+        env_obs.append(obs)
+
+    fd = build_diagram("ferl_varied", feedback=pf)
+    ctx = fd.diagram.CreateDefaultContext()
+    fd.plant.SetPositions(fd.plant.GetMyMutableContextFromRoot(ctx), env._q_start)
+    sim = Simulator(fd.diagram, ctx)
+    sim.Initialize()
+    port = fd.diagram.GetOutputPort("observation")
+    diag_obs = [port.Eval(ctx).copy()]
+    for k in range(1, 81):
+        sim.AdvanceTo(k * 0.01)
+        diag_obs.append(port.Eval(ctx).copy())
+    np.testing.assert_allclose(np.array(diag_obs), np.array(env_obs), atol=1e-9)
+
+
+def test_missing_corrupt_and_mismatched_policy_files(tmp_path):
+    with pytest.raises(PolicyFileError, match="not found"):
+        PolicyFile.load(tmp_path / "none.pt")
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a torch file")
+    with pytest.raises(PolicyFileError, match="not readable"):
+        PolicyFile.load(bad)
+    other = tmp_path / "other.pt"
+    torch.save({"weights": 1}, other)
+    with pytest.raises(PolicyFileError, match="is not a ferl_drake.policy.v1 file"):
+        PolicyFile.load(other)
+
+    wrong_obs = random_policy()
+    wrong_obs.obs_dim = 30
+    with pytest.raises(PolicyFileError, match="observation size 30 does not match"):
+        wrong_obs.validate()
+    wrong_stats = random_policy()
+    wrong_stats.obs_mean = np.zeros(27)
+    with pytest.raises(PolicyFileError, match="normalization statistics"):
+        wrong_stats.validate()
+    wrong_weights = random_policy()
+    wrong_weights.hidden = (64, 64)
+    with pytest.raises(PolicyFileError, match="weights do not fit"):
+        wrong_weights.validate()
+    with pytest.raises(ValueError, match="policy outputs 9 actions but case 'ferl_fixed'"):
+        build_diagram("ferl_fixed", feedback=random_policy(act_dim=9))
