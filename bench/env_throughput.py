@@ -113,6 +113,50 @@ class GymRunner:
         return time.perf_counter() - t0
 
 
+class _Timed:
+    """Wraps an object's method to accumulate the seconds spent in it."""
+
+    def __init__(self, obj, method):
+        self.obj, self.method, self.seconds = obj, method, 0.0
+        self._inner = getattr(obj, method)
+
+        def timed(*a, **kw):
+            t0 = time.perf_counter()
+            try:
+                return self._inner(*a, **kw)
+            finally:
+                self.seconds += time.perf_counter() - t0
+
+        setattr(obj, method, timed)
+
+    def restore(self):
+        setattr(self.obj, self.method, self._inner)
+
+
+def breakdown(case, steps, seed):
+    """Where an env step's time goes: simulator, contact read, the rest (Python)."""
+    env = gym.make("ferl_drake/RangerMax-v0", case=case).unwrapped
+    actions = np.random.default_rng(seed).uniform(-1, 1, (steps, env.action_space.shape[0]))
+    runner = EnvRunner(env, actions, seed)
+    runner.run(min(500, steps // 4))  # warm up
+    runner.k = 0
+    env.reset(seed=seed)
+
+    class Sim:  # Simulator methods cannot be replaced on the pybind object itself
+        def __init__(self, sim):
+            self.sim = sim
+            self.AdvanceTo, self.Initialize = sim.AdvanceTo, sim.Initialize
+
+    env._simulator = Sim(env._simulator)
+    adv = _Timed(env._simulator, "AdvanceTo")
+    con = _Timed(env._contacts, "flags")
+    total = runner.run(steps)
+    adv.restore()
+    con.restore()
+    return {"total": total / steps * 1e6, "simulator": adv.seconds / steps * 1e6,
+            "contacts": con.seconds / steps * 1e6}
+
+
 def bench_case(case, steps, block, seed, walker):
     options = PlantOptions()
     env = gym.make("ferl_drake/RangerMax-v0", case=case).unwrapped
@@ -159,6 +203,17 @@ def main():
             f"| {case} | {m['env']:.0f} | {1e6 / m['env']:,.0f} | {m['plant']:.0f} | "
             f"{m['env'] / m['plant']:.2f} | {m['walker']:.0f} | {m['env'] / m['walker']:.2f} | "
             f"{resets} |")
+    bd = breakdown("ferl_fixed", args.steps, args.seed)
+    rest = bd["total"] - bd["simulator"] - bd["contacts"]
+    table += [
+        "",
+        "Where a ferl_fixed env step goes (µs, one separate timed run; the timers add a little):",
+        "",
+        "| env step | in Simulator.AdvanceTo (plant + diagram) | contact flags from the plant's "
+        "contact results | rest of the Python step (action checks, observation, reward, info) |",
+        "|---|---|---|---|",
+        f"| {bd['total']:.0f} | {bd['simulator']:.0f} | {bd['contacts']:.0f} | {rest:.0f} |",
+    ]
     text = "\n".join(table)
     print(text)
     if not args.no_write:

@@ -209,7 +209,7 @@ def build_diagram(
 
         AddDefaultVisualization(builder, meshcat)
     diagram = builder.Build()
-    diagram.set_name(f"ferl_{case_.name}")
+    diagram.set_name(f"ranger_max_{case_.name}")
     return FerlDiagram(diagram, plant, scene_graph, ff, feedback, layout, case_, plant_options,
                        action_scale)
 

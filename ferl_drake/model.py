@@ -109,6 +109,10 @@ def add_ranger_max(
     plant.RegisterCollisionGeometry(
         plant.world_body(), RigidTransform(), HalfSpace(), "ground", ground
     )
+    plant.RegisterVisualGeometry(
+        plant.world_body(), RigidTransform(), HalfSpace(), "ground_visual",
+        np.array([0.85, 0.85, 0.8, 1.0])
+    )
     if weld_base_height is not None:
         plant.WeldFrames(
             plant.world_frame(),

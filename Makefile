@@ -1,0 +1,33 @@
+# Two-command quick start: `make demo` and `make test` (each creates .venv on first use).
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed-stamp
+
+.PHONY: demo test bench docs-figures clean
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	# The CPU torch wheel first: an unpinned torch would pull a multi-GB CUDA build.
+	$(PY) -m pip install -q torch==2.13.0
+	$(PY) -m pip install -q -e ".[dev]"
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(VENV)/bin/ferl demo --out runs/demo
+
+test: $(STAMP)
+	OMP_NUM_THREADS=1 $(PY) -m pytest tests
+
+bench: $(STAMP)
+	$(PY) bench/env_throughput.py
+
+# Regenerates the committed pictures in docs/ (needs Debian's graphviz for the diagram).
+docs-figures: $(STAMP)
+	$(PY) analysis/render_model.py --out docs/figures/ranger_max.png
+	$(PY) analysis/diagram_figure.py --out docs/figures/diagram.png
+	$(PY) analysis/pd_gain_study.py --out docs/pd_gain_study.md
+
+clean:
+	rm -rf runs .pytest_cache
