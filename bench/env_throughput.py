@@ -157,9 +157,9 @@ def breakdown(case, steps, seed):
             "contacts": con.seconds / steps * 1e6}
 
 
-def bench_case(case, steps, block, seed, walker):
+def bench_case(case, steps, block, seed, walker, **env_kwargs):
     options = PlantOptions()
-    env = gym.make("ferl_drake/RangerMax-v0", case=case).unwrapped
+    env = gym.make("ferl_drake/RangerMax-v0", case=case, **env_kwargs).unwrapped
     rng = np.random.default_rng(seed)
     actions = rng.uniform(-1, 1, (steps, env.action_space.shape[0]))
     desired, reset_after, starts = record(env, actions, seed)
@@ -187,8 +187,11 @@ def main():
     os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
     walker = GymRunner("Walker2d-v5", args.seed)
     rows = []
-    for case in ("rl", "ferl_fixed", "ferl_varied"):
-        med, resets = bench_case(case, args.steps, args.block, args.seed, walker)
+    for case, kwargs in (("rl", {}), ("ferl_fixed", {}), ("ferl_varied", {}),
+                         ("ferl_fixed", {"contact_info": False})):
+        med, resets = bench_case(case, args.steps, args.block, args.seed, walker, **kwargs)
+        if kwargs:
+            case += ", " + ", ".join(f"{k}={v}" for k, v in kwargs.items())
         rows.append((case, med, resets))
         print(f"{case:12s} env {med['env']:6.1f} us  plant {med['plant']:6.1f} us  "
               f"walker {med['walker']:6.1f} us  env/plant {med['env'] / med['plant']:.2f}  "
@@ -217,17 +220,21 @@ def main():
     text = "\n".join(table)
     print(text)
     if not args.no_write:
-        write_section(Path(args.out), "env-throughput", text, args)
+        write_section(Path(args.out), "env-throughput", text, args, default_command(args))
 
 
-def write_section(path: Path, key: str, table: str, args) -> None:
+def default_command(args) -> str:
+    return f"python bench/env_throughput.py --steps {args.steps} --block {args.block}"
+
+
+def write_section(path: Path, key: str, table: str, args, command: str | None = None) -> None:
     """Replaces the section between <!-- key:begin --> and <!-- key:end --> (atomic write)."""
     from importlib.metadata import version
 
     header = (f"Measured {time.strftime('%Y-%m-%d')} on {platform.processor() or platform.machine()}"
               f" ({os.cpu_count()} cores, one used), drake {version('drake')}, mujoco "
-              f"{version('mujoco')}, `python bench/env_throughput.py --steps {args.steps} "
-              f"--block {args.block}`; medians of interleaved {args.block}-step blocks.")
+              f"{version('mujoco')}, `{command or default_command(args)}`; medians of "
+              "interleaved blocks.")
     body = f"<!-- {key}:begin -->\n{header}\n\n{table}\n<!-- {key}:end -->"
     text = path.read_text() if path.exists() else "# Performance\n"
     begin, end = f"<!-- {key}:begin -->", f"<!-- {key}:end -->"

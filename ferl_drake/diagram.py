@@ -14,6 +14,7 @@ from pydrake.systems.primitives import (
     Demultiplexer,
     MatrixGain,
     Multiplexer,
+    Saturation,
 )
 
 from ferl_drake.control.feedforward import FeedforwardParams, FeedforwardStateMachine
@@ -138,6 +139,9 @@ def build_diagram(
         AffineSystem(A=np.zeros((0, 0)), B=np.zeros((0, case_.action_dim)), f0=np.zeros(0),
                      C=np.zeros((9, 0)), D=D, y0=y0),
     )
+    clip = builder.AddNamedSystem("action_clip", Saturation(
+        -np.ones(case_.action_dim), np.ones(case_.action_dim)))
+    builder.Connect(clip.get_output_port(), scale.get_input_port())
     split = builder.AddNamedSystem("split", Demultiplexer([8, 1]))  # offsets, T_step
     adder = builder.AddNamedSystem("adder", Adder(2, 8))
     # Canonical joint order -> the plant's actuator order, desired velocities zero.
@@ -181,7 +185,7 @@ def build_diagram(
         feedback = NeuralPolicy(feedback)
     t_step_source = split.get_output_port(1)
     if feedback is None:
-        builder.ExportInput(scale.get_input_port(), "action")
+        builder.ExportInput(clip.get_input_port(), "action")
     else:
         builder.AddSystem(feedback)
         if not feedback.get_name() or feedback.get_name().startswith("drake/"):
@@ -197,7 +201,7 @@ def build_diagram(
         if out.size() != case_.action_dim:
             raise ValueError(f"feedback output has size {out.size()}, case {case_.name!r} "
                              f"takes {case_.action_dim} actions")
-        builder.Connect(out, scale.get_input_port())
+        builder.Connect(out, clip.get_input_port())
         if case_.varied_period:
             latch = builder.AddNamedSystem("t_step_latch", ActionLatch(1, control_period))
             builder.Connect(t_step_source, latch.get_input_port())

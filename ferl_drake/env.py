@@ -11,7 +11,7 @@ from pydrake.systems.analysis import Simulator
 
 from ferl_drake.contacts import FootContacts
 from ferl_drake.control.feedforward import FeedforwardParams, feedforward_angles
-from ferl_drake.control.observation import FALL_DROP, OBS_DIM, reward
+from ferl_drake.control.observation import FALL_DROP, OBS_DIM, upright_reward
 from ferl_drake.diagram import ActionScale, build_diagram
 from ferl_drake.model import MODEL_PATH, PlantOptions, standing_positions
 
@@ -30,6 +30,8 @@ class RangerMaxEnv(gym.Env):
     simulation diverged (``info["sim_error"]`` says how; the last finite observation is kept).
 
     Reset options: ``joint_angles`` (8 canonical start angles), ``init_noise`` (rad, uniform).
+    ``contact_info=False`` leaves the foot contact flags out of ``info`` (they cost ~6 % of a
+    step; training does not need them).
     """
 
     metadata = {"render_modes": []}
@@ -43,6 +45,7 @@ class RangerMaxEnv(gym.Env):
         action_scale: ActionScale = ActionScale(),
         max_episode_steps: int = 1000,
         init_noise: float = 0.01,
+        contact_info: bool = True,
         model_path: str | Path = MODEL_PATH,
     ):
         super().__init__()
@@ -54,6 +57,7 @@ class RangerMaxEnv(gym.Env):
         self.case = self.fd.case
         self.max_episode_steps = int(max_episode_steps)
         self.init_noise = float(init_noise)
+        self.contact_info = bool(contact_info)
         plant, diagram = self.fd.plant, self.fd.diagram
         self.action_space = gym.spaces.Box(-1.0, 1.0, (self.case.action_dim,), np.float32)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float64)
@@ -103,27 +107,28 @@ class RangerMaxEnv(gym.Env):
         self._action.GetMutableData().get_mutable_value().SetFromVector(a)
         self._simulator.Initialize()
         self._steps = 0
-        self._obs = self._observation()
-        self._last_info = self._info(self._obs, a)
+        self._obs, values = self._observation()
+        self._last_info = self._info(values, a)
         return self._obs.copy(), dict(self._last_info)
 
     def step(self, action):
         if self._obs is None:
             raise RuntimeError("call reset() before step()")
         a = np.asarray(action, dtype=float)
-        if a.shape != (self.case.action_dim,):
+        if a.shape != self.action_space.shape:
             raise ValueError(f"action must have shape ({self.case.action_dim},) for case "
                              f"{self.case.name!r}, got {a.shape}")
-        if not np.isfinite(a).all():
+        # One reduction on the hot path; the element-wise test only when it fails.
+        if not math.isfinite(a.sum()) and not np.isfinite(a).all():
             raise ValueError(f"action contains NaN or inf: {a}")
-        a = a.clip(-1.0, 1.0)
+        # The diagram's Saturation clips to [-1, 1] (in C++).
         self._action.GetMutableData().get_mutable_value().SetFromVector(a)
         self._steps += 1
         sim_error = None
         try:
             self._simulator.AdvanceTo(self._steps * CONTROL_PERIOD)
-            obs = self._observation()
-            if not math.isfinite(obs.sum()):  # one reduction: cheaper than isfinite().all()
+            obs, values = self._observation()
+            if not math.isfinite(math.fsum(values)):
                 sim_error = "non-finite state after the step"
         except RuntimeError as e:  # e.g. the contact solver failed to converge
             sim_error = f"{type(e).__name__}: {e}"
@@ -132,33 +137,34 @@ class RangerMaxEnv(gym.Env):
             info = dict(self._last_info, sim_error=sim_error)
             return self._obs.copy(), 0.0, False, True, info
         self._obs = obs
-        info = self._last_info = self._info(obs, a)
-        terminated = bool(self._z < self._z0 - FALL_DROP)
+        info = self._last_info = self._info(values, a)
+        terminated = values[OBS_DIM] < self._z0 - FALL_DROP
         truncated = (not terminated) and self._steps >= self.max_episode_steps
-        return obs.copy(), reward(obs), terminated, truncated, dict(info)
+        return obs, upright_reward(*values[:4], values[7]), terminated, truncated, dict(info)
 
     # -- helpers ------------------------------------------------------------------------------
-    def _observation(self) -> np.ndarray:
+    def _observation(self) -> tuple[np.ndarray, list[float]]:
+        """The observation (a fresh array) and [obs; base height] as Python floats."""
         y = self._obs_port.Eval(self._obs_context)
-        self._z = y[OBS_DIM]
-        return y[:OBS_DIM]
+        return y[:OBS_DIM], y.tolist()
 
     def _t_step(self, a) -> float:
         """T_step the action commands (ActionScale.matrix's last row, without the matmul)."""
         if self.case.varied_period:
-            return self._t_step_mid + self._t_step_half * float(a[8])
+            return self._t_step_mid + self._t_step_half * min(max(float(a[8]), -1.0), 1.0)
         return self._fixed_t_step
 
-    def _info(self, obs, a) -> dict:
-        left, right = self._contacts.flags(self._plant_context)
-        return {
-            "vx": float(obs[7]),
-            "base_height": float(self._z),
-            "left_contact": left,
-            "right_contact": right,
+    def _info(self, values: list[float], a) -> dict:
+        info = {
+            "vx": values[7],
+            "base_height": values[OBS_DIM],
             "t_step": self._t_step(a),
-            "k_p": int(obs[26]),
+            "k_p": int(values[26]),
         }
+        if self.contact_info:
+            info["left_contact"], info["right_contact"] = self._contacts.flags(
+                self._plant_context)
+        return info
 
     @property
     def start_height(self) -> float:

@@ -86,3 +86,12 @@ def test_diagram_graphviz_shows_the_ferl_structure():
     dot = fd.diagram.GetGraphvizString(max_depth=1)
     for name in ("feedforward", "adder", "action_scale", "desired_state", "plant"):
         assert name in dot
+
+
+def test_the_own_controller_example_runs():
+    import runpy
+    from pathlib import Path
+
+    example = runpy.run_path(str(Path(__file__).parents[1] / "examples" / "own_controller.py"))
+    height, start = example["main"](seconds=1.0)
+    assert abs(height - start) < 0.1  # still up after 1 s (it falls later, as documented)

@@ -65,7 +65,12 @@ def rpy(qw: float, qx: float, qy: float, qz: float) -> tuple[float, float, float
     return roll, pitch, yaw
 
 
-def reward(obs: np.ndarray) -> float:
+def upright_reward(qw: float, qx: float, qy: float, qz: float, vx: float) -> float:
     """r = 1 − 0.05(|pitch| + |roll| + |yaw|) + v_x (paper Eq. 2, angles as magnitudes)."""
-    roll, pitch, yaw = rpy(obs[0], obs[1], obs[2], obs[3])
-    return 1.0 - UPRIGHT_WEIGHT * (abs(pitch) + abs(roll) + abs(yaw)) + float(obs[7])
+    roll, pitch, yaw = rpy(qw, qx, qy, qz)
+    return 1.0 - UPRIGHT_WEIGHT * (abs(pitch) + abs(roll) + abs(yaw)) + vx
+
+
+def reward(obs) -> float:
+    """The paper's reward of a 28-observation (quaternion obs[0:4], v_x obs[7])."""
+    return upright_reward(*(float(v) for v in obs[:4]), float(obs[7]))
