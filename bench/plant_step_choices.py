@@ -145,9 +145,12 @@ def main():
     base = float(np.median(times["default: lagged, 0.01 s"]))
     for k, (o, m, f) in variants.items():
         med = float(np.median(times[k]))
-        fall, pen = accuracy(o, m) if not f else (float("nan"), float("nan"))
-        rows.append(f"| {k} | {med:.0f} | {med / base:.2f} | "
-                    f"{'no fall' if fall is None else format(fall, '.2f')} | {pen * 1000:.1f} |")
+        if f:  # accuracy() builds the standard diagram, which keeps self-collision
+            acc = "n/a | n/a"
+        else:
+            fall, pen = accuracy(o, m)
+            acc = f"{'no fall' if fall is None else format(fall, '.2f')} | {pen * 1000:.1f}"
+        rows.append(f"| {k} | {med:.0f} | {med / base:.2f} | {acc} |")
         print(rows[-1], flush=True)
     text = "\n".join(rows)
     print(text)

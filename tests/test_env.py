@@ -132,3 +132,24 @@ def test_a_diverging_simulation_ends_as_truncated_with_sim_error():
     assert trunc and not term and r == 0.0
     assert "SAP solver failed" in info["sim_error"]
     assert np.all(np.isfinite(obs)) and np.array_equal(obs, obs0)
+
+
+def test_actions_are_clipped_to_the_unit_box():
+    def final_obs(a):
+        env = make("ferl_varied")
+        env.reset(seed=0)
+        for _ in range(10):
+            obs, *_ , info = env.step(a)
+        return obs, info
+
+    big, info_big = final_obs(np.full(9, 5.0))
+    one, info_one = final_obs(np.ones(9))
+    np.testing.assert_array_equal(big, one)
+    assert info_big["t_step"] == info_one["t_step"] == pytest.approx(0.6)
+
+
+def test_contact_info_can_be_left_out():
+    env = make(contact_info=False)
+    env.reset(seed=0)
+    *_, info = env.step(np.zeros(8))
+    assert "left_contact" not in info and "vx" in info
