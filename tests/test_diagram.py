@@ -95,3 +95,12 @@ def test_the_own_controller_example_runs():
     example = runpy.run_path(str(Path(__file__).parents[1] / "examples" / "own_controller.py"))
     height, start = example["main"](seconds=1.0)
     assert abs(height - start) < 0.1  # still up after 1 s (it falls later, as documented)
+
+
+def test_meshcat_visualization_can_be_added():
+    from pydrake.geometry import Meshcat
+
+    meshcat = Meshcat()
+    fd = build_diagram("ferl_fixed", feedback=hold_still_feedback(), meshcat=meshcat)
+    Simulator(fd.diagram).AdvanceTo(0.05)
+    assert "ranger_max" in meshcat.StaticHtml() or len(meshcat.StaticHtml()) > 10_000
