@@ -1,22 +1,105 @@
-"""The `ferl` command line: `ferl demo` (more subcommands arrive with training and analysis)."""
+"""The `ferl` command line: demo, train (new or --resume), export."""
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
+# Before torch loads anywhere: spinning OpenMP threads starve the env workers.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-def main(argv=None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
+
+def _steps(text: str) -> int:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--steps must be a number, got {text!r}") from None
+    if not (value > 0 and value == int(value)):
+        raise argparse.ArgumentTypeError(f"--steps must be a positive whole number, got {text}")
+    return int(value)
+
+
+def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="ferl", description="ferl_drake command line")
     sub = ap.add_subparsers(dest="command", required=True)
     sub.add_parser("demo", help="feedforward-only simulations, hung and on the ground",
                    add_help=False)
+    t = sub.add_parser("train", help="PPO training of one case (the paper's Table 1)")
+    t.add_argument("--resume", metavar="RUN", help="continue RUN from its last checkpoint")
+    t.add_argument("--config", help="YAML config (default: configs/<case>.yaml values)")
+    t.add_argument("--case", help="rl, ferl_fixed or ferl_varied")
+    t.add_argument("--steps", type=_steps, help="total env steps, e.g. 8e6")
+    t.add_argument("--seed", type=int)
+    t.add_argument("--out", help="new run folder (must not exist)")
+    t.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config key, e.g. runtime.n_envs=8 (repeatable)")
+    t.add_argument("--no-progress", action="store_true", help="no progress bar")
+    e = sub.add_parser("export", help="SB3 checkpoint → Drake policy file")
+    e.add_argument("checkpoint", help="a checkpoint folder or its model.zip")
+    e.add_argument("out", help="policy file to write (.pt)")
+    return ap
+
+
+def _train(args) -> None:
+    import yaml
+
+    from ferl_drake.training.config import TrainConfig, load_config
+    from ferl_drake.training.train import resume, train
+
+    if args.resume:
+        extra = [k for k in ("config", "case", "steps", "seed", "out") if getattr(args, k)]
+        if extra or args.set:
+            raise SystemExit(f"ferl train: --resume continues the run's saved config; drop "
+                             f"{', '.join('--' + k for k in extra + (['set'] if args.set else []))}")
+        resume(args.resume, progress=not args.no_progress)
+        return
+    if not args.out:
+        raise SystemExit("ferl train: --out RUN_FOLDER is required for a new run")
+    config = load_config(args.config) if args.config else TrainConfig(case=args.case or
+                                                                       "ferl_varied")
+    changes = {}
+    if args.case:
+        changes["case"] = args.case
+    if args.steps:
+        changes["max_steps"] = args.steps
+    if args.seed is not None:
+        changes["seed"] = args.seed
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise SystemExit(f"ferl train: --set needs KEY=VALUE, got {item!r}")
+        changes[key] = yaml.safe_load(value)
+    train(config.replace(**changes), args.out, progress=not args.no_progress)
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ap = _parser()
     args, rest = ap.parse_known_args(argv)
     if args.command == "demo":
         from ferl_drake import demo
 
         demo.main(rest)
+        return 0
+    if rest:
+        ap.error(f"unrecognized arguments: {' '.join(rest)}")
+    from ferl_drake.control.policy import PolicyFileError
+    from ferl_drake.training.config import ConfigError
+    from ferl_drake.training.train import TrainError
+
+    try:
+        if args.command == "train":
+            _train(args)
+        elif args.command == "export":
+            from ferl_drake.training.export import export_checkpoint
+
+            pf = export_checkpoint(args.checkpoint, args.out)
+            print(f"wrote {args.out} ({pf.act_dim} actions, {pf.hidden} hidden, "
+                  f"{pf.meta.get('timesteps', '?')} steps)")
+    except (ConfigError, TrainError, PolicyFileError, ValueError) as e:
+        print(f"ferl {args.command}: {e}", file=sys.stderr)
+        return 2
     return 0
 
 

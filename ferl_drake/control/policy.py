@@ -41,7 +41,8 @@ class PolicyFile:
     meta: dict = dataclasses.field(default_factory=dict)
 
     def build_mlp(self) -> torch.nn.Sequential:
-        act = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}[self.activation]
+        act = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "silu": torch.nn.SiLU}[
+            self.activation]
         layers, width = [], self.obs_dim
         for h in self.hidden:
             layers += [torch.nn.Linear(width, h), act()]

@@ -1,0 +1,195 @@
+"""The typed training config: the paper's Table 1 in ML-Agents keys, loaded strictly from YAML."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+from pathlib import Path
+
+import yaml
+
+from ferl_drake.diagram import CASES
+
+
+class ConfigError(ValueError):
+    """A training config is malformed: unknown key, wrong type or impossible value."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Hyperparameters:
+    """Table 1 of the paper (ML-Agents names)."""
+
+    batch_size: int = 2048  # PPO minibatch
+    buffer_size: int = 20480  # transitions per update = n_steps * n_envs
+    learning_rate: float = 3.0e-4
+    learning_rate_schedule: str = "linear"  # "linear" (to 0 at max_steps) or "constant"
+    beta: float = 0.005  # entropy coefficient
+    epsilon: float = 0.2  # PPO clip range
+    lambd: float = 0.95  # GAE lambda
+    num_epoch: int = 3
+    gamma: float = 0.99  # ML-Agents: reward_signals.extrinsic.gamma
+
+
+@dataclasses.dataclass(frozen=True)
+class NetworkSettings:
+    normalize: bool = True  # running observation normalization (VecNormalize, no reward norm)
+    hidden_units: int = 512
+    num_layers: int = 3
+    activation: str = "silu"  # ML-Agents' hidden activation is Swish (= SiLU)
+    clip_obs: float = 5.0  # ML-Agents clamps normalized observations to ±5
+    # ML-Agents samples N(μ, σ=1), clips to ±3 and divides by 3: its env sees σ ≈ 1/3 at the
+    # start. SB3 clips N(μ, σ) to ±1 directly, so σ starts at 1/3 here for the same exploration.
+    init_action_std: float = 0.333
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvSettings:
+    init_noise: float = 0.01
+    max_episode_steps: int = 1000
+    contact_info: bool = False  # training needs no contact flags; they cost ~6 % per step
+
+
+@dataclasses.dataclass(frozen=True)
+class Runtime:
+    n_envs: int = 16
+    env_processes: int = 2  # processes stepping envs, this one included (1: all in-process)
+    torch_threads: int = 2  # for the PPO update; rollouts infer on 1 thread
+    checkpoint_interval: int = 409_600  # env steps between checkpoints (20 updates)
+    keep_checkpoints: int = 3
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    case: str = "ferl_varied"
+    max_steps: int = 8_000_000
+    seed: int = 0
+    hyperparameters: Hyperparameters = Hyperparameters()
+    network_settings: NetworkSettings = NetworkSettings()
+    env: EnvSettings = EnvSettings()
+    runtime: Runtime = Runtime()
+
+    def __post_init__(self):
+        h, r, n = self.hyperparameters, self.runtime, self.network_settings
+        checks = [
+            (self.case in CASES, f"case must be one of {sorted(CASES)}, got {self.case!r}"),
+            (self.max_steps > 0, f"max_steps must be positive, got {self.max_steps}"),
+            (h.buffer_size % r.n_envs == 0,
+             f"hyperparameters.buffer_size ({h.buffer_size}) must be a multiple of "
+             f"runtime.n_envs ({r.n_envs})"),
+            (0 < h.batch_size <= h.buffer_size,
+             f"hyperparameters.batch_size must be in 1..buffer_size, got {h.batch_size}"),
+            (h.learning_rate_schedule in ("linear", "constant"),
+             "hyperparameters.learning_rate_schedule must be 'linear' or 'constant'"),
+            (h.learning_rate > 0 and h.num_epoch > 0 and 0 < h.gamma <= 1 and 0 <= h.lambd <= 1
+             and h.epsilon > 0 and h.beta >= 0, "hyperparameters out of range"),
+            (n.activation in ("silu", "tanh", "relu"),
+             f"network_settings.activation must be silu/tanh/relu, got {n.activation!r}"),
+            (n.hidden_units > 0 and n.num_layers > 0, "network size must be positive"),
+            (n.init_action_std > 0, "network_settings.init_action_std must be positive"),
+            (r.n_envs >= 1 and 1 <= r.env_processes <= r.n_envs,
+             "runtime.env_processes must be in 1..n_envs"),
+            (r.checkpoint_interval > 0 and r.keep_checkpoints >= 1,
+             "runtime.checkpoint_interval and keep_checkpoints must be positive"),
+        ]
+        for ok, msg in checks:
+            if not ok:
+                raise ConfigError(msg)
+
+    @property
+    def n_steps(self) -> int:
+        """Steps per env per update (SB3's n_steps)."""
+        return self.hyperparameters.buffer_size // self.runtime.n_envs
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    def replace(self, **changes) -> "TrainConfig":
+        """A copy with dotted keys replaced, e.g. replace(**{"runtime.n_envs": 4})."""
+        d = self.to_dict()
+        for key, value in changes.items():
+            node = d
+            *parents, leaf = key.split(".")
+            for p in parents:
+                node = node[p]
+            if leaf not in node:
+                raise ConfigError(f"unknown config key {key!r}")
+            node[leaf] = value
+        return from_dict(d)
+
+
+def _coerce(value, typ, where: str):
+    if typ is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where} must be true or false, got {value!r}")
+        return value
+    if typ is int:
+        if isinstance(value, bool):
+            raise ConfigError(f"{where} must be an integer, got {value!r}")
+        if isinstance(value, str):
+            try:
+                value = float(value)
+            except ValueError:
+                raise ConfigError(f"{where} must be a number, got {value!r}") from None
+        if isinstance(value, float):
+            if not (math.isfinite(value) and value == int(value)):
+                raise ConfigError(f"{where} must be a whole number, got {value!r}")
+            value = int(value)
+        if not isinstance(value, int):
+            raise ConfigError(f"{where} must be an integer, got {value!r}")
+        return value
+    if typ is float:
+        if isinstance(value, bool):
+            raise ConfigError(f"{where} must be a number, got {value!r}")
+        try:
+            value = float(value)
+        except (TypeError, ValueError):
+            raise ConfigError(f"{where} must be a number, got {value!r}") from None
+        if not math.isfinite(value):
+            raise ConfigError(f"{where} must be finite, got {value!r}")
+        return value
+    if typ is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where} must be a string, got {value!r}")
+        return value
+    raise TypeError(typ)
+
+
+def _build(cls, data, prefix: str):
+    if not isinstance(data, dict):
+        raise ConfigError(f"{prefix or 'config'} must be a mapping, got {type(data).__name__}")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        where = f"{prefix}." if prefix else ""
+        raise ConfigError(f"unknown config key {where}{unknown[0]!r}; known keys here: "
+                          f"{sorted(fields)}")
+    kwargs = {}
+    for name, value in data.items():
+        typ = hints[name]
+        where = f"{prefix}.{name}" if prefix else name
+        if dataclasses.is_dataclass(typ):
+            kwargs[name] = _build(typ, value, where)
+        else:
+            kwargs[name] = _coerce(value, typ, where)
+    return cls(**kwargs)
+
+
+def from_dict(data: dict) -> TrainConfig:
+    return _build(TrainConfig, data, "")
+
+
+def load_config(path: str | Path) -> TrainConfig:
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"config file not found: {path}")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as e:
+        raise ConfigError(f"config file {path} is not valid YAML: {e}") from None
+    return from_dict(data or {})
+
+
+def save_config(config: TrainConfig, path: str | Path) -> None:
+    Path(path).write_text(yaml.safe_dump(config.to_dict(), sort_keys=False))
