@@ -1,0 +1,202 @@
+import json
+import os
+import pickle
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from ferl_drake.control.policy import NeuralPolicy, PolicyFile, PolicyFileError
+from ferl_drake.training.config import ConfigError, TrainConfig, from_dict, load_config
+from ferl_drake.training.export import export_checkpoint
+from ferl_drake.training.train import TrainError, latest_checkpoint, resume, train
+
+CONFIGS = Path(__file__).parents[1] / "configs"
+FERL = [sys.executable, "-m", "ferl_drake.cli"]
+
+
+def tiny(case="ferl_fixed", steps=512, **more):
+    """Table-1 structure at toy size: 4 envs in 2 processes, 2 updates of 256."""
+    changes = {
+        "case": case, "max_steps": steps, "runtime.n_envs": 4, "runtime.env_processes": 2,
+        "runtime.torch_threads": 1, "runtime.checkpoint_interval": 256,
+        "hyperparameters.buffer_size": 256, "hyperparameters.batch_size": 64,
+        "network_settings.hidden_units": 32, "network_settings.num_layers": 2,
+    }
+    changes.update(more)
+    return TrainConfig().replace(**changes)
+
+
+# -- config -----------------------------------------------------------------------------------
+@pytest.mark.parametrize("case", ["rl", "ferl_fixed", "ferl_varied"])
+def test_shipped_configs_are_table_1(case):
+    c = load_config(CONFIGS / f"{case}.yaml")
+    h, n = c.hyperparameters, c.network_settings
+    assert c.case == case and c.max_steps == 8_000_000
+    assert (h.batch_size, h.buffer_size, h.learning_rate, h.beta, h.epsilon, h.lambd,
+            h.num_epoch, h.gamma) == (2048, 20480, 3e-4, 0.005, 0.2, 0.95, 3, 0.99)
+    assert h.learning_rate_schedule == "linear"
+    assert (n.normalize, n.hidden_units, n.num_layers) == (True, 512, 3)
+    assert c.n_steps * c.runtime.n_envs == 20480
+
+
+def test_config_rejects_unknown_keys_and_bad_values(tmp_path):
+    with pytest.raises(ConfigError, match="unknown config key hyperparameters.'bacth_size'"):
+        from_dict({"hyperparameters": {"bacth_size": 64}})
+    with pytest.raises(ConfigError, match="unknown config key 'learning_rate'"):
+        from_dict({"learning_rate": 1e-3})
+    with pytest.raises(ConfigError, match="max_steps must be a whole number"):
+        from_dict({"max_steps": 1.5})
+    with pytest.raises(ConfigError, match="network_settings.normalize must be true or false"):
+        from_dict({"network_settings": {"normalize": "yes"}})
+    with pytest.raises(ConfigError, match="must be a multiple of runtime.n_envs"):
+        from_dict({"runtime": {"n_envs": 3}})
+    with pytest.raises(ConfigError, match="case must be one of"):
+        from_dict({"case": "hop"})
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("case: [unclosed")
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        load_config(bad)
+    assert from_dict({"max_steps": "8e6"}).max_steps == 8_000_000
+
+
+@pytest.mark.parametrize("args,match", [
+    (["--steps", "-5"], "positive whole number"),
+    (["--steps", "many"], "must be a number"),
+    (["--case", "hop"], "case must be one of"),
+    (["--set", "runtime.nope=1"], "unknown config key 'runtime.nope'"),
+])
+def test_cli_bad_input_is_one_line_and_nonzero(tmp_path, args, match):
+    out = tmp_path / "run"
+    r = subprocess.run(FERL + ["train", "--out", str(out), "--no-progress"] + args,
+                       capture_output=True, text=True)
+    assert r.returncode != 0
+    assert match in r.stderr
+    assert "Traceback" not in r.stderr
+    assert not out.exists()
+
+
+# -- training, checkpoints, resume ------------------------------------------------------------
+@pytest.mark.parametrize("case", ["rl", "ferl_fixed", "ferl_varied"])
+def test_short_run_checkpoints_and_resumes(tmp_path, case):
+    run = train(tiny(case, steps=512), tmp_path / "run", progress=False)
+    ckpt = latest_checkpoint(run)
+    assert json.loads((ckpt / "state.json").read_text())["timesteps"] == 512
+    rows = (run / "curves.csv").read_text().splitlines()
+    assert rows[0].startswith("timesteps,") and [r.split(",")[0] for r in rows[1:]] == \
+        ["256", "512"]
+    assert (run / "policy.pt").is_file() and (run / "run.json").is_file()
+    # Extend the run and resume: the step count continues from the checkpoint.
+    cfg = yaml.safe_load((run / "config.yaml").read_text())
+    cfg["max_steps"] = 768
+    (run / "config.yaml").write_text(yaml.safe_dump(cfg))
+    resume(run, progress=False)
+    assert json.loads((latest_checkpoint(run) / "state.json").read_text())["timesteps"] == 768
+    assert (run / "curves.csv").read_text().splitlines()[-1].split(",")[0] == "768"
+    assert PolicyFile.load(run / "policy.pt").meta["timesteps"] == 768
+
+
+def test_kill_and_resume_loses_at_most_one_checkpoint_interval(tmp_path):
+    run = tmp_path / "run"
+    cfg = tiny("ferl_fixed", steps=100_000)
+    cfg_path = tmp_path / "cfg.yaml"
+    cfg_path.write_text(yaml.safe_dump(cfg.to_dict()))
+    proc = subprocess.Popen(FERL + ["train", "--config", str(cfg_path), "--out", str(run),
+                                    "--no-progress"], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    pointer = run / "checkpoints" / "latest.json"
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        if pointer.exists() and json.loads(pointer.read_text())["timesteps"] >= 512:
+            break
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    ckpt = latest_checkpoint(run)  # intact despite the kill
+    saved = json.loads((ckpt / "state.json").read_text())
+    assert saved["timesteps"] >= 512
+    cfg_d = yaml.safe_load((run / "config.yaml").read_text())
+    cfg_d["max_steps"] = saved["timesteps"] + 256
+    (run / "config.yaml").write_text(yaml.safe_dump(cfg_d))
+    r = subprocess.run(FERL + ["train", "--resume", str(run), "--no-progress"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    after = json.loads((latest_checkpoint(run) / "state.json").read_text())
+    assert after["timesteps"] == saved["timesteps"] + 256
+    assert after["obs_rms_count"] > saved["obs_rms_count"]  # normalization statistics went on
+
+
+def test_existing_run_folder_is_never_overwritten(tmp_path):
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "keep.txt").write_text("mine")
+    with pytest.raises(TrainError, match="exists; resume it"):
+        train(tiny(), run, progress=False)
+    assert (run / "keep.txt").read_text() == "mine"
+    with pytest.raises(TrainError, match="not a run folder"):
+        resume(run, progress=False)
+    (run / "config.yaml").write_text(yaml.safe_dump(tiny().to_dict()))
+    with pytest.raises(TrainError, match="no checkpoint to resume from"):
+        resume(run, progress=False)
+
+
+def test_same_seed_gives_the_same_first_update(tmp_path):
+    a = train(tiny(steps=256), tmp_path / "a", progress=False)
+    b = train(tiny(steps=256), tmp_path / "b", progress=False)
+    c = train(tiny(steps=256, seed=1), tmp_path / "c", progress=False)
+    pa, pb, pc = (PolicyFile.load(r / "policy.pt") for r in (a, b, c))
+    for k in pa.state_dict:
+        np.testing.assert_array_equal(pa.state_dict[k], pb.state_dict[k])
+    assert not np.array_equal(pa.state_dict["0.weight"], pc.state_dict["0.weight"])
+
+
+# -- export -----------------------------------------------------------------------------------
+def test_export_round_trip_matches_sb3_in_the_drake_diagram(tmp_path):
+    from pydrake.systems.analysis import Simulator
+    from stable_baselines3 import PPO
+
+    from ferl_drake.diagram import build_diagram
+    from ferl_drake.model import standing_positions
+    from ferl_drake.control.feedforward import FeedforwardParams, feedforward_angles
+
+    run = train(tiny("ferl_varied", steps=256), tmp_path / "run", progress=False)
+    ckpt = latest_checkpoint(run)
+    pf = export_checkpoint(ckpt, tmp_path / "p.pt")
+    model = PPO.load(ckpt / "model.zip", device="cpu")
+    with open(ckpt / "vecnormalize.pkl", "rb") as f:
+        norm = pickle.load(f)
+
+    fd = build_diagram("ferl_varied", feedback=tmp_path / "p.pt")
+    ctx = fd.diagram.CreateDefaultContext()
+    fd.plant.SetPositions(fd.plant.GetMyMutableContextFromRoot(ctx), standing_positions(
+        fd.plant, fd.scene_graph, feedforward_angles(1, 0, 0.4, FeedforwardParams())))
+    sim = Simulator(fd.diagram, ctx)
+    sim.Initialize()
+    policy_ctx = fd.feedback.GetMyContextFromRoot(ctx)
+    worst = 0.0
+    for k in range(1, 60):
+        obs = fd.feedback.observation(policy_ctx)
+        drake_action = fd.feedback.get_output_port().Eval(policy_ctx)
+        sb3_action, _ = model.predict(norm.normalize_obs(obs[None]), deterministic=True)
+        worst = max(worst, np.abs(np.clip(sb3_action[0], -1, 1) - drake_action).max())
+        sim.AdvanceTo(k * 0.01)
+    assert worst < 1e-5
+
+
+def test_export_errors_name_the_problem(tmp_path):
+    with pytest.raises(PolicyFileError, match="checkpoint not found"):
+        export_checkpoint(tmp_path / "nothing", tmp_path / "p.pt")
+    ck = tmp_path / "ck"
+    ck.mkdir()
+    (ck / "model.zip").write_bytes(b"garbage")
+    with pytest.raises(PolicyFileError, match="no normalization statistics"):
+        export_checkpoint(ck, tmp_path / "p.pt")
+    (ck / "vecnormalize.pkl").write_bytes(b"garbage")
+    with pytest.raises(PolicyFileError, match="not a readable PPO model"):
+        export_checkpoint(ck, tmp_path / "p.pt")
+    assert not (tmp_path / "p.pt").exists()
