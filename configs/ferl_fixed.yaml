@@ -29,3 +29,4 @@ runtime:
   torch_threads: 2
   checkpoint_interval: 409600
   keep_checkpoints: 3
+  keep_every: 2457600  # never prune these (the ~2.4 M milestone)

@@ -1,4 +1,4 @@
-"""The `ferl` command line: demo, train (new or --resume), export."""
+"""The `ferl` command line: demo, train (new or --resume), export, evaluate."""
 
 from __future__ import annotations
 
@@ -35,6 +35,7 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config key, e.g. runtime.n_envs=8 (repeatable)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
+    sub.add_parser("evaluate", help="deterministic episodes of a policy file", add_help=False)
     e = sub.add_parser("export", help="SB3 checkpoint → Drake policy file")
     e.add_argument("checkpoint", help="a checkpoint folder or its model.zip")
     e.add_argument("out", help="policy file to write (.pt)")
@@ -81,6 +82,16 @@ def main(argv=None) -> int:
         from ferl_drake import demo
 
         demo.main(rest)
+        return 0
+    if args.command == "evaluate":
+        from ferl_drake.control.policy import PolicyFileError
+        from ferl_drake.training import evaluate
+
+        try:
+            evaluate.main(rest)
+        except PolicyFileError as e:
+            print(f"ferl evaluate: {e}", file=sys.stderr)
+            return 2
         return 0
     if rest:
         ap.error(f"unrecognized arguments: {' '.join(rest)}")

@@ -1,4 +1,5 @@
-"""`make demo`: the feedforward alone, hung in the air and on the ground (paper Sec. 2.2)."""
+"""`make demo`: the feedforward alone, hung and on the ground (paper Sec. 2.2), then the shipped
+FERL-varied policy walking for 10 s in the Drake diagram, with a 3D replay."""
 
 from __future__ import annotations
 
@@ -20,6 +21,7 @@ from ferl_drake.diagram import build_diagram, hold_still_feedback  # noqa: E402
 from ferl_drake.model import FOOT_BODIES, standing_positions  # noqa: E402
 
 HANG_HEIGHT = 1.5  # m, torso welded here: the soles hang ~0.55 m above the ground
+POLICY = Path(__file__).resolve().parent.parent / "models" / "policies" / "ferl_varied_8M.pt"
 
 
 def feedforward_only_run(hang: bool, seconds: float) -> dict:
@@ -82,10 +84,47 @@ def plot(hung: dict, ground: dict, path: Path) -> None:
     os.replace(tmp, path)
 
 
+def plot_policy(trace: dict, path: Path, title: str) -> None:
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
+    ax1.plot(trace["t"], trace["vx"], color="tab:blue", lw=1)
+    steady = trace["t"] > 2.0
+    if steady.any():
+        mean = trace["vx"][steady].mean()
+        ax1.axhline(mean, color="k", ls="--", lw=1, label=f"mean after 2 s: {mean:.2f} m/s")
+        ax1.legend(loc="lower right", fontsize=8)
+    ax1.set_ylabel("forward velocity (m/s)")
+    ax1.set_title(title)
+    ax2.plot(trace["t"], trace["t_step"] * 1000, color="tab:purple", lw=1)
+    ax2.set_ylabel("T_step (ms)")
+    ax2.set_xlabel("time (s)")
+    if trace["fell_at"] is not None:
+        for ax in (ax1, ax2):
+            ax.axvline(trace["fell_at"], color="tab:red", lw=1)
+    fig.tight_layout()
+    tmp = path.with_suffix(".tmp.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    os.replace(tmp, path)
+
+
+def policy_demo(out: Path, policy: Path, seconds: float) -> dict:
+    from ferl_drake.rollout import simulate
+
+    trace = simulate("ferl_varied", policy, seconds, replay_html=out / "ferl_varied_replay.html")
+    plot_policy(trace, out / "ferl_varied_velocity.png",
+                f"FERL varied period, shipped policy ({policy.name}) in the Drake diagram")
+    steady = trace["t"] > 2.0
+    return {"policy": str(policy), "seconds": seconds, "fell_at_s": trace["fell_at"],
+            "mean_vx_after_2s": float(trace["vx"][steady].mean()),
+            "mean_t_step_ms": float(trace["t_step"][steady].mean() * 1000)}
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", default="runs/demo", help="output folder")
     ap.add_argument("--seconds", type=float, default=3.0)
+    ap.add_argument("--policy", type=Path, default=POLICY, help="FERL-varied policy file")
+    ap.add_argument("--policy-seconds", type=float, default=10.0)
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -99,12 +138,22 @@ def main(argv=None) -> dict:
         "ground_start_height_m": ground["z0"],
         "ground_fall_time_s": float(fell[0]) if len(fell) else None,
     }
-    (out / "feedforward_only.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(f"hung: feet lift {summary['hung_left_lift_m']:.3f} m (left) and "
           f"{summary['hung_right_lift_m']:.3f} m (right), alternately")
     print(f"ground: starts at {summary['ground_start_height_m']:.3f} m, falls 0.4 m at "
           f"{summary['ground_fall_time_s']} s")
-    print(f"wrote {out / 'feedforward_only.png'}")
+    print(f"wrote {out / 'feedforward_only.png'}", flush=True)
+    if args.policy.is_file():
+        summary["policy"] = policy_demo(out, args.policy, args.policy_seconds)
+        p = summary["policy"]
+        fell_at = "did not fall" if p["fell_at_s"] is None else f"fell at {p['fell_at_s']:.2f} s"
+        print(f"policy: {p['mean_vx_after_2s']:.2f} m/s after 2 s, T_step "
+              f"{p['mean_t_step_ms']:.0f} ms, {fell_at}; wrote "
+              f"{out / 'ferl_varied_velocity.png'} and {out / 'ferl_varied_replay.html'}",
+              flush=True)
+    else:
+        print(f"no policy at {args.policy}: skipped the closed-loop part")
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
 
 

@@ -7,7 +7,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
-from pydrake.geometry import AddContactMaterial, HalfSpace, ProximityProperties, Sphere
+from pydrake.geometry import AddContactMaterial, Box, HalfSpace, ProximityProperties, Sphere
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import (
@@ -109,9 +109,10 @@ def add_ranger_max(
     plant.RegisterCollisionGeometry(
         plant.world_body(), RigidTransform(), HalfSpace(), "ground", ground
     )
+    # A thin box rather than the half space: Meshcat does not draw half spaces.
     plant.RegisterVisualGeometry(
-        plant.world_body(), RigidTransform(), HalfSpace(), "ground_visual",
-        np.array([0.85, 0.85, 0.8, 1.0])
+        plant.world_body(), RigidTransform([0.0, 0.0, -0.05]), Box(60.0, 60.0, 0.1),
+        "ground_visual", np.array([0.85, 0.85, 0.8, 1.0])
     )
     if weld_base_height is not None:
         plant.WeldFrames(

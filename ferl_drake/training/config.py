@@ -57,6 +57,7 @@ class Runtime:
     torch_threads: int = 2  # for the PPO update; rollouts infer on 1 thread
     checkpoint_interval: int = 409_600  # env steps between checkpoints (20 updates)
     keep_checkpoints: int = 3
+    keep_every: int = 2_457_600  # checkpoints at multiples of this are never pruned (~2.4 M)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,7 +90,7 @@ class TrainConfig:
             (n.init_action_std > 0, "network_settings.init_action_std must be positive"),
             (r.n_envs >= 1 and 1 <= r.env_processes <= r.n_envs,
              "runtime.env_processes must be in 1..n_envs"),
-            (r.checkpoint_interval > 0 and r.keep_checkpoints >= 1,
+            (r.checkpoint_interval > 0 and r.keep_checkpoints >= 1 and r.keep_every >= 0,
              "runtime.checkpoint_interval and keep_checkpoints must be positive"),
         ]
         for ok, msg in checks:

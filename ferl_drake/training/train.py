@@ -112,7 +112,8 @@ def _write_json(path: Path, data: dict) -> None:
     os.replace(tmp, path)
 
 
-def save_checkpoint(run: Path, model: PPO, venv: VecNormalize, keep: int) -> Path:
+def save_checkpoint(run: Path, model: PPO, venv: VecNormalize, keep: int,
+                    keep_every: int = 0) -> Path:
     """checkpoints/step_N/{model.zip, vecnormalize.pkl, state.json}, then latest.json.
 
     The folder is filled under a temporary name and renamed whole, and latest.json is
@@ -132,6 +133,8 @@ def save_checkpoint(run: Path, model: PPO, venv: VecNormalize, keep: int) -> Pat
     os.replace(tmp, final)
     _write_json(ckpts / "latest.json", {"dir": final.name, "timesteps": step})
     for old in sorted(ckpts.glob("step_*"))[:-keep]:
+        if keep_every and int(old.name.split("_")[1]) % keep_every == 0:
+            continue  # a milestone (e.g. the paper's ~2.4 M policies)
         shutil.rmtree(old, ignore_errors=True)
     return final
 
@@ -179,7 +182,7 @@ class TrainingCallback(BaseCallback):
         torch.set_num_threads(1)
         if self.num_timesteps >= self.next_checkpoint:
             save_checkpoint(self.run, self.model, self.model.get_env(),
-                            self.config.runtime.keep_checkpoints)
+                            self.config.runtime.keep_checkpoints, self.config.runtime.keep_every)
             interval = self.config.runtime.checkpoint_interval
             self.next_checkpoint = (self.num_timesteps // interval + 1) * interval
 
@@ -280,7 +283,8 @@ def _learn(run, config, model, venv, progress):
         if remaining > 0:
             model.learn(total_timesteps=remaining, reset_num_timesteps=False,
                         callback=TrainingCallback(run, config, progress))
-        save_checkpoint(run, model, venv, config.runtime.keep_checkpoints)
+        save_checkpoint(run, model, venv, config.runtime.keep_checkpoints,
+                        config.runtime.keep_every)
         from ferl_drake.training.export import export_checkpoint
 
         export_checkpoint(latest_checkpoint(run), run / "policy.pt")
