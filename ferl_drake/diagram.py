@@ -112,7 +112,8 @@ def build_diagram(
     a policy file / PolicyFile (a NeuralPolicy system), or any system with an ``action``
     output (or a single output) and optional inputs ``observation`` (the paper's 28),
     ``plant_state`` and ``phase``, connected when present (a user's own controller).
-    The diagram always exports the ``observation`` (28) and ``base_height`` (1) outputs.
+    The diagram always exports the ``observation`` (28) and ``base_height`` (1) outputs and the
+    plant's ``applied_spatial_force`` input (pushes; left without a value it applies nothing).
     `hang_height` welds the torso at that height (the paper's robot hung in the air).
     The feedforward ticks every `control_period` (the paper's 0.01 s); a NeuralPolicy acts
     at every plant step, so it matches the env exactly when the plant step equals it (default).
@@ -174,6 +175,8 @@ def build_diagram(
     builder.Connect(obs.get_output_port(), obs_split.get_input_port())
     builder.ExportOutput(obs_split.get_output_port(0), "observation")
     builder.ExportOutput(obs_split.get_output_port(1), "base_height")
+    # Pushes and other disturbances (ExternallyAppliedSpatialForce list); no value = no force.
+    builder.ExportInput(plant.get_applied_spatial_force_input_port(), "applied_spatial_force")
 
     if isinstance(feedback, (str, Path)):
         feedback = PolicyFile.load(feedback)

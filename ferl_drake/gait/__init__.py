@@ -1,0 +1,1 @@
+"""Gait analysis: rollout records, gait metrics and classes, limit cycles, push robustness."""

@@ -1,0 +1,187 @@
+"""Gait metrics from a foot-contact sequence, and a walk/run/skip/hop/stand/fall classifier.
+
+Thresholds (docs/gait.md justifies them against human gait data):
+
+- walk: the legs alternate (phase offset near 1/2) and each foot is down at least half the
+  stride (duty factor ≥ 0.5, so there are double-support phases). Human walking has a duty
+  factor of ~0.6 and running ~0.3–0.4 (Alexander 1989); the walk–run transition is at
+  ~2 m/s, a Froude number of ~0.5 (Alexander 1989; Thorstensson & Roberthson 1987).
+- run: the legs alternate and the duty factor is < 0.5 with flight phases.
+- skip: the legs alternate asymmetrically (phase offset between 0.2 and 0.4 or 0.6 and 0.8),
+  or one foot lands twice in a row often (alternation index < 0.75).
+- hop: the feet move together (phase offset within 0.2 of 0 or 1: in phase, or one foot
+  always just ahead of the other).
+- stand: fewer than 0.5 touchdowns per second per foot and speed < 0.2 m/s.
+- fall: the record fell (torso 0.4 m below its start).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+G = 9.81
+WALK_DUTY = 0.5
+ALTERNATION_MIN = 0.75
+SYMMETRIC_BAND = 0.1  # |offset − 0.5| below this: symmetric alternation
+HOP_BAND = 0.2  # offset within this of 0 or 1: the feet move together
+STAND_RATE = 0.5  # touchdowns per second per foot
+STAND_SPEED = 0.2  # m/s
+SYNC_WINDOW = 0.03  # s: touchdowns of both feet closer than this count as one event
+
+
+@dataclasses.dataclass
+class GaitMetrics:
+    duration: float
+    speed: float  # mean forward velocity (m/s)
+    duty_factor: tuple[float, float]  # fraction of time each foot is in contact
+    stance_time: tuple[float, float]  # mean complete stance (s)
+    swing_time: tuple[float, float]  # mean complete swing (s)
+    double_support: float  # fraction of time both feet are down
+    flight: float  # fraction of time neither foot is down
+    touchdown_rate: tuple[float, float]  # touchdowns per second
+    phase_offset: float  # right touchdown after left, as a fraction of the left stride
+    alternation: float  # fraction of touchdown events from the other foot than the last
+    stride_time: float  # s, left touchdown to left touchdown
+    step_length: float  # m, forward distance between consecutive touchdowns of opposite feet
+    cadence: float  # steps (touchdowns of either foot) per minute
+    froude: float  # speed² / (g · leg length)
+    fell: bool
+    gait: str = ""
+    reason: str = ""
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def _runs(x: np.ndarray, value: bool, dt: float) -> list[float]:
+    """Durations of the complete runs of `value` (runs touching either end are dropped)."""
+    x = x.astype(bool)
+    edges = np.flatnonzero(np.diff(x.astype(int))) + 1
+    bounds = np.r_[0, edges, len(x)]
+    out = []
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        if x[a] == value and a > 0 and b < len(x):
+            out.append((b - a) * dt)
+    return out
+
+
+def touchdowns(contact: np.ndarray) -> list[np.ndarray]:
+    """Sample indices where each foot goes from air to contact."""
+    c = contact.astype(int)
+    return [np.flatnonzero(np.diff(c[:, f]) == 1) + 1 for f in (0, 1)]
+
+
+def _events(td: list[np.ndarray], dt: float) -> list[tuple[float, int]]:
+    """Touchdown events in time order; near-simultaneous touchdowns of both feet → foot 2."""
+    ev = sorted([(i * dt, 0) for i in td[0]] + [(i * dt, 1) for i in td[1]])
+    merged = []
+    for t, f in ev:
+        if merged and merged[-1][1] != f and merged[-1][1] != 2 and t - merged[-1][0] < \
+                SYNC_WINDOW:
+            merged[-1] = (merged[-1][0], 2)
+        else:
+            merged.append((t, f))
+    return merged
+
+
+def phase_offset(td: list[np.ndarray], dt: float) -> tuple[float, float]:
+    """(circular mean of (t_R − t_L)/T_stride over left strides, mean left stride time)."""
+    left, right = td[0] * dt, td[1] * dt
+    if len(left) < 2 or len(right) < 1:
+        return float("nan"), float("nan")
+    angles, strides = [], []
+    for a, b in zip(left[:-1], left[1:]):
+        T = b - a
+        after = right[(right >= a - SYNC_WINDOW) & (right < b - SYNC_WINDOW)]
+        if len(after):
+            angles.append(2 * math.pi * ((after[0] - a) / T))
+        strides.append(T)
+    if not angles:
+        return float("nan"), float(np.mean(strides))
+    mean = math.atan2(np.mean(np.sin(angles)), np.mean(np.cos(angles)))
+    return (mean / (2 * math.pi)) % 1.0, float(np.mean(strides))
+
+
+def gait_metrics(contact: np.ndarray, dt: float, vx: np.ndarray | None = None,
+                 foot_x: np.ndarray | None = None, leg_length: float = 0.96,
+                 fell: bool = False) -> GaitMetrics:
+    """Metrics of a (N, 2) boolean contact sequence sampled every `dt`; `vx` (N,) and
+    `foot_x` (N, 2) give speed and step length when known."""
+    contact = np.asarray(contact, dtype=bool)
+    if contact.ndim != 2 or contact.shape[1] != 2:
+        raise ValueError(f"contact must have shape (N, 2), got {contact.shape}")
+    n = len(contact)
+    duration = n * dt
+    td = touchdowns(contact)
+    events = _events(td, dt)
+    singles = [f for _, f in events]
+    pairs = list(zip(singles, singles[1:]))
+    alternation = (float(np.mean([a != b and a != 2 and b != 2 for a, b in pairs]))
+                   if pairs else float("nan"))
+    offset, stride = phase_offset(td, dt)
+    speed = float(np.mean(vx)) if vx is not None and len(vx) else float("nan")
+    step_length = float("nan")
+    if foot_x is not None and len(events) > 1:
+        lengths = []
+        for (t0, f0), (t1, f1) in zip(events, events[1:]):
+            if f0 != f1 and f0 != 2 and f1 != 2:
+                i1 = int(round(t1 / dt))
+                lengths.append(foot_x[i1, f1] - foot_x[int(round(t0 / dt)), f0])
+        if lengths:
+            step_length = float(np.mean(lengths))
+    stance = tuple(float(np.mean(r)) if (r := _runs(contact[:, f], True, dt)) else float("nan")
+                   for f in (0, 1))
+    swing = tuple(float(np.mean(r)) if (r := _runs(contact[:, f], False, dt)) else float("nan")
+                  for f in (0, 1))
+    m = GaitMetrics(
+        duration=duration, speed=speed,
+        duty_factor=tuple(float(x) for x in contact.mean(axis=0)),
+        stance_time=stance, swing_time=swing,
+        double_support=float(np.mean(contact[:, 0] & contact[:, 1])),
+        flight=float(np.mean(~contact[:, 0] & ~contact[:, 1])),
+        touchdown_rate=tuple(len(x) / duration for x in td),
+        phase_offset=offset, alternation=alternation, stride_time=stride,
+        step_length=step_length,
+        cadence=60.0 * sum(len(x) for x in td) / duration,
+        froude=speed ** 2 / (G * leg_length) if math.isfinite(speed) else float("nan"),
+        fell=bool(fell),
+    )
+    m.gait, m.reason = classify(m)
+    return m
+
+
+def classify(m: GaitMetrics) -> tuple[str, str]:
+    """(gait, why) from the metrics; see the module docstring for the thresholds."""
+    if m.fell:
+        return "fall", "the torso dropped 0.4 m below its start"
+    rate = min(m.touchdown_rate)
+    if rate < STAND_RATE and not (abs(m.speed) >= STAND_SPEED):
+        return "stand", f"{rate:.2f} touchdowns/s per foot and speed {m.speed:.2f} m/s"
+    if rate < STAND_RATE or not math.isfinite(m.phase_offset):
+        return "hop", "one foot hardly steps: no leg alternation"
+    off = m.phase_offset
+    if min(off, 1 - off) < HOP_BAND:
+        return "hop", f"feet move together (phase offset {off:.2f})"
+    symmetric = abs(off - 0.5) < SYMMETRIC_BAND
+    if not symmetric or m.alternation < ALTERNATION_MIN:
+        return "skip", (f"asymmetric alternation (phase offset {off:.2f}, alternation "
+                        f"{m.alternation:.2f})")
+    duty = float(np.mean(m.duty_factor))
+    if duty >= WALK_DUTY:
+        return "walk", f"alternating, duty factor {duty:.2f} ≥ 0.5, double support " \
+                       f"{m.double_support:.2f}"
+    return "run", f"alternating, duty factor {duty:.2f} < 0.5, flight {m.flight:.2f}"
+
+
+def rollout_metrics(rollout, skip: float = 1.0) -> GaitMetrics:
+    """Metrics of a Rollout after its first `skip` seconds (the start transient)."""
+    w = rollout.window(skip, rollout.fell_at if rollout.fell else None)
+    if len(w.t) < 10:
+        m = gait_metrics(rollout.contact, rollout.dt, rollout.vx,
+                         rollout.foot_position[:, :, 0], rollout.leg_length, rollout.fell)
+        return m
+    return gait_metrics(w.contact, w.dt, w.vx, w.foot_position[:, :, 0], w.leg_length,
+                        rollout.fell)

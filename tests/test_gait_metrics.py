@@ -1,0 +1,95 @@
+import numpy as np
+import pytest
+
+from ferl_drake.gait.metrics import gait_metrics, rollout_metrics
+
+DT = 0.01
+
+
+def sequence(period, left_on, right_on, right_shift, seconds=6.0, jitter_right=None):
+    """Contact pattern: each foot down for a fraction of `period`; the right shifted."""
+    t = np.arange(0, seconds, DT)
+    phase_l = (t % period) / period
+    phase_r = ((t - right_shift * period) % period) / period
+    return np.stack([phase_l < left_on, phase_r < right_on], axis=1)
+
+
+def test_walk_alternates_with_double_support():
+    c = sequence(1.0, 0.62, 0.62, 0.5)
+    m = gait_metrics(c, DT, vx=np.full(len(c), 1.2))
+    assert m.gait == "walk", m.reason
+    assert m.duty_factor == pytest.approx((0.62, 0.62), abs=0.01)
+    assert m.double_support == pytest.approx(0.24, abs=0.02)
+    assert m.flight == 0.0
+    assert m.phase_offset == pytest.approx(0.5, abs=0.02)
+    assert m.alternation == 1.0
+    assert m.stride_time == pytest.approx(1.0, abs=0.02)
+    assert m.cadence == pytest.approx(120, abs=12)
+    assert m.stance_time[0] == pytest.approx(0.62, abs=0.011)
+    assert m.swing_time[0] == pytest.approx(0.38, abs=0.011)
+    assert m.froude == pytest.approx(1.2 ** 2 / (9.81 * 0.96))
+
+
+def test_run_alternates_with_flight():
+    c = sequence(0.7, 0.35, 0.35, 0.5)
+    m = gait_metrics(c, DT, vx=np.full(len(c), 3.5))
+    assert m.gait == "run", m.reason
+    assert m.flight == pytest.approx(0.3, abs=0.03)
+    assert m.double_support == 0.0
+
+
+def test_skip_is_asymmetric_alternation():
+    c = sequence(0.8, 0.4, 0.4, 0.3)
+    m = gait_metrics(c, DT, vx=np.full(len(c), 2.5))
+    assert m.gait == "skip", m.reason
+    assert m.phase_offset == pytest.approx(0.3, abs=0.02)
+
+
+def test_hop_moves_the_feet_together():
+    together = sequence(0.5, 0.4, 0.4, 0.0)
+    m = gait_metrics(together, DT, vx=np.full(len(together), 3.0))
+    assert m.gait == "hop", m.reason
+    lead = sequence(0.5, 0.4, 0.4, 0.08)  # the left foot always just ahead
+    assert gait_metrics(lead, DT, vx=np.full(len(lead), 3.0)).gait == "hop"
+
+
+def test_stand_and_fall():
+    both = np.ones((300, 2), bool)
+    assert gait_metrics(both, DT, vx=np.zeros(300)).gait == "stand"
+    m = gait_metrics(sequence(1.0, 0.6, 0.6, 0.5), DT, vx=np.ones(600), fell=True)
+    assert m.gait == "fall"
+
+
+def test_step_length_from_foot_positions():
+    c = sequence(1.0, 0.6, 0.6, 0.5)
+    t = np.arange(len(c)) * DT
+    foot_x = np.stack([t * 1.0, t * 1.0], axis=1)  # both feet advance 1 m/s on average
+    m = gait_metrics(c, DT, vx=np.ones(len(c)), foot_x=foot_x)
+    assert m.step_length == pytest.approx(0.5, abs=0.02)
+
+
+def test_bad_shape_is_rejected():
+    with pytest.raises(ValueError, match=r"shape \(N, 2\)"):
+        gait_metrics(np.ones((10, 3)), DT)
+
+
+def test_hung_feedforward_alternates():
+    """Hung in the air the feet never touch; the feedforward's own lift pattern (a foot counts
+    as 'down' when its ankle is near its lowest) alternates symmetrically."""
+    from ferl_drake.demo import feedforward_only_run
+
+    hung = feedforward_only_run(hang=True, seconds=4.0)
+    down = np.stack([hung[f] - hung[f].min() < 0.01 for f in ("left_foot", "right_foot")], 1)
+    m = gait_metrics(down[100:], DT, vx=np.ones(len(down) - 100))
+    assert m.alternation == 1.0
+    assert m.phase_offset == pytest.approx(0.5, abs=0.05)
+    assert m.gait == "walk", m.reason
+
+
+def test_feedforward_alone_on_the_ground_is_a_fall():
+    from ferl_drake.diagram import hold_still_feedback
+    from ferl_drake.gait.record import record
+
+    r = record(case="ferl_fixed", feedback=hold_still_feedback(), seconds=2.5)
+    assert r.fell and 1.0 < r.fell_at < 2.5
+    assert rollout_metrics(r).gait == "fall"

@@ -1,0 +1,66 @@
+import math
+
+import numpy as np
+import pytest
+
+from ferl_drake.gait.limit_cycle import (
+    FerlReturnMap,
+    LimitCycle,
+    NoCrossing,
+    find_limit_cycle,
+    rimless_wheel_answer,
+    rimless_wheel_map,
+)
+
+
+@pytest.mark.parametrize("slope,spokes", [(0.08, 8), (0.12, 10)])
+def test_rimless_wheel_fixed_point_and_floquet_multiplier(slope, spokes):
+    P = rimless_wheel_map(slope=slope, spokes=spokes)
+    omega, multiplier = rimless_wheel_answer(slope=slope, spokes=spokes)
+    lc = find_limit_cycle(P, [omega * 1.4], fd_steps=(1e-2, 1e-3, 1e-4), fd_step=1e-3)
+    assert lc.found and lc.stable, lc.reason
+    assert lc.fixed_point[0] == pytest.approx(omega, rel=1e-5)
+    assert abs(lc.multipliers[0]) == pytest.approx(multiplier, abs=1e-4)  # cos²(2α)
+    for h, m in lc.step_study.items():  # insensitive to the finite-difference step
+        assert abs(m[0]) == pytest.approx(multiplier, abs=1e-3), h
+    assert lc.periodicity_error < 1e-5
+
+
+def test_map_without_a_fixed_point_reports_no_convergence():
+    # x -> x + 1 has no fixed point.
+    lc = find_limit_cycle(lambda x: (x + 1.0, 1.0), [0.0], iterations=5, newton_steps=2)
+    assert not lc.found and "did not converge" in lc.reason
+
+
+def test_linear_map_multipliers():
+    A = np.array([[0.5, 0.2], [0.0, -0.3]])
+    lc = find_limit_cycle(lambda x: (A @ x + np.array([1.0, 2.0]) - A @ [1.0, 2.0], 1.0),
+                          [3.0, -1.0])
+    assert lc.found
+    np.testing.assert_allclose(lc.fixed_point, [1.0, 2.0], atol=1e-6)
+    np.testing.assert_allclose(sorted(np.abs(lc.multipliers)), [0.3, 0.5], atol=1e-6)
+
+
+def test_section_crossings_of_a_known_periodic_signal():
+    """A signal with period 0.73 s: its upward zero crossings (the section) are 0.73 s apart
+    and the return map of its phase is the identity."""
+    t = np.arange(0, 10, 0.001)
+    y = np.sin(2 * math.pi * t / 0.73)
+    up = np.flatnonzero((y[:-1] < 0) & (y[1:] >= 0)) + 1
+    periods = np.diff(t[up])
+    assert periods == pytest.approx(np.full(len(periods), 0.73), abs=2e-3)
+
+
+def test_feedforward_alone_has_no_limit_cycle():
+    from ferl_drake.diagram import build_diagram, hold_still_feedback
+    from ferl_drake.gait.record import record
+
+    fd = build_diagram("ferl_fixed", feedback=hold_still_feedback())
+    P = FerlReturnMap(fd)
+    x0, _ = P.section_state_from_record(record(fd, seconds=1.2), after=0.5)
+    with pytest.raises(NoCrossing, match="fell"):
+        P(x0)
+    lc = find_limit_cycle(P, x0, iterations=2)
+    assert isinstance(lc, LimitCycle) and not lc.found
+    assert "no section crossing" in lc.reason and "fell" in lc.reason
+    assert math.isnan(lc.max_multiplier)
