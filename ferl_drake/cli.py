@@ -36,6 +36,13 @@ def _parser() -> argparse.ArgumentParser:
                    help="override a config key, e.g. runtime.n_envs=8 (repeatable)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     sub.add_parser("evaluate", help="deterministic episodes of a policy file", add_help=False)
+    a = sub.add_parser("analyze", help="gait, limit cycle, pushes, figures, report.html")
+    a.add_argument("policy", help="policy file (.pt)")
+    a.add_argument("--out", required=True, help="output folder")
+    a.add_argument("--seconds", type=float, default=10.0)
+    a.add_argument("--run", help="the policy's run folder: adds its reward curve")
+    a.add_argument("--no-push", action="store_true", help="skip the push study")
+    a.add_argument("--no-limit-cycle", action="store_true", help="skip the return map")
     e = sub.add_parser("export", help="SB3 checkpoint → Drake policy file")
     e.add_argument("checkpoint", help="a checkpoint folder or its model.zip")
     e.add_argument("out", help="policy file to write (.pt)")
@@ -102,13 +109,22 @@ def main(argv=None) -> int:
     try:
         if args.command == "train":
             _train(args)
+        elif args.command == "analyze":
+            from ferl_drake.gait.report import analyze
+
+            s = analyze(args.policy, args.out, seconds=args.seconds, run=args.run,
+                        push=not args.no_push, limit_cycle=not args.no_limit_cycle)
+            g, lc = s["gait"], s["limit_cycle"]
+            print(f"gait: {g['gait']} ({g['reason']}); speed {g['speed']:.2f} m/s; limit "
+                  f"cycle: {'max |λ| = %.2f' % lc['max_multiplier'] if lc['found'] else lc['reason']}"
+                  f"; wrote {args.out}/report.html")
         elif args.command == "export":
             from ferl_drake.training.export import export_checkpoint
 
             pf = export_checkpoint(args.checkpoint, args.out)
             print(f"wrote {args.out} ({pf.act_dim} actions, {pf.hidden} hidden, "
                   f"{pf.meta.get('timesteps', '?')} steps)")
-    except (ConfigError, TrainError, PolicyFileError, ValueError) as e:
+    except (ConfigError, TrainError, PolicyFileError, ValueError, OSError) as e:
         print(f"ferl {args.command}: {e}", file=sys.stderr)
         return 2
     return 0

@@ -224,10 +224,15 @@ class FerlReturnMap:
 
     def section_state_from_record(self, rollout, after: float = 2.0):
         """The first section crossing after `after` seconds of a Rollout of the same diagram."""
+        self.start_height = rollout.start_height  # falls are judged against the start
         enter = np.flatnonzero((rollout.k_p[1:] == 0) & (rollout.k_p[:-1] == 3)) + 1
         enter = enter[rollout.t[enter] >= after]
+        if rollout.fell:
+            enter = enter[rollout.t[enter] < rollout.fell_at]
         if not len(enter):
-            raise NoCrossing(f"the rollout never entered left lift after {after} s")
+            raise NoCrossing(f"the rollout never entered left lift after {after} s"
+                             + (f" before it fell at {rollout.fell_at:.2f} s"
+                                if rollout.fell else ""))
         i = enter[0]
         q = np.zeros(self.fd.plant.num_positions())
         q[:7] = rollout.base_pose[i]

@@ -1,0 +1,257 @@
+"""`ferl analyze`: a policy's rollout, gait class, limit cycle, pushes, figures and report.html."""
+
+from __future__ import annotations
+
+import csv
+import html
+import json
+import math
+import os
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from ferl_drake.diagram import build_diagram  # noqa: E402
+from ferl_drake.gait.limit_cycle import FerlReturnMap, LimitCycle, NoCrossing, \
+    find_limit_cycle  # noqa: E402
+from ferl_drake.gait.metrics import rollout_metrics  # noqa: E402
+from ferl_drake.gait.record import Rollout, record  # noqa: E402
+
+FIGURES = ("velocity.png", "filmstrip.png", "t_step_histogram.png", "gait_diagram.png",
+           "floquet.png")
+
+
+def _save(fig, path: Path):
+    tmp = path.with_suffix(".tmp.png")
+    fig.savefig(tmp, dpi=100)
+    plt.close(fig)
+    os.replace(tmp, path)
+
+
+def plot_velocity(r: Rollout, path: Path, title: str):
+    fig, ax = plt.subplots(figsize=(8, 3.2))
+    ax.plot(r.t, r.vx, lw=1)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("forward velocity (m/s)")
+    ax.set_title(title)
+    if r.fell:
+        ax.axvline(r.fell_at, color="tab:red", lw=1, label="fell")
+        ax.legend()
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def stance_label(contact) -> str:
+    return {(True, True): "double", (True, False): "left", (False, True): "right",
+            (False, False): "flight"}[tuple(bool(c) for c in contact)]
+
+
+def plot_filmstrip(r: Rollout, path: Path, frames: int = 8, t0: float | None = None,
+                   span: float = 1.2):
+    """Snapshots over one `span` of the rollout, the stance foot named under each frame."""
+    from ferl_drake.gait.render import Renderer
+    from ferl_drake.model import JOINT_NAMES  # noqa: F401
+
+    renderer = Renderer(width=240, height=320)
+    plant = renderer.plant
+    if t0 is None:
+        end = r.fell_at if r.fell else r.t[-1]
+        t0 = max(0.0, min(end - span, 2.0))
+    times = np.linspace(t0, min(t0 + span, r.t[-1]), frames)
+    fig, axes = plt.subplots(1, frames, figsize=(1.9 * frames, 3.3))
+    from ferl_drake.model import StateLayout
+
+    layout = StateLayout.of(plant)
+    for ax, t in zip(np.atleast_1d(axes), times):
+        i = int(np.argmin(np.abs(r.t - t)))
+        q = np.zeros(plant.num_positions())
+        q[:7] = r.base_pose[i]
+        q[layout.q_joints] = r.joint_angles[i]
+        x, y = q[4], q[5]
+        img = renderer.render(q, eye=[x, y - 3.2, 1.7], target=[x, y, 0.7])
+        ax.imshow(img)
+        ax.set_title(f"{r.t[i]:.2f} s", fontsize=8)
+        label = stance_label(r.contact[i])
+        ax.set_xlabel(f"stance: {label}", fontsize=8,
+                      color={"left": "tab:red", "right": "tab:green"}.get(label, "k"))
+        ax.set_xticks([])
+        ax.set_yticks([])
+    fig.suptitle("gait sequence (red = left leg, green = right)", fontsize=9)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def plot_t_step_histogram(r: Rollout, path: Path):
+    fig, ax = plt.subplots(figsize=(5, 3.2))
+    ax.hist(r.t_step * 1000, bins=np.arange(150, 660, 20), color="tab:purple")
+    ax.set_xlabel("T_step (ms)")
+    ax.set_ylabel("control steps")
+    ax.set_title("T_step histogram (paper Fig. 14)")
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def plot_gait_diagram(r: Rollout, path: Path):
+    fig, ax = plt.subplots(figsize=(8, 2.0))
+    for row, (name, color) in enumerate((("left", "tab:red"), ("right", "tab:green"))):
+        c = r.contact[:, row].astype(int)
+        edges = np.flatnonzero(np.diff(np.r_[0, c, 0]))
+        for a, b in zip(edges[::2], edges[1::2]):
+            ax.broken_barh([(r.t[min(a, len(r.t) - 1)], (b - a) * r.dt)], (row + 0.1, 0.8),
+                           color=color)
+    ax.set_yticks([0.5, 1.5], ["left", "right"])
+    ax.set_xlabel("time (s)")
+    ax.set_title("foot contact (gait diagram)")
+    ax.set_xlim(r.t[0], r.t[-1])
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def plot_floquet(lc: LimitCycle, path: Path):
+    fig, ax = plt.subplots(figsize=(4, 4))
+    th = np.linspace(0, 2 * np.pi, 200)
+    ax.plot(np.cos(th), np.sin(th), "k", lw=1)
+    if lc.found:
+        m = lc.multipliers
+        ax.plot(m.real, m.imag, "o", color="tab:blue")
+        ax.set_title(f"Floquet multipliers (max |λ| = {lc.max_multiplier:.2f})", fontsize=9)
+    else:
+        ax.text(0, 0, "no limit cycle found:\n" + lc.reason, ha="center", va="center",
+                fontsize=7, wrap=True)
+        ax.set_title("Floquet multipliers", fontsize=9)
+    ax.set_aspect("equal")
+    ax.set_xlim(-1.3, 1.3)
+    ax.set_ylim(-1.3, 1.3)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def plot_reward_curves(runs: dict, path: Path):
+    """runs: label -> run folder (curves.csv), the paper's Fig. 4."""
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    for label, run in runs.items():
+        rows = list(csv.DictReader(open(Path(run) / "curves.csv")))
+        ax.plot([int(r["timesteps"]) / 1e6 for r in rows],
+                [float(r["ep_rew_mean"]) for r in rows], label=label)
+    ax.set_xlabel("training steps (millions)")
+    ax.set_ylabel("mean episode return")
+    ax.set_title("cumulative reward (paper Fig. 4)")
+    ax.legend()
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def limit_cycle_of(fd, r: Rollout, iterations: int = 8) -> LimitCycle:
+    P = FerlReturnMap(fd)
+    try:
+        x0, t_step = P.section_state_from_record(r, after=min(2.0, r.t[-1] / 4))
+    except NoCrossing as e:
+        return LimitCycle(False, f"no section crossing: {e}")
+    P.t_step = t_step
+    return find_limit_cycle(P, x0, iterations=iterations, newton_steps=3,
+                            fd_steps=(1e-3, 1e-4), fd_step=1e-3)
+
+
+def analyze(policy, out, *, case: str | None = None, seconds: float = 10.0, run=None,
+            push: bool = True, limit_cycle: bool = True, replay: bool = True) -> dict:
+    """Everything about one closed loop; writes figures, rollout.npz, metrics.json and
+    report.html into `out`. `policy`: a policy file / PolicyFile, or (case required) any
+    feedback system."""
+    from ferl_drake.control.policy import PolicyFile
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    name = str(policy)
+    if isinstance(policy, (str, Path)):
+        policy = PolicyFile.load(policy)
+    if isinstance(policy, PolicyFile):
+        case = case or policy.case or {8: "ferl_fixed", 9: "ferl_varied"}[policy.act_dim]
+    if case is None:
+        raise ValueError("case is required when the feedback is a system")
+    meshcat = None
+    if replay:
+        from pydrake.geometry import Meshcat
+
+        meshcat = Meshcat()
+        meshcat.SetCameraPose([2.5, -3.0, 1.4], [0.0, 0.0, 0.7])
+        meshcat.StartRecording(frames_per_second=50.0)
+    fd = build_diagram(case, feedback=policy, meshcat=meshcat)
+    r = record(fd, seconds=seconds)
+    r.save(out / "rollout.npz")
+    if meshcat is not None:
+        meshcat.StopRecording()
+        meshcat.PublishRecording()
+        (out / "replay.html").write_text(meshcat.StaticHtml())
+    metrics = rollout_metrics(r)
+    title = f"{case}: {Path(name).name}"
+    plot_velocity(r, out / "velocity.png", title)
+    plot_filmstrip(r, out / "filmstrip.png")
+    plot_t_step_histogram(r, out / "t_step_histogram.png")
+    plot_gait_diagram(r, out / "gait_diagram.png")
+    fd_lc = build_diagram(case, feedback=policy)
+    lc = limit_cycle_of(fd_lc, r) if limit_cycle else LimitCycle(False, "not computed")
+    plot_floquet(lc, out / "floquet.png")
+    pushes = []
+    if push:
+        from ferl_drake.gait.push import push_table
+
+        pushes = [p.__dict__ for p in push_table(fd_lc, directions=("forward", "left"),
+                                                 phases=(0, 2), hold=5.0, iterations=5)]
+    if run is not None:
+        plot_reward_curves({case: run}, out / "reward_curves.png")
+    summary = {
+        "policy": name, "case": case, "seconds": seconds, "fell_at": r.fell_at if r.fell
+        else None, "gait": metrics.to_dict(),
+        "limit_cycle": {"found": lc.found, "reason": lc.reason,
+                        "max_multiplier": lc.max_multiplier if lc.found else None,
+                        "multipliers_abs": sorted(np.abs(lc.multipliers).tolist(),
+                                                  reverse=True)[:6] if lc.found else None,
+                        "periodicity_error": lc.periodicity_error, "period_s": lc.period},
+        "pushes": pushes,
+    }
+    (out / "metrics.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
+    write_report(out, summary, run is not None, replay)
+    return summary
+
+
+def _fmt(v):
+    if isinstance(v, float):
+        return "n/a" if not math.isfinite(v) else f"{v:.3g}"
+    if isinstance(v, (tuple, list)):
+        return ", ".join(_fmt(x) for x in v)
+    return html.escape(str(v))
+
+
+def write_report(out: Path, s: dict, reward_curves: bool, replay: bool):
+    g = s["gait"]
+    rows = "".join(f"<tr><td>{html.escape(k)}</td><td>{_fmt(v)}</td></tr>" for k, v in g.items())
+    lc = s["limit_cycle"]
+    pushes = "".join(
+        f"<tr><td>{p['direction']}</td><td>{p['phase']}</td><td>{p['max_impulse']:.1f}</td>"
+        f"<td>{html.escape(p['reason'])}</td></tr>" for p in s["pushes"])
+    figs = list(FIGURES) + (["reward_curves.png"] if reward_curves else [])
+    imgs = "".join(f'<figure><img src="{f}" alt="{f}"><figcaption>{f}</figcaption></figure>'
+                   for f in figs)
+    text = f"""<!doctype html><html><head><meta charset="utf-8">
+<title>ferl analyze: {html.escape(s['policy'])}</title>
+<style>body{{font-family:sans-serif;max-width:1100px;margin:auto}}img{{max-width:100%}}
+table{{border-collapse:collapse}}td,th{{border:1px solid #ccc;padding:2px 8px}}</style>
+</head><body>
+<h1>{html.escape(s['case'])}: {html.escape(Path(s['policy']).name)}</h1>
+<p>Gait: <b>{html.escape(g['gait'])}</b> — {html.escape(g['reason'])}.
+Fell at: {s['fell_at'] if s['fell_at'] is not None else 'did not fall'}.</p>
+<p>Limit cycle: {'found, max |Floquet multiplier| = ' + _fmt(lc['max_multiplier'])
+                 if lc['found'] else 'no limit cycle found — ' + html.escape(lc['reason'])}.</p>
+{'<p><a href="replay.html">3D replay (Meshcat)</a></p>' if replay else ''}
+<h2>Gait metrics</h2><table>{rows}</table>
+<h2>Largest push survived (N·s, 0.1 s on the torso)</h2>
+<table><tr><th>direction</th><th>phase k_p</th><th>impulse</th><th>note</th></tr>{pushes}
+</table>
+<h2>Figures</h2>{imgs}
+</body></html>
+"""
+    (out / "report.html").write_text(text)

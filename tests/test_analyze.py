@@ -1,0 +1,64 @@
+import json
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from conftest import random_policy
+
+from ferl_drake.gait.report import FIGURES
+
+
+@pytest.fixture(scope="module")
+def analyzed(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("an")
+    policy = tmp / "p.pt"
+    random_policy(act_dim=9, case="ferl_varied").save(policy)
+    out = tmp / "report"
+    r = subprocess.run([sys.executable, "-m", "ferl_drake.cli", "analyze", str(policy),
+                        "--out", str(out), "--seconds", "2", "--no-push"],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return out, r.stdout
+
+
+def test_analyze_writes_every_figure_and_the_report(analyzed):
+    out, stdout = analyzed
+    for name in FIGURES + ("report.html", "replay.html", "rollout.npz", "metrics.json"):
+        assert (out / name).stat().st_size > 1000, name
+    s = json.loads((out / "metrics.json").read_text())
+    assert s["gait"]["gait"] == "fall"  # an untrained policy falls
+    assert not s["limit_cycle"]["found"] and s["limit_cycle"]["reason"]
+    report = (out / "report.html").read_text()
+    for name in FIGURES:
+        assert f'src="{name}"' in report
+    assert "gait:" in stdout
+
+
+def chromium():
+    return shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+@pytest.mark.skipif(chromium() is None, reason="Debian's chromium is not installed "
+                    "(.ci/run installs it)")
+def test_meshcat_replay_renders_the_robot_in_headless_chromium(analyzed, tmp_path):
+    out, _ = analyzed
+    shot = tmp_path / "replay.png"
+    r = subprocess.run([
+        chromium(), "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+        "--no-first-run", "--disable-background-networking", "--disable-component-update",
+        "--disable-sync", f"--user-data-dir={tmp_path / 'profile'}", "--enable-logging=stderr",
+        "--window-size=800,600", "--virtual-time-budget=8000", f"--screenshot={shot}",
+        (out / "replay.html").as_uri()], capture_output=True, text=True, timeout=120)
+    assert shot.exists(), r.stderr[-2000:]
+    console_errors = [line for line in r.stderr.splitlines()
+                      if "CONSOLE" in line and ("Error" in line or "Uncaught" in line)]
+    assert not console_errors, console_errors
+    import matplotlib.image
+
+    img = (matplotlib.image.imread(shot)[:, :, :3] * 255).astype(int)
+    # The torso's blue (0.20, 0.35, 0.65) appears: the robot was drawn.
+    blue = (np.abs(img[:, :, 0] - 51) < 40) & (np.abs(img[:, :, 1] - 89) < 45) & \
+        (img[:, :, 2] > 110) & (img[:, :, 2] > img[:, :, 0] + 40)
+    assert blue.sum() > 30, "no robot pixels in the screenshot"
