@@ -231,7 +231,8 @@ def write_section(path: Path, key: str, table: str, args, command: str | None = 
     """Replaces the section between <!-- key:begin --> and <!-- key:end --> (atomic write)."""
     from importlib.metadata import version
 
-    header = (f"Measured {time.strftime('%Y-%m-%d')} on {platform.processor() or platform.machine()}"
+    cpu = platform.processor() or platform.machine()
+    header = (f"Measured {time.strftime('%Y-%m-%d')} on {cpu}"
               f" ({os.cpu_count()} cores, one used), drake {version('drake')}, mujoco "
               f"{version('mujoco')}, `{command or default_command(args)}`; medians of "
               "interleaved blocks.")

@@ -58,8 +58,9 @@ def _train(args) -> None:
     if args.resume:
         extra = [k for k in ("config", "case", "steps", "seed", "out") if getattr(args, k)]
         if extra or args.set:
+            flags = ", ".join("--" + k for k in extra + (["set"] if args.set else []))
             raise SystemExit(f"ferl train: --resume continues the run's saved config; drop "
-                             f"{', '.join('--' + k for k in extra + (['set'] if args.set else []))}")
+                             f"{flags}")
         resume(args.resume, progress=not args.no_progress)
         return
     if not args.out:
@@ -115,9 +116,9 @@ def main(argv=None) -> int:
             s = analyze(args.policy, args.out, seconds=args.seconds, run=args.run,
                         push=not args.no_push, limit_cycle=not args.no_limit_cycle)
             g, lc = s["gait"], s["limit_cycle"]
+            cycle = (f"max |λ| = {lc['max_multiplier']:.2f}" if lc["found"] else lc["reason"])
             print(f"gait: {g['gait']} ({g['reason']}); speed {g['speed']:.2f} m/s; limit "
-                  f"cycle: {'max |λ| = %.2f' % lc['max_multiplier'] if lc['found'] else lc['reason']}"
-                  f"; wrote {args.out}/report.html")
+                  f"cycle: {cycle}; wrote {args.out}/report.html")
         elif args.command == "export":
             from ferl_drake.training.export import export_checkpoint
 

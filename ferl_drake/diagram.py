@@ -53,7 +53,8 @@ def get_case(name: str) -> Case:
 class ActionScale:
     """Maps an action a ∈ [−1, 1] to joint-target offsets and T_step (docs/env.md#actions)."""
 
-    joint: tuple[float, float, float, float] = (0.3, 1.0, 1.0, 0.6)  # hip roll, hip pitch, knee, ankle (rad)
+    # rad at |a| = 1 for hip roll, hip pitch, knee, ankle
+    joint: tuple[float, float, float, float] = (0.3, 1.0, 1.0, 0.6)
     fixed_t_step: float = 0.4  # s, the paper's fixed period
     t_step_range: tuple[float, float] = (0.2, 0.6)  # s, varied case
 

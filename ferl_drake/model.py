@@ -1,4 +1,4 @@
-"""The Ranger Max model: loading the SDF into a MultibodyPlant, joint order, PD gains, start pose."""
+"""The Ranger Max model: the SDF in a MultibodyPlant, joint order, PD gains, start pose."""
 
 from __future__ import annotations
 

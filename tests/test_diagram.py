@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.systems.framework import LeafSystem
 
 from ferl_drake.control.feedforward import FeedforwardParams, feedforward_angles
 from ferl_drake.diagram import build_diagram, hold_still_feedback

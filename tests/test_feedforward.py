@@ -27,7 +27,8 @@ def eq1(t_p, t_step):
 
 def run_machine(seconds, t_step=0.4, varied_input=None):
     builder = DiagramBuilder()
-    ff = builder.AddSystem(FeedforwardStateMachine(P, 0.01, t_step=None if varied_input else t_step))
+    ff = builder.AddSystem(
+        FeedforwardStateMachine(P, 0.01, t_step=None if varied_input else t_step))
     if varied_input is not None:
         src = builder.AddSystem(ConstantVectorSource([varied_input]))
         builder.Connect(src.get_output_port(), ff.GetInputPort("t_step"))

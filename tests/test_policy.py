@@ -1,10 +1,9 @@
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch
 from conftest import random_policy
 from pydrake.systems.analysis import Simulator
-
-import gymnasium as gym
 
 import ferl_drake
 from ferl_drake.control.policy import NeuralPolicy, PolicyFile, PolicyFileError

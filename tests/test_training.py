@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import yaml
 
-from ferl_drake.control.policy import NeuralPolicy, PolicyFile, PolicyFileError
+from ferl_drake.control.policy import PolicyFile, PolicyFileError
 from ferl_drake.training.config import ConfigError, TrainConfig, from_dict, load_config
 from ferl_drake.training.export import export_checkpoint
 from ferl_drake.training.train import TrainError, latest_checkpoint, resume, train
@@ -160,13 +160,13 @@ def test_export_round_trip_matches_sb3_in_the_drake_diagram(tmp_path):
     from pydrake.systems.analysis import Simulator
     from stable_baselines3 import PPO
 
+    from ferl_drake.control.feedforward import FeedforwardParams, feedforward_angles
     from ferl_drake.diagram import build_diagram
     from ferl_drake.model import standing_positions
-    from ferl_drake.control.feedforward import FeedforwardParams, feedforward_angles
 
     run = train(tiny("ferl_varied", steps=256), tmp_path / "run", progress=False)
     ckpt = latest_checkpoint(run)
-    pf = export_checkpoint(ckpt, tmp_path / "p.pt")
+    export_checkpoint(ckpt, tmp_path / "p.pt")
     model = PPO.load(ckpt / "model.zip", device="cpu")
     with open(ckpt / "vecnormalize.pkl", "rb") as f:
         norm = pickle.load(f)

@@ -1,1 +1,1 @@
-"""Drake LeafSystems of the FERL controller: feedforward state machine, observation, neural policy."""
+"""Drake systems of the FERL controller: feedforward, observation, neural policy, latch."""

@@ -16,8 +16,12 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ferl_drake.diagram import build_diagram  # noqa: E402
-from ferl_drake.gait.limit_cycle import FerlReturnMap, LimitCycle, NoCrossing, \
-    find_limit_cycle  # noqa: E402
+from ferl_drake.gait.limit_cycle import (
+    FerlReturnMap,
+    LimitCycle,
+    NoCrossing,
+    find_limit_cycle,  # noqa: E402
+)
 from ferl_drake.gait.metrics import rollout_metrics  # noqa: E402
 from ferl_drake.gait.record import Rollout, record  # noqa: E402
 
