@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
-from ferl_drake.control.feedforward import FeedforwardParams, feedforward_angles
+from ferl_drake.control.feedforward import FeedforwardParams
 from ferl_drake.diagram import build_diagram, hold_still_feedback
-from ferl_drake.model import PlantOptions, standing_positions
+from ferl_drake.model import PlantOptions
 
 STAND = FeedforwardParams()
 
@@ -24,11 +24,10 @@ STAND = FeedforwardParams()
 def simulate(options, params, hang, seconds):
     fd = build_diagram("ferl_fixed", feedback=hold_still_feedback(), plant_options=options,
                        feedforward=params, hang_height=hang)
-    ctx = fd.diagram.CreateDefaultContext()
+    ctx = fd.create_context()
     pc = fd.plant.GetMyContextFromRoot(ctx)
     fc = fd.feedforward.GetMyContextFromRoot(ctx)
-    q0 = standing_positions(fd.plant, fd.scene_graph, feedforward_angles(3, 0.0, 0.4, params))
-    fd.plant.SetPositions(pc, q0)
+    q0 = fd.plant.GetPositions(pc)
     sim = Simulator(fd.diagram, ctx)
     sim.Initialize()
     foot = fd.plant.GetBodyByName("left_foot")

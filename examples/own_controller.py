@@ -13,10 +13,8 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import LeafSystem
 
-from ferl_drake.control.feedforward import FeedforwardParams, feedforward_angles
 from ferl_drake.control.observation import rpy
 from ferl_drake.diagram import ActionScale, build_diagram
-from ferl_drake.model import standing_positions
 
 
 class UprightFeedback(LeafSystem):
@@ -42,10 +40,8 @@ class UprightFeedback(LeafSystem):
 
 def main(seconds=3.0):
     fd = build_diagram("ferl_fixed", feedback=UprightFeedback())
-    context = fd.diagram.CreateDefaultContext()
-    q0 = standing_positions(fd.plant, fd.scene_graph,
-                            feedforward_angles(1, 0.0, 0.4, FeedforwardParams()))
-    fd.plant.SetPositions(fd.plant.GetMyMutableContextFromRoot(context), q0)
+    context = fd.create_context()  # the robot in its start crouch θ1
+    start = fd.diagram.GetOutputPort("base_height").Eval(context)[0]
     simulator = Simulator(fd.diagram, context)
     simulator.Initialize()
     height = fd.diagram.GetOutputPort("base_height")
@@ -53,7 +49,7 @@ def main(seconds=3.0):
         simulator.AdvanceTo(k * 0.01)
         if k % 50 == 0:
             print(f"t = {k * 0.01:.1f} s  torso height {height.Eval(context)[0]:.3f} m")
-    return height.Eval(context)[0], q0[6]
+    return height.Eval(context)[0], start
 
 
 if __name__ == "__main__":

@@ -17,11 +17,21 @@ from pydrake.systems.primitives import (
     Saturation,
 )
 
-from ferl_drake.control.feedforward import FeedforwardParams, FeedforwardStateMachine
+from ferl_drake.control.feedforward import (
+    FeedforwardParams,
+    FeedforwardStateMachine,
+    crouch_angles,
+)
 from ferl_drake.control.latch import ActionLatch
 from ferl_drake.control.observation import OBS_DIM, observation_map
 from ferl_drake.control.policy import NeuralPolicy, PolicyFile
-from ferl_drake.model import MODEL_PATH, PlantOptions, StateLayout, add_ranger_max
+from ferl_drake.model import (
+    MODEL_PATH,
+    PlantOptions,
+    StateLayout,
+    add_ranger_max,
+    standing_positions,
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -83,6 +93,18 @@ class FerlDiagram:
     case: Case
     plant_options: PlantOptions
     action_scale: ActionScale
+
+    def start_positions(self) -> np.ndarray:
+        """The θ1 crouch of the feedforward, soles on the ground (or hung, when welded)."""
+        return standing_positions(self.plant, self.scene_graph,
+                                  crouch_angles(self.feedforward.params))
+
+    def create_context(self):
+        """A default context with the robot in the start crouch: ready to simulate."""
+        context = self.diagram.CreateDefaultContext()
+        self.plant.SetPositions(self.plant.GetMyMutableContextFromRoot(context),
+                                self.start_positions())
+        return context
 
     def action_input_port(self):
         return self.diagram.GetInputPort("action")

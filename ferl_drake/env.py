@@ -10,7 +10,7 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 
 from ferl_drake.contacts import FootContacts
-from ferl_drake.control.feedforward import FeedforwardParams, feedforward_angles
+from ferl_drake.control.feedforward import FeedforwardParams
 from ferl_drake.control.observation import FALL_DROP, OBS_DIM, upright_reward
 from ferl_drake.diagram import ActionScale, build_diagram
 from ferl_drake.model import MODEL_PATH, PlantOptions, standing_positions
@@ -71,8 +71,7 @@ class RangerMaxEnv(gym.Env):
         self._obs_port = self.fd.observation_with_height_port()
         self._obs_context = self._obs_port.get_system().GetMyContextFromRoot(self._context)
         self._contacts = FootContacts(plant)
-        self._start_angles = feedforward_angles(3, 0.0, action_scale.fixed_t_step, feedforward)
-        self._q_start = standing_positions(plant, self.fd.scene_graph, self._start_angles)
+        self._q_start = self.fd.start_positions()
         self._z0 = float(self._q_start[6])
         lo, hi = action_scale.t_step_range
         self._t_step_mid, self._t_step_half = (hi + lo) / 2, (hi - lo) / 2

@@ -5,15 +5,12 @@ from pydrake.systems.framework import LeafSystem
 
 from ferl_drake.control.feedforward import FeedforwardParams, feedforward_angles
 from ferl_drake.diagram import build_diagram, hold_still_feedback
-from ferl_drake.model import standing_positions
 
 
 def simulate(fd, seconds):
-    ctx = fd.diagram.CreateDefaultContext()
+    ctx = fd.create_context()
     pc = fd.plant.GetMyMutableContextFromRoot(ctx)
-    q0 = standing_positions(fd.plant, fd.scene_graph,
-                            feedforward_angles(1, 0.0, 0.4, FeedforwardParams()))
-    fd.plant.SetPositions(pc, q0)
+    q0 = fd.plant.GetPositions(pc)
     sim = Simulator(fd.diagram, ctx)
     sim.Initialize()
     feet = [fd.plant.GetBodyByName(n) for n in ("left_foot", "right_foot")]

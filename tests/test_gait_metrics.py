@@ -78,8 +78,8 @@ def test_hung_feedforward_alternates():
     as 'down' when its ankle is near its lowest) alternates symmetrically."""
     from ferl_drake.demo import feedforward_only_run
 
-    hung = feedforward_only_run(hang=True, seconds=4.0)
-    down = np.stack([hung[f] - hung[f].min() < 0.01 for f in ("left_foot", "right_foot")], 1)
+    z = feedforward_only_run(hang=True, seconds=4.0).foot_position[:, :, 2]
+    down = z - z.min(axis=0) < 0.01
     m = gait_metrics(down[100:], DT, vx=np.ones(len(down) - 100))
     assert m.alternation == 1.0
     assert m.phase_offset == pytest.approx(0.5, abs=0.05)

@@ -160,9 +160,7 @@ def test_export_round_trip_matches_sb3_in_the_drake_diagram(tmp_path):
     from pydrake.systems.analysis import Simulator
     from stable_baselines3 import PPO
 
-    from ferl_drake.control.feedforward import FeedforwardParams, feedforward_angles
     from ferl_drake.diagram import build_diagram
-    from ferl_drake.model import standing_positions
 
     run = train(tiny("ferl_varied", steps=256), tmp_path / "run", progress=False)
     ckpt = latest_checkpoint(run)
@@ -172,9 +170,7 @@ def test_export_round_trip_matches_sb3_in_the_drake_diagram(tmp_path):
         norm = pickle.load(f)
 
     fd = build_diagram("ferl_varied", feedback=tmp_path / "p.pt")
-    ctx = fd.diagram.CreateDefaultContext()
-    fd.plant.SetPositions(fd.plant.GetMyMutableContextFromRoot(ctx), standing_positions(
-        fd.plant, fd.scene_graph, feedforward_angles(1, 0, 0.4, FeedforwardParams())))
+    ctx = fd.create_context()
     sim = Simulator(fd.diagram, ctx)
     sim.Initialize()
     policy_ctx = fd.feedback.GetMyContextFromRoot(ctx)

@@ -52,6 +52,11 @@ def feedforward_angles(k_p: int, t_p: float, t_step: float, params: FeedforwardP
     return np.array(stance + stance)
 
 
+def crouch_angles(params: FeedforwardParams) -> np.ndarray:
+    """The 8 canonical angles of the foot-down posture θ1 (both legs; the start pose)."""
+    return np.array([0.0, *params.theta_down, 0.0, *params.theta_down])
+
+
 def state_duration(k_p: int, t_step: float, params: FeedforwardParams) -> float:
     if k_p in (LEFT_LIFT, RIGHT_LIFT):
         return t_step

@@ -26,10 +26,9 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 
 from ferl_drake.contacts import FootContacts
-from ferl_drake.control.feedforward import FeedforwardParams, feedforward_angles
 from ferl_drake.control.observation import FALL_DROP
 from ferl_drake.diagram import FerlDiagram, build_diagram
-from ferl_drake.model import FOOT_BODIES, standing_positions
+from ferl_drake.model import FOOT_BODIES
 
 SCHEMA = "ferl_drake.rollout.v1"
 LEG_LENGTH = 0.96  # m, hip axis to sole (docs/model.md)
@@ -137,10 +136,7 @@ def record(fd: FerlDiagram | None = None, *, case: str = "ferl_fixed", feedback=
         if not plant.GetCollisionGeometriesForBody(plant.GetBodyByName(foot)):
             raise ValueError(f"{foot} has no collision geometry: contacts cannot be recorded")
     if context is None:
-        context = fd.diagram.CreateDefaultContext()
-        q0 = standing_positions(plant, fd.scene_graph,
-                                feedforward_angles(1, 0.0, 0.4, FeedforwardParams()))
-        plant.SetPositions(plant.GetMyMutableContextFromRoot(context), q0)
+        context = fd.create_context()
     pc = plant.GetMyMutableContextFromRoot(context)
     start_height = float(plant.GetPositions(pc)[6]) if fd.layout.floating else float("nan")
     sim = Simulator(fd.diagram, context)

@@ -6,7 +6,6 @@ import csv
 import html
 import json
 import math
-import os
 from pathlib import Path
 
 import matplotlib
@@ -16,6 +15,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ferl_drake.diagram import build_diagram  # noqa: E402
+from ferl_drake.figures import save_figure  # noqa: E402
 from ferl_drake.gait.limit_cycle import (
     FerlReturnMap,
     LimitCycle,
@@ -29,13 +29,6 @@ FIGURES = ("velocity.png", "filmstrip.png", "t_step_histogram.png", "gait_diagra
            "floquet.png")
 
 
-def _save(fig, path: Path):
-    tmp = path.with_suffix(".tmp.png")
-    fig.savefig(tmp, dpi=100)
-    plt.close(fig)
-    os.replace(tmp, path)
-
-
 def plot_velocity(r: Rollout, path: Path, title: str):
     fig, ax = plt.subplots(figsize=(8, 3.2))
     ax.plot(r.t, r.vx, lw=1)
@@ -46,7 +39,7 @@ def plot_velocity(r: Rollout, path: Path, title: str):
         ax.axvline(r.fell_at, color="tab:red", lw=1, label="fell")
         ax.legend()
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def stance_label(contact) -> str:
@@ -86,7 +79,7 @@ def plot_filmstrip(r: Rollout, path: Path, frames: int = 8, t0: float | None = N
         ax.set_yticks([])
     fig.suptitle("gait sequence (red = left leg, green = right)", fontsize=9)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def plot_t_step_histogram(r: Rollout, path: Path):
@@ -96,7 +89,7 @@ def plot_t_step_histogram(r: Rollout, path: Path):
     ax.set_ylabel("control steps")
     ax.set_title("T_step histogram (paper Fig. 14)")
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def plot_gait_diagram(r: Rollout, path: Path):
@@ -112,7 +105,7 @@ def plot_gait_diagram(r: Rollout, path: Path):
     ax.set_title("foot contact (gait diagram)")
     ax.set_xlim(r.t[0], r.t[-1])
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def plot_floquet(lc: LimitCycle, path: Path):
@@ -131,7 +124,7 @@ def plot_floquet(lc: LimitCycle, path: Path):
     ax.set_xlim(-1.3, 1.3)
     ax.set_ylim(-1.3, 1.3)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def plot_reward_curves(runs: dict, path: Path):
@@ -146,7 +139,7 @@ def plot_reward_curves(runs: dict, path: Path):
     ax.set_title("cumulative reward (paper Fig. 4)")
     ax.legend()
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def limit_cycle_of(fd, r: Rollout, iterations: int = 8) -> LimitCycle:
