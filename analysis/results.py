@@ -1,0 +1,77 @@
+"""Evaluates the shipped policies and writes the results table and figures for docs/results.md.
+
+    python analysis/results.py [--episodes 10] [--no-push]
+
+For every models/policies/<case>_<steps>.pt: 10 deterministic episodes in the env (return,
+speed, falls), a 10 s closed-loop rollout in the Drake diagram (gait class, duty factor,
+alternation, Floquet multipliers, largest push), figures in docs/figures/results/, and the
+reward curves of the runs in models/policies/<case>_curves.csv (paper Fig. 4).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from ferl_drake.gait.report import analyze, plot_reward_curves
+from ferl_drake.training.evaluate import evaluate
+
+ROOT = Path(__file__).resolve().parents[1]
+POLICIES = ROOT / "models" / "policies"
+FIG = ROOT / "docs" / "figures" / "results"
+PAPER = {  # forward speed the paper reports (m/s) and its gait words
+    ("rl", "3.6M"): (2.7, "hop, no leg alternation"), ("rl", "8M"): (4.3, "hop"),
+    ("ferl_fixed", "2.4M"): (1.7, "walk"), ("ferl_fixed", "8M"): (3.0, "skip"),
+    ("ferl_varied", "2.4M"): (2.2, "walk"), ("ferl_varied", "8M"): (4.3, "run, T_step ~200 ms"),
+}
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--episodes", type=int, default=10)
+    ap.add_argument("--no-push", action="store_true")
+    args = ap.parse_args()
+    FIG.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for policy in sorted(POLICIES.glob("*.pt")):
+        case, steps = policy.stem.rsplit("_", 1)
+        ev = evaluate(policy, episodes=args.episodes)
+        s = analyze(policy, FIG / policy.stem, seconds=10.0, push=not args.no_push,
+                    replay=False)
+        g, lc = s["gait"], s["limit_cycle"]
+        pushes = [p["max_impulse"] for p in s["pushes"]]
+        paper_v, paper_gait = PAPER.get((case, steps), (float("nan"), "—"))
+        rows.append({
+            "policy": policy.name, "case": case, "steps": steps,
+            "return": ev.mean_return, "vx": ev.mean_vx, "fall_rate": ev.fall_rate,
+            "gait": g["gait"], "gait_reason": g["reason"], "duty": sum(g["duty_factor"]) / 2,
+            "alternation": g["alternation"], "phase_offset": g["phase_offset"],
+            "t_step_ms": ev.mean_t_step * 1000,
+            "floquet": lc["max_multiplier"] if lc["found"] else None,
+            "floquet_reason": lc["reason"], "push": min(pushes) if pushes else None,
+            "paper_vx": paper_v, "paper_gait": paper_gait,
+        })
+        print(json.dumps(rows[-1], default=float), flush=True)
+    (FIG / "results.json").write_text(json.dumps(rows, indent=2, default=float) + "\n")
+    curves = {p.stem.removesuffix("_curves"): p for p in sorted(POLICIES.glob("*_curves.csv"))}
+    if curves:
+        plot_reward_curves(curves, FIG / "reward_curves.png")
+    lines = ["| policy | return (10 ep.) | speed m/s (paper) | falls | gait (paper) | duty "
+             "factor | alternation | phase offset | T_step ms | max Floquet | smallest push "
+             "survived N·s |", "|" + "---|" * 11]
+    for r in rows:
+        fl = f"{r['floquet']:.2f}" if r["floquet"] is not None else "none found"
+        push = f"{r['push']:.0f}" if r["push"] is not None else "—"
+        lines.append(
+            f"| {r['policy']} | {r['return']:.0f} | {r['vx']:.2f} ({r['paper_vx']}) | "
+            f"{r['fall_rate']:.0%} | {r['gait']} ({r['paper_gait']}) | {r['duty']:.2f} | "
+            f"{r['alternation']:.2f} | {r['phase_offset']:.2f} | {r['t_step_ms']:.0f} | {fl} | "
+            f"{push} |")
+    table = "\n".join(lines)
+    (FIG / "table.md").write_text(table + "\n")
+    print(table)
+
+
+if __name__ == "__main__":
+    main()
