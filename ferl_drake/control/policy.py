@@ -62,6 +62,7 @@ class PolicyFile:
         os.close(fd)
         try:
             torch.save(payload, tmp)
+            os.chmod(tmp, 0o644)  # mkstemp makes it private; a policy file is for sharing
             os.replace(tmp, path)
         finally:
             if os.path.exists(tmp):
