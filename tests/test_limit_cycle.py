@@ -10,6 +10,7 @@ from ferl_drake.gait.limit_cycle import (
     find_limit_cycle,
     rimless_wheel_answer,
     rimless_wheel_map,
+    section_indices,
 )
 
 
@@ -41,14 +42,20 @@ def test_linear_map_multipliers():
     np.testing.assert_allclose(sorted(np.abs(lc.multipliers)), [0.3, 0.5], atol=1e-6)
 
 
-def test_section_crossings_of_a_known_periodic_signal():
-    """A signal with period 0.73 s: its upward zero crossings (the section) are 0.73 s apart
-    and the return map of its phase is the identity."""
-    t = np.arange(0, 10, 0.001)
-    y = np.sin(2 * math.pi * t / 0.73)
-    up = np.flatnonzero((y[:-1] < 0) & (y[1:] >= 0)) + 1
-    periods = np.diff(t[up])
-    assert periods == pytest.approx(np.full(len(periods), 0.73), abs=2e-3)
+@pytest.mark.parametrize("t_step,cycle", [(0.4, 1.0), (0.2, 0.5), (0.6, 1.5)])
+def test_section_detection_on_a_known_periodic_phase(t_step, cycle):
+    """The machine's phase with period 2·(T + 0.25 T): the section (entering left lift)
+    recurs exactly once per cycle, first after one full cycle."""
+    from ferl_drake.control.feedforward import FeedforwardParams, advance_phase
+
+    k, t, ks = 0, 0.0, []
+    for _ in range(600):
+        ks.append(k)
+        k, t = advance_phase(k, t, t_step, 0.01, FeedforwardParams())
+    idx = section_indices(np.array(ks))
+    assert idx[0] * 0.01 == pytest.approx(cycle)
+    np.testing.assert_allclose(np.diff(idx) * 0.01, cycle, atol=1e-9)
+    assert len(section_indices(np.zeros(50))) == 0  # a machine stuck in one state: none
 
 
 def test_feedforward_alone_has_no_limit_cycle():

@@ -176,6 +176,12 @@ def rimless_wheel_answer(slope=0.08, spokes=8, length=1.0, gravity=9.81):
 
 
 # -- the FERL diagram ---------------------------------------------------------------------------
+def section_indices(k_p: np.ndarray) -> np.ndarray:
+    """Samples where the feedforward enters left lift (k_p goes 3 → 0): the FERL section."""
+    k_p = np.asarray(k_p)
+    return np.flatnonzero((k_p[1:] == 0) & (k_p[:-1] == 3)) + 1
+
+
 def _rpy_to_quat(r, p, y):
     from pydrake.math import RollPitchYaw
 
@@ -225,7 +231,7 @@ class FerlReturnMap:
     def section_state_from_record(self, rollout, after: float = 2.0):
         """The first section crossing after `after` seconds of a Rollout of the same diagram."""
         self.start_height = rollout.start_height  # falls are judged against the start
-        enter = np.flatnonzero((rollout.k_p[1:] == 0) & (rollout.k_p[:-1] == 3)) + 1
+        enter = section_indices(rollout.k_p)
         enter = enter[rollout.t[enter] >= after]
         if rollout.fell:
             enter = enter[rollout.t[enter] < rollout.fell_at]
