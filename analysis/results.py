@@ -45,9 +45,10 @@ def main():
         rows.append({
             "policy": policy.name, "case": case, "steps": steps,
             "return": ev.mean_return, "vx": ev.mean_vx, "fall_rate": ev.fall_rate,
-            "gait": g["gait"], "gait_reason": g["reason"], "duty": sum(g["duty_factor"]) / 2,
+            "gait": g["gait"], "gait_reason": g["reason"], "before_fall": g["gait_before_fall"],
+            "duty": sum(g["duty_factor"]) / 2,
             "alternation": g["alternation"], "phase_offset": g["phase_offset"],
-            "t_step_ms": ev.mean_t_step * 1000,
+            "t_step_ms": ev.mean_t_step * 1000, "touchdowns": sum(g["touchdown_rate"]) / 2,
             "floquet": lc["max_multiplier"] if lc["found"] else None,
             "floquet_reason": lc["reason"], "push": min(pushes) if pushes else None,
             "paper_vx": paper_v, "paper_gait": paper_gait,
@@ -58,15 +59,16 @@ def main():
     if curves:
         plot_reward_curves(curves, FIG / "reward_curves.png")
     lines = ["| policy | return (10 ep.) | speed m/s (paper) | falls | gait (paper) | duty "
-             "factor | alternation | phase offset | T_step ms | max Floquet | smallest push "
-             "survived N·s |", "|" + "---|" * 11]
+             "factor | alternation | phase offset | touchdowns/s | T_step ms | max Floquet | "
+             "smallest push survived N·s |", "|" + "---|" * 12]
     for r in rows:
         fl = f"{r['floquet']:.2f}" if r["floquet"] is not None else "none found"
         push = f"{r['push']:.0f}" if r["push"] is not None else "—"
         lines.append(
             f"| {r['policy']} | {r['return']:.0f} | {r['vx']:.2f} ({r['paper_vx']}) | "
-            f"{r['fall_rate']:.0%} | {r['gait']} ({r['paper_gait']}) | {r['duty']:.2f} | "
-            f"{r['alternation']:.2f} | {r['phase_offset']:.2f} | {r['t_step_ms']:.0f} | {fl} | "
+            f"{r['fall_rate']:.0%} | {r['gait']}, before it: {r['before_fall']} "
+            f"({r['paper_gait']}) | {r['duty']:.2f} | {r['alternation']:.2f} | "
+            f"{r['phase_offset']:.2f} | {r['touchdowns']:.1f} | {r['t_step_ms']:.0f} | {fl} | "
             f"{push} |")
     table = "\n".join(lines)
     (FIG / "table.md").write_text(table + "\n")

@@ -62,3 +62,17 @@ def test_meshcat_replay_renders_the_robot_in_headless_chromium(analyzed, tmp_pat
     blue = (np.abs(img[:, :, 0] - 51) < 40) & (np.abs(img[:, :, 1] - 89) < 45) & \
         (img[:, :, 2] > 110) & (img[:, :, 2] > img[:, :, 0] + 40)
     assert blue.sum() > 30, "no robot pixels in the screenshot"
+
+
+def test_reward_curves_plot_reads_csv_files_and_leaves_them_alone(tmp_path):
+    from ferl_drake.gait.report import plot_reward_curves
+
+    csv_path = tmp_path / "a_curves.csv"
+    text = "timesteps,ep_rew_mean\n20480,90.0\n40960,120.0\n"
+    csv_path.write_text(text)
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "curves.csv").write_text(text)
+    plot_reward_curves({"a": csv_path, "b": run}, tmp_path / "fig.png")
+    assert csv_path.read_text() == text and (run / "curves.csv").read_text() == text
+    assert (tmp_path / "fig.png").read_bytes()[:4] == b"\x89PNG"

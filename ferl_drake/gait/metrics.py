@@ -51,6 +51,7 @@ class GaitMetrics:
     fell: bool
     gait: str = ""
     reason: str = ""
+    gait_before_fall: str = ""  # the class of the window before a fall (= gait if none)
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -150,6 +151,7 @@ def gait_metrics(contact: np.ndarray, dt: float, vx: np.ndarray | None = None,
         fell=bool(fell),
     )
     m.gait, m.reason = classify(m)
+    m.gait_before_fall = classify(dataclasses.replace(m, fell=False))[0] if fell else m.gait
     return m
 
 

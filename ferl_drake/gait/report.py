@@ -131,8 +131,8 @@ def plot_reward_curves(runs: dict, path: Path):
     """runs: label -> a run folder or its curves.csv; the paper's Fig. 4."""
     fig, ax = plt.subplots(figsize=(7, 3.5))
     for label, run in runs.items():
-        path = Path(run) / "curves.csv" if Path(run).is_dir() else Path(run)
-        with open(path) as f:
+        csv_path = Path(run) / "curves.csv" if Path(run).is_dir() else Path(run)
+        with open(csv_path) as f:
             rows = list(csv.DictReader(f))
         ax.plot([int(r["timesteps"]) / 1e6 for r in rows],
                 [float(r["ep_rew_mean"]) for r in rows], label=label)
