@@ -34,13 +34,6 @@ class FeedforwardParams:
             )
 
 
-def lift_angles(t_p: float, t_step: float, params: FeedforwardParams) -> np.ndarray:
-    """Eq. (1): θ = θ1 + (θ2 − θ1)(1 − cos(2π t_p / T_step))/2, for hip pitch, knee, ankle."""
-    s = 0.5 * (1.0 - math.cos(2.0 * math.pi * t_p / t_step))
-    th1 = np.asarray(params.theta_down)
-    return th1 + (np.asarray(params.theta_up) - th1) * s
-
-
 def feedforward_angles(k_p: int, t_p: float, t_step: float, params: FeedforwardParams):
     """The 8 canonical joint targets in machine state k_p at phase time t_p; hip roll is 0."""
     th1 = params.theta_down
@@ -136,9 +129,6 @@ class FeedforwardStateMachine(Diagram):
         builder.ExportOutput(split.get_output_port(1), "phase")
         builder.BuildInto(self)
         self._initial = np.array([float(LEFT_LIFT), 0.0, t_step if t_step is not None else 0.4])
-
-    def machine_context(self, root_context):
-        return self.machine.GetMyMutableContextFromRoot(root_context)
 
     def phase(self, root_context) -> np.ndarray:
         """(k_p, t_p) in a context of the enclosing diagram."""

@@ -43,19 +43,6 @@ def observation_map(layout: StateLayout) -> tuple[np.ndarray, np.ndarray]:
     return D, y0
 
 
-class ObservationBuilder:
-    """The 28-vector from x = [q; v] and (k_p, t_p) in numpy (observation_map's rule)."""
-
-    def __init__(self, layout: StateLayout):
-        self._D, self._y0 = observation_map(layout)
-        self._src = self._D.argmax(axis=1)
-        self._mask = self._D.max(axis=1) > 0
-
-    def __call__(self, x: np.ndarray, phase: np.ndarray) -> np.ndarray:
-        xp = np.concatenate([x, phase])
-        return np.where(self._mask, xp[self._src], self._y0)
-
-
 def rpy(qw: float, qx: float, qy: float, qz: float) -> tuple[float, float, float]:
     """Roll, pitch, yaw (Drake's RollPitchYaw convention, extrinsic x-y-z) of a unit quaternion."""
     roll = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
