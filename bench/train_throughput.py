@@ -56,7 +56,6 @@ def bench_case(case, iterations):
     model = build_model(config, venv)
     cb = Phases(config.runtime.torch_threads)
     buffer = config.hyperparameters.buffer_size
-    t0 = time.perf_counter()
     model.learn(total_timesteps=buffer * iterations, callback=cb)
     t_end = time.perf_counter()
     starts = [t for k, t in cb.marks if k == "rollout_start"]
@@ -77,7 +76,6 @@ def bench_case(case, iterations):
         inner.step(a)
     env_alone = steps * n / (time.perf_counter() - t1)
     venv.close()
-    _ = t0
     return {
         "end_to_end": buffer / per_iter.mean(),
         "collect_s": collect[timed].mean(), "update_s": update[timed].mean(),

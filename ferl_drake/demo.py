@@ -13,7 +13,7 @@ import numpy as np
 from ferl_drake.control.observation import FALL_DROP
 from ferl_drake.diagram import build_diagram, hold_still_feedback
 from ferl_drake.figures import save_figure
-from ferl_drake.gait.record import Rollout, record
+from ferl_drake.gait.record import Rollout, record, replay_meshcat, write_replay
 
 HANG_HEIGHT = 1.5  # m, torso welded here: the soles hang ~0.55 m above the ground
 POLICY = Path(__file__).resolve().parent.parent / "models" / "policies" / "ferl_varied_8M.pt"
@@ -77,16 +77,10 @@ def plot_policy(r: Rollout, path: Path, title: str) -> None:
 
 
 def policy_demo(out: Path, policy: Path, seconds: float) -> dict:
-    from pydrake.geometry import Meshcat
-
-    meshcat = Meshcat()
-    meshcat.SetCameraPose([2.5, -3.0, 1.4], [0.0, 0.0, 0.7])
+    meshcat = replay_meshcat()
     fd = build_diagram("ferl_varied", feedback=policy, meshcat=meshcat)
-    meshcat.StartRecording(frames_per_second=50.0)
     r = record(fd, seconds=seconds)
-    meshcat.StopRecording()
-    meshcat.PublishRecording()
-    (out / "ferl_varied_replay.html").write_text(meshcat.StaticHtml())
+    write_replay(meshcat, out / "ferl_varied_replay.html")
     plot_policy(r, out / "ferl_varied_velocity.png",
                 f"FERL varied period, shipped policy ({policy.name}) in the Drake diagram")
     steady = r.t > 2.0

@@ -53,6 +53,11 @@ class PolicyFile:
                              for k, v in self.state_dict.items()})
         return net.eval()
 
+    @property
+    def default_case(self) -> str:
+        """The case it was trained for, else the one its action size implies."""
+        return self.case or {8: "ferl_fixed", 9: "ferl_varied"}[self.act_dim]
+
     def save(self, path: str | Path) -> None:
         """Atomic write (temp file + rename): a crash never leaves a half-written policy."""
         path = Path(path)

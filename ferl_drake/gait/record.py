@@ -120,6 +120,26 @@ class Rollout:
                        fell_at=float(data["fell_at"]), leg_length=float(data["leg_length"]))
 
 
+def replay_meshcat():
+    """A Meshcat that records: pass it to build_diagram, then write_replay after simulating."""
+    from pydrake.geometry import Meshcat
+
+    meshcat = Meshcat()
+    meshcat.SetCameraPose([2.5, -3.0, 1.4], [0.0, 0.0, 0.7])
+    meshcat.StartRecording(frames_per_second=50.0)
+    return meshcat
+
+
+def write_replay(meshcat, path: str | Path) -> None:
+    """Ends the recording and writes it as one self-contained HTML file (atomically)."""
+    meshcat.StopRecording()
+    meshcat.PublishRecording()
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(meshcat.StaticHtml())
+    os.replace(tmp, path)
+
+
 def record(fd: FerlDiagram | None = None, *, case: str = "ferl_fixed", feedback=None,
            seconds: float = 10.0, stop_on_fall: bool = False, context=None,
            meshcat=None, on_step=None) -> Rollout:

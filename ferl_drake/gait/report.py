@@ -23,7 +23,7 @@ from ferl_drake.gait.limit_cycle import (
     find_limit_cycle,  # noqa: E402
 )
 from ferl_drake.gait.metrics import rollout_metrics  # noqa: E402
-from ferl_drake.gait.record import Rollout, record  # noqa: E402
+from ferl_drake.gait.record import Rollout, record, replay_meshcat, write_replay  # noqa: E402
 
 FIGURES = ("velocity.png", "filmstrip.png", "t_step_histogram.png", "gait_diagram.png",
            "floquet.png")
@@ -168,23 +168,15 @@ def analyze(policy, out, *, case: str | None = None, seconds: float = 10.0, run=
     if isinstance(policy, (str, Path)):
         policy = PolicyFile.load(policy)
     if isinstance(policy, PolicyFile):
-        case = case or policy.case or {8: "ferl_fixed", 9: "ferl_varied"}[policy.act_dim]
+        case = case or policy.default_case
     if case is None:
         raise ValueError("case is required when the feedback is a system")
-    meshcat = None
-    if replay:
-        from pydrake.geometry import Meshcat
-
-        meshcat = Meshcat()
-        meshcat.SetCameraPose([2.5, -3.0, 1.4], [0.0, 0.0, 0.7])
-        meshcat.StartRecording(frames_per_second=50.0)
+    meshcat = replay_meshcat() if replay else None
     fd = build_diagram(case, feedback=policy, meshcat=meshcat)
     r = record(fd, seconds=seconds)
     r.save(out / "rollout.npz")
     if meshcat is not None:
-        meshcat.StopRecording()
-        meshcat.PublishRecording()
-        (out / "replay.html").write_text(meshcat.StaticHtml())
+        write_replay(meshcat, out / "replay.html")
     metrics = rollout_metrics(r)
     title = f"{case}: {Path(name).name}"
     plot_velocity(r, out / "velocity.png", title)

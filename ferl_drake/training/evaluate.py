@@ -32,7 +32,7 @@ class Evaluation:
 def evaluate(policy: str | Path | PolicyFile, episodes: int = 10, seed: int = 0,
              case: str | None = None) -> Evaluation:
     pf = policy if isinstance(policy, PolicyFile) else PolicyFile.load(policy)
-    case = case or pf.case or {8: "ferl_fixed", 9: "ferl_varied"}[pf.act_dim]
+    case = case or pf.default_case
     actor = NeuralPolicy(pf)
     env = gym.make(ferl_drake.ENV_ID, case=case, contact_info=True)
     returns, lengths, falls, vx, t_steps = [], [], 0, [], []
