@@ -23,6 +23,9 @@ env:
   init_noise: 0.01
   max_episode_steps: 1000
   contact_info: false
+  # ±0.3 rad feedback on every joint: smaller than the feedforward's swing (0.4 hip, 0.8 knee),
+  # so the policy corrects the stepping instead of cancelling it (docs/results.md)
+  joint_scale: [0.3, 0.3, 0.3, 0.3]
 runtime:
   n_envs: 16
   env_processes: 2

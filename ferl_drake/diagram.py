@@ -68,6 +68,29 @@ class ActionScale:
     fixed_t_step: float = 0.4  # s, the paper's fixed period
     t_step_range: tuple[float, float] = (0.2, 0.6)  # s, varied case
 
+    @classmethod
+    def from_dict(cls, data: dict | None) -> "ActionScale":
+        """From a saved mapping (a policy file's ``action_scale``); empty or None: the default."""
+        data = dict(data or {})
+        names = {f.name for f in dataclasses.fields(cls)}
+        if set(data) - names:
+            raise ValueError(f"unknown action scale keys {sorted(set(data) - names)}; "
+                             f"known: {sorted(names)}")
+        for key in ("joint", "t_step_range"):
+            if key in data:
+                data[key] = tuple(float(v) for v in data[key])
+        scale = cls(**data)
+        if len(scale.joint) != 4 or len(scale.t_step_range) != 2 or not all(
+                np.isfinite(v) and v > 0 for v in (*scale.joint, scale.fixed_t_step,
+                                                    *scale.t_step_range)):
+            raise ValueError(f"action scale needs 4 positive joint scales, a positive "
+                             f"fixed_t_step and a (lo, hi) t_step_range, got {scale}")
+        return scale
+
+    def to_dict(self) -> dict:
+        return {k: list(v) if isinstance(v, tuple) else v
+                for k, v in dataclasses.asdict(self).items()}
+
     def matrix(self, case: Case) -> tuple[np.ndarray, np.ndarray]:
         """(D, y0) with [8 offsets, T_step] = D a + y0."""
         D = np.zeros((9, case.action_dim))
@@ -120,7 +143,7 @@ def build_diagram(
     feedback: LeafSystem | PolicyFile | str | Path | None = None,
     plant_options: PlantOptions = PlantOptions(),
     feedforward: FeedforwardParams = FeedforwardParams(),
-    action_scale: ActionScale = ActionScale(),
+    action_scale: ActionScale | None = None,
     model_path: str | Path = MODEL_PATH,
     hang_height: float | None = None,
     control_period: float = 0.01,
@@ -137,6 +160,8 @@ def build_diagram(
     ``plant_state`` and ``phase``, connected when present (a user's own controller).
     The diagram always exports the ``observation`` (28) and ``base_height`` (1) outputs and the
     plant's ``applied_spatial_force`` input (pushes; left without a value it applies nothing).
+    `action_scale` maps actions to joint offsets and T_step; None: the one a policy file was
+    trained with, else ``ActionScale()``.
     `hang_height` welds the torso at that height (the paper's robot hung in the air).
     The feedforward ticks every `control_period` (the paper's 0.01 s); a NeuralPolicy acts
     at every plant step, so it matches the env exactly when the plant step equals it (default).
@@ -146,6 +171,15 @@ def build_diagram(
     if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
         raise ValueError(f"control_period {control_period} must be a whole multiple of the "
                          f"plant step {plant_options.time_step}")
+    if isinstance(feedback, (str, Path)):
+        feedback = PolicyFile.load(feedback)
+    if isinstance(feedback, PolicyFile):
+        if feedback.act_dim != case_.action_dim:
+            raise ValueError(
+                f"policy outputs {feedback.act_dim} actions but case {case_.name!r} takes "
+                f"{case_.action_dim}")
+        feedback = NeuralPolicy(feedback)
+    action_scale = _resolve_action_scale(action_scale, feedback)
     builder = DiagramBuilder()
     plant, scene_graph = add_ranger_max(builder, plant_options, model_path, hang_height)
     plant.set_name("plant")
@@ -201,14 +235,6 @@ def build_diagram(
     # Pushes and other disturbances (ExternallyAppliedSpatialForce list); no value = no force.
     builder.ExportInput(plant.get_applied_spatial_force_input_port(), "applied_spatial_force")
 
-    if isinstance(feedback, (str, Path)):
-        feedback = PolicyFile.load(feedback)
-    if isinstance(feedback, PolicyFile):
-        if feedback.act_dim != case_.action_dim:
-            raise ValueError(
-                f"policy outputs {feedback.act_dim} actions but case {case_.name!r} takes "
-                f"{case_.action_dim}")
-        feedback = NeuralPolicy(feedback)
     t_step_source = split.get_output_port(1)
     if feedback is None:
         builder.ExportInput(clip.get_input_port(), "action")
@@ -242,6 +268,18 @@ def build_diagram(
     diagram.set_name(f"ranger_max_{case_.name}")
     return FerlDiagram(diagram, plant, scene_graph, ff, feedback, layout, case_, plant_options,
                        action_scale)
+
+
+def _resolve_action_scale(given: ActionScale | None, feedback) -> ActionScale:
+    # A policy only works with the scale it was trained with; its file says which.
+    saved = feedback.policy.action_scale if isinstance(feedback, NeuralPolicy) else None
+    if not saved:
+        return given or ActionScale()
+    trained = ActionScale.from_dict(saved)
+    if given is not None and given != trained:
+        raise ValueError(f"action_scale {given} differs from the {trained} the policy was "
+                         "trained with")
+    return trained
 
 
 def hold_still_feedback(case: str = "ferl_fixed") -> LeafSystem:

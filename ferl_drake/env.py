@@ -23,7 +23,8 @@ class RangerMaxEnv(gym.Env):
 
     ``case``: "rl" (8 actions, no feedforward), "ferl_fixed" (8, T_step 0.4 s) or
     "ferl_varied" (9, the last sets T_step in ActionScale.t_step_range). Actions in [−1, 1]
-    (clipped) are scaled by ActionScale and added to the feedforward angles.
+    (clipped) are scaled by ``action_scale`` (an ActionScale, or its ``to_dict()`` mapping;
+    None: the default) and added to the feedforward angles.
 
     ``terminated``: the torso dropped FALL_DROP (0.4 m) below its start height.
     ``truncated``: ``max_episode_steps`` reached (a time limit, not a failure), or the
@@ -42,13 +43,15 @@ class RangerMaxEnv(gym.Env):
         *,
         plant_options: PlantOptions = PlantOptions(),
         feedforward: FeedforwardParams = FeedforwardParams(),
-        action_scale: ActionScale = ActionScale(),
+        action_scale: ActionScale | dict | None = None,
         max_episode_steps: int = 1000,
         init_noise: float = 0.01,
         contact_info: bool = True,
         model_path: str | Path = MODEL_PATH,
     ):
         super().__init__()
+        if not isinstance(action_scale, ActionScale):
+            action_scale = ActionScale.from_dict(action_scale)
         if max_episode_steps < 1:
             raise ValueError(f"max_episode_steps must be >= 1, got {max_episode_steps}")
         self.fd = build_diagram(case, plant_options=plant_options, feedforward=feedforward,

@@ -38,6 +38,7 @@ class PolicyFile:
     epsilon: float = 1e-8
     activation: str = "tanh"
     case: str = ""
+    action_scale: dict = dataclasses.field(default_factory=dict)  # ActionScale; {}: default
     meta: dict = dataclasses.field(default_factory=dict)
 
     def build_mlp(self) -> torch.nn.Sequential:

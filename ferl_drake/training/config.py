@@ -48,6 +48,9 @@ class EnvSettings:
     init_noise: float = 0.01
     max_episode_steps: int = 1000
     contact_info: bool = False  # training needs no contact flags; they cost ~6 % per step
+    # rad at |a| = 1 for hip roll, hip pitch, knee, ankle (ActionScale.joint); saved in the
+    # exported policy file so the diagram scales its actions the same way
+    joint_scale: tuple[float, float, float, float] = (0.3, 1.0, 1.0, 0.6)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,6 +93,8 @@ class TrainConfig:
             (n.init_action_std > 0, "network_settings.init_action_std must be positive"),
             (r.n_envs >= 1 and 1 <= r.env_processes <= r.n_envs,
              "runtime.env_processes must be in 1..n_envs"),
+            (all(v > 0 for v in self.env.joint_scale),
+             f"env.joint_scale must be 4 positive numbers, got {list(self.env.joint_scale)}"),
             (r.checkpoint_interval > 0 and r.keep_checkpoints >= 1 and r.keep_every >= 0,
              "runtime.checkpoint_interval and keep_checkpoints must be positive"),
         ]
@@ -120,6 +125,11 @@ class TrainConfig:
 
 
 def _coerce(value, typ, where: str):
+    if typing.get_origin(typ) is tuple:
+        items = typing.get_args(typ)
+        if not isinstance(value, (list, tuple)) or len(value) != len(items):
+            raise ConfigError(f"{where} must be a list of {len(items)} numbers, got {value!r}")
+        return tuple(_coerce(v, t, f"{where}[{i}]") for i, (v, t) in enumerate(zip(value, items)))
     if typ is bool:
         if not isinstance(value, bool):
             raise ConfigError(f"{where} must be true or false, got {value!r}")
@@ -192,5 +202,11 @@ def load_config(path: str | Path) -> TrainConfig:
     return from_dict(data or {})
 
 
+def _plain(node):
+    if isinstance(node, dict):
+        return {k: _plain(v) for k, v in node.items()}
+    return list(node) if isinstance(node, tuple) else node
+
+
 def save_config(config: TrainConfig, path: str | Path) -> None:
-    Path(path).write_text(yaml.safe_dump(config.to_dict(), sort_keys=False))
+    Path(path).write_text(yaml.safe_dump(_plain(config.to_dict()), sort_keys=False))

@@ -34,7 +34,8 @@ def evaluate(policy: str | Path | PolicyFile, episodes: int = 10, seed: int = 0,
     pf = policy if isinstance(policy, PolicyFile) else PolicyFile.load(policy)
     case = case or pf.default_case
     actor = NeuralPolicy(pf)
-    env = gym.make(ferl_drake.ENV_ID, case=case, contact_info=True)
+    env = gym.make(ferl_drake.ENV_ID, case=case, contact_info=True,
+                   action_scale=pf.action_scale)
     returns, lengths, falls, vx, t_steps = [], [], 0, [], []
     touch, order, duration = np.zeros(2), [], 0.0
     for ep in range(episodes):

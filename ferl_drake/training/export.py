@@ -11,6 +11,8 @@ import torch
 
 from ferl_drake.control.observation import OBS_DIM
 from ferl_drake.control.policy import PolicyFile, PolicyFileError
+from ferl_drake.diagram import ActionScale
+from ferl_drake.training.config import load_config
 
 
 def policy_file_from_sb3(model, obs_rms, clip_obs: float, epsilon: float, meta=None):
@@ -72,5 +74,8 @@ def export_checkpoint(checkpoint: str | Path, out: str | Path) -> PolicyFile:
         clip_obs = float("inf")
     pf = policy_file_from_sb3(model, obs_rms, clip_obs, norm.epsilon, meta)
     pf.case = (meta.get("run") or {}).get("case", "")
+    if (run / "config.yaml").is_file():  # the scale its actions were trained with
+        joint = load_config(run / "config.yaml").env.joint_scale
+        pf.action_scale = ActionScale(joint=joint).to_dict()
     pf.save(out)
     return pf

@@ -32,6 +32,7 @@ from stable_baselines3.common.monitor import Monitor  # noqa: E402
 from stable_baselines3.common.vec_env import VecNormalize  # noqa: E402
 
 import ferl_drake  # noqa: E402,F401  (registers the env id)
+from ferl_drake.diagram import ActionScale  # noqa: E402
 from ferl_drake.training.config import TrainConfig, load_config, save_config  # noqa: E402
 from ferl_drake.training.vec_env import SplitVecEnv  # noqa: E402
 
@@ -77,6 +78,7 @@ def _linear(initial: float, progress_remaining: float) -> float:
 
 def build_venv(config: TrainConfig, seed: int) -> VecNormalize:
     env_kwargs = dataclasses.asdict(config.env)
+    env_kwargs["action_scale"] = ActionScale(joint=env_kwargs.pop("joint_scale"))
     fns = [functools.partial(make_env, config.case, env_kwargs)
            for _ in range(config.runtime.n_envs)]
     venv = SplitVecEnv(fns, processes=config.runtime.env_processes)
