@@ -7,7 +7,7 @@ from pydrake.systems.analysis import Simulator
 
 import ferl_drake
 from ferl_drake.control.policy import NeuralPolicy, PolicyFile, PolicyFileError
-from ferl_drake.diagram import build_diagram
+from ferl_drake.diagram import ActionScale, build_diagram
 
 
 def test_save_load_round_trip(tmp_path):
@@ -55,6 +55,48 @@ def test_closed_loop_diagram_reproduces_the_env():
         sim.AdvanceTo(k * 0.01)
         diag_obs.append(port.Eval(ctx).copy())
     np.testing.assert_allclose(np.array(diag_obs), np.array(env_obs), atol=1e-9)
+
+
+def test_policy_file_carries_the_action_scale_it_was_trained_with(tmp_path):
+    scale = ActionScale(joint=(0.1, 0.2, 0.3, 0.4))
+    pf = random_policy(seed=3)
+    pf.action_scale = scale.to_dict()
+    pf.save(tmp_path / "p.pt")
+    pf = PolicyFile.load(tmp_path / "p.pt")
+    fd = build_diagram("ferl_varied", feedback=pf)
+    assert fd.action_scale == scale
+    D = fd.diagram.GetSubsystemByName("action_scale").D()
+    np.testing.assert_array_equal(np.diag(D)[:8], np.tile(scale.joint, 2))
+    with pytest.raises(ValueError, match="differs from the"):
+        build_diagram("ferl_varied", feedback=pf, action_scale=ActionScale())
+
+    # The env given the file's scale follows the diagram; the default scale does not.
+    def rollout(env_scale):
+        env = gym.make(ferl_drake.ENV_ID, case="ferl_varied", action_scale=env_scale).unwrapped
+        obs, _ = env.reset(seed=0, options={"init_noise": 0.0})
+        policy = NeuralPolicy(pf)
+        for _ in range(30):
+            obs, *_ = env.step(policy.act(obs))
+        return obs
+    ctx = fd.diagram.CreateDefaultContext()
+    fd.plant.SetPositions(fd.plant.GetMyMutableContextFromRoot(ctx), fd.start_positions())
+    sim = Simulator(fd.diagram, ctx)
+    sim.Initialize()
+    sim.AdvanceTo(0.3)
+    diag = fd.diagram.GetOutputPort("observation").Eval(ctx)
+    np.testing.assert_allclose(rollout(pf.action_scale), diag, atol=1e-9)
+    assert np.abs(rollout(None) - diag).max() > 1e-3
+
+
+def test_action_scale_mapping_errors_name_the_problem():
+    assert ActionScale.from_dict(ActionScale(joint=(1, 2, 3, 4)).to_dict()).joint == (1, 2, 3, 4)
+    assert ActionScale.from_dict({}) == ActionScale()
+    with pytest.raises(ValueError, match="unknown action scale keys \\['jiont'\\]"):
+        ActionScale.from_dict({"jiont": [1, 1, 1, 1]})
+    with pytest.raises(ValueError, match="4 positive joint scales"):
+        ActionScale.from_dict({"joint": [0.3, 0.3, 0.3]})
+    with pytest.raises(ValueError, match="4 positive joint scales"):
+        ActionScale.from_dict({"joint": [0.3, -0.3, 0.3, 0.3]})
 
 
 def test_missing_corrupt_and_mismatched_policy_files(tmp_path):

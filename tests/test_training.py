@@ -12,7 +12,8 @@ import pytest
 import yaml
 
 from ferl_drake.control.policy import PolicyFile, PolicyFileError
-from ferl_drake.training.config import ConfigError, TrainConfig, from_dict, load_config
+from ferl_drake.training.config import (ConfigError, TrainConfig, from_dict, load_config,
+                                        save_config)
 from ferl_drake.training.export import export_checkpoint
 from ferl_drake.training.train import TrainError, latest_checkpoint, resume, train
 
@@ -63,6 +64,19 @@ def test_config_rejects_unknown_keys_and_bad_values(tmp_path):
     with pytest.raises(ConfigError, match="not valid YAML"):
         load_config(bad)
     assert from_dict({"max_steps": "8e6"}).max_steps == 8_000_000
+    with pytest.raises(ConfigError, match="env.joint_scale must be a list of 4 numbers"):
+        from_dict({"env": {"joint_scale": [0.3, 0.3]}})
+    with pytest.raises(ConfigError, match="env.joint_scale\\[1\\] must be a number"):
+        from_dict({"env": {"joint_scale": [0.3, "big", 0.3, 0.3]}})
+    with pytest.raises(ConfigError, match="env.joint_scale must be 4 positive numbers"):
+        from_dict({"env": {"joint_scale": [0.3, 0.0, 0.3, 0.3]}})
+
+
+def test_config_save_load_round_trip(tmp_path):
+    c = load_config(CONFIGS / "ferl_varied.yaml")
+    assert c.env.joint_scale == (0.3, 0.3, 0.3, 0.3)
+    save_config(c, tmp_path / "c.yaml")
+    assert load_config(tmp_path / "c.yaml") == c
 
 
 @pytest.mark.parametrize("args,match", [
@@ -162,14 +176,17 @@ def test_export_round_trip_matches_sb3_in_the_drake_diagram(tmp_path):
 
     from ferl_drake.diagram import build_diagram
 
-    run = train(tiny("ferl_varied", steps=256), tmp_path / "run", progress=False)
+    scale = [0.2, 0.3, 0.4, 0.5]
+    run = train(tiny("ferl_varied", steps=256, **{"env.joint_scale": scale}), tmp_path / "run",
+                progress=False)
     ckpt = latest_checkpoint(run)
-    export_checkpoint(ckpt, tmp_path / "p.pt")
+    assert export_checkpoint(ckpt, tmp_path / "p.pt").action_scale["joint"] == scale
     model = PPO.load(ckpt / "model.zip", device="cpu")
     with open(ckpt / "vecnormalize.pkl", "rb") as f:
         norm = pickle.load(f)
 
     fd = build_diagram("ferl_varied", feedback=tmp_path / "p.pt")
+    assert fd.action_scale.joint == tuple(scale)  # the scale it was trained with
     ctx = fd.create_context()
     sim = Simulator(fd.diagram, ctx)
     sim.Initialize()
