@@ -23,6 +23,8 @@ env:
   init_noise: 0.01
   max_episode_steps: 1000
   contact_info: false
+  # the targets are these offsets alone (no feedforward): enough range for any useful posture
+  joint_scale: [0.3, 1.0, 1.0, 0.6]
 runtime:
   n_envs: 16
   env_processes: 2
