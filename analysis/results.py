@@ -1,11 +1,12 @@
 """Evaluates the shipped policies and writes the results table and figures for docs/results.md.
 
-    python analysis/results.py [--episodes 10] [--no-push]
+    python analysis/results.py [--episodes 10] [--no-push] [--only 'ferl_fixed_*']
 
 For every models/policies/<case>_<steps>.pt: 10 deterministic episodes in the env (return,
 speed, falls), a 10 s closed-loop rollout in the Drake diagram (gait class, duty factor,
 alternation, Floquet multipliers, largest push), figures in docs/figures/results/, and the
-reward curves of the runs in models/policies/<case>_curves.csv (paper Fig. 4).
+reward curves of the runs in models/policies/<case>_curves.csv (paper Fig. 4). `--only`
+re-evaluates the matching policies and keeps the other rows of results.json.
 """
 
 from __future__ import annotations
@@ -31,10 +32,16 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=10)
     ap.add_argument("--no-push", action="store_true")
+    ap.add_argument("--only", default="*", help="glob of policy files to (re)evaluate")
     args = ap.parse_args()
     FIG.mkdir(parents=True, exist_ok=True)
+    shipped = {p.name for p in POLICIES.glob("*.pt")}
+    old = FIG / "results.json"
+    kept = {r["policy"]: r for r in (json.loads(old.read_text()) if old.is_file() else [])
+            if r["policy"] in shipped}
     rows = []
-    for policy in sorted(POLICIES.glob("*.pt")):
+    for policy in sorted(POLICIES.glob(f"{args.only}.pt" if not args.only.endswith(".pt")
+                                       else args.only)):
         case, steps = policy.stem.rsplit("_", 1)
         ev = evaluate(policy, episodes=args.episodes)
         s = analyze(policy, FIG / policy.stem, seconds=10.0, push=not args.no_push,
@@ -54,6 +61,10 @@ def main():
             "paper_vx": paper_v, "paper_gait": paper_gait,
         })
         print(json.dumps(rows[-1], default=float), flush=True)
+    kept |= {r["policy"]: r for r in rows}
+    order = {"rl": 0, "ferl_fixed": 1, "ferl_varied": 2}
+    rows = sorted(kept.values(), key=lambda r: (order.get(r["case"], 3),
+                                                 float(r["steps"].rstrip("M"))))
     (FIG / "results.json").write_text(json.dumps(rows, indent=2, default=float) + "\n")
     curves = {p.stem.removesuffix("_curves"): p for p in sorted(POLICIES.glob("*_curves.csv"))}
     if curves:

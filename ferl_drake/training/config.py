@@ -202,11 +202,5 @@ def load_config(path: str | Path) -> TrainConfig:
     return from_dict(data or {})
 
 
-def _plain(node):
-    if isinstance(node, dict):
-        return {k: _plain(v) for k, v in node.items()}
-    return list(node) if isinstance(node, tuple) else node
-
-
 def save_config(config: TrainConfig, path: str | Path) -> None:
-    Path(path).write_text(yaml.safe_dump(_plain(config.to_dict()), sort_keys=False))
+    Path(path).write_text(yaml.safe_dump(config.to_dict(), sort_keys=False))
