@@ -93,3 +93,41 @@ def test_feedforward_alone_on_the_ground_is_a_fall():
     r = record(case="ferl_fixed", feedback=hold_still_feedback(), seconds=2.5)
     assert r.fell and 1.0 < r.fell_at < 2.5
     assert rollout_metrics(r).gait == "fall"
+
+
+def feet_motion(period, shift, seconds=6.0, speed=1.5, amplitude=0.3):
+    """Foot fore-aft positions swinging ±amplitude about a body moving at `speed`."""
+    t = np.arange(0, seconds, DT)
+    body = speed * t
+    left = body + amplitude * np.sin(2 * np.pi * t / period)
+    right = body + amplitude * np.sin(2 * np.pi * (t / period - shift))
+    return np.stack([left, right], axis=1), body
+
+
+def test_stance_foot_bounces_do_not_hide_the_alternation():
+    """Alternating swings with a short mid-stance bounce of each foot (step-hop, step-hop):
+    the touchdowns alone look in phase; the feet's swing says they alternate."""
+    c = sequence(1.0, 0.55, 0.55, 0.5)
+    t = np.arange(len(c)) * DT
+    for foot, shift in ((0, 0.0), (1, 0.5)):
+        bounce = ((t - shift) % 1.0 > 0.2) & ((t - shift) % 1.0 < 0.28)
+        c[bounce, foot] = False
+    foot_x, body_x = feet_motion(1.0, 0.5)
+    vx = np.full(len(c), 1.5)
+    from_touchdowns = gait_metrics(c, DT, vx=vx, foot_x=foot_x)
+    m = gait_metrics(c, DT, vx=vx, foot_x=foot_x, body_x=body_x)
+    assert m.phase_offset == pytest.approx(0.5, abs=0.02)
+    assert m.alternation < 0.75  # each foot lands twice before the other does
+    assert m.gait == "skip", m.reason
+    # touchdowns alone misjudge the timing: the bounce is taken for the other foot's step
+    assert abs(from_touchdowns.phase_offset - 0.5) > 0.1
+
+
+@pytest.mark.parametrize("shift,gait", [(0.0, "hop"), (0.5, "run"), (0.3, "skip")])
+def test_phase_offset_from_the_feet_swing(shift, gait):
+    c = sequence(0.7, 0.35, 0.35, shift)
+    foot_x, body_x = feet_motion(0.7, shift)
+    m = gait_metrics(c, DT, vx=np.full(len(c), 3.0), foot_x=foot_x, body_x=body_x)
+    assert m.phase_offset == pytest.approx(shift, abs=0.02) or \
+        m.phase_offset == pytest.approx(1.0, abs=0.02)  # shift 0 wraps to ~1
+    assert m.gait == gait, m.reason

@@ -11,6 +11,9 @@ Thresholds (docs/gait.md justifies them against human gait data):
   or one foot lands twice in a row often (alternation index < 0.75).
 - hop: the feet move together (phase offset within 0.2 of 0 or 1: in phase, or one foot
   always just ahead of the other).
+
+The phase offset is that of the feet's fore-aft swing relative to the torso when the torso
+position is known (a stance foot's short bounces are not steps), else that of the touchdowns.
 - stand: fewer than 0.5 touchdowns per second per foot and speed < 0.2 m/s.
 - fall: the record fell (torso 0.4 m below its start).
 """
@@ -42,7 +45,7 @@ class GaitMetrics:
     double_support: float  # fraction of time both feet are down
     flight: float  # fraction of time neither foot is down
     touchdown_rate: tuple[float, float]  # touchdowns per second
-    phase_offset: float  # right touchdown after left, as a fraction of the left stride
+    phase_offset: float  # right foot's swing (or touchdown) after the left's, fraction of a stride
     alternation: float  # fraction of touchdown events from the other foot than the last
     stride_time: float  # s, left touchdown to left touchdown
     step_length: float  # m, forward distance between consecutive touchdowns of opposite feet
@@ -106,11 +109,34 @@ def phase_offset(td: list[np.ndarray], dt: float) -> tuple[float, float]:
     return (mean / (2 * math.pi)) % 1.0, float(np.mean(strides))
 
 
+def motion_phase(foot_x: np.ndarray, body_x: np.ndarray, dt: float) -> tuple[float, float]:
+    """(phase offset of the right foot's fore-aft swing behind the left's, its period) from
+    the cross-spectrum at the dominant frequency of the feet's motion relative to the body.
+
+    Touchdowns alone mislead when a stance foot bounces (short extra flights that are not
+    steps); the swing of each foot relative to the torso does not see those bounces."""
+    rel = np.asarray(foot_x, float) - np.asarray(body_x, float)[:, None]
+    n = len(rel)
+    if n < 8:
+        return float("nan"), float("nan")
+    X = np.fft.rfft((rel - rel.mean(axis=0)) * np.hanning(n)[:, None], axis=0)
+    freq = np.fft.rfftfreq(n, dt)
+    power = (np.abs(X) ** 2).sum(axis=1)
+    power[freq < 2.0 / (n * dt)] = 0.0  # at least two cycles in the window
+    if not power.any():
+        return float("nan"), float("nan")
+    k = int(np.argmax(power))
+    lag = -np.angle(X[k, 1] * np.conj(X[k, 0])) / (2 * math.pi)
+    return float(lag % 1.0), float(1.0 / freq[k])
+
+
 def gait_metrics(contact: np.ndarray, dt: float, vx: np.ndarray | None = None,
                  foot_x: np.ndarray | None = None, leg_length: float = 0.96,
-                 fell: bool = False) -> GaitMetrics:
+                 fell: bool = False, body_x: np.ndarray | None = None) -> GaitMetrics:
     """Metrics of a (N, 2) boolean contact sequence sampled every `dt`; `vx` (N,) and
-    `foot_x` (N, 2) give speed and step length when known."""
+    `foot_x` (N, 2) give speed and step length when known; with `body_x` (N,) too, the phase
+    offset comes from the feet's swing relative to the body (`motion_phase`) instead of
+    from touchdowns."""
     contact = np.asarray(contact, dtype=bool)
     if contact.ndim != 2 or contact.shape[1] != 2:
         raise ValueError(f"contact must have shape (N, 2), got {contact.shape}")
@@ -123,6 +149,10 @@ def gait_metrics(contact: np.ndarray, dt: float, vx: np.ndarray | None = None,
     alternation = (float(np.mean([a != b and a != 2 and b != 2 for a, b in pairs]))
                    if pairs else float("nan"))
     offset, stride = phase_offset(td, dt)
+    if foot_x is not None and body_x is not None:
+        moving, _ = motion_phase(foot_x, body_x, dt)
+        if math.isfinite(moving):
+            offset = moving
     speed = float(np.mean(vx)) if vx is not None and len(vx) else float("nan")
     step_length = float("nan")
     if foot_x is not None and len(events) > 1:
@@ -182,8 +212,6 @@ def rollout_metrics(rollout, skip: float = 1.0) -> GaitMetrics:
     """Metrics of a Rollout after its first `skip` seconds (the start transient)."""
     w = rollout.window(skip, rollout.fell_at if rollout.fell else None)
     if len(w.t) < 10:
-        m = gait_metrics(rollout.contact, rollout.dt, rollout.vx,
-                         rollout.foot_position[:, :, 0], rollout.leg_length, rollout.fell)
-        return m
+        w = rollout
     return gait_metrics(w.contact, w.dt, w.vx, w.foot_position[:, :, 0], w.leg_length,
-                        rollout.fell)
+                        rollout.fell, body_x=w.base_pose[:, 4])
