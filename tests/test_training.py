@@ -12,8 +12,7 @@ import pytest
 import yaml
 
 from ferl_drake.control.policy import PolicyFile, PolicyFileError
-from ferl_drake.training.config import (ConfigError, TrainConfig, from_dict, load_config,
-                                        save_config)
+from ferl_drake.training.config import ConfigError, TrainConfig, from_dict, load_config, save_config
 from ferl_drake.training.export import export_checkpoint
 from ferl_drake.training.train import TrainError, latest_checkpoint, resume, train
 
