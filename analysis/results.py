@@ -56,6 +56,7 @@ def main():
             "duty": sum(g["duty_factor"]) / 2,
             "alternation": g["alternation"], "phase_offset": g["phase_offset"],
             "t_step_ms": ev.mean_t_step * 1000, "touchdowns": sum(g["touchdown_rate"]) / 2,
+            "per_stride": g["touchdowns_per_stride"], "stride_s": g["stride_time"],
             "floquet": lc["max_multiplier"] if lc["found"] else None,
             "floquet_reason": lc["reason"], "push": min(pushes) if pushes else None,
             "paper_vx": paper_v, "paper_gait": paper_gait,
@@ -70,8 +71,8 @@ def main():
     if curves:
         plot_reward_curves(curves, FIG / "reward_curves.png")
     lines = ["| policy | return (10 ep.) | speed m/s (paper) | falls | gait (paper) | duty "
-             "factor | alternation | phase offset | touchdowns/s | T_step ms | max Floquet | "
-             "smallest push survived N·s |", "|" + "---|" * 12]
+             "factor | alternation | phase offset | touchdowns/s | per foot per stride | stride s | "
+             "T_step ms | max Floquet | smallest push survived N·s |", "|" + "---|" * 14]
     for r in rows:
         fl = f"{r['floquet']:.2f}" if r["floquet"] is not None else "none found"
         push = f"{r['push']:.0f}" if r["push"] is not None else "—"
@@ -79,7 +80,8 @@ def main():
             f"| {r['policy']} | {r['return']:.0f} | {r['vx']:.2f} ({r['paper_vx']}) | "
             f"{r['fall_rate']:.0%} | {r['gait']}, before it: {r['before_fall']} "
             f"({r['paper_gait']}) | {r['duty']:.2f} | {r['alternation']:.2f} | "
-            f"{r['phase_offset']:.2f} | {r['touchdowns']:.1f} | {r['t_step_ms']:.0f} | {fl} | "
+            f"{r['phase_offset']:.2f} | {r['touchdowns']:.1f} | {r['per_stride']:.1f} | "
+            f"{r['stride_s']:.2f} | {r['t_step_ms']:.0f} | {fl} | "
             f"{push} |")
     table = "\n".join(lines)
     (FIG / "table.md").write_text(table + "\n")

@@ -118,6 +118,8 @@ def test_stance_foot_bounces_do_not_hide_the_alternation():
     m = gait_metrics(c, DT, vx=vx, foot_x=foot_x, body_x=body_x)
     assert m.phase_offset == pytest.approx(0.5, abs=0.02)
     assert m.alternation < 0.75  # each foot lands twice before the other does
+    assert m.stride_time == pytest.approx(1.0, rel=0.05)
+    assert m.touchdowns_per_stride == pytest.approx(2.0, rel=0.1)
     assert m.gait == "skip", m.reason
     # touchdowns alone misjudge the timing: the bounce is taken for the other foot's step
     assert abs(from_touchdowns.phase_offset - 0.5) > 0.1

@@ -8,7 +8,9 @@ Thresholds (docs/gait.md justifies them against human gait data):
   ~2 m/s, a Froude number of ~0.5 (Alexander 1989; Thorstensson & Roberthson 1987).
 - run: the legs alternate and the duty factor is < 0.5 with flight phases.
 - skip: the legs alternate asymmetrically (phase offset between 0.2 and 0.4 or 0.6 and 0.8),
-  or one foot lands twice in a row often (alternation index < 0.75).
+  or one foot lands twice in a row often (alternation index < 0.75): a step-hop lands each foot
+  twice per stride; more touchdowns per stride mean a bouncing stance (the paper's "leg
+  shaking"), reported as ``touchdowns_per_stride``.
 - hop: the feet move together (phase offset within 0.2 of 0 or 1: in phase, or one foot
   always just ahead of the other).
 
@@ -47,11 +49,12 @@ class GaitMetrics:
     touchdown_rate: tuple[float, float]  # touchdowns per second
     phase_offset: float  # right foot's swing (or touchdown) after the left's, fraction of a stride
     alternation: float  # fraction of touchdown events from the other foot than the last
-    stride_time: float  # s, left touchdown to left touchdown
+    stride_time: float  # s, period of the feet's swing (else left touchdown to left touchdown)
     step_length: float  # m, forward distance between consecutive touchdowns of opposite feet
     cadence: float  # steps (touchdowns of either foot) per minute
     froude: float  # speed² / (g · leg length)
     fell: bool
+    touchdowns_per_stride: float = float("nan")  # per foot: 1 walk/run, 2 step-hop, more: bouncing
     gait: str = ""
     reason: str = ""
     gait_before_fall: str = ""  # the class of the window before a fall (= gait if none)
@@ -150,9 +153,9 @@ def gait_metrics(contact: np.ndarray, dt: float, vx: np.ndarray | None = None,
                    if pairs else float("nan"))
     offset, stride = phase_offset(td, dt)
     if foot_x is not None and body_x is not None:
-        moving, _ = motion_phase(foot_x, body_x, dt)
+        moving, period = motion_phase(foot_x, body_x, dt)
         if math.isfinite(moving):
-            offset = moving
+            offset, stride = moving, period
     speed = float(np.mean(vx)) if vx is not None and len(vx) else float("nan")
     step_length = float("nan")
     if foot_x is not None and len(events) > 1:
@@ -179,6 +182,7 @@ def gait_metrics(contact: np.ndarray, dt: float, vx: np.ndarray | None = None,
         cadence=60.0 * sum(len(x) for x in td) / duration,
         froude=speed ** 2 / (G * leg_length) if math.isfinite(speed) else float("nan"),
         fell=bool(fell),
+        touchdowns_per_stride=float(np.mean([len(x) for x in td])) / duration * stride,
     )
     m.gait, m.reason = classify(m)
     m.gait_before_fall = classify(dataclasses.replace(m, fell=False))[0] if fell else m.gait
@@ -200,7 +204,8 @@ def classify(m: GaitMetrics) -> tuple[str, str]:
     symmetric = abs(off - 0.5) < SYMMETRIC_BAND
     if not symmetric or m.alternation < ALTERNATION_MIN:
         return "skip", (f"asymmetric alternation (phase offset {off:.2f}, alternation "
-                        f"{m.alternation:.2f})")
+                        f"{m.alternation:.2f}, {m.touchdowns_per_stride:.1f} touchdowns per "
+                        "foot per stride)")
     duty = float(np.mean(m.duty_factor))
     if duty >= WALK_DUTY:
         return "walk", f"alternating, duty factor {duty:.2f} ≥ 0.5, double support " \
