@@ -71,8 +71,8 @@ def main():
     if curves:
         plot_reward_curves(curves, FIG / "reward_curves.png")
     lines = ["| policy | return (10 ep.) | speed m/s (paper) | falls | gait (paper) | duty "
-             "factor | alternation | phase offset | touchdowns/s | per foot per stride | stride s | "
-             "T_step ms | max Floquet | smallest push survived N·s |", "|" + "---|" * 14]
+             "factor | alternation | phase offset | touchdowns/s | per foot per stride | "
+             "stride s | T_step ms | max Floquet | smallest push survived N·s |", "|" + "---|" * 14]
     for r in rows:
         fl = f"{r['floquet']:.2f}" if r["floquet"] is not None else "none found"
         push = f"{r['push']:.0f}" if r["push"] is not None else "—"
