@@ -16,16 +16,24 @@ import json
 from pathlib import Path
 
 from ferl_drake.gait.report import analyze, plot_reward_curves
+from ferl_drake.training.config import load_config
 from ferl_drake.training.evaluate import evaluate
 
 ROOT = Path(__file__).resolve().parents[1]
 POLICIES = ROOT / "models" / "policies"
+RESUME = ROOT / "models" / "resume"  # committed checkpoints of runs that go on next session
 FIG = ROOT / "docs" / "figures" / "results"
 PAPER = {  # forward speed the paper reports (m/s) and its gait words
     ("rl", "3.6M"): (2.7, "hop, no leg alternation"), ("rl", "8M"): (4.3, "hop"),
     ("ferl_fixed", "2.4M"): (1.7, "walk"), ("ferl_fixed", "8M"): (3.0, "skip"),
     ("ferl_varied", "2.4M"): (2.2, "walk"), ("ferl_varied", "8M"): (4.3, "run, T_step ~200 ms"),
 }
+
+
+def _label(name: str, config: Path) -> str:
+    """Curve label with the feedback scale it was trained with (hip pitch, rad)."""
+    scale = load_config(config).env.joint_scale if config.is_file() else None
+    return f"{name} (±{scale[1]:g} rad)" if scale else name
 
 
 def main():
@@ -67,7 +75,10 @@ def main():
     rows = sorted(kept.values(), key=lambda r: (order.get(r["case"], 3),
                                                  float(r["steps"].rstrip("M"))))
     (FIG / "results.json").write_text(json.dumps(rows, indent=2, default=float) + "\n")
-    curves = {p.stem.removesuffix("_curves"): p for p in sorted(POLICIES.glob("*_curves.csv"))}
+    curves = {_label(p.stem.removesuffix("_curves"), POLICIES / (p.stem.removesuffix(
+        "_curves") + ".config.yaml")): p for p in sorted(POLICIES.glob("*_curves.csv"))}
+    for run in sorted(RESUME.glob("*/curves.csv")):  # runs still training
+        curves[_label(run.parent.name, run.parent / "config.yaml") + ", in progress"] = run
     if curves:
         plot_reward_curves(curves, FIG / "reward_curves.png")
     lines = ["| policy | return (10 ep.) | speed m/s (paper) | falls | gait (paper) | duty "
