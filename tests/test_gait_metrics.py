@@ -133,3 +133,15 @@ def test_phase_offset_from_the_feet_swing(shift, gait):
     assert m.phase_offset == pytest.approx(shift, abs=0.02) or \
         m.phase_offset == pytest.approx(1.0, abs=0.02)  # shift 0 wraps to ~1
     assert m.gait == gait, m.reason
+
+
+def test_contact_chatter_is_not_a_step():
+    c = sequence(1.0, 0.62, 0.62, 0.5)
+    clean = gait_metrics(c, DT, vx=np.full(len(c), 1.2))
+    chatter = c.copy()
+    chatter[130:132, 0] = chatter[255:256, 1] = False  # 20 and 10 ms blips mid-stance
+    m = gait_metrics(chatter, DT, vx=np.full(len(c), 1.2))
+    assert (m.gait, m.alternation, m.touchdown_rate) == (clean.gait, 1.0, clean.touchdown_rate)
+    bounce = c.copy()
+    bounce[130:135, 0] = False  # 50 ms in the air: a real bounce, counted
+    assert gait_metrics(bounce, DT).touchdown_rate[0] > clean.touchdown_rate[0]

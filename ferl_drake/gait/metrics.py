@@ -14,7 +14,8 @@ Thresholds (docs/gait.md justifies them against human gait data):
 - hop: the feet move together (phase offset within 0.2 of 0 or 1: in phase, or one foot
   always just ahead of the other).
 
-The phase offset is that of the feet's fore-aft swing relative to the torso when the torso
+Contact gaps of at most 20 ms are chatter and filled first (`debounce`). The phase offset is
+that of the feet's fore-aft swing relative to the torso when the torso
 position is known (a stance foot's short bounces are not steps), else that of the touchdowns.
 - stand: fewer than 0.5 touchdowns per second per foot and speed < 0.2 m/s.
 - fall: the record fell (torso 0.4 m below its start).
@@ -35,6 +36,7 @@ HOP_BAND = 0.2  # offset within this of 0 or 1: the feet move together
 STAND_RATE = 0.5  # touchdowns per second per foot
 STAND_SPEED = 0.2  # m/s
 SYNC_WINDOW = 0.03  # s: touchdowns of both feet closer than this count as one event
+CHATTER_GAP = 0.02  # s: a foot in the air this briefly mid-stance is contact chatter, not a step
 
 
 @dataclasses.dataclass
@@ -72,6 +74,21 @@ def _runs(x: np.ndarray, value: bool, dt: float) -> list[float]:
     for a, b in zip(bounds[:-1], bounds[1:]):
         if x[a] == value and a > 0 and b < len(x):
             out.append((b - a) * dt)
+    return out
+
+
+def debounce(contact: np.ndarray, dt: float, max_gap: float = CHATTER_GAP) -> np.ndarray:
+    """Contact with the mid-stance gaps of at most `max_gap` filled (chatter of a point-contact
+    foot; force-plate gait analysis drops such blips the same way)."""
+    out = np.asarray(contact, dtype=bool).copy()
+    longest = int(round(max_gap / dt))
+    for f in range(out.shape[1]):
+        x = out[:, f]
+        edges = np.flatnonzero(np.diff(x.astype(int))) + 1
+        bounds = np.r_[0, edges, len(x)]
+        for a, b in zip(bounds[:-1], bounds[1:]):
+            if not x[a] and a > 0 and b < len(x) and b - a <= longest:
+                x[a:b] = True
     return out
 
 
@@ -143,6 +160,7 @@ def gait_metrics(contact: np.ndarray, dt: float, vx: np.ndarray | None = None,
     contact = np.asarray(contact, dtype=bool)
     if contact.ndim != 2 or contact.shape[1] != 2:
         raise ValueError(f"contact must have shape (N, 2), got {contact.shape}")
+    contact = debounce(contact, dt)
     n = len(contact)
     duration = n * dt
     td = touchdowns(contact)
