@@ -32,8 +32,10 @@ PAPER = {  # forward speed the paper reports (m/s) and its gait words
 
 def _label(name: str, config: Path) -> str:
     """Curve label with the feedback scale it was trained with (hip pitch, rad)."""
-    scale = load_config(config).env.joint_scale if config.is_file() else None
-    return f"{name} (±{scale[1]:g} rad)" if scale else name
+    if not config.is_file():
+        return name
+    c = load_config(config)
+    return f"{c.case} (±{c.env.joint_scale[1]:g} rad)"
 
 
 def main():
@@ -77,6 +79,9 @@ def main():
     (FIG / "results.json").write_text(json.dumps(rows, indent=2, default=float) + "\n")
     curves = {_label(p.stem.removesuffix("_curves"), POLICIES / (p.stem.removesuffix(
         "_curves") + ".config.yaml")): p for p in sorted(POLICIES.glob("*_curves.csv"))}
+    for p in sorted((POLICIES / "tried").glob("*_curves.csv")):  # earlier settings
+        name = p.stem.removesuffix("_curves")
+        curves[_label(name, p.with_name(name + ".config.yaml"))] = p
     for run in sorted(RESUME.glob("*/curves.csv")):  # runs still training
         curves[_label(run.parent.name, run.parent / "config.yaml") + ", in progress"] = run
     if curves:

@@ -22,9 +22,15 @@ env:
   init_noise: 0.01
   max_episode_steps: 1000
   contact_info: false
+  joint_scale:
+  - 0.3
+  - 0.3
+  - 0.3
+  - 0.3
 runtime:
   n_envs: 16
   env_processes: 2
   torch_threads: 2
   checkpoint_interval: 409600
   keep_checkpoints: 3
+  keep_every: 2457600
