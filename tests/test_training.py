@@ -212,3 +212,22 @@ def test_export_errors_name_the_problem(tmp_path):
     with pytest.raises(PolicyFileError, match="not a readable PPO model"):
         export_checkpoint(ck, tmp_path / "p.pt")
     assert not (tmp_path / "p.pt").exists()
+
+
+# -- evaluation -------------------------------------------------------------------------------
+def test_evaluation_of_the_feedforward_alone_counts_its_fall_and_steps():
+    """A policy that outputs zero is the feedforward alone: it falls at ~1.6 s (docs/model.md)
+    after lifting its feet alternately."""
+    from conftest import random_policy
+
+    from ferl_drake.training.evaluate import evaluate
+
+    pf = random_policy(act_dim=8, case="ferl_fixed")
+    pf.state_dict = {k: np.zeros_like(v) for k, v in pf.state_dict.items()}
+    ev = evaluate(pf, episodes=2)
+    assert ev.fall_rate == 1.0
+    assert 140 <= ev.mean_length <= 180
+    assert ev.mean_t_step == pytest.approx(0.4)
+    assert ev.alternation == 1.0 and min(ev.touchdowns_per_s) > 0
+    assert ev.mean_return == pytest.approx(ev.mean_length, rel=0.5)  # ~1 per step upright
+    assert evaluate(pf, episodes=2) == ev  # deterministic

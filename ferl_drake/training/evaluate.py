@@ -11,6 +11,8 @@ import numpy as np
 
 import ferl_drake
 from ferl_drake.control.policy import NeuralPolicy, PolicyFile
+from ferl_drake.env import CONTROL_PERIOD
+from ferl_drake.gait.metrics import debounce, touchdowns
 
 
 @dataclasses.dataclass
@@ -37,29 +39,28 @@ def evaluate(policy: str | Path | PolicyFile, episodes: int = 10, seed: int = 0,
     env = gym.make(ferl_drake.ENV_ID, case=case, contact_info=True,
                    action_scale=pf.action_scale)
     returns, lengths, falls, vx, t_steps = [], [], 0, [], []
-    touch, order, duration = np.zeros(2), [], 0.0
+    touch, alternations, duration = np.zeros(2), [], 0.0
     for ep in range(episodes):
         obs, info = env.reset(seed=seed + ep)
-        prev = (info["left_contact"], info["right_contact"])
+        contact = [(info["left_contact"], info["right_contact"])]
         total, n = 0.0, 0
         while True:
             obs, r, term, trunc, info = env.step(actor.act(obs))
             total, n = total + r, n + 1
             vx.append(info["vx"])
             t_steps.append(info["t_step"])
-            now = (info["left_contact"], info["right_contact"])
-            for foot in (0, 1):
-                if now[foot] and not prev[foot]:
-                    touch[foot] += 1
-                    order.append(foot)
-            prev = now
+            contact.append((info["left_contact"], info["right_contact"]))
             if term or trunc:
                 falls += int(term)
                 break
+        # The gait analysis' touchdowns: contact chatter (≤ 20 ms) is not a step.
+        td = touchdowns(debounce(np.array(contact, dtype=bool), CONTROL_PERIOD))
+        touch += [len(x) for x in td]
+        order = [f for _, f in sorted([(i, 0) for i in td[0]] + [(i, 1) for i in td[1]])]
+        alternations += [a != b for a, b in zip(order, order[1:])]
         returns.append(total)
         lengths.append(n)
-        duration += n * 0.01
-    alternations = [a != b for a, b in zip(order, order[1:])]
+        duration += n * CONTROL_PERIOD
     return Evaluation(
         episodes=episodes, mean_return=float(np.mean(returns)),
         std_return=float(np.std(returns)), mean_length=float(np.mean(lengths)),
