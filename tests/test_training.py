@@ -63,7 +63,7 @@ def test_config_rejects_unknown_keys_and_bad_values(tmp_path):
     with pytest.raises(ConfigError, match="not valid YAML"):
         load_config(bad)
     assert from_dict({"max_steps": "8e6"}).max_steps == 8_000_000
-    with pytest.raises(ConfigError, match="env.joint_scale must be a list of 4 numbers"):
+    with pytest.raises(ConfigError, match="env.joint_scale must be a list of 4 numbers \\(or"):
         from_dict({"env": {"joint_scale": [0.3, 0.3]}})
     with pytest.raises(ConfigError, match="env.joint_scale\\[1\\] must be a number"):
         from_dict({"env": {"joint_scale": [0.3, "big", 0.3, 0.3]}})
@@ -73,7 +73,12 @@ def test_config_rejects_unknown_keys_and_bad_values(tmp_path):
 
 def test_config_save_load_round_trip(tmp_path):
     c = load_config(CONFIGS / "ferl_varied.yaml")
-    assert c.env.joint_scale == (0.3, 0.3, 0.3, 0.3)
+    assert c.joint_scale == (0.3, 0.3, 0.3, 0.3)
+    # Without a config, each case trains with the scale its shipped config states.
+    for case in ("rl", "ferl_fixed", "ferl_varied"):
+        assert TrainConfig(case=case).joint_scale == load_config(
+            CONFIGS / f"{case}.yaml").joint_scale
+    assert TrainConfig(case="rl").joint_scale == (0.3, 1.0, 1.0, 0.6)
     save_config(c, tmp_path / "c.yaml")
     assert load_config(tmp_path / "c.yaml") == c
 

@@ -9,7 +9,13 @@ from pathlib import Path
 
 import yaml
 
-from ferl_drake.diagram import CASES
+from ferl_drake.diagram import CASES, ActionScale
+
+# Feedback range per case: the rl targets are the offsets alone and need the full range; a
+# FERL feedback of ±1 rad can cancel the feedforward's swing, ±0.3 rad corrects it
+# (docs/results.md, "what was tried").
+CASE_JOINT_SCALE = {"rl": ActionScale().joint, "ferl_fixed": (0.3, 0.3, 0.3, 0.3),
+                    "ferl_varied": (0.3, 0.3, 0.3, 0.3)}
 
 
 class ConfigError(ValueError):
@@ -48,9 +54,10 @@ class EnvSettings:
     init_noise: float = 0.01
     max_episode_steps: int = 1000
     contact_info: bool = False  # training needs no contact flags; they cost ~6 % per step
-    # rad at |a| = 1 for hip roll, hip pitch, knee, ankle (ActionScale.joint); saved in the
-    # exported policy file so the diagram scales its actions the same way
-    joint_scale: tuple[float, float, float, float] = (0.3, 1.0, 1.0, 0.6)
+    # rad at |a| = 1 for hip roll, hip pitch, knee, ankle (ActionScale.joint); empty: the
+    # case's default (CASE_JOINT_SCALE). Saved in the exported policy file so the diagram
+    # scales its actions the same way.
+    joint_scale: tuple[float, float, float, float] = ()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -103,6 +110,11 @@ class TrainConfig:
                 raise ConfigError(msg)
 
     @property
+    def joint_scale(self) -> tuple[float, float, float, float]:
+        """env.joint_scale, or the case's default when it is empty."""
+        return tuple(self.env.joint_scale) or CASE_JOINT_SCALE[self.case]
+
+    @property
     def n_steps(self) -> int:
         """Steps per env per update (SB3's n_steps)."""
         return self.hyperparameters.buffer_size // self.runtime.n_envs
@@ -127,8 +139,9 @@ class TrainConfig:
 def _coerce(value, typ, where: str):
     if typing.get_origin(typ) is tuple:
         items = typing.get_args(typ)
-        if not isinstance(value, (list, tuple)) or len(value) != len(items):
-            raise ConfigError(f"{where} must be a list of {len(items)} numbers, got {value!r}")
+        if not isinstance(value, (list, tuple)) or len(value) not in (0, len(items)):
+            raise ConfigError(f"{where} must be a list of {len(items)} numbers (or [] for the "
+                              f"default), got {value!r}")
         return tuple(_coerce(v, t, f"{where}[{i}]") for i, (v, t) in enumerate(zip(value, items)))
     if typ is bool:
         if not isinstance(value, bool):

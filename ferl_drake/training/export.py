@@ -75,7 +75,7 @@ def export_checkpoint(checkpoint: str | Path, out: str | Path) -> PolicyFile:
     pf = policy_file_from_sb3(model, obs_rms, clip_obs, norm.epsilon, meta)
     pf.case = (meta.get("run") or {}).get("case", "")
     if (run / "config.yaml").is_file():  # the scale its actions were trained with
-        joint = load_config(run / "config.yaml").env.joint_scale
+        joint = load_config(run / "config.yaml").joint_scale
         pf.action_scale = ActionScale(joint=joint).to_dict()
     pf.save(out)
     return pf

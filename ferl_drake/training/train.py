@@ -78,7 +78,8 @@ def _linear(initial: float, progress_remaining: float) -> float:
 
 def build_venv(config: TrainConfig, seed: int) -> VecNormalize:
     env_kwargs = dataclasses.asdict(config.env)
-    env_kwargs["action_scale"] = ActionScale(joint=env_kwargs.pop("joint_scale"))
+    del env_kwargs["joint_scale"]
+    env_kwargs["action_scale"] = ActionScale(joint=config.joint_scale)
     fns = [functools.partial(make_env, config.case, env_kwargs)
            for _ in range(config.runtime.n_envs)]
     venv = SplitVecEnv(fns, processes=config.runtime.env_processes)

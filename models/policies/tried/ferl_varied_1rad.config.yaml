@@ -22,6 +22,9 @@ env:
   init_noise: 0.01
   max_episode_steps: 1000
   contact_info: false
+  # not in the run's config: the ActionScale default it trained with, written out when the
+  # default became per-case
+  joint_scale: [0.3, 1.0, 1.0, 0.6]
 runtime:
   n_envs: 16
   env_processes: 2
