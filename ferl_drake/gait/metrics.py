@@ -65,16 +65,17 @@ class GaitMetrics:
         return dataclasses.asdict(self)
 
 
-def _runs(x: np.ndarray, value: bool, dt: float) -> list[float]:
-    """Durations of the complete runs of `value` (runs touching either end are dropped)."""
+def _inner_runs(x: np.ndarray, value: bool) -> list[tuple[int, int]]:
+    """[start, end) of the complete runs of `value` (runs touching either end are dropped)."""
     x = x.astype(bool)
-    edges = np.flatnonzero(np.diff(x.astype(int))) + 1
-    bounds = np.r_[0, edges, len(x)]
-    out = []
-    for a, b in zip(bounds[:-1], bounds[1:]):
-        if x[a] == value and a > 0 and b < len(x):
-            out.append((b - a) * dt)
-    return out
+    bounds = np.r_[0, np.flatnonzero(np.diff(x.astype(int))) + 1, len(x)]
+    return [(a, b) for a, b in zip(bounds[:-1], bounds[1:])
+            if x[a] == value and a > 0 and b < len(x)]
+
+
+def _runs(x: np.ndarray, value: bool, dt: float) -> list[float]:
+    """Durations of the complete runs of `value`."""
+    return [(b - a) * dt for a, b in _inner_runs(x, value)]
 
 
 def debounce(contact: np.ndarray, dt: float, max_gap: float = CHATTER_GAP) -> np.ndarray:
@@ -83,12 +84,9 @@ def debounce(contact: np.ndarray, dt: float, max_gap: float = CHATTER_GAP) -> np
     out = np.asarray(contact, dtype=bool).copy()
     longest = int(round(max_gap / dt))
     for f in range(out.shape[1]):
-        x = out[:, f]
-        edges = np.flatnonzero(np.diff(x.astype(int))) + 1
-        bounds = np.r_[0, edges, len(x)]
-        for a, b in zip(bounds[:-1], bounds[1:]):
-            if not x[a] and a > 0 and b < len(x) and b - a <= longest:
-                x[a:b] = True
+        for a, b in _inner_runs(out[:, f], False):
+            if b - a <= longest:
+                out[a:b, f] = True
     return out
 
 
