@@ -31,4 +31,4 @@ runtime:
   torch_threads: 2
   checkpoint_interval: 409600
   keep_checkpoints: 3
-  keep_every: 2457600  # never prune these (the ~2.4 M milestone)
+  keep_every: 1228800  # never prune these: 2.46 M and 3.69 M (the paper's 3.6 M RL milestone) among them
