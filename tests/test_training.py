@@ -113,9 +113,16 @@ def test_short_run_checkpoints_and_resumes(tmp_path, case):
     cfg = yaml.safe_load((run / "config.yaml").read_text())
     cfg["max_steps"] = 768
     (run / "config.yaml").write_text(yaml.safe_dump(cfg))
+    # As if the run had gone on past its checkpoint and been killed: the resume repeats those
+    # steps, so their row must go, and wall time goes on from the row it keeps.
+    with open(run / "curves.csv", "a") as f:
+        f.write("640,9999.0,1.0,3,1.0,1.0,0.0\n")
+    wall_512 = float(rows[-1].split(",")[1])
     resume(run, progress=False)
     assert json.loads((latest_checkpoint(run) / "state.json").read_text())["timesteps"] == 768
-    assert (run / "curves.csv").read_text().splitlines()[-1].split(",")[0] == "768"
+    rows = [r.split(",") for r in (run / "curves.csv").read_text().splitlines()[1:]]
+    assert [r[0] for r in rows] == ["256", "512", "768"]
+    assert wall_512 < float(rows[-1][1]) < 9999.0
     assert PolicyFile.load(run / "policy.pt").meta["timesteps"] == 768
 
 

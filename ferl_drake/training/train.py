@@ -161,9 +161,11 @@ class TrainingCallback(BaseCallback):
     """Progress bar, the reward-curve CSV (paper Fig. 4), TensorBoard scalars, checkpoints,
     and the torch thread switch (1 thread while envs step, more for the update)."""
 
-    def __init__(self, run: Path, config: TrainConfig, progress: bool = True):
+    def __init__(self, run: Path, config: TrainConfig, progress: bool = True,
+                 wall_offset: float = 0.0):
         super().__init__()
         self.run, self.config, self.show_progress = run, config, progress
+        self.wall_offset = wall_offset  # wall time of the sessions before a resume
         self.next_checkpoint = None
         self.bar = None
         self.t_start = None
@@ -201,7 +203,7 @@ class TrainingCallback(BaseCallback):
         elapsed = time.perf_counter() - self.t_start
         row = {
             "timesteps": self.num_timesteps,
-            "wall_time_s": round(elapsed, 2),
+            "wall_time_s": round(self.wall_offset + elapsed, 2),
             "steps_per_s": round((self.num_timesteps - self.steps_start) / max(elapsed, 1e-9), 1),
             "episodes": self.episodes,  # in this session of the run
             "ep_rew_mean": np.mean([e["r"] for e in eps]) if eps else float("nan"),
@@ -275,17 +277,35 @@ def resume(run: str | Path, progress: bool = True) -> Path:
         venv.close()
         raise TrainError(f"checkpoint {ckpt} does not load: {e}") from None
     print(f"resuming {run} from {ckpt.name} ({model.num_timesteps} steps)", flush=True)
-    return _learn(run, config, model, venv, progress)
+    wall = trim_curves(run, model.num_timesteps)
+    return _learn(run, config, model, venv, progress, wall)
 
 
-def _learn(run, config, model, venv, progress):
+def trim_curves(run: Path, timesteps: int) -> float:
+    """Drops the curve rows a killed run wrote after the checkpoint a resume starts from (the
+    resume repeats those steps) and returns the wall time of the last row kept."""
+    path = run / "curves.csv"
+    if not path.is_file():
+        return 0.0
+    with open(path, newline="") as f:
+        rows = [r for r in csv.DictReader(f) if int(r["timesteps"]) <= timesteps]
+    tmp = path.with_suffix(".csv.tmp")
+    with open(tmp, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=CURVE_FIELDS)
+        w.writeheader()
+        w.writerows(rows)
+    os.replace(tmp, path)
+    return float(rows[-1]["wall_time_s"]) if rows else 0.0
+
+
+def _learn(run, config, model, venv, progress, wall_offset=0.0):
     model.set_logger(configure(str(run / "tb"), ["tensorboard"]))
     torch.set_num_threads(config.runtime.torch_threads)
     remaining = config.max_steps - model.num_timesteps
     try:
         if remaining > 0:
             model.learn(total_timesteps=remaining, reset_num_timesteps=False,
-                        callback=TrainingCallback(run, config, progress))
+                        callback=TrainingCallback(run, config, progress, wall_offset))
         save_checkpoint(run, model, venv, config.runtime.keep_checkpoints,
                         config.runtime.keep_every)
         from ferl_drake.training.export import export_checkpoint
