@@ -92,12 +92,13 @@ def main():
     for r in rows:
         fl = f"{r['floquet']:.2f}" if r["floquet"] is not None else "none found"
         push = f"{r['push']:.0f}" if r["push"] is not None else "—"
+        t_step = "—" if r["case"] == "rl" else f"{r['t_step_ms']:.0f}"  # rl has no feedforward
         lines.append(
             f"| {r['policy']} | {r['return']:.0f} | {r['vx']:.2f} ({r['paper_vx']}) | "
             f"{r['fall_rate']:.0%} | {r['gait']}, before it: {r['before_fall']} "
             f"({r['paper_gait']}) | {r['duty']:.2f} | {r['alternation']:.2f} | "
             f"{r['phase_offset']:.2f} | {r['touchdowns']:.1f} | {r['per_stride']:.1f} | "
-            f"{r['stride_s']:.2f} | {r['t_step_ms']:.0f} | {fl} | "
+            f"{r['stride_s']:.2f} | {t_step} | {fl} | "
             f"{push} |")
     table = "\n".join(lines)
     (FIG / "table.md").write_text(table + "\n")
