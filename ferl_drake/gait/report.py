@@ -82,12 +82,14 @@ def plot_filmstrip(r: Rollout, path: Path, frames: int = 8, t0: float | None = N
     save_figure(fig, path)
 
 
-def plot_t_step_histogram(r: Rollout, path: Path):
+def plot_t_step_histogram(r: Rollout, path: Path, case: str = "ferl_varied"):
     fig, ax = plt.subplots(figsize=(5, 3.2))
     ax.hist(r.t_step * 1000, bins=np.arange(150, 660, 20), color="tab:purple")
     ax.set_xlabel("T_step (ms)")
     ax.set_ylabel("control steps")
-    ax.set_title("T_step histogram (paper Fig. 14)")
+    ax.set_title({"rl": "rl: no feedforward, T_step only paces the phase clock",
+                  "ferl_fixed": "T_step histogram (fixed period)"}.get(
+        case, "T_step histogram (paper Fig. 14)"), fontsize=10)
     fig.tight_layout()
     save_figure(fig, path)
 
@@ -181,7 +183,7 @@ def analyze(policy, out, *, case: str | None = None, seconds: float = 10.0, run=
     title = f"{case}: {Path(name).name}"
     plot_velocity(r, out / "velocity.png", title)
     plot_filmstrip(r, out / "filmstrip.png")
-    plot_t_step_histogram(r, out / "t_step_histogram.png")
+    plot_t_step_histogram(r, out / "t_step_histogram.png", case)
     plot_gait_diagram(r, out / "gait_diagram.png")
     fd_lc = build_diagram(case, feedback=policy)
     lc = limit_cycle_of(fd_lc, r) if limit_cycle else LimitCycle(False, "not computed")
