@@ -5,7 +5,8 @@
 For every models/policies/<case>_<steps>.pt: 10 deterministic episodes in the env (return,
 speed, falls), a 10 s closed-loop rollout in the Drake diagram (gait class, duty factor,
 alternation, Floquet multipliers, largest push), figures in docs/figures/results/, and the
-reward curves of the runs in models/policies/<case>_curves.csv (paper Fig. 4). `--only`
+reward curves of the runs in models/policies/<case>_curves.csv (paper Fig. 4) and each case's
+forward velocity (Figs. 5, 8, 11, `velocities.png`). `--only`
 re-evaluates the matching policies and keeps the other rows of results.json.
 """
 
@@ -15,7 +16,8 @@ import argparse
 import json
 from pathlib import Path
 
-from ferl_drake.gait.report import analyze, plot_reward_curves
+from ferl_drake.gait.record import Rollout
+from ferl_drake.gait.report import analyze, plot_case_velocities, plot_reward_curves
 from ferl_drake.training.config import load_config
 from ferl_drake.training.evaluate import evaluate
 
@@ -86,6 +88,14 @@ def main():
         curves[_label(run.parent.name, run.parent / "config.yaml") + ", in progress"] = run
     if curves:
         plot_reward_curves(curves, FIG / "reward_curves.png")
+    cases = {}  # the paper's Figs. 5, 8, 11: each case's policies in one panel
+    for r in rows:
+        npz = FIG / r["policy"].removesuffix(".pt") / "rollout.npz"
+        if npz.is_file():
+            paper = None if r["paper_vx"] != r["paper_vx"] else r["paper_vx"]  # NaN: no claim
+            cases.setdefault(r["case"], {})[r["steps"]] = (Rollout.load(npz), paper)
+    if cases:
+        plot_case_velocities(cases, FIG / "velocities.png")
     lines = ["| policy | return (10 ep.) | speed m/s (paper) | falls | gait (paper) | duty "
              "factor | alternation | phase offset | touchdowns/s | per foot per stride | "
              "stride s | T_step ms | max Floquet | smallest push survived N·s |", "|" + "---|" * 14]

@@ -76,3 +76,18 @@ def test_reward_curves_plot_reads_csv_files_and_leaves_them_alone(tmp_path):
     plot_reward_curves({"a": csv_path, "b": run}, tmp_path / "fig.png")
     assert csv_path.read_text() == text and (run / "curves.csv").read_text() == text
     assert (tmp_path / "fig.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_case_velocity_panels_one_per_case(analyzed, tmp_path):
+    import matplotlib.image
+
+    from ferl_drake.gait.record import Rollout
+    from ferl_drake.gait.report import plot_case_velocities
+
+    r = Rollout.load(analyzed[0] / "rollout.npz")
+    plot_case_velocities({"a": {"2.4M": (r, 1.7), "8M": (r, None)}}, tmp_path / "one.png")
+    plot_case_velocities({"a": {"2.4M": (r, 1.7)}, "b": {"8M": (r, 3.0)}}, tmp_path / "two.png")
+    one, two = (matplotlib.image.imread(tmp_path / f) for f in ("one.png", "two.png"))
+    assert two.shape[1] == 2 * one.shape[1] and two.shape[0] == one.shape[0]  # a panel a case
+    with pytest.raises(ValueError, match="at least one case"):
+        plot_case_velocities({}, tmp_path / "none.png")

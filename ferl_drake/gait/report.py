@@ -146,6 +146,31 @@ def plot_reward_curves(runs: dict, path: Path):
     save_figure(fig, path)
 
 
+def plot_case_velocities(cases: dict, path: Path):
+    """cases: panel title -> {label: (Rollout, paper speed or None)}; one panel per case with the
+    forward velocity of its policies over time, like the paper's Figs. 5, 8 and 11."""
+    if not cases:
+        raise ValueError("plot_case_velocities needs at least one case")
+    fig, axes = plt.subplots(1, len(cases), figsize=(4.2 * len(cases), 3.2), sharey=True,
+                             squeeze=False)
+    for ax, (title, runs) in zip(axes[0], cases.items()):
+        for i, (label, (r, paper_v)) in enumerate(runs.items()):
+            color = f"C{i}"
+            ax.plot(r.t, r.vx, lw=0.8, color=color, label=label)
+            if paper_v is not None:
+                ax.axhline(paper_v, color=color, ls="--", lw=0.8)
+            if r.fell:
+                ax.axvline(r.fell_at, color=color, ls=":", lw=1)
+        ax.set_title(title, fontsize=10)
+        ax.set_xlabel("time (s)")
+        ax.legend(fontsize=8, loc="lower right")
+    axes[0][0].set_ylabel("forward velocity (m/s)")
+    fig.suptitle("forward velocity in the diagram (dashed: the paper's speed; dotted: a fall)",
+                 fontsize=9)
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
 def limit_cycle_of(fd, r: Rollout, iterations: int = 8) -> LimitCycle:
     P = FerlReturnMap(fd)
     try:
