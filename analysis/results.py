@@ -79,9 +79,8 @@ def main():
     rows = sorted(kept.values(), key=lambda r: (order.get(r["case"], 3),
                                                  float(r["steps"].rstrip("M"))))
     (FIG / "results.json").write_text(json.dumps(rows, indent=2, default=float) + "\n")
-    curves = {_label(p.stem.removesuffix("_curves"), POLICIES / (p.stem.removesuffix(
-        "_curves") + ".config.yaml")): p for p in sorted(POLICIES.glob("*_curves.csv"))}
-    for p in sorted((POLICIES / "tried").glob("*_curves.csv")):  # earlier settings
+    curves = {}  # shipped runs, then the earlier settings in tried/
+    for p in sorted(POLICIES.glob("*_curves.csv")) + sorted(POLICIES.glob("tried/*_curves.csv")):
         name = p.stem.removesuffix("_curves")
         curves[_label(name, p.with_name(name + ".config.yaml"))] = p
     for run in sorted(RESUME.glob("*/curves.csv")):  # runs still training

@@ -16,10 +16,7 @@ from ferl_drake.figures import save_figure
 from ferl_drake.gait.record import Rollout, record, replay_meshcat, write_replay
 
 HANG_HEIGHT = 1.5  # m, torso welded here: the soles hang ~0.55 m above the ground
-POLICIES = Path(__file__).resolve().parent.parent / "models" / "policies"
-# The 8 M policy once the current run has reached it; until then its 2.46 M walk.
-POLICY = next((p for p in (POLICIES / "ferl_varied_8M.pt", POLICIES / "ferl_varied_2.4M.pt")
-               if p.is_file()), POLICIES / "ferl_varied_8M.pt")
+POLICY = Path(__file__).resolve().parent.parent / "models" / "policies" / "ferl_varied_8M.pt"
 
 
 def feedforward_only_run(hang: bool, seconds: float) -> Rollout:
