@@ -227,13 +227,14 @@ def default_command(args) -> str:
     return f"python bench/env_throughput.py --steps {args.steps} --block {args.block}"
 
 
-def write_section(path: Path, key: str, table: str, args, command: str | None = None) -> None:
+def write_section(path: Path, key: str, table: str, args, command: str | None = None,
+                  cores: str = "one used") -> None:
     """Replaces the section between <!-- key:begin --> and <!-- key:end --> (atomic write)."""
     from importlib.metadata import version
 
     cpu = platform.processor() or platform.machine()
     header = (f"Measured {time.strftime('%Y-%m-%d')} on {cpu}"
-              f" ({os.cpu_count()} cores, one used), drake {version('drake')}, mujoco "
+              f" ({os.cpu_count()} cores, {cores}), drake {version('drake')}, mujoco "
               f"{version('mujoco')}, `{command or default_command(args)}`; medians of "
               "interleaved blocks.")
     body = f"<!-- {key}:begin -->\n{header}\n\n{table}\n<!-- {key}:end -->"
@@ -243,9 +244,9 @@ def write_section(path: Path, key: str, table: str, args, command: str | None = 
         text = text[: text.index(begin)] + body + text[text.index(end) + len(end):]
     else:
         text = text.rstrip("\n") + "\n\n" + body + "\n"
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    from ferl_drake import atomic
+
+    atomic.write_text(path, text)
 
 
 if __name__ == "__main__":

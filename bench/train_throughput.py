@@ -1,11 +1,13 @@
-"""End-to-end env steps/s of the Table-1 PPO for each case, beside the envs alone (2 cores).
+"""End-to-end Table-1 PPO env steps/s per case: the fast path, SB3's own loop, one bare env.
 
-    python bench/train_throughput.py [--iterations 3] [--out docs/PERFORMANCE.md]
+    python bench/train_throughput.py [--iterations 4] [--out docs/PERFORMANCE.md]
 
-Per case: the shipped config (16 envs in 2 processes, buffer 20480, 3×512 nets) learns for
-`iterations` updates; the first is warm-up, the rest are timed and split into rollout
-collection and PPO update. Beside it, the same vector env steps random actions with no policy
-(what collection would cost with free inference), and one env alone on one core.
+Per case and path, the shipped config (16 envs in 2 worker processes, buffer 20480, 3×512 nets)
+learns for `iterations` updates; the first warms up, the rest are timed. Each timed iteration
+is split per process: the trainer's collection (waiting for / filing the envs' steps), its
+batched value pass (fast path), its PPO update; each env worker's time inside env steps and
+the rest of its busy time (the fast path's actor inference). Beside them, one env alone on one
+core with random actions: the figure is end-to-end / bare env.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import torch  # noqa: E402
 from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 
 from ferl_drake.training.config import load_config  # noqa: E402
+from ferl_drake.training.fast import FastPPO, resolve_precision  # noqa: E402
 from ferl_drake.training.train import build_model, build_venv  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -32,15 +35,16 @@ CONFIGS = Path(__file__).parents[1] / "configs"
 
 
 class Phases(BaseCallback):
-    """Wall time of each rollout (collection) and of each update between rollouts."""
+    """Wall time of each rollout and update, and the env workers' busy time per rollout."""
 
     def __init__(self, threads):
         super().__init__()
-        self.threads, self.marks = threads, []
+        self.threads, self.marks, self.busy = threads, [], []
 
     def _on_rollout_start(self):
         torch.set_num_threads(1)
         self.marks.append(("rollout_start", time.perf_counter()))
+        self.busy.append(self.training_env.venv.worker_busy())
 
     def _on_rollout_end(self):
         torch.set_num_threads(self.threads)
@@ -50,40 +54,46 @@ class Phases(BaseCallback):
         return True
 
 
-def bench_case(case, iterations):
-    config = load_config(CONFIGS / f"{case}.yaml")
+def bench_case(case: str, fast: bool, iterations: int) -> dict:
+    config = load_config(CONFIGS / f"{case}.yaml").replace(**{"runtime.fast_path": fast})
     venv = build_venv(config, 0)
     model = build_model(config, venv)
     cb = Phases(config.runtime.torch_threads)
+    batched = []
+    if isinstance(model, FastPPO):  # time the batched pass inside the rollout
+        inner = model._batched_pass
+
+        def timed(*a, **k):
+            t0 = time.perf_counter()
+            out = inner(*a, **k)
+            batched.append(time.perf_counter() - t0)
+            return out
+
+        model._batched_pass = timed
     buffer = config.hyperparameters.buffer_size
     model.learn(total_timesteps=buffer * iterations, callback=cb)
     t_end = time.perf_counter()
+    busy_last = venv.venv.worker_busy()
+    venv.close()
     starts = [t for k, t in cb.marks if k == "rollout_start"]
     ends = [t for k, t in cb.marks if k == "rollout_end"]
-    collect = np.array(ends) - np.array(starts)
+    rollout = np.array(ends) - np.array(starts)
     update = np.array(starts[1:] + [t_end]) - np.array(ends)
-    timed = slice(1, None)  # the first iteration warms up
-    per_iter = collect[timed] + update[timed]
-    # The same vector env without a policy: random actions.
-    rng = np.random.default_rng(0)
-    inner = venv.venv
-    inner.reset()
-    n = inner.num_envs
-    steps = 200
-    acts = rng.uniform(-1, 1, (steps, n, inner.action_space.shape[0])).astype(np.float32)
-    t1 = time.perf_counter()
-    for a in acts:
-        inner.step(a)
-    env_alone = steps * n / (time.perf_counter() - t1)
-    venv.close()
+    busy = (cb.busy[1:] + [busy_last])[1:]  # per timed rollout: [(busy, env) per worker]
+    t = slice(1, None)
+    bp = np.array(batched[1:]) if batched else np.zeros(len(rollout) - 1)
+    worker_env = np.mean([[w[1] if fast else w[0] for w in b] for b in busy], axis=0)
+    worker_busy = np.mean([[w[0] for w in b] for b in busy], axis=0)
     return {
-        "end_to_end": buffer / per_iter.mean(),
-        "collect_s": collect[timed].mean(), "update_s": update[timed].mean(),
-        "collect_rate": buffer / collect[timed].mean(), "env_alone": env_alone,
+        "end_to_end": buffer / (rollout[t] + update[t]).mean(),
+        "collect_s": (rollout[t] - bp).mean(), "batched_s": bp.mean(),
+        "update_s": update[t].mean(), "worker_env_s": worker_env.mean(),
+        "worker_other_s": (worker_busy - worker_env).mean() if fast else 0.0,
+        "precision": resolve_precision(config.runtime.precision) if fast else "fp32",
     }
 
 
-def single_env_rate(case, steps=2000):
+def single_env_rate(case, steps=3000):
     import gymnasium as gym
 
     import ferl_drake
@@ -100,29 +110,52 @@ def single_env_rate(case, steps=2000):
     return steps / (time.perf_counter() - t0)
 
 
+def bare_rate(case: str) -> float:
+    """One env in its own process pinned to one core (nothing else of ours runs then)."""
+    import subprocess
+
+    code = (f"import sys; sys.path.insert(0, {str(Path(__file__).parent)!r}); "
+            f"from train_throughput import single_env_rate; print(single_env_rate({case!r}))")
+    out = subprocess.run(["taskset", "-c", "0", sys.executable, "-c", code],
+                         capture_output=True, text=True, check=True).stdout
+    return float(out.strip().splitlines()[-1])
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--iterations", type=int, default=3)
+    ap.add_argument("--iterations", type=int, default=4)
+    ap.add_argument("--cases", default="rl,ferl_fixed,ferl_varied")
     ap.add_argument("--out", default="docs/PERFORMANCE.md")
     ap.add_argument("--no-write", action="store_true")
     args = ap.parse_args()
-    rows = ["| case | end-to-end PPO env steps/s | rollout collection (s / 20480) | PPO update "
-            "(s / 20480) | collection rate (steps/s) | same vector env, random actions, no "
-            "policy (steps/s) | one env, one core (steps/s) | 8 M steps at this rate |",
-            "|---|---|---|---|---|---|---|---|"]
-    for case in ("rl", "ferl_fixed", "ferl_varied"):
-        r = bench_case(case, args.iterations)
-        single = single_env_rate(case)
-        hours = 8e6 / r["end_to_end"] / 3600
-        rows.append(f"| {case} | {r['end_to_end']:,.0f} | {r['collect_s']:.1f} | "
-                    f"{r['update_s']:.1f} | {r['collect_rate']:,.0f} | {r['env_alone']:,.0f} | "
-                    f"{single:,.0f} | {hours:.2f} h |")
+    rows = ["| case | path | end-to-end env steps/s | ÷ one bare env | trainer: collection "
+            "(s / 20480) | trainer: batched values (s) | trainer: PPO update (s) | each worker: "
+            "in env steps (s) | each worker: inference etc. (s) | 8 M steps |",
+            "|---|---|---|---|---|---|---|---|---|---|"]
+    for case in args.cases.split(","):
+        bare = []
+        for fast in (True, False):  # bare env measured around each, interleaved
+            bare.append(bare_rate(case))
+            r = bench_case(case, fast, args.iterations)
+            r["bare"] = None
+            r["path"] = f"fast ({r['precision']})" if fast else "SB3 loop (fp32)"
+            bare.append(bare_rate(case))
+            b = float(np.median(bare))
+            rows.append(
+                f"| {case} | {r['path']} | {r['end_to_end']:,.0f} | {r['end_to_end'] / b:.2f} "
+                f"| {r['collect_s']:.2f} | {r['batched_s']:.2f} | {r['update_s']:.2f} | "
+                f"{r['worker_env_s']:.2f} | {r['worker_other_s']:.2f} | "
+                f"{8e6 / r['end_to_end'] / 60:.0f} min |")
+            print(rows[-1], flush=True)
+        rows.append(f"| {case} | one bare env, one core | {np.median(bare):,.0f} | 1.00 | | | | | "
+                    f"| {8e6 / np.median(bare) / 60:.0f} min |")
         print(rows[-1], flush=True)
     text = "\n".join(rows)
     print(text)
     if not args.no_write:
         write_section(Path(args.out), "train-throughput", text, args,
-                      command=f"python bench/train_throughput.py --iterations {args.iterations}")
+                      command=f"python bench/train_throughput.py --iterations {args.iterations}",
+                      cores="both used; the bare env on one")
 
 
 if __name__ == "__main__":

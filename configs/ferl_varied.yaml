@@ -30,6 +30,12 @@ runtime:
   n_envs: 16
   env_processes: 2
   torch_threads: 2
+  # The fast path (ferl_drake/training/fast.py, docs/PERFORMANCE.md#training-throughput):
+  # env workers infer the actor and sync with the trainer every 64 steps; bf16 update where
+  # the CPU has native bf16. fast_path: false is SB3's own PPO loop.
+  fast_path: true
+  precision: auto
+  sync_steps: 64
   checkpoint_interval: 409600
   keep_checkpoints: 3
   keep_every: 2457600  # never prune these (the ~2.4 M milestone)

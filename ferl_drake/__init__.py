@@ -2,7 +2,22 @@
 
 __version__ = "0.1.0"
 
+import logging as _logging
+
 import gymnasium as _gym
+
+
+class _HarmlessDrakeWarnings(_logging.Filter):
+    """Drops the one Drake warning every plant here triggers and that does not apply: the
+    ground is a rigid half space, and nothing here is deformable. Other warnings pass."""
+
+    MESSAGE = "half spaces are not currently supported for deformable contact"
+
+    def filter(self, record: _logging.LogRecord) -> bool:
+        return self.MESSAGE not in record.getMessage()
+
+
+_logging.getLogger("drake").addFilter(_HarmlessDrakeWarnings())
 
 ENV_ID = "ferl_drake/RangerMax-v0"
 if ENV_ID not in _gym.registry:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 
@@ -10,14 +11,24 @@ import sys
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 
-def _steps(text: str) -> int:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--steps must be a number, got {text!r}") from None
-    if not (value > 0 and value == int(value)):
-        raise argparse.ArgumentTypeError(f"--steps must be a positive whole number, got {text}")
-    return int(value)
+def _whole(flag: str, minimum: int):
+    """An argparse type: a finite whole number >= minimum (1e6 and 8e6 are accepted)."""
+
+    def parse(text: str) -> int:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{flag} must be a number, got {text!r}") from None
+        if not (math.isfinite(value) and value == int(value) and value >= minimum):
+            raise argparse.ArgumentTypeError(
+                f"{flag} must be a {'positive' if minimum > 0 else 'non-negative'} whole "
+                f"number, got {text}")
+        return int(value)
+
+    return parse
+
+
+_steps = _whole("--steps", 1)
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -30,7 +41,7 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--config", help="YAML config (default: configs/<case>.yaml values)")
     t.add_argument("--case", help="rl, ferl_fixed or ferl_varied")
     t.add_argument("--steps", type=_steps, help="total env steps, e.g. 8e6")
-    t.add_argument("--seed", type=int)
+    t.add_argument("--seed", type=_whole("--seed", 0))
     t.add_argument("--out", help="new run folder (must not exist)")
     t.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config key, e.g. runtime.n_envs=8 (repeatable)")
@@ -43,9 +54,11 @@ def _parser() -> argparse.ArgumentParser:
     a.add_argument("--run", help="the policy's run folder: adds its reward curve")
     a.add_argument("--no-push", action="store_true", help="skip the push study")
     a.add_argument("--no-limit-cycle", action="store_true", help="skip the return map")
-    e = sub.add_parser("export", help="SB3 checkpoint → Drake policy file")
-    e.add_argument("checkpoint", help="a checkpoint folder or its model.zip")
+    e = sub.add_parser("export", help="training checkpoint → Drake policy file")
+    e.add_argument("checkpoint", help="a checkpoint folder (RUN/checkpoints/step_N)")
     e.add_argument("out", help="policy file to write (.pt)")
+    m = sub.add_parser("migrate", help="rewrite v1 policy files in the safe v2 format")
+    m.add_argument("files", nargs="+", help="policy files (.pt), rewritten in place")
     return ap
 
 
@@ -105,7 +118,7 @@ def main(argv=None) -> int:
         ap.error(f"unrecognized arguments: {' '.join(rest)}")
     from ferl_drake.control.policy import PolicyFileError
     from ferl_drake.training.config import ConfigError
-    from ferl_drake.training.train import TrainError
+    from ferl_drake.training.train import Interrupted, TrainError
 
     try:
         if args.command == "train":
@@ -119,12 +132,24 @@ def main(argv=None) -> int:
             cycle = (f"max |λ| = {lc['max_multiplier']:.2f}" if lc["found"] else lc["reason"])
             print(f"gait: {g['gait']} ({g['reason']}); speed {g['speed']:.2f} m/s; limit "
                   f"cycle: {cycle}; wrote {args.out}/report.html")
+        elif args.command == "migrate":
+            from ferl_drake.control.policy import PolicyFile
+
+            for path in args.files:
+                PolicyFile.load(path).save(path)  # load reads v1 safely; save writes v2
+                print(f"{path}: ferl_drake.policy.v2")
         elif args.command == "export":
             from ferl_drake.training.export import export_checkpoint
 
             pf = export_checkpoint(args.checkpoint, args.out)
             print(f"wrote {args.out} ({pf.act_dim} actions, {pf.hidden} hidden, "
                   f"{pf.meta.get('timesteps', '?')} steps)")
+    except Interrupted as e:
+        print(f"ferl {args.command}: interrupted: {e}", file=sys.stderr)
+        return 130
+    except KeyboardInterrupt:
+        print(f"ferl {args.command}: interrupted", file=sys.stderr)
+        return 130
     except (ConfigError, TrainError, PolicyFileError, ValueError, OSError) as e:
         print(f"ferl {args.command}: {e}", file=sys.stderr)
         return 2

@@ -185,12 +185,10 @@ def build_diagram(
     plant.set_name("plant")
     layout = StateLayout.of(plant)
 
-    ff = builder.AddNamedSystem(
-        "feedforward",
-        FeedforwardStateMachine(
-            feedforward, period=control_period, enabled=case_.feedforward,
-            t_step=None if case_.varied_period else action_scale.fixed_t_step),
-    )
+    ff = FeedforwardStateMachine(
+        feedforward, period=control_period, enabled=case_.feedforward,
+        t_step=None if case_.varied_period else action_scale.fixed_t_step)
+    builder.AddSystem(ff.system)
     D, y0 = action_scale.matrix(case_)
     scale = builder.AddNamedSystem(
         "action_scale",

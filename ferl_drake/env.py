@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import collections
 import math
 from pathlib import Path
 
@@ -16,6 +17,28 @@ from ferl_drake.diagram import ActionScale, build_diagram
 from ferl_drake.model import MODEL_PATH, PlantOptions, standing_positions
 
 CONTROL_PERIOD = 0.01  # s, the paper's fixed time step
+
+# Envs of one process with the same settings share one diagram, each with its own context:
+# Drake systems keep all state in the context, one diagram's data in the caches instead of
+# n is ~8 % of a step with 8 envs in a process, and building none saves time and memory when
+# envs are made and closed over and over (docs/reliability.md). The last few settings stay.
+_DIAGRAMS: collections.OrderedDict = collections.OrderedDict()
+_KEEP_DIAGRAMS = 4
+
+
+def _shared_diagram(case, plant_options, feedforward, action_scale, model_path):
+    path = Path(model_path)
+    key = (case, plant_options, feedforward, action_scale, str(path.resolve()),
+           path.stat().st_mtime_ns if path.is_file() else None)
+    fd = _DIAGRAMS.pop(key, None)
+    if fd is None:
+        fd = build_diagram(case, plant_options=plant_options, feedforward=feedforward,
+                           action_scale=action_scale, model_path=model_path,
+                           control_period=CONTROL_PERIOD)
+    _DIAGRAMS[key] = fd  # the most recent last
+    while len(_DIAGRAMS) > _KEEP_DIAGRAMS:
+        _DIAGRAMS.popitem(last=False)
+    return fd
 
 
 class RangerMaxEnv(gym.Env):
@@ -54,9 +77,9 @@ class RangerMaxEnv(gym.Env):
             action_scale = ActionScale.from_dict(action_scale)
         if max_episode_steps < 1:
             raise ValueError(f"max_episode_steps must be >= 1, got {max_episode_steps}")
-        self.fd = build_diagram(case, plant_options=plant_options, feedforward=feedforward,
-                                action_scale=action_scale, model_path=model_path,
-                                control_period=CONTROL_PERIOD)
+        if not 0 <= init_noise <= 0.5:
+            raise ValueError(f"init_noise must be in [0, 0.5] rad, got {init_noise}")
+        self.fd = _shared_diagram(case, plant_options, feedforward, action_scale, model_path)
         self.case = self.fd.case
         self.max_episode_steps = int(max_episode_steps)
         self.init_noise = float(init_noise)
@@ -87,7 +110,11 @@ class RangerMaxEnv(gym.Env):
         super().reset(seed=seed)
         options = dict(options or {})
         angles = options.pop("joint_angles", None)
-        noise = float(options.pop("init_noise", self.init_noise))
+        noise = options.pop("init_noise", self.init_noise)
+        if not (isinstance(noise, (int, float, np.floating)) and 0 <= noise <= 0.5):
+            raise ValueError(f"reset option init_noise must be a number in [0, 0.5] rad, got "
+                             f"{noise!r}")
+        noise = float(noise)
         if options:
             raise ValueError(f"unknown reset options {sorted(options)}; "
                              "known: joint_angles, init_noise")

@@ -99,5 +99,10 @@ def test_meshcat_visualization_can_be_added():
 
     meshcat = Meshcat()
     fd = build_diagram("ferl_fixed", feedback=hold_still_feedback(), meshcat=meshcat)
+    empty = len(meshcat.StaticHtml())
     Simulator(fd.diagram).AdvanceTo(0.05)
-    assert "ranger_max" in meshcat.StaticHtml() or len(meshcat.StaticHtml()) > 10_000
+    # The robot's geometry is in the scene (an empty Meshcat has no such path) and the page
+    # grew by its meshes.
+    assert not Meshcat().HasPath("/drake/illustration/ranger_max/torso")
+    assert meshcat.HasPath("/drake/illustration/ranger_max/torso")
+    assert len(meshcat.StaticHtml()) > empty

@@ -6,6 +6,7 @@ from gymnasium.utils.env_checker import check_env
 import ferl_drake
 from ferl_drake.control.observation import reward, rpy
 from ferl_drake.env import RangerMaxEnv
+from ferl_drake.model import PlantOptions
 
 
 def make(case="ferl_fixed", **kw):
@@ -153,3 +154,16 @@ def test_contact_info_can_be_left_out():
     env.reset(seed=0)
     *_, info = env.step(np.zeros(8))
     assert "left_contact" not in info and "vx" in info
+
+
+def test_drakes_harmless_half_space_warning_is_filtered_and_others_pass(caplog):
+    import logging
+
+    with caplog.at_level(logging.WARNING, logger="drake"):
+        env = gym.make(ferl_drake.ENV_ID, case="ferl_fixed", plant_options=PlantOptions(
+            ground_friction=0.9))  # settings not built before in this process: a new plant
+        env.close()
+        logging.getLogger("drake").warning("some other drake warning")
+    messages = [r.getMessage() for r in caplog.records]
+    assert "some other drake warning" in messages
+    assert not any("half spaces" in m for m in messages)

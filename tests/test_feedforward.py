@@ -27,8 +27,8 @@ def eq1(t_p, t_step):
 
 def run_machine(seconds, t_step=0.4, varied_input=None):
     builder = DiagramBuilder()
-    ff = builder.AddSystem(
-        FeedforwardStateMachine(P, 0.01, t_step=None if varied_input else t_step))
+    ff = FeedforwardStateMachine(P, 0.01, t_step=None if varied_input else t_step)
+    builder.AddSystem(ff.system)
     if varied_input is not None:
         src = builder.AddSystem(ConstantVectorSource([varied_input]))
         builder.Connect(src.get_output_port(), ff.GetInputPort("t_step"))
@@ -97,7 +97,8 @@ def test_varied_period_comes_from_the_input_port():
 
 def test_disabled_feedforward_outputs_zeros_but_keeps_the_clock():
     builder = DiagramBuilder()
-    ff = builder.AddSystem(FeedforwardStateMachine(P, 0.01, enabled=False))
+    ff = FeedforwardStateMachine(P, 0.01, enabled=False)
+    builder.AddSystem(ff.system)
     diagram = builder.Build()
     ctx = diagram.CreateDefaultContext()
     Simulator(diagram, ctx).AdvanceTo(0.55)

@@ -108,8 +108,21 @@ def test_missing_corrupt_and_mismatched_policy_files(tmp_path):
         PolicyFile.load(bad)
     other = tmp_path / "other.pt"
     torch.save({"weights": 1}, other)
-    with pytest.raises(PolicyFileError, match="is not a ferl_drake.policy.v1 file"):
+    with pytest.raises(PolicyFileError, match="is not a ferl_drake.policy.v2 file"):
         PolicyFile.load(other)
+    nan_weights = random_policy()
+    nan_weights.state_dict["0.weight"][0, 0] = np.nan
+    with pytest.raises(PolicyFileError, match="weights contain NaN"):
+        nan_weights.save(tmp_path / "nan.pt")  # checked before anything is written
+    assert not (tmp_path / "nan.pt").exists()
+    wrong_case = random_policy(act_dim=8)
+    wrong_case.case = "ferl_varied"
+    with pytest.raises(PolicyFileError, match="case 'ferl_varied' does not have 8 actions"):
+        wrong_case.validate()
+    negative_var = random_policy()
+    negative_var.obs_var = -np.ones(28)
+    with pytest.raises(PolicyFileError, match="variances >= 0"):
+        negative_var.validate()
 
     wrong_obs = random_policy()
     wrong_obs.obs_dim = 30

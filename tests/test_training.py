@@ -1,6 +1,5 @@
 import json
 import os
-import pickle
 import signal
 import subprocess
 import sys
@@ -12,9 +11,17 @@ import pytest
 import yaml
 
 from ferl_drake.control.policy import PolicyFile, PolicyFileError
+from ferl_drake.training.checkpoint import load_into
 from ferl_drake.training.config import ConfigError, TrainConfig, from_dict, load_config, save_config
 from ferl_drake.training.export import export_checkpoint
-from ferl_drake.training.train import TrainError, latest_checkpoint, resume, train
+from ferl_drake.training.train import (
+    TrainError,
+    build_model,
+    build_venv,
+    latest_checkpoint,
+    resume,
+    train,
+)
 
 CONFIGS = Path(__file__).parents[1] / "configs"
 FERL = [sys.executable, "-m", "ferl_drake.cli"]
@@ -166,7 +173,7 @@ def test_existing_run_folder_is_never_overwritten(tmp_path):
     with pytest.raises(TrainError, match="not a run folder"):
         resume(run, progress=False)
     (run / "config.yaml").write_text(yaml.safe_dump(tiny().to_dict()))
-    with pytest.raises(TrainError, match="no checkpoint to resume from"):
+    with pytest.raises(TrainError, match="no intact checkpoint to resume from"):
         resume(run, progress=False)
 
 
@@ -192,9 +199,13 @@ def test_export_round_trip_matches_sb3_in_the_drake_diagram(tmp_path):
                 progress=False)
     ckpt = latest_checkpoint(run)
     assert export_checkpoint(ckpt, tmp_path / "p.pt").action_scale["joint"] == scale
-    model = PPO.load(ckpt / "model.zip", device="cpu")
-    with open(ckpt / "vecnormalize.pkl", "rb") as f:
-        norm = pickle.load(f)
+    config = load_config(run / "config.yaml").replace(**{"runtime.fast_path": False,
+                                                         "runtime.env_processes": 1})
+    norm = build_venv(config, 0)
+    model = build_model(config, norm)
+    load_into(ckpt, model, norm)
+    norm.close()
+    assert isinstance(model, PPO)
 
     fd = build_diagram("ferl_varied", feedback=tmp_path / "p.pt")
     assert fd.action_scale.joint == tuple(scale)  # the scale it was trained with
@@ -215,13 +226,13 @@ def test_export_round_trip_matches_sb3_in_the_drake_diagram(tmp_path):
 def test_export_errors_name_the_problem(tmp_path):
     with pytest.raises(PolicyFileError, match="checkpoint not found"):
         export_checkpoint(tmp_path / "nothing", tmp_path / "p.pt")
-    ck = tmp_path / "ck"
-    ck.mkdir()
-    (ck / "model.zip").write_bytes(b"garbage")
-    with pytest.raises(PolicyFileError, match="no normalization statistics"):
+    ck = tmp_path / "checkpoints" / "step_000000256"
+    ck.mkdir(parents=True)
+    with pytest.raises(PolicyFileError, match="state.json is missing"):
         export_checkpoint(ck, tmp_path / "p.pt")
-    (ck / "vecnormalize.pkl").write_bytes(b"garbage")
-    with pytest.raises(PolicyFileError, match="not a readable PPO model"):
+    (ck / "model.zip").write_bytes(b"garbage")  # an SB3 checkpoint of the old format
+    (ck / "state.json").write_text('{"timesteps": 256}')
+    with pytest.raises(PolicyFileError, match="SB3 zip of an older ferl_drake"):
         export_checkpoint(ck, tmp_path / "p.pt")
     assert not (tmp_path / "p.pt").exists()
 

@@ -8,7 +8,7 @@ import math
 import numpy as np
 from pydrake.symbolic import Expression, Variable, cos, floor, if_then_else
 from pydrake.symbolic import max as sym_max
-from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import Demultiplexer, SymbolicVectorSystem
 
 # States of the machine, in the order the paper's Fig. 2 cycles through them.
@@ -97,8 +97,8 @@ def _symbolic_machine(params: FeedforwardParams, period: float, enabled: bool,
                                 output=angles + [k, t], time_period=period)
 
 
-class FeedforwardStateMachine(Diagram):
-    """The feedforward of Fig. 2 as a Drake system with named ports.
+class FeedforwardStateMachine:
+    """The feedforward of Fig. 2 as a Drake system with named ports: ``.system``, a Diagram.
 
     Discrete state (k_p, t_p, T_step held), ticked every `period` s: phase time grows by the
     period; at the end of a state the next begins (left lift → double stance → right lift →
@@ -112,11 +112,14 @@ class FeedforwardStateMachine(Diagram):
 
     Inside, a SymbolicVectorSystem (a LeafSystem evaluated in C++) holds the rules: no Python
     runs while the simulator steps, which keeps the env cheap (docs/PERFORMANCE.md).
+
+    Add ``.system`` to a builder; the System methods (``GetOutputPort``, ``GetMyContextFromRoot``
+    …) are forwarded to it. Why not a Diagram subclass: pydrake never frees a Python Diagram
+    subclass built with ``BuildInto`` (its builder's reference cycle), ~1 MB a build.
     """
 
     def __init__(self, params: FeedforwardParams = FeedforwardParams(), period: float = 0.01,
                  enabled: bool = True, t_step: float | None = 0.4):
-        super().__init__()
         self.params, self.period, self.enabled, self.fixed_t_step = params, period, enabled, t_step
         builder = DiagramBuilder()
         self.machine = builder.AddNamedSystem(
@@ -127,8 +130,14 @@ class FeedforwardStateMachine(Diagram):
             builder.ExportInput(self.machine.get_input_port(), "t_step")
         builder.ExportOutput(split.get_output_port(0), "joint_angles")
         builder.ExportOutput(split.get_output_port(1), "phase")
-        builder.BuildInto(self)
+        self.system = builder.Build()
+        self.system.set_name("feedforward")
         self._initial = np.array([float(LEFT_LIFT), 0.0, t_step if t_step is not None else 0.4])
+
+    def __getattr__(self, name):  # the System API, e.g. GetOutputPort("phase")
+        if name == "system":
+            raise AttributeError(name)
+        return getattr(self.system, name)
 
     def phase(self, root_context) -> np.ndarray:
         """(k_p, t_p) in a context of the enclosing diagram."""

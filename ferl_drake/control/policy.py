@@ -3,17 +3,40 @@
 from __future__ import annotations
 
 import dataclasses
-import os
-import tempfile
+import json
+import math
 from pathlib import Path
 
 import numpy as np
 import torch
 from pydrake.systems.framework import LeafSystem
 
+from ferl_drake import atomic
 from ferl_drake.control.observation import OBS_DIM
 
-POLICY_FORMAT = "ferl_drake.policy.v1"
+# v2: tensors and plain values only, read with torch.load(weights_only=True): loading a policy
+# file runs no code. v1 (numpy arrays inside) is still read, through an allowlist of numpy's
+# array constructors only; `ferl migrate` rewrites a v1 file as v2.
+POLICY_FORMAT = "ferl_drake.policy.v2"
+POLICY_FORMAT_V1 = "ferl_drake.policy.v1"
+ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "silu": torch.nn.SiLU}
+
+
+def _numpy_globals() -> list:
+    """What a v1 file's numpy arrays need from the unpickler: array and dtype constructors."""
+    from numpy._core.multiarray import _reconstruct
+
+    dtypes = [type(np.dtype(t)) for t in ("float64", "float32", "int64", "int32", "bool")]
+    return [_reconstruct, np.ndarray, np.dtype, *dtypes]
+
+
+def safe_torch_load(path: str | Path, allow_numpy: bool = False):
+    """torch.load that cannot run code from the file (weights_only); ``allow_numpy`` adds
+    numpy's array constructors to the allowlist (for v1 policy files)."""
+    if allow_numpy:
+        with torch.serialization.safe_globals(_numpy_globals()):
+            return torch.load(path, map_location="cpu", weights_only=True)
+    return torch.load(path, map_location="cpu", weights_only=True)
 
 
 class PolicyFileError(ValueError):
@@ -42,8 +65,10 @@ class PolicyFile:
     meta: dict = dataclasses.field(default_factory=dict)
 
     def build_mlp(self) -> torch.nn.Sequential:
-        act = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "silu": torch.nn.SiLU}[
-            self.activation]
+        if self.activation not in ACTIVATIONS:
+            raise PolicyFileError(f"unknown activation {self.activation!r}; known: "
+                                  f"{sorted(ACTIVATIONS)}")
+        act = ACTIVATIONS[self.activation]
         layers, width = [], self.obs_dim
         for h in self.hidden:
             layers += [torch.nn.Linear(width, h), act()]
@@ -60,19 +85,21 @@ class PolicyFile:
         return self.case or {8: "ferl_fixed", 9: "ferl_varied"}[self.act_dim]
 
     def save(self, path: str | Path) -> None:
-        """Atomic write (temp file + rename): a crash never leaves a half-written policy."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        payload = dataclasses.asdict(self) | {"format": POLICY_FORMAT}
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-        os.close(fd)
-        try:
+        """Atomic write (temp file + fsync + rename): a crash never leaves a half-written file.
+        Format v2: tensors and plain values only."""
+        self.validate(str(path))
+        payload = {
+            "format": POLICY_FORMAT,
+            "state_dict": {k: torch.as_tensor(np.asarray(v)) for k, v in self.state_dict.items()},
+            "hidden": [int(h) for h in self.hidden], "obs_dim": int(self.obs_dim),
+            "act_dim": int(self.act_dim), "obs_mean": torch.as_tensor(self.obs_mean),
+            "obs_var": torch.as_tensor(self.obs_var), "clip_obs": float(self.clip_obs),
+            "epsilon": float(self.epsilon), "activation": str(self.activation),
+            "case": str(self.case), "action_scale": _plain(self.action_scale),
+            "meta": _plain(self.meta),
+        }
+        with atomic.atomic_path(path) as tmp:
             torch.save(payload, tmp)
-            os.chmod(tmp, 0o644)  # mkstemp makes it private; a policy file is for sharing
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
 
     @classmethod
     def load(cls, path: str | Path) -> "PolicyFile":
@@ -80,21 +107,43 @@ class PolicyFile:
         if not path.is_file():
             raise PolicyFileError(f"policy file not found: {path}")
         try:
-            payload = torch.load(path, map_location="cpu", weights_only=False)
-        except Exception as e:  # torch raises many types for corrupt archives
-            raise PolicyFileError(f"policy file {path} is not readable: {e}") from None
-        if not isinstance(payload, dict) or payload.pop("format", None) != POLICY_FORMAT:
+            payload = safe_torch_load(path)
+        except Exception as e:  # torch raises many types for corrupt or unsafe archives
+            first = str(e)
+            try:  # a v1 file: numpy arrays, read through numpy's constructors only
+                payload = safe_torch_load(path, allow_numpy=True)
+            except Exception:
+                raise PolicyFileError(
+                    f"policy file {path} is not readable as a ferl_drake policy (it may be "
+                    f"corrupt, or hold objects other than tensors and plain values, which are "
+                    f"never loaded): {first.splitlines()[0][:300]}") from None
+        if not isinstance(payload, dict) or payload.get("format") not in (POLICY_FORMAT,
+                                                                          POLICY_FORMAT_V1):
             raise PolicyFileError(f"policy file {path} is not a {POLICY_FORMAT} file")
+        payload = dict(payload)
+        payload.pop("format")
         try:
             pf = cls(**payload)
         except TypeError as e:
             raise PolicyFileError(f"policy file {path} has wrong fields: {e}") from None
-        pf.obs_mean = np.asarray(pf.obs_mean, dtype=float)
-        pf.obs_var = np.asarray(pf.obs_var, dtype=float)
+        try:
+            pf.state_dict = {str(k): np.asarray(v, dtype=np.float32)
+                             for k, v in dict(pf.state_dict).items()}
+            pf.obs_mean = np.asarray(pf.obs_mean, dtype=float)
+            pf.obs_var = np.asarray(pf.obs_var, dtype=float)
+            pf.hidden = tuple(int(h) for h in pf.hidden)
+        except (TypeError, ValueError) as e:
+            raise PolicyFileError(f"policy file {path} has malformed fields: {e}") from None
         pf.validate(str(path))
         return pf
 
     def validate(self, where: str = "policy") -> None:
+        """Everything the diagram relies on, checked before the file is used or written."""
+        if not isinstance(self.obs_dim, int) or not isinstance(self.act_dim, int):
+            raise PolicyFileError(f"{where}: obs_dim and act_dim must be integers")
+        if self.act_dim not in (8, 9):
+            raise PolicyFileError(f"{where}: {self.act_dim} actions; ferl_drake policies have "
+                                  f"8 (rl, ferl_fixed) or 9 (ferl_varied)")
         if self.obs_dim != OBS_DIM:
             raise PolicyFileError(
                 f"{where}: observation size {self.obs_dim} does not match the env's {OBS_DIM}")
@@ -102,14 +151,34 @@ class PolicyFile:
             raise PolicyFileError(
                 f"{where}: normalization statistics must have shape ({OBS_DIM},), got "
                 f"{self.obs_mean.shape} and {self.obs_var.shape}")
+        if not (np.all(np.isfinite(self.obs_mean)) and np.all(np.isfinite(self.obs_var))
+                and np.all(self.obs_var >= 0)):
+            raise PolicyFileError(f"{where}: normalization statistics must be finite, with "
+                                  f"variances >= 0")
+        if not (self.clip_obs > 0 and self.epsilon >= 0 and not math.isnan(self.clip_obs)):
+            raise PolicyFileError(f"{where}: clip_obs must be > 0 and epsilon >= 0, got "
+                                  f"{self.clip_obs} and {self.epsilon}")
+        if self.case and self.case not in ("rl", "ferl_fixed", "ferl_varied"):
+            raise PolicyFileError(f"{where}: unknown case {self.case!r}")
+        if self.case and (self.act_dim == 9) != (self.case == "ferl_varied"):
+            raise PolicyFileError(f"{where}: case {self.case!r} does not have {self.act_dim} "
+                                  f"actions")
         try:
-            self.build_mlp()
-        except (RuntimeError, KeyError) as e:
+            net = self.build_mlp()
+        except (RuntimeError, KeyError, TypeError, ValueError) as e:
             raise PolicyFileError(f"{where}: weights do not fit the network: {e}") from None
+        if not all(torch.isfinite(p).all() for p in net.parameters()):
+            raise PolicyFileError(f"{where}: the network's weights contain NaN or inf")
 
     def normalize(self, obs: np.ndarray) -> np.ndarray:
         return np.clip((obs - self.obs_mean) / np.sqrt(self.obs_var + self.epsilon),
                        -self.clip_obs, self.clip_obs)
+
+
+def _plain(value):
+    """A JSON-able copy (what a v2 file may hold besides tensors); numpy scalars → floats."""
+    return json.loads(json.dumps(value, default=lambda o: o.tolist() if hasattr(o, "tolist")
+                                 else str(o)))
 
 
 class NeuralPolicy(LeafSystem):

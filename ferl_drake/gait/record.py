@@ -19,12 +19,12 @@ Scalars: schema, case, dt, start_height, fell_at (NaN when it did not fall), leg
 from __future__ import annotations
 
 import dataclasses
-import os
 from pathlib import Path
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
 
+from ferl_drake import atomic
 from ferl_drake.contacts import FootContacts
 from ferl_drake.control.observation import FALL_DROP
 from ferl_drake.diagram import FerlDiagram, build_diagram
@@ -82,14 +82,11 @@ class Rollout:
         return dataclasses.replace(self, **arrays)
 
     def save(self, path: str | Path) -> None:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp.npz")
-        np.savez_compressed(tmp, schema=SCHEMA, case=self.case, dt=self.dt,
-                            start_height=self.start_height, fell_at=self.fell_at,
-                            leg_length=self.leg_length,
-                            **{k: getattr(self, k) for k in ARRAYS})
-        os.replace(tmp, path)
+        with atomic.atomic_path(path) as tmp, open(tmp, "wb") as f:
+            np.savez_compressed(f, schema=SCHEMA, case=self.case, dt=self.dt,
+                                start_height=self.start_height, fell_at=self.fell_at,
+                                leg_length=self.leg_length,
+                                **{k: getattr(self, k) for k in ARRAYS})
 
     @classmethod
     def load(cls, path: str | Path) -> "Rollout":
@@ -134,10 +131,7 @@ def write_replay(meshcat, path: str | Path) -> None:
     """Ends the recording and writes it as one self-contained HTML file (atomically)."""
     meshcat.StopRecording()
     meshcat.PublishRecording()
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(meshcat.StaticHtml())
-    os.replace(tmp, path)
+    atomic.write_text(path, meshcat.StaticHtml())
 
 
 def record(fd: FerlDiagram | None = None, *, case: str = "ferl_fixed", feedback=None,

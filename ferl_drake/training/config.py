@@ -65,6 +65,13 @@ class Runtime:
     n_envs: int = 16
     env_processes: int = 2  # processes stepping envs, this one included (1: all in-process)
     torch_threads: int = 2  # for the PPO update; rollouts infer on 1 thread
+    # Actor-only inference in the rollout loop, values batched after it, envs in workers only
+    # (training/fast.py); false: SB3's own PPO loop with envs in this process too.
+    fast_path: bool = True
+    precision: str = "auto"  # auto: bf16 where the CPU has native bf16, else fp32
+    # Fast path: steps the env workers run between two syncs with the trainer; 1 = SB3's
+    # per-step normalization statistics exactly (training/fast.py).
+    sync_steps: int = 64
     checkpoint_interval: int = 409_600  # env steps between checkpoints (20 updates)
     keep_checkpoints: int = 3
     keep_every: int = 2_457_600  # checkpoints at multiples of this are never pruned (~2.4 M)
@@ -82,12 +89,26 @@ class TrainConfig:
 
     def __post_init__(self):
         h, r, n = self.hyperparameters, self.runtime, self.network_settings
+        e = self.env
+        first = [  # checked before the others: those divide by n_envs
+            (r.n_envs >= 1, f"runtime.n_envs must be >= 1, got {r.n_envs}"),
+        ]
+        for ok, msg in first:
+            if not ok:
+                raise ConfigError(msg)
         checks = [
             (self.case in CASES, f"case must be one of {sorted(CASES)}, got {self.case!r}"),
             (self.max_steps > 0, f"max_steps must be positive, got {self.max_steps}"),
+            (0 <= self.seed < 2**31, f"seed must be in 0..2**31-1, got {self.seed}"),
+            (e.max_episode_steps >= 1,
+             f"env.max_episode_steps must be >= 1, got {e.max_episode_steps}"),
+            (0 <= e.init_noise <= 0.5,
+             f"env.init_noise must be in [0, 0.5] rad, got {e.init_noise}"),
             (h.buffer_size % r.n_envs == 0,
              f"hyperparameters.buffer_size ({h.buffer_size}) must be a multiple of "
              f"runtime.n_envs ({r.n_envs})"),
+            (h.buffer_size >= r.n_envs,
+             f"hyperparameters.buffer_size must be >= runtime.n_envs, got {h.buffer_size}"),
             (0 < h.batch_size <= h.buffer_size,
              f"hyperparameters.batch_size must be in 1..buffer_size, got {h.batch_size}"),
             (h.learning_rate_schedule in ("linear", "constant"),
@@ -98,12 +119,19 @@ class TrainConfig:
              f"network_settings.activation must be silu/tanh/relu, got {n.activation!r}"),
             (n.hidden_units > 0 and n.num_layers > 0, "network size must be positive"),
             (n.init_action_std > 0, "network_settings.init_action_std must be positive"),
-            (r.n_envs >= 1 and 1 <= r.env_processes <= r.n_envs,
-             "runtime.env_processes must be in 1..n_envs"),
+            (1 <= r.env_processes <= r.n_envs,
+             f"runtime.env_processes must be in 1..n_envs, got {r.env_processes}"),
+            (r.torch_threads >= 1, f"runtime.torch_threads must be >= 1, got {r.torch_threads}"),
+            (r.sync_steps >= 1, f"runtime.sync_steps must be >= 1, got {r.sync_steps}"),
+            (r.precision in ("auto", "fp32", "bf16"),
+             f"runtime.precision must be auto, fp32 or bf16, got {r.precision!r}"),
             (all(v > 0 for v in self.env.joint_scale),
              f"env.joint_scale must be 4 positive numbers, got {list(self.env.joint_scale)}"),
-            (r.checkpoint_interval > 0 and r.keep_checkpoints >= 1 and r.keep_every >= 0,
-             "runtime.checkpoint_interval and keep_checkpoints must be positive"),
+            (r.checkpoint_interval > 0,
+             f"runtime.checkpoint_interval must be positive, got {r.checkpoint_interval}"),
+            (r.keep_checkpoints >= 1 and r.keep_every >= 0,
+             "runtime.keep_checkpoints must be >= 1 and runtime.keep_every >= 0"),
+            (n.clip_obs > 0, f"network_settings.clip_obs must be positive, got {n.clip_obs}"),
         ]
         for ok, msg in checks:
             if not ok:
@@ -216,4 +244,6 @@ def load_config(path: str | Path) -> TrainConfig:
 
 
 def save_config(config: TrainConfig, path: str | Path) -> None:
-    Path(path).write_text(yaml.safe_dump(config.to_dict(), sort_keys=False))
+    from ferl_drake import atomic
+
+    atomic.write_text(path, yaml.safe_dump(config.to_dict(), sort_keys=False))

@@ -6,16 +6,17 @@
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import dataclasses
+import fcntl
 import functools
-import json
+import io
 import os
 import platform
-import shutil
+import signal
 import subprocess
 import sys
-import tempfile
 import time
 from importlib.metadata import version
 from pathlib import Path
@@ -32,8 +33,21 @@ from stable_baselines3.common.monitor import Monitor  # noqa: E402
 from stable_baselines3.common.vec_env import VecNormalize  # noqa: E402
 
 import ferl_drake  # noqa: E402,F401  (registers the env id)
+from ferl_drake import atomic  # noqa: E402
 from ferl_drake.diagram import ActionScale  # noqa: E402
+from ferl_drake.training.checkpoint import (  # noqa: E402
+    CheckpointError,
+    find_checkpoint,
+    load_into,
+    save_checkpoint,
+)
 from ferl_drake.training.config import TrainConfig, load_config, save_config  # noqa: E402
+from ferl_drake.training.fast import (  # noqa: E402,E501
+    FastPPO,
+    FerlPolicy,
+    native_bf16,
+    resolve_precision,
+)
 from ferl_drake.training.vec_env import SplitVecEnv  # noqa: E402
 
 ACTIVATIONS = {"silu": torch.nn.SiLU, "tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}
@@ -82,7 +96,8 @@ def build_venv(config: TrainConfig, seed: int) -> VecNormalize:
     env_kwargs["action_scale"] = ActionScale(joint=config.joint_scale)
     fns = [functools.partial(make_env, config.case, env_kwargs)
            for _ in range(config.runtime.n_envs)]
-    venv = SplitVecEnv(fns, processes=config.runtime.env_processes)
+    venv = SplitVecEnv(fns, processes=config.runtime.env_processes,
+                       local=not config.runtime.fast_path)
     venv.seed(seed)
     n = config.network_settings
     return VecNormalize(venv, norm_obs=n.normalize, norm_reward=False, clip_obs=n.clip_obs,
@@ -90,12 +105,14 @@ def build_venv(config: TrainConfig, seed: int) -> VecNormalize:
 
 
 def build_model(config: TrainConfig, venv) -> PPO:
-    h, n = config.hyperparameters, config.network_settings
+    """SB3's PPO (runtime.fast_path false) or FastPPO (training/fast.py), same Table 1."""
+    h, n, r = config.hyperparameters, config.network_settings, config.runtime
     lr = linear_schedule(h.learning_rate) if h.learning_rate_schedule == "linear" \
         else h.learning_rate
     layers = [n.hidden_units] * n.num_layers
-    return PPO(
-        "MlpPolicy", venv,
+    cls, policy = (FastPPO, FerlPolicy) if r.fast_path else (PPO, "MlpPolicy")
+    model = cls(
+        policy, venv,
         n_steps=config.n_steps, batch_size=h.batch_size, n_epochs=h.num_epoch,
         learning_rate=lr, ent_coef=h.beta, clip_range=h.epsilon, gae_lambda=h.lambd,
         gamma=h.gamma,
@@ -104,56 +121,52 @@ def build_model(config: TrainConfig, venv) -> PPO:
                            log_std_init=float(np.log(n.init_action_std))),
         seed=config.seed, device="cpu", verbose=0,
     )
+    configure_model(model, config)
+    return model
 
 
-# -- checkpoints ------------------------------------------------------------------------------
-def _write_json(path: Path, data: dict) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        json.dump(data, f, indent=2)
-        f.write("\n")
-    os.replace(tmp, path)
+def configure_model(model: PPO, config: TrainConfig) -> None:
+    """The run-time settings that a checkpoint does not carry: precision and threads."""
+    if isinstance(model, FastPPO):
+        if isinstance(model.policy, FerlPolicy):
+            model.policy.set_precision(config.runtime.precision)
+        model.batch_threads = config.runtime.torch_threads
+        model.sync_steps = config.runtime.sync_steps
 
 
-def save_checkpoint(run: Path, model: PPO, venv: VecNormalize, keep: int,
-                    keep_every: int = 0) -> Path:
-    """checkpoints/step_N/{model.zip, vecnormalize.pkl, state.json}, then latest.json.
-
-    The folder is filled under a temporary name and renamed whole, and latest.json is
-    replaced atomically after it: a kill at any moment leaves the previous checkpoint intact.
-    """
-    ckpts = run / "checkpoints"
-    ckpts.mkdir(parents=True, exist_ok=True)
-    step = int(model.num_timesteps)
-    final = ckpts / f"step_{step:09d}"
-    if final.exists():
-        return final
-    tmp = Path(tempfile.mkdtemp(dir=ckpts, prefix=".tmp_"))
-    model.save(tmp / "model.zip")
-    venv.save(str(tmp / "vecnormalize.pkl"))
-    _write_json(tmp / "state.json", {"timesteps": step, "time": time.time(),
-                                     "obs_rms_count": float(venv.obs_rms.count)})
-    os.replace(tmp, final)
-    _write_json(ckpts / "latest.json", {"dir": final.name, "timesteps": step})
-    for old in sorted(ckpts.glob("step_*"))[:-keep]:
-        if keep_every and int(old.name.split("_")[1]) % keep_every == 0:
-            continue  # a milestone (e.g. the paper's ~2.4 M policies)
-        shutil.rmtree(old, ignore_errors=True)
-    return final
-
-
+# -- checkpoints and the run lock -------------------------------------------------------------
 def latest_checkpoint(run: Path) -> Path:
-    pointer = run / "checkpoints" / "latest.json"
-    if not pointer.is_file():
-        raise TrainError(f"no checkpoint to resume from in {run} (missing {pointer})")
+    """The newest intact checkpoint folder of a run (training/checkpoint.py)."""
     try:
-        ckpt = run / "checkpoints" / json.loads(pointer.read_text())["dir"]
-    except (ValueError, KeyError) as e:
-        raise TrainError(f"corrupt checkpoint pointer {pointer}: {e}") from None
-    for name in ("model.zip", "vecnormalize.pkl", "state.json"):
-        if not (ckpt / name).is_file():
-            raise TrainError(f"checkpoint {ckpt} is incomplete: {name} is missing")
-    return ckpt
+        return find_checkpoint(Path(run))[0]
+    except CheckpointError as e:
+        raise TrainError(str(e)) from None
+
+
+@contextlib.contextmanager
+def run_lock(run: Path):
+    """One writer per run: an exclusive fcntl lock on RUN/.lock for the whole training.
+
+    The OS drops the lock when its holder dies, so a lock left by a killed run is simply taken.
+    """
+    path = Path(run) / ".lock"
+    f = open(path, "a+")
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        f.seek(0)
+        holder = f.read().strip() or "another process"
+        f.close()
+        raise TrainError(f"run {run} is being trained by pid {holder}; wait for it or stop "
+                         f"it first") from None
+    try:
+        f.seek(0)
+        f.truncate()
+        f.write(str(os.getpid()))
+        f.flush()
+        yield
+    finally:
+        f.close()  # releases the lock
 
 
 # -- callbacks --------------------------------------------------------------------------------
@@ -171,6 +184,8 @@ class TrainingCallback(BaseCallback):
         self.t_start = None
         self.steps_start = 0
         self.episodes = 0
+        self.update_steps = 0  # steps of the last update: what the weights have learned from
+        self.stop_requested = False  # set by Ctrl-C (SIGINT); the run stops at the next step
 
     def _on_training_start(self):
         interval = self.config.runtime.checkpoint_interval
@@ -185,9 +200,11 @@ class TrainingCallback(BaseCallback):
 
     def _on_rollout_start(self):
         torch.set_num_threads(1)
+        self.update_steps = self.num_timesteps
         if self.num_timesteps >= self.next_checkpoint:
             save_checkpoint(self.run, self.model, self.model.get_env(),
-                            self.config.runtime.keep_checkpoints, self.config.runtime.keep_every)
+                            self.config.runtime.keep_checkpoints, self.config.runtime.keep_every,
+                            self.config.to_dict())
             interval = self.config.runtime.checkpoint_interval
             self.next_checkpoint = (self.num_timesteps // interval + 1) * interval
 
@@ -195,7 +212,7 @@ class TrainingCallback(BaseCallback):
         self.episodes += int(np.sum(self.locals["dones"]))
         if self.bar is not None:
             self.bar.update(self.training_env.num_envs)
-        return True
+        return not self.stop_requested
 
     def _on_rollout_end(self):
         torch.set_num_threads(self.config.runtime.torch_threads)
@@ -214,11 +231,13 @@ class TrainingCallback(BaseCallback):
         self.logger.record("time/steps_per_s", row["steps_per_s"])
         path = self.run / "curves.csv"
         new = not path.exists()
-        with open(path, "a", newline="") as f:
+        with open(path, "a", newline="") as f:  # one appended row; trim_curves mends a torn one
             w = csv.DictWriter(f, fieldnames=CURVE_FIELDS)
             if new:
                 w.writeheader()
             w.writerow(row)
+            f.flush()
+            os.fsync(f.fileno())
         if self.bar is not None:
             self.bar.set_postfix(rew=f"{row['ep_rew_mean']:.0f}", len=f"{row['ep_len_mean']:.0f}",
                                  vx=f"{row['ep_vx_mean']:.2f}", sps=f"{row['steps_per_s']:.0f}")
@@ -244,76 +263,154 @@ def _run_info(config: TrainConfig) -> dict:
         "versions": {p: version(p) for p in ("drake", "torch", "stable_baselines3",
                                               "gymnasium", "numpy")},
         "started": time.strftime("%Y-%m-%d %H:%M:%S"),
+        "fast_path": config.runtime.fast_path,
+        "precision": resolve_precision(config.runtime.precision)
+        if config.runtime.fast_path else "fp32",
+        "cpu_native_bf16": native_bf16(),
     }
 
 
+def _check_writable(folder: Path) -> None:
+    parent = folder
+    while not parent.exists():
+        parent = parent.parent
+    if not (parent.is_dir() and os.access(parent, os.W_OK | os.X_OK)):
+        raise TrainError(f"cannot create {folder}: {parent} is not a writable folder")
+
+
 def train(config: TrainConfig, out: str | Path, progress: bool = True) -> Path:
-    """Starts a new run in `out` (which must not exist); returns the run folder."""
+    """Starts a new run in `out` (which must not exist); returns the run folder.
+
+    Everything is checked before the folder is made: the config (typed and range-checked when
+    it was built), the output path, and the envs and model themselves (built first).
+    """
     run = Path(out)
     if run.exists():
         raise TrainError(f"run folder {run} exists; resume it with `ferl train --resume {run}` "
                          "or choose another --out")
-    run.mkdir(parents=True)
-    save_config(config, run / "config.yaml")
-    _write_json(run / "run.json", _run_info(config))
-    print(yaml_dump(config), flush=True)
-    venv = build_venv(config, config.seed)
-    model = build_model(config, venv)
-    return _learn(run, config, model, venv, progress)
+    _check_writable(run)
+    venv = _build_checked(lambda: build_venv(config, config.seed))
+    try:
+        model = build_model(config, venv)
+        try:
+            run.mkdir(parents=True)
+        except FileExistsError:
+            raise TrainError(f"run folder {run} was created by someone else meanwhile") from None
+    except BaseException:
+        venv.close()
+        raise
+    with run_lock(run):
+        save_config(config, run / "config.yaml")
+        atomic.write_json(run / "run.json", _run_info(config))
+        print(yaml_dump(config), flush=True)
+        return _learn(run, config, model, venv, progress)
+
+
+def _build_checked(build):
+    """Builds the envs; a model or env setting that does not work is a TrainError."""
+    try:
+        return build()
+    except (ValueError, OSError, RuntimeError) as e:
+        raise TrainError(f"the envs do not build: {e}") from None
 
 
 def resume(run: str | Path, progress: bool = True) -> Path:
+    """Continues a run from its newest intact checkpoint (the pointer is repaired if stale)."""
     run = Path(run)
     if not (run / "config.yaml").is_file():
         raise TrainError(f"{run} is not a run folder (no config.yaml)")
     config = load_config(run / "config.yaml")
-    ckpt = latest_checkpoint(run)
-    state = json.loads((ckpt / "state.json").read_text())
-    venv = build_venv(config, config.seed + state["timesteps"])  # fresh episodes, new seeds
-    try:
-        venv = VecNormalize.load(str(ckpt / "vecnormalize.pkl"), venv.venv)
-        model = PPO.load(ckpt / "model.zip", env=venv, device="cpu")
-    except Exception as e:
-        venv.close()
-        raise TrainError(f"checkpoint {ckpt} does not load: {e}") from None
-    print(f"resuming {run} from {ckpt.name} ({model.num_timesteps} steps)", flush=True)
-    wall = trim_curves(run, model.num_timesteps)
-    return _learn(run, config, model, venv, progress, wall)
+    with run_lock(run):
+        try:
+            ckpt, state, skipped = find_checkpoint(run)
+        except CheckpointError as e:
+            raise TrainError(str(e)) from None
+        for why in skipped:
+            print(f"skipping a damaged checkpoint: {why}", file=sys.stderr, flush=True)
+        steps = int(state["timesteps"])
+        venv = _build_checked(lambda: build_venv(config, config.seed + steps))  # new episodes
+        try:
+            model = build_model(config, venv)
+            load_into(ckpt, model, venv)
+            model.set_random_seed(config.seed + steps)
+        except CheckpointError as e:
+            venv.close()
+            raise TrainError(f"checkpoint {ckpt} does not load: {e}") from None
+        except BaseException:
+            venv.close()
+            raise
+        print(f"resuming {run} from {ckpt.name} ({model.num_timesteps} steps)", flush=True)
+        wall = trim_curves(run, model.num_timesteps)
+        return _learn(run, config, model, venv, progress, wall)
 
 
 def trim_curves(run: Path, timesteps: int) -> float:
     """Drops the curve rows a killed run wrote after the checkpoint a resume starts from (the
-    resume repeats those steps) and returns the wall time of the last row kept."""
+    resume repeats those steps), and a row torn by a kill; returns the last kept wall time."""
     path = run / "curves.csv"
     if not path.is_file():
         return 0.0
+
+    def whole(r):
+        try:
+            return all(r.get(k) not in (None, "") for k in CURVE_FIELDS) and \
+                int(r["timesteps"]) <= timesteps and float(r["wall_time_s"]) >= 0
+        except ValueError:
+            return False
+
     with open(path, newline="") as f:
-        rows = [r for r in csv.DictReader(f) if int(r["timesteps"]) <= timesteps]
-    tmp = path.with_suffix(".csv.tmp")
-    with open(tmp, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=CURVE_FIELDS)
-        w.writeheader()
-        w.writerows(rows)
-    os.replace(tmp, path)
+        rows = [r for r in csv.DictReader(f) if whole(r)]
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=CURVE_FIELDS, extrasaction="ignore")
+    w.writeheader()
+    w.writerows(rows)
+    atomic.write_text(path, buf.getvalue())
     return float(rows[-1]["wall_time_s"]) if rows else 0.0
 
 
 def _learn(run, config, model, venv, progress, wall_offset=0.0):
+    """model.learn to max_steps, then the final checkpoint and policy.pt. Ctrl-C stops it at
+    the next step with a checkpoint of the last update (exit status 130 from the CLI)."""
     model.set_logger(configure(str(run / "tb"), ["tensorboard"]))
     torch.set_num_threads(config.runtime.torch_threads)
     remaining = config.max_steps - model.num_timesteps
+    callback = TrainingCallback(run, config, progress, wall_offset)
+
+    def on_sigint(signum, frame):
+        if callback.stop_requested:  # a second Ctrl-C: stop now, the last checkpoint stands
+            raise KeyboardInterrupt
+        callback.stop_requested = True
+
+    previous = signal.signal(signal.SIGINT, on_sigint) \
+        if threading_is_main() else None
     try:
         if remaining > 0:
-            model.learn(total_timesteps=remaining, reset_num_timesteps=False,
-                        callback=TrainingCallback(run, config, progress, wall_offset))
+            model.learn(total_timesteps=remaining, reset_num_timesteps=False, callback=callback)
+        if callback.stop_requested:
+            model.num_timesteps = callback.update_steps  # the partial rollout is not learned
         save_checkpoint(run, model, venv, config.runtime.keep_checkpoints,
-                        config.runtime.keep_every)
+                        config.runtime.keep_every, config.to_dict())
+        if callback.stop_requested:
+            raise Interrupted(f"stopped at {model.num_timesteps} steps with a checkpoint; "
+                              f"continue with `ferl train --resume {run}`")
         from ferl_drake.training.export import export_checkpoint
 
         export_checkpoint(latest_checkpoint(run), run / "policy.pt")
     finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
         venv.close()
     return run
+
+
+class Interrupted(TrainError):
+    """Training was stopped by Ctrl-C; a checkpoint was written."""
+
+
+def threading_is_main() -> bool:
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
 
 
 def yaml_dump(config: TrainConfig) -> str:

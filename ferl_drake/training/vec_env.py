@@ -1,4 +1,4 @@
-"""A vector env that splits its envs over a few processes, this one included.
+"""A vector env that splits its envs over a few processes, this one optionally included.
 
 SB3's SubprocVecEnv puts one env per process: 16 processes on 2 cores spend their time in
 pipes and context switches (a probe here saw it slower than one process). Here each process
@@ -6,12 +6,17 @@ steps a group of envs, one message per group per step, and the main process step
 while the others step theirs. A group follows SB3's DummyVecEnv semantics (auto-reset,
 ``terminal_observation``, ``TimeLimit.truncated``, ``reset_infos``) without its per-step
 ``deepcopy`` of the infos, which cost ~60 µs per env step here.
+
+For the fast PPO path (training/fast.py) a worker can also hold a copy of the actor and run
+``k`` steps of its envs on its own (``run_chunk``): it normalizes with the statistics it is
+given, samples with the noise it is given, and returns what the rollout buffer needs.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import time
 
 import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
@@ -37,21 +42,119 @@ class EnvGroup(DummyVecEnv):
         return np.stack(obs_list), rews, dones, infos
 
 
-def _worker(remote, parent_remote, env_fns_wrapper):
+class ChunkRunner:
+    """A worker's actor copy and the loop that runs ``k`` steps of its envs with it.
+
+    Computes what SB3's PPO computes per step (VecNormalize's normalization, the actor's
+    mean, mean + noise · std, the clip to the action bounds) with the statistics and noise
+    the trainer sends, so the trainer's RNG stream and statistics stay the only ones.
+    """
+
+    def __init__(self, venv: EnvGroup):
+        self.venv, self.hidden, self.head, self.last_obs = venv, None, None, None
+        self.env_time = 0.0  # seconds inside the envs' steps, for the profile
+        self.low, self.high = venv.action_space.low, venv.action_space.high
+
+    def load(self, spec: dict) -> None:
+        import torch
+
+        layers, width = [], spec["obs_dim"]
+        act = {"silu": torch.nn.SiLU, "tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}
+        for h in spec["hidden"]:
+            layers += [torch.nn.Linear(width, h), act[spec["activation"]]()]
+            width = h
+        layers.append(torch.nn.Linear(width, spec["act_dim"]))
+        net = torch.nn.Sequential(*layers)
+        net.load_state_dict({k: torch.from_numpy(v) for k, v in spec["state"].items()})
+        # bf16: the hidden layers in bf16 (half the weights to stream through the caches the
+        # envs use), the head in fp32, as the trainer's autocast computes it.
+        self.bf16 = spec.get("bf16", False)
+        self.hidden = net[:-1].to(torch.bfloat16) if self.bf16 else net[:-1]
+        self.head = net[-1]
+        self.std = torch.from_numpy(spec["log_std"]).exp()
+        self.norm, self.clip_obs, self.eps = spec["norm_obs"], spec["clip_obs"], spec["epsilon"]
+
+    def normalize(self, obs, mean, var):
+        if not self.norm:
+            return obs.astype(np.float32)
+        return np.clip((obs - mean) / np.sqrt(var + self.eps), -self.clip_obs,
+                       self.clip_obs).astype(np.float32)
+
+    def run(self, mean, var, noise):
+        import torch
+
+        k, n = noise.shape[0], self.venv.num_envs
+        obs_n = np.empty((k, n, self.last_obs.shape[1]), np.float32)
+        raw = np.empty((k,) + self.last_obs.shape)
+        actions = np.empty(noise.shape, np.float32)
+        rewards, dones = np.empty((k, n), np.float32), np.empty((k, n), bool)
+        infos = []
+        for j in range(k):
+            obs_n[j] = self.normalize(self.last_obs, mean, var)
+            with torch.no_grad():
+                x = torch.from_numpy(obs_n[j])
+                mu = self.head(self.hidden(x.bfloat16()).float() if self.bf16 else
+                               self.hidden(x))
+                a = mu + torch.from_numpy(noise[j]) * (torch.ones_like(mu) * self.std)
+            actions[j] = a.numpy()
+            t0 = time.perf_counter()
+            self.venv.step_async(np.clip(actions[j], self.low, self.high))
+            raw[j], rewards[j], dones[j], step_infos = self.venv.step_wait()
+            self.env_time += time.perf_counter() - t0
+            self.last_obs = raw[j]
+            # Only what the trainer reads: episode statistics and time-limit bootstrapping.
+            infos.append({i: {key: info[key] for key in ("episode", "terminal_observation",
+                                                         "TimeLimit.truncated") if key in info}
+                          for i, info in enumerate(step_infos) if dones[j, i]})
+        return obs_n, actions, raw, rewards, dones, infos
+
+
+def _die_with_parent() -> None:
+    """Linux: the kernel sends this worker SIGTERM when the trainer dies, even by SIGKILL."""
+    import ctypes
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the trainer's to handle
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass  # elsewhere the closed pipe ends the worker at its next message
+
+
+def _worker(remote, parent_remote, env_fns_wrapper, parent_pid):
     parent_remote.close()
+    _die_with_parent()
+    if os.getppid() != parent_pid:  # the trainer died before the death signal was armed
+        return
     import torch
 
     torch.set_num_threads(1)
     venv = EnvGroup(env_fns_wrapper.var)
+    runner = ChunkRunner(venv)
+    busy = 0.0  # seconds spent stepping envs, for the profile (bench/train_throughput.py)
     try:
         while True:
             cmd, data = remote.recv()
-            if cmd == "step":
+            if cmd == "run":
+                t0 = time.perf_counter()
+                out = runner.run(*data)
+                busy += time.perf_counter() - t0
+                remote.send(out)
+            elif cmd == "actor":
+                runner.load(data)
+                remote.send(None)
+            elif cmd == "step":
+                t0 = time.perf_counter()
                 venv.step_async(data)
-                remote.send(venv.step_wait())
+                out = venv.step_wait()
+                busy += time.perf_counter() - t0
+                remote.send(out)
+            elif cmd == "busy":
+                remote.send((busy, runner.env_time))
+                busy = runner.env_time = 0.0
             elif cmd == "reset":
                 venv._seeds, venv._options = data
-                obs = venv.reset()
+                obs = runner.last_obs = venv.reset()
                 remote.send((obs, venv.reset_infos))
             elif cmd == "get_attr":
                 remote.send(venv.get_attr(*data))
@@ -70,19 +173,27 @@ def _worker(remote, parent_remote, env_fns_wrapper):
                 return
             else:
                 raise NotImplementedError(cmd)
-    except (EOFError, KeyboardInterrupt):
-        pass
+    except (EOFError, KeyboardInterrupt, BrokenPipeError, ConnectionResetError):
+        pass  # the trainer is gone
 
 
 class SplitVecEnv(VecEnv):
-    """`len(env_fns)` envs in `processes` groups; group 0 runs in this process."""
+    """`len(env_fns)` envs in `processes` groups.
 
-    def __init__(self, env_fns, processes: int = 2, start_method: str = "spawn"):
+    ``local=True``: group 0 runs in this process, which steps it while the workers step theirs
+    (the plain SB3 path). ``local=False``: every group has a worker and this process only
+    infers (the fast path: the workers never wait for the trainer's own envs).
+    """
+
+    def __init__(self, env_fns, processes: int = 2, start_method: str = "spawn",
+                 local: bool = True):
         n = len(env_fns)
         if not 1 <= processes <= n:
             raise ValueError(f"processes must be in 1..{n}, got {processes}")
         self.groups = [g for g in np.array_split(np.arange(n), processes)]
-        self.local = EnvGroup([env_fns[i] for i in self.groups[0]])
+        if not local:  # an empty local group; the workers take all the envs
+            self.groups.insert(0, np.arange(0))
+        self.local = EnvGroup([env_fns[i] for i in self.groups[0]]) if local else None
         ctx = mp.get_context(start_method)
         self.remotes, self.processes = [], []
         os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # inherited by the workers
@@ -90,7 +201,8 @@ class SplitVecEnv(VecEnv):
             remote, work_remote = ctx.Pipe()
             proc = ctx.Process(
                 target=_worker,
-                args=(work_remote, remote, CloudpickleWrapper([env_fns[i] for i in group])),
+                args=(work_remote, remote, CloudpickleWrapper([env_fns[i] for i in group]),
+                      os.getpid()),
                 daemon=True)
             proc.start()
             work_remote.close()
@@ -98,7 +210,12 @@ class SplitVecEnv(VecEnv):
             self.processes.append(proc)
         self.closed = False
         self._local_actions = None
-        super().__init__(n, self.local.observation_space, self.local.action_space)
+        if self.local is not None:
+            spaces = self.local.observation_space, self.local.action_space
+        else:
+            self.remotes[0].send(("spaces", None))
+            spaces = self.remotes[0].recv()
+        super().__init__(n, *spaces)
 
     # -- stepping ---------------------------------------------------------------------------
     def step_async(self, actions):
@@ -107,8 +224,11 @@ class SplitVecEnv(VecEnv):
         self._local_actions = actions[self.groups[0]]
 
     def step_wait(self):
-        self.local.step_async(self._local_actions)
-        parts = [self.local.step_wait()] + [r.recv() for r in self.remotes]
+        parts = []
+        if self.local is not None:
+            self.local.step_async(self._local_actions)
+            parts.append(self.local.step_wait())
+        parts += [r.recv() for r in self.remotes]
         obs = np.concatenate([p[0] for p in parts])
         rewards = np.concatenate([p[1] for p in parts])
         dones = np.concatenate([p[2] for p in parts])
@@ -119,14 +239,53 @@ class SplitVecEnv(VecEnv):
         seeds, options = list(self._seeds), list(self._options)
         for remote, group in zip(self.remotes, self.groups[1:]):
             remote.send(("reset", ([seeds[i] for i in group], [options[i] for i in group])))
-        self.local._seeds = [seeds[i] for i in self.groups[0]]
-        self.local._options = [options[i] for i in self.groups[0]]
-        parts = [(self.local.reset(), self.local.reset_infos)]
+        parts = []
+        if self.local is not None:
+            self.local._seeds = [seeds[i] for i in self.groups[0]]
+            self.local._options = [options[i] for i in self.groups[0]]
+            parts.append((self.local.reset(), self.local.reset_infos))
         parts += [r.recv() for r in self.remotes]
         self.reset_infos = [info for p in parts for info in p[1]]
         self._reset_seeds()
         self._reset_options()
         return np.concatenate([p[0] for p in parts])
+
+    # -- the fast path: workers that infer ---------------------------------------------------
+    def load_actor(self, spec: dict) -> None:
+        """Gives every worker the actor (ChunkRunner.load's spec); needs ``local=False``."""
+        if self.local is not None:
+            raise RuntimeError("load_actor needs SplitVecEnv(local=False)")
+        for remote in self.remotes:
+            remote.send(("actor", spec))
+        for remote in self.remotes:
+            remote.recv()
+
+    def send_chunk(self, mean, var, noise) -> None:
+        """Starts ``noise.shape[0]`` steps of every env by the workers' actors, in parallel;
+        ``recv_chunk`` collects them (the trainer may work in between)."""
+        for remote, group in zip(self.remotes, self.groups[1:]):
+            remote.send(("run", (mean, var, noise[:, group])))
+        self._chunk_len = noise.shape[0]
+
+    def recv_chunk(self):
+        """The chunk ``send_chunk`` started. Returns, each with a leading (step, env) shape:
+        normalized observations acted on, unclipped actions, raw next observations, rewards,
+        dones; and per step a dict {env index: info} of the envs that finished then."""
+        parts = [remote.recv() for remote in self.remotes]
+        out = [np.concatenate([p[i] for p in parts], axis=1) for i in range(5)]
+        infos = [{} for _ in range(self._chunk_len)]
+        for part, group in zip(parts, self.groups[1:]):
+            for j, step_infos in enumerate(part[5]):
+                for i, info in step_infos.items():
+                    infos[j][int(group[i])] = info
+        return (*out, infos)
+
+    def worker_busy(self) -> list[tuple[float, float]]:
+        """Per worker since the last call (then reset): seconds busy (stepping, or running
+        chunks), and of those the seconds inside the envs' own steps (run_chunk only)."""
+        for remote in self.remotes:
+            remote.send(("busy", None))
+        return [remote.recv() for remote in self.remotes]
 
     def close(self):
         if self.closed:
@@ -137,7 +296,8 @@ class SplitVecEnv(VecEnv):
             proc.join(timeout=10)
             if proc.is_alive():
                 proc.terminate()
-        self.local.close()
+        if self.local is not None:
+            self.local.close()
         self.closed = True
 
     # -- attribute access, per env index -----------------------------------------------------

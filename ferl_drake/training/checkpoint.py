@@ -1,0 +1,219 @@
+"""Training checkpoints: a safe format and a commit protocol that is correct at every kill.
+
+A checkpoint is ``checkpoints/step_<N>/`` holding
+
+- ``model.pt``: the policy's and the optimizer's state dicts (tensors and plain values only,
+  read with ``torch.load(weights_only=True)``: loading one runs no code);
+- ``normalization.npz``: the observation statistics (mean, var, count; ``allow_pickle=False``);
+- ``state.json``: format tag, step count, update count, the run's config, and the SHA-256 of
+  the two files above (a truncated or altered file is detected).
+
+Commit protocol (``save_checkpoint``): stale temporaries of earlier kills are removed; the files
+are written and fsynced in a fresh ``.tmp_*`` folder; an older folder of the same step is moved
+aside (never a reason to skip a save); the folder is renamed to ``step_<N>`` and the directory
+fsynced; ``latest.json`` is replaced atomically; old checkpoints are pruned. ``find_checkpoint``
+does not trust the pointer: it takes the newest *intact* step folder and repairs the pointer.
+A kill at any point therefore leaves either the new checkpoint or the previous one.
+``FERL_FAULT=<point>[@<step>]`` kills the process at one point of the protocol (for the
+tests; FAULT_POINTS lists them).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ferl_drake import atomic
+
+CHECKPOINT_FORMAT = "ferl_drake.checkpoint.v2"
+FILES = ("model.pt", "normalization.npz")
+FAULT_POINTS = ("files_written", "old_moved", "renamed", "pointer_written", "pruned")
+
+
+class CheckpointError(RuntimeError):
+    """No usable checkpoint, or one that does not fit the run (the message says which)."""
+
+
+def _fault(point: str, step: int) -> None:
+    """Fault injection for the tests: ``FERL_FAULT=<point>`` or ``<point>@<step>`` dies here,
+    as a SIGKILL would (no cleanup, no flush), at that point of the protocol."""
+    want = os.environ.get("FERL_FAULT")
+    if want and want.partition("@")[0] == point and \
+            (not want.partition("@")[2] or int(want.partition("@")[2]) == step):
+        os._exit(137)
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _fsync_file(path: Path) -> None:
+    with open(path, "rb+") as f:
+        os.fsync(f.fileno())
+
+
+def step_of(folder: Path) -> int | None:
+    """N of a ``step_<N>`` folder name, else None."""
+    name = folder.name
+    if not name.startswith("step_") or not name[5:].isdigit():
+        return None
+    return int(name[5:])
+
+
+def clean_stale(ckpts: Path) -> list[Path]:
+    """Removes the temporaries that killed saves left behind; returns what it removed."""
+    stale = [p for p in ckpts.glob(".tmp_*")] if ckpts.is_dir() else []
+    for p in stale:
+        shutil.rmtree(p, ignore_errors=True) if p.is_dir() else p.unlink(missing_ok=True)
+    return stale
+
+
+def save_checkpoint(run: Path, model, venv, keep: int, keep_every: int = 0,
+                    config: dict | None = None) -> Path:
+    """Commits the model and normalization at ``model.num_timesteps``; see the module doc."""
+    ckpts = Path(run) / "checkpoints"
+    ckpts.mkdir(parents=True, exist_ok=True)
+    clean_stale(ckpts)
+    step = int(model.num_timesteps)
+    final = ckpts / f"step_{step:09d}"
+    tmp = Path(tempfile.mkdtemp(dir=ckpts, prefix=".tmp_"))
+    torch.save({"format": CHECKPOINT_FORMAT, "policy": model.policy.state_dict(),
+                "optimizer": model.policy.optimizer.state_dict()}, tmp / "model.pt")
+    rms = venv.obs_rms
+    np.savez(tmp / "normalization.npz", mean=np.asarray(rms.mean, float),
+             var=np.asarray(rms.var, float), count=np.float64(rms.count))
+    for name in FILES:
+        _fsync_file(tmp / name)
+    state = {"format": CHECKPOINT_FORMAT, "timesteps": step, "n_updates": int(model._n_updates),
+             "time": time.time(), "obs_rms_count": float(rms.count),
+             "sha256": {name: _sha256(tmp / name) for name in FILES}, "config": config or {}}
+    atomic.write_json(tmp / "state.json", state)
+    atomic.fsync_dir(tmp)
+    _fault("files_written", step)
+    if final.exists():  # e.g. a resume that repeats a killed run's last steps: replace it
+        aside = Path(tempfile.mkdtemp(dir=ckpts, prefix=".tmp_old_"))
+        os.rename(final, aside / final.name)
+        _fault("old_moved", step)
+        shutil.rmtree(aside, ignore_errors=True)
+    os.rename(tmp, final)
+    atomic.fsync_dir(ckpts)
+    _fault("renamed", step)
+    atomic.write_json(ckpts / "latest.json", {"dir": final.name, "timesteps": step})
+    _fault("pointer_written", step)
+    prune(ckpts, keep, keep_every)
+    _fault("pruned", step)
+    return final
+
+
+def prune(ckpts: Path, keep: int, keep_every: int = 0) -> None:
+    """Keeps the newest ``keep`` step folders and the milestones (multiples of keep_every)."""
+    steps = sorted((s, p) for p in ckpts.iterdir() if (s := step_of(p)) is not None)
+    for s, p in steps[:-keep] if keep > 0 else steps:
+        if keep_every and s % keep_every == 0:
+            continue  # a milestone (e.g. the paper's ~2.4 M policies)
+        shutil.rmtree(p, ignore_errors=True)
+
+
+def check_intact(folder: Path) -> dict:
+    """The folder's state.json if every file is there and matches its hash, else raises."""
+    state_path = folder / "state.json"
+    try:
+        state = json.loads(state_path.read_text())
+    except (OSError, ValueError) as e:
+        raise CheckpointError(f"{folder.name}: state.json is missing or corrupt ({e})") from None
+    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
+        old = (folder / "model.zip").exists()
+        raise CheckpointError(
+            f"{folder.name}: not a {CHECKPOINT_FORMAT} checkpoint" +
+            (" (an SB3 zip of an older ferl_drake; its pickles are not loaded — retrain, or "
+             "export its policy with that older version)" if old else ""))
+    if state.get("timesteps") != step_of(folder):
+        raise CheckpointError(f"{folder.name}: state.json says {state.get('timesteps')} steps")
+    for name in FILES:
+        path = folder / name
+        if not path.is_file():
+            raise CheckpointError(f"{folder.name}: {name} is missing")
+        if _sha256(path) != state.get("sha256", {}).get(name):
+            raise CheckpointError(f"{folder.name}: {name} is truncated or altered (hash "
+                                  f"mismatch)")
+    return state
+
+
+def find_checkpoint(run: Path, repair: bool = True) -> tuple[Path, dict, list[str]]:
+    """The newest intact checkpoint of ``run``, its state, and why newer ones were skipped.
+
+    Whatever ``latest.json`` says: a kill between the rename and the pointer leaves a newer
+    folder than the pointer names, a damaged newest folder falls back to the previous one.
+    ``repair``: rewrite the pointer when it disagrees.
+    """
+    ckpts = Path(run) / "checkpoints"
+    folders = sorted(((s, p) for p in ckpts.iterdir() if (s := step_of(p)) is not None),
+                     reverse=True) if ckpts.is_dir() else []
+    skipped = []
+    for _, folder in folders:
+        try:
+            state = check_intact(folder)
+        except CheckpointError as e:
+            skipped.append(str(e))
+            continue
+        pointer = ckpts / "latest.json"
+        try:
+            named = json.loads(pointer.read_text()).get("dir")
+        except (OSError, ValueError, AttributeError):
+            named = None
+        if repair and named != folder.name:
+            atomic.write_json(pointer, {"dir": folder.name, "timesteps": state["timesteps"]})
+        return folder, state, skipped
+    why = "; ".join(skipped) if skipped else f"no step_* folder in {ckpts}"
+    raise CheckpointError(f"no intact checkpoint to resume from in {run}: {why}")
+
+
+def read_checkpoint(folder: Path) -> tuple[dict, dict, dict]:
+    """(state, model.pt payload, normalization arrays) of an intact checkpoint; runs no code."""
+    state = check_intact(folder)
+    try:
+        payload = torch.load(folder / "model.pt", map_location="cpu", weights_only=True)
+    except Exception as e:
+        raise CheckpointError(f"{folder.name}: model.pt does not load: {e}") from None
+    if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT or \
+            not isinstance(payload.get("policy"), dict):
+        raise CheckpointError(f"{folder.name}: model.pt is not a {CHECKPOINT_FORMAT} model")
+    try:
+        with np.load(folder / "normalization.npz", allow_pickle=False) as z:
+            norm = {k: np.asarray(z[k], float) for k in ("mean", "var", "count")}
+    except Exception as e:
+        raise CheckpointError(f"{folder.name}: normalization.npz does not load: {e}") from None
+    return state, payload, norm
+
+
+def load_into(folder: Path, model, venv) -> dict:
+    """Restores an intact checkpoint into a model and VecNormalize built from its config."""
+    state, payload, norm = read_checkpoint(folder)
+    try:
+        model.policy.load_state_dict(payload["policy"])
+        if "optimizer" in payload:
+            model.policy.optimizer.load_state_dict(payload["optimizer"])
+    except (RuntimeError, ValueError, KeyError) as e:
+        raise CheckpointError(f"{folder.name}: the saved network does not fit the run's "
+                              f"config: {str(e).splitlines()[0]}") from None
+    rms = venv.obs_rms
+    if norm["mean"].shape != rms.mean.shape or norm["var"].shape != rms.var.shape or \
+            not (np.all(np.isfinite(norm["mean"])) and np.all(norm["var"] >= 0)):
+        raise CheckpointError(f"{folder.name}: normalization statistics have the wrong shape "
+                              f"or are not finite")
+    rms.mean, rms.var, rms.count = norm["mean"].copy(), norm["var"].copy(), float(norm["count"])
+    model.num_timesteps = int(state["timesteps"])
+    model._n_updates = int(state.get("n_updates", 0))
+    return state

@@ -1,0 +1,224 @@
+"""The fast PPO path: SB3's PPO with a cheaper rollout loop and a bf16 update where native.
+
+Same algorithm, same semantics as stable-baselines3's PPO (docs/PERFORMANCE.md#training):
+
+- **The workers infer.** Each env worker holds a copy of the actor (sent once per rollout) and
+  runs its envs for ``sync_steps`` steps on its own; the trainer process only draws the noise
+  from torch's RNG (the draws SB3 makes), keeps the normalization statistics and fills the
+  buffer. With ``sync_steps = 1`` that is SB3's PPO step for step (tested: the same first
+  update); larger chunks remove the per-step wait of one core for the other.
+- **Collection infers the actor only.** SB3 runs actor and critic for every step; the critic's
+  values (and the log-probabilities) are needed only for GAE, so they are computed here in one
+  batched pass over the whole rollout after it, with both cores, while the envs wait anyway.
+- **bf16 where the CPU has it natively** (AVX512-BF16 or AMX): the hidden layers of both nets
+  run under ``torch.autocast`` in the update and in inference; the heads (action mean, value),
+  log-std, losses and the optimizer stay fp32, so values keep fp32 resolution for GAE.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from pathlib import Path
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from stable_baselines3 import PPO
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.torch_layers import MlpExtractor
+from stable_baselines3.common.utils import obs_as_tensor
+
+PRECISIONS = ("auto", "fp32", "bf16")
+
+
+def native_bf16() -> bool:
+    """True where the CPU computes bf16 natively (AVX512-BF16 or AMX); autocast is slower
+    than fp32 elsewhere (torch's docs)."""
+    try:
+        return bool(torch.cpu._is_avx512_bf16_supported() or torch.cpu._is_amx_tile_supported())
+    except AttributeError:  # an older torch: read the flags
+        try:
+            flags = Path("/proc/cpuinfo").read_text()
+        except OSError:
+            return False
+        return "avx512_bf16" in flags or "amx_bf16" in flags
+
+
+def resolve_precision(precision: str) -> str:
+    """'auto' → 'bf16' on a CPU with native bf16, else 'fp32'."""
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
+    if precision == "auto":
+        return "bf16" if native_bf16() else "fp32"
+    return precision
+
+
+class AutocastMlpExtractor(MlpExtractor):
+    """SB3's MlpExtractor whose hidden layers may run in bf16; outputs are always fp32.
+
+    The same modules and state-dict keys as MlpExtractor: checkpoints and policy export do
+    not see the difference. With ``bf16 = False`` it computes exactly what MlpExtractor does.
+    """
+
+    bf16: bool = False
+
+    def _run(self, net, features):
+        if not self.bf16:
+            return net(features)
+        with torch.autocast("cpu", dtype=torch.bfloat16):
+            out = net(features)
+        return out.float()
+
+    def forward_actor(self, features):
+        return self._run(self.policy_net, features)
+
+    def forward_critic(self, features):
+        return self._run(self.value_net, features)
+
+
+class FerlPolicy(ActorCriticPolicy):
+    """SB3's MlpPolicy with the autocast-capable extractor."""
+
+    def _build_mlp_extractor(self) -> None:
+        self.mlp_extractor = AutocastMlpExtractor(
+            self.features_dim, net_arch=self.net_arch, activation_fn=self.activation_fn,
+            device=self.device)
+
+    def set_precision(self, precision: str) -> None:
+        self.mlp_extractor.bf16 = resolve_precision(precision) == "bf16"
+
+
+@contextlib.contextmanager
+def torch_threads(n: int):
+    before = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
+class FastPPO(PPO):
+    """PPO whose envs step in workers that infer the actor themselves; see the module doc.
+
+    Needs a ``VecNormalize`` over a ``SplitVecEnv(local=False)`` (else SB3's own loop runs).
+    ``sync_steps``: steps the workers run between two synchronizations with the trainer. 1 is
+    SB3's PPO exactly (statistics updated and noise drawn at every step); k > 1 normalizes
+    k steps with the statistics of the chunk's start, as ML-Agents does within a trajectory
+    chunk, and updates them with all k steps after it. ``batch_threads``: torch threads of the
+    batched pass after a rollout (the envs are idle then).
+    """
+
+    sync_steps: int = 1
+    batch_threads: int = 1
+    eval_chunk: int = 4096  # rows per batched forward pass (bounds its memory)
+
+    def _workers(self, env):
+        from stable_baselines3.common.vec_env import VecNormalize
+
+        from ferl_drake.training.vec_env import SplitVecEnv
+
+        if isinstance(env, VecNormalize) and isinstance(env.venv, SplitVecEnv) \
+                and env.venv.local is None and isinstance(self.action_space, spaces.Box) \
+                and not self.use_sde and isinstance(self.policy, FerlPolicy):
+            return env.venv
+        return None
+
+    def actor_spec(self, env) -> dict:
+        """What a worker needs to act as this policy does (ChunkRunner.load)."""
+        p = self.policy
+        layers = list(p.mlp_extractor.policy_net) + [p.action_net]
+        net = torch.nn.Sequential(*layers)
+        linear = [m for m in layers if isinstance(m, torch.nn.Linear)]
+        act = {torch.nn.SiLU: "silu", torch.nn.Tanh: "tanh", torch.nn.ReLU: "relu"}[
+            type(layers[1])]
+        return {"state": {k: v.detach().numpy().copy() for k, v in net.state_dict().items()},
+                "hidden": [m.out_features for m in linear[:-1]], "activation": act,
+                "obs_dim": linear[0].in_features, "act_dim": linear[-1].out_features,
+                "log_std": p.log_std.detach().numpy().copy(), "norm_obs": env.norm_obs,
+                "clip_obs": env.clip_obs, "epsilon": env.epsilon,
+                "bf16": bool(getattr(p.mlp_extractor, "bf16", False))}
+
+    def collect_rollouts(self, env, callback, rollout_buffer, n_rollout_steps) -> bool:
+        assert self._last_obs is not None, "No previous observation was provided"
+        workers = self._workers(env)
+        if workers is None:
+            return super().collect_rollouts(env, callback, rollout_buffer, n_rollout_steps)
+        self.policy.set_training_mode(False)
+        rollout_buffer.reset()
+        callback.on_rollout_start()
+        workers.load_actor(self.actor_spec(env))
+        rb, rms, n_envs = rollout_buffer, env.obs_rms, env.num_envs
+        act_dim = self.action_space.shape[0]
+        update_rms = env.training and env.norm_obs
+        truncated = []  # (step, env, normalized terminal observation): bootstrapped after
+        n_steps = 0
+
+        def send(start):
+            # SB3 draws one (n_envs, act_dim) standard normal per step from torch's RNG.
+            k = min(self.sync_steps, n_rollout_steps - start)
+            noise = np.stack([torch.empty(n_envs, act_dim).normal_().numpy() for _ in range(k)])
+            workers.send_chunk(rms.mean.copy(), rms.var.copy(), noise)
+            return start + k
+
+        sent = send(0)
+        while n_steps < n_rollout_steps:
+            obs_n, actions, raw, rewards, dones_k, infos_k = workers.recv_chunk()
+            if update_rms:  # k = 1: SB3's update exactly; else one update with the chunk
+                rms.update(raw[0] if len(raw) == 1 else raw.reshape(-1, raw.shape[-1]))
+            if sent < n_rollout_steps:  # the workers run the next chunk while this one is filed
+                sent = send(sent)
+            for j in range(len(raw)):
+                dones = dones_k[j]
+                infos = [infos_k[j].get(i, {}) for i in range(n_envs)]
+                for idx in np.flatnonzero(dones):
+                    info = infos[idx]
+                    if "terminal_observation" in info:
+                        info["terminal_observation"] = env.normalize_obs(
+                            info["terminal_observation"])
+                        if info.get("TimeLimit.truncated", False):
+                            truncated.append((n_steps, idx, info["terminal_observation"]))
+                rb.observations[n_steps] = obs_n[j]
+                rb.actions[n_steps] = actions[j]
+                rb.rewards[n_steps] = rewards[j]
+                rb.episode_starts[n_steps] = self._last_episode_starts
+                self.num_timesteps += n_envs
+                callback.update_locals(locals())
+                if not callback.on_step():
+                    if sent > n_steps + len(raw) - j:  # a chunk is still running: drain it
+                        workers.recv_chunk()
+                    return False
+                self._update_info_buffer(infos, dones)
+                self._last_episode_starts = dones
+                n_steps += 1
+        new_obs = self._last_obs = env.normalize_obs(raw[-1])
+        with torch_threads(self.batch_threads):
+            values, log_probs, last_values, terminal_values = self._batched_pass(
+                rb, new_obs, [t[2] for t in truncated])
+        for (step, idx, _), v in zip(truncated, terminal_values):
+            rb.rewards[step, idx] += self.gamma * v
+        rb.values[:] = values
+        rb.log_probs[:] = log_probs
+        rb.pos, rb.full = rb.buffer_size, True
+        rb.compute_returns_and_advantage(last_values=last_values, dones=dones)
+        callback.update_locals(locals())
+        callback.on_rollout_end()
+        return True
+
+    @torch.no_grad()
+    def _batched_pass(self, rb, last_obs, terminal_obs):
+        """Values and log-probabilities of the whole rollout, as SB3 computes them per step."""
+        n, e = rb.buffer_size, rb.n_envs
+        obs = rb.observations.reshape(n * e, -1)
+        acts = rb.actions.reshape(n * e, -1)
+        values, log_probs = np.empty(n * e, np.float32), np.empty(n * e, np.float32)
+        for lo in range(0, n * e, self.eval_chunk):
+            hi = min(lo + self.eval_chunk, n * e)
+            o = obs_as_tensor(obs[lo:hi], self.device)
+            v, lp, _ = self.policy.evaluate_actions(o, torch.as_tensor(acts[lo:hi]))
+            values[lo:hi] = v.flatten().numpy()
+            log_probs[lo:hi] = lp.numpy()
+        extra = np.concatenate([last_obs] + [t[None] for t in terminal_obs]).astype(np.float32)
+        tail = self.policy.predict_values(obs_as_tensor(extra, self.device)).flatten()
+        return (values.reshape(n, e), log_probs.reshape(n, e), tail[:e].reshape(e, 1),
+                tail[e:].numpy())

@@ -1,0 +1,118 @@
+"""The fast PPO path (training/fast.py) learns what SB3's PPO learns."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+from test_training import tiny
+
+from ferl_drake.training.config import ConfigError, TrainConfig
+from ferl_drake.training.fast import FastPPO, native_bf16, resolve_precision
+from ferl_drake.training.train import build_model, build_venv, train
+
+
+def first_update(fast: bool, precision="fp32", sync=1, processes=2):
+    """One rollout and one update of a tiny ferl_varied run whose episodes hit the time limit
+    (so the time-limit bootstrap is in the comparison); constant LR (a linear schedule is 0 at
+    the last update)."""
+    c = tiny("ferl_varied", steps=256, **{
+        "runtime.fast_path": fast, "runtime.precision": precision, "runtime.sync_steps": sync,
+        "runtime.env_processes": processes, "env.max_episode_steps": 20,
+        "hyperparameters.learning_rate_schedule": "constant"})
+    venv = build_venv(c, c.seed)
+    try:
+        model = build_model(c, venv)
+        before = {k: v.clone() for k, v in model.policy.state_dict().items()}
+        model.learn(total_timesteps=256)
+        rb = model.rollout_buffer
+        return {"before": before, "after": dict(model.policy.state_dict()),
+                "obs": rb.observations.copy(), "rewards": rb.rewards.copy(),
+                "values": rb.values.copy(), "log_probs": rb.log_probs.copy(),
+                "starts": rb.episode_starts.copy(),
+                "rms": venv.obs_rms.mean.copy(), "model": type(model)}
+    finally:
+        venv.close()
+
+
+def update_difference(a, b) -> float:
+    """‖Δa − Δb‖ / ‖Δa‖ over all parameters, Δ the first update's change."""
+    num = sum(float(((a["after"][k] - a["before"][k]) - (b["after"][k] - b["before"][k]))
+                    .norm() ** 2) for k in a["before"])
+    den = sum(float((a["after"][k] - a["before"][k]).norm() ** 2) for k in a["before"])
+    return (num / den) ** 0.5
+
+
+@pytest.fixture(scope="module")
+def sb3_fp32():
+    return first_update(False)
+
+
+def test_fast_path_fp32_is_sb3s_ppo(sb3_fp32):
+    fast = first_update(True, sync=1)
+    assert sb3_fp32["model"].__name__ == "PPO" and fast["model"] is FastPPO
+    # The same transitions (the noise is SB3's RNG stream, the statistics its per-step ones)...
+    np.testing.assert_array_equal(fast["obs"], sb3_fp32["obs"])
+    np.testing.assert_array_equal(fast["rms"], sb3_fp32["rms"])
+    # ...including the time-limit bootstrap r + γ V(terminal) of the truncated episodes...
+    assert sb3_fp32["starts"][1:].sum() >= 8  # 64 steps per env, truncated every 20
+    np.testing.assert_array_equal(fast["starts"], sb3_fp32["starts"])
+    np.testing.assert_allclose(fast["rewards"], sb3_fp32["rewards"], rtol=1e-6, atol=1e-6)
+    # ...the batched values and log-probabilities equal SB3's per-step ones...
+    np.testing.assert_allclose(fast["values"], sb3_fp32["values"], rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(fast["log_probs"], sb3_fp32["log_probs"], rtol=1e-6, atol=1e-5)
+    # ...and so the first update.
+    assert update_difference(sb3_fp32, fast) < 1e-5
+    assert sum(float((sb3_fp32["after"][k] - sb3_fp32["before"][k]).abs().max())
+               for k in sb3_fp32["before"]) > 1e-3  # it did update
+
+
+def test_fast_path_bf16_update_within_two_percent(sb3_fp32):
+    """bf16 (autocast hidden layers, fp32 heads): the first update within 2 % of fp32's
+    (measured here: 0.3–0.4 %)."""
+    bf16 = first_update(True, precision="bf16", sync=1)
+    assert update_difference(sb3_fp32, bf16) < 0.02
+
+
+def test_fast_path_chunks_fill_the_buffer_like_sb3(sb3_fp32):
+    """sync_steps > 1 normalizes a chunk with the statistics of its start: the same number of
+    transitions and statistics over the same observations, other normalized values."""
+    chunked = first_update(True, sync=16)
+    assert chunked["obs"].shape == sb3_fp32["obs"].shape
+    assert np.all(np.isfinite(chunked["obs"])) and np.all(np.isfinite(chunked["values"]))
+    assert not np.array_equal(chunked["obs"], sb3_fp32["obs"])
+    assert update_difference(sb3_fp32, chunked) > 1e-3
+
+
+def test_precision_is_resolved_and_recorded(tmp_path):
+    assert resolve_precision("fp32") == "fp32"
+    assert resolve_precision("auto") == ("bf16" if native_bf16() else "fp32")
+    with pytest.raises(ValueError, match="precision must be one of"):
+        resolve_precision("fp16")
+    with pytest.raises(ConfigError, match="runtime.precision must be auto, fp32 or bf16"):
+        TrainConfig().replace(**{"runtime.precision": "fp8"})
+    with pytest.raises(ConfigError, match="runtime.sync_steps must be >= 1"):
+        TrainConfig().replace(**{"runtime.sync_steps": 0})
+    run = train(tiny("ferl_fixed", steps=256, **{"runtime.precision": "auto"}), tmp_path / "r",
+                progress=False)
+    info = json.loads((run / "run.json").read_text())
+    assert info["fast_path"] is True and info["cpu_native_bf16"] == native_bf16()
+    assert info["precision"] == resolve_precision("auto")
+
+
+def test_autocast_extractor_matches_mlp_extractor_in_fp32():
+    from stable_baselines3.common.torch_layers import MlpExtractor
+
+    from ferl_drake.training.fast import AutocastMlpExtractor
+
+    torch.manual_seed(0)
+    plain = MlpExtractor(28, dict(pi=[32, 32], vf=[32, 32]), torch.nn.SiLU)
+    fast = AutocastMlpExtractor(28, dict(pi=[32, 32], vf=[32, 32]), torch.nn.SiLU)
+    fast.load_state_dict(plain.state_dict())
+    x = torch.randn(64, 28)
+    for a, b in zip(plain(x), fast(x)):
+        assert torch.equal(a, b)
+    fast.bf16 = True
+    for a, b in zip(plain(x), fast(x)):
+        assert b.dtype == torch.float32 and not torch.equal(a, b)
+        torch.testing.assert_close(b, a, rtol=0.05, atol=0.02)
