@@ -139,11 +139,19 @@ def test_a_kill_at_each_commit_point_resumes_to_the_right_step(tmp_path, point):
     resume must end at 768 steps with one curve row per update, nothing left over."""
     cfg = tiny(steps=768, **{"runtime.keep_checkpoints": 1, "runtime.keep_every": 0})
     run = tmp_path / "run"
-    r = _cli_train(cfg, run, tmp_path, fault=f"{point}@512")
+    if point == "old_moved":
+        # A save meets an existing folder of its step only on a resume that repeats it: the
+        # newest folder is damaged, the resume starts from 256 and reaches 512 again.
+        r = _cli_train(cfg, run, tmp_path, fault="renamed@512")
+        assert r.returncode == 137, r.stderr[-2000:]
+        (run / "checkpoints" / "step_000000512" / "model.pt").write_bytes(b"torn")
+        r = _cli_train(cfg, run, tmp_path, fault="old_moved@512", resume=True)
+    else:
+        r = _cli_train(cfg, run, tmp_path, fault=f"{point}@512")
     assert r.returncode == 137, r.stderr[-2000:]
     r = _cli_train(cfg, run, tmp_path, resume=True)
     assert r.returncode == 0, r.stderr[-2000:]
-    resumed_from = 256 if point == "files_written" else 512
+    resumed_from = 256 if point in ("files_written", "old_moved") else 512
     assert f"({resumed_from} steps)" in r.stdout
     ckpt, state, skipped = find_checkpoint(run)
     assert state["timesteps"] == 768 and not skipped
@@ -222,14 +230,17 @@ def test_bad_cli_numbers_are_one_line_errors(tmp_path, args, match):
 
 
 def test_an_unwritable_output_folder_is_refused_before_anything(tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    with pytest.raises(TrainError, match="not a writable folder"):
+        train(tiny(), blocker / "run", progress=False)
     ro = tmp_path / "ro"
     ro.mkdir()
     ro.chmod(0o500)
     try:
-        if os.access(ro, os.W_OK):
-            pytest.skip("running as a user who can write anywhere")
-        with pytest.raises(TrainError, match="not a writable folder"):
-            train(tiny(), ro / "run", progress=False)
+        if not os.access(ro, os.W_OK):  # root may write anywhere
+            with pytest.raises(TrainError, match="not a writable folder"):
+                train(tiny(), ro / "run", progress=False)
     finally:
         ro.chmod(0o700)
 
