@@ -8,11 +8,11 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-from ferl_drake.control.feedforward import FeedforwardParams, feedforward_angles  # noqa: E402
-from ferl_drake.gait.render import Renderer  # noqa: E402
-from ferl_drake.model import standing_positions  # noqa: E402
+from ferl_drake.control.feedforward import FeedforwardParams, feedforward_angles
+from ferl_drake.gait.render import Renderer
+from ferl_drake.model import standing_positions
 
 
 def main():

@@ -228,15 +228,14 @@ def default_command(args) -> str:
 
 
 def write_section(path: Path, key: str, table: str, args, command: str | None = None,
-                  cores: str = "one used") -> None:
+                  cores: str = "one used", method: str = "medians of interleaved blocks") -> None:
     """Replaces the section between <!-- key:begin --> and <!-- key:end --> (atomic write)."""
     from importlib.metadata import version
 
     cpu = platform.processor() or platform.machine()
     header = (f"Measured {time.strftime('%Y-%m-%d')} on {cpu}"
               f" ({os.cpu_count()} cores, {cores}), drake {version('drake')}, mujoco "
-              f"{version('mujoco')}, `{command or default_command(args)}`; medians of "
-              "interleaved blocks.")
+              f"{version('mujoco')}, `{command or default_command(args)}`; {method}.")
     body = f"<!-- {key}:begin -->\n{header}\n\n{table}\n<!-- {key}:end -->"
     text = path.read_text() if path.exists() else "# Performance\n"
     begin, end = f"<!-- {key}:begin -->", f"<!-- {key}:end -->"

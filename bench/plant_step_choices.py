@@ -28,7 +28,7 @@ from ferl_drake.diagram import build_diagram, hold_still_feedback
 from ferl_drake.model import MODEL_PATH, PlantOptions, add_ranger_max, standing_positions
 
 sys.path.insert(0, str(Path(__file__).parent))
-from env_throughput import write_section  # noqa: E402
+from env_throughput import write_section
 
 P = FeedforwardParams()
 

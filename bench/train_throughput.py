@@ -13,23 +13,21 @@ core with random actions: the figure is end-to-end / bare env.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 from pathlib import Path
 
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+import numpy as np
+import torch
+from stable_baselines3.common.callbacks import BaseCallback
 
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
-
-from ferl_drake.training.config import load_config  # noqa: E402
-from ferl_drake.training.fast import FastPPO, resolve_precision  # noqa: E402
-from ferl_drake.training.train import build_model, build_venv  # noqa: E402
+import ferl_drake
+from ferl_drake.training.config import load_config
+from ferl_drake.training.fast import FastPPO, resolve_precision
+from ferl_drake.training.train import build_model, build_venv
 
 sys.path.insert(0, str(Path(__file__).parent))
-from env_throughput import write_section  # noqa: E402
+from env_throughput import write_section
 
 CONFIGS = Path(__file__).parents[1] / "configs"
 
@@ -96,7 +94,6 @@ def bench_case(case: str, fast: bool, iterations: int) -> dict:
 def single_env_rate(case, steps=3000):
     import gymnasium as gym
 
-    import ferl_drake
 
     env = gym.make(ferl_drake.ENV_ID, case=case, contact_info=False).unwrapped
     env.reset(seed=0)
@@ -155,7 +152,9 @@ def main():
     if not args.no_write:
         write_section(Path(args.out), "train-throughput", text, args,
                       command=f"python bench/train_throughput.py --iterations {args.iterations}",
-                      cores="both used; the bare env on one")
+                      cores="both used; the bare env on one",
+                      method="means of the timed iterations; the bare env the median of 4 runs "
+                             "around the two paths")
 
 
 if __name__ == "__main__":

@@ -3,6 +3,11 @@
 __version__ = "0.1.0"
 
 import logging as _logging
+import os as _os
+
+# Before torch loads (the package is imported first): spinning OpenMP threads starve the env
+# workers on 2 cores (docs/PERFORMANCE.md). The one place this is set.
+_os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 import gymnasium as _gym
 

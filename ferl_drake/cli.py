@@ -4,11 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import sys
-
-# Before torch loads anywhere: spinning OpenMP threads starve the env workers.
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 
 def _whole(flag: str, minimum: int):

@@ -174,6 +174,10 @@ def build_diagram(
     if isinstance(feedback, (str, Path)):
         feedback = PolicyFile.load(feedback)
     if isinstance(feedback, PolicyFile):
+        if feedback.case and feedback.case != case_.name:
+            raise ValueError(f"the policy was trained for case {feedback.case!r}, not "
+                             f"{case_.name!r}; build the diagram with case="
+                             f"{feedback.case!r}")
         if feedback.act_dim != case_.action_dim:
             raise ValueError(
                 f"policy outputs {feedback.act_dim} actions but case {case_.name!r} takes "

@@ -7,9 +7,9 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-from ferl_drake import atomic  # noqa: E402
+from ferl_drake import atomic
 
 
 def save_figure(fig, path: str | Path, dpi: int = 100) -> None:

@@ -99,8 +99,10 @@ def add_ranger_max(
         ),
         builder,
     )
+    parser = Parser(plant)
+    parser.SetStrictParsing()  # Drake's warnings (e.g. an invalid inertia) are errors here
     try:
-        (instance,) = Parser(plant).AddModels(str(model_path))
+        (instance,) = parser.AddModels(str(model_path))
     except RuntimeError as e:
         raise ModelError(f"robot model {model_path} failed to parse: {e}") from None
     ground = ProximityProperties()
@@ -123,8 +125,38 @@ def add_ranger_max(
     for name in JOINT_NAMES:
         actuator = plant.GetJointActuatorByName(name, instance)
         actuator.set_controller_gains(PdControllerGains(p=options.kp, d=options.kd))
+    check_physics(plant, instance, model_path)
     plant.Finalize()
     return plant, scene_graph
+
+
+def check_physics(plant: MultibodyPlant, instance, model_path) -> None:
+    """A model that parses but cannot be simulated is a ModelError, before the plant is used:
+    masses must be positive and finite, inertias physically valid (positive, triangle
+    inequality), joint limits ordered, effort and velocity limits positive."""
+    context = plant.CreateDefaultContext() if plant.is_finalized() else None
+    for index in plant.GetBodyIndices(instance):
+        body = plant.get_body(index)
+        M = body.default_spatial_inertia() if context is None else \
+            body.CalcSpatialInertiaInBodyFrame(context)
+        mass = M.get_mass()
+        if not (np.isfinite(mass) and mass > 0):
+            raise ModelError(f"robot model {model_path}: body {body.name()!r} has mass {mass}; "
+                             f"masses must be positive")
+        if not M.IsPhysicallyValid():
+            raise ModelError(f"robot model {model_path}: body {body.name()!r} has a physically "
+                             f"invalid inertia (moments must be positive and satisfy the "
+                             f"triangle inequality)")
+    for name in JOINT_NAMES:
+        joint = plant.GetJointByName(name, instance)
+        lo, hi = joint.position_lower_limits(), joint.position_upper_limits()
+        if not np.all(lo < hi):
+            raise ModelError(f"robot model {model_path}: joint {name!r} has position limits "
+                             f"{lo} ≥ {hi}")
+        effort = plant.GetJointActuatorByName(name, instance).effort_limit()
+        if not effort > 0:
+            raise ModelError(f"robot model {model_path}: actuator {name!r} has effort limit "
+                             f"{effort}; it must be positive")
 
 
 @dataclasses.dataclass(frozen=True)

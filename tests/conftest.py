@@ -3,11 +3,11 @@ import os
 # One thread per test process: the suite runs on 2 cores and the models are tiny.
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
+import numpy as np
+import pytest
 
-from ferl_drake.control.feedforward import FeedforwardParams, feedforward_angles  # noqa: E402
-from ferl_drake.diagram import ActionScale  # noqa: E402
+from ferl_drake.control.feedforward import FeedforwardParams, feedforward_angles
+from ferl_drake.diagram import ActionScale
 
 
 @pytest.fixture

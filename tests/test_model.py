@@ -97,3 +97,18 @@ def test_model_without_the_joints_is_a_clear_error(tmp_path):
 def test_tamsi_is_rejected_because_it_ignores_the_pd_gains():
     with pytest.raises(ValueError, match="sap/lagged/similar"):
         PlantOptions(discrete_contact_approximation="tamsi")
+
+
+@pytest.mark.parametrize("old,new,match", [
+    ("<mass>30</mass>", "<mass>-30</mass>", "failed to parse"),
+    ("<ixx>1.224</ixx><iyy>1.05625</iyy>", "<ixx>9.0</ixx><iyy>1.05625</iyy>",
+     "invalid inertia"),
+    ("<mass>30</mass>", "<mass>0</mass>", "failed to parse|masses must be positive"),
+])
+def test_physically_impossible_models_are_refused(tmp_path, old, new, match):
+    text = MODEL_PATH.read_text()
+    assert old in text
+    bad = tmp_path / "bad.sdf"
+    bad.write_text(text.replace(old, new, 1))
+    with pytest.raises(ModelError, match=match):
+        add_ranger_max(DiagramBuilder(), model_path=bad)

@@ -137,4 +137,6 @@ def test_missing_corrupt_and_mismatched_policy_files(tmp_path):
     with pytest.raises(PolicyFileError, match="weights do not fit"):
         wrong_weights.validate()
     with pytest.raises(ValueError, match="policy outputs 9 actions but case 'ferl_fixed'"):
-        build_diagram("ferl_fixed", feedback=random_policy(act_dim=9))
+        build_diagram("ferl_fixed", feedback=random_policy(act_dim=9, case=""))
+    with pytest.raises(ValueError, match="trained for case 'ferl_fixed', not 'rl'"):
+        build_diagram("rl", feedback=random_policy(act_dim=8, case="ferl_fixed"))

@@ -11,19 +11,19 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from ferl_drake.diagram import build_diagram  # noqa: E402
-from ferl_drake.figures import save_figure  # noqa: E402
+from ferl_drake.diagram import build_diagram
+from ferl_drake.figures import save_figure
 from ferl_drake.gait.limit_cycle import (
     FerlReturnMap,
     LimitCycle,
     NoCrossing,
-    find_limit_cycle,  # noqa: E402
+    find_limit_cycle,
 )
-from ferl_drake.gait.metrics import rollout_metrics  # noqa: E402
-from ferl_drake.gait.record import Rollout, record, replay_meshcat, write_replay  # noqa: E402
+from ferl_drake.gait.metrics import rollout_metrics
+from ferl_drake.gait.record import Rollout, record, replay_meshcat, write_replay
 
 FIGURES = ("velocity.png", "filmstrip.png", "t_step_histogram.png", "gait_diagram.png",
            "floquet.png")

@@ -28,6 +28,8 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import MlpExtractor
 from stable_baselines3.common.utils import obs_as_tensor
 
+from ferl_drake.control.policy import ACTIVATIONS
+
 PRECISIONS = ("auto", "fp32", "bf16")
 
 
@@ -105,8 +107,9 @@ class FastPPO(PPO):
     ``sync_steps``: steps the workers run between two synchronizations with the trainer. 1 is
     SB3's PPO exactly (statistics updated and noise drawn at every step); k > 1 normalizes
     k steps with the statistics of the chunk's start, as ML-Agents does within a trajectory
-    chunk, and updates them with all k steps after it. ``batch_threads``: torch threads of the
-    batched pass after a rollout (the envs are idle then).
+    chunk, and updates them with all k steps after it (a run's first chunks are shorter, so the
+    statistics have always seen at least as many observations as a chunk holds).
+    ``batch_threads``: torch threads of the batched pass after a rollout (the envs idle then).
     """
 
     sync_steps: int = 1
@@ -130,8 +133,7 @@ class FastPPO(PPO):
         layers = list(p.mlp_extractor.policy_net) + [p.action_net]
         net = torch.nn.Sequential(*layers)
         linear = [m for m in layers if isinstance(m, torch.nn.Linear)]
-        act = {torch.nn.SiLU: "silu", torch.nn.Tanh: "tanh", torch.nn.ReLU: "relu"}[
-            type(layers[1])]
+        act = {cls: name for name, cls in ACTIVATIONS.items()}[type(layers[1])]
         return {"state": {k: v.detach().numpy().copy() for k, v in net.state_dict().items()},
                 "hidden": [m.out_features for m in linear[:-1]], "activation": act,
                 "obs_dim": linear[0].in_features, "act_dim": linear[-1].out_features,
@@ -155,8 +157,12 @@ class FastPPO(PPO):
         n_steps = 0
 
         def send(start):
+            # A chunk never holds more observations than the statistics it is normalized with
+            # have seen (1, 2, 4, … steps at a run's start, then sync_steps): early statistics
+            # of a few reset states would otherwise clip a whole chunk to ±clip_obs.
+            seen = max(1, int(rms.count // n_envs)) if update_rms else self.sync_steps
+            k = min(self.sync_steps, seen, n_rollout_steps - start)
             # SB3 draws one (n_envs, act_dim) standard normal per step from torch's RNG.
-            k = min(self.sync_steps, n_rollout_steps - start)
             noise = np.stack([torch.empty(n_envs, act_dim).normal_().numpy() for _ in range(k)])
             workers.send_chunk(rms.mean.copy(), rms.var.copy(), noise)
             return start + k

@@ -21,36 +21,34 @@ import time
 from importlib.metadata import version
 from pathlib import Path
 
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # spinning OpenMP threads starve envs
+import gymnasium as gym
+import numpy as np
+import torch
+from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import VecNormalize
 
-import gymnasium as gym  # noqa: E402
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-from stable_baselines3 import PPO  # noqa: E402
-from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
-from stable_baselines3.common.logger import configure  # noqa: E402
-from stable_baselines3.common.monitor import Monitor  # noqa: E402
-from stable_baselines3.common.vec_env import VecNormalize  # noqa: E402
-
-import ferl_drake  # noqa: E402,F401  (registers the env id)
-from ferl_drake import atomic  # noqa: E402
-from ferl_drake.diagram import ActionScale  # noqa: E402
-from ferl_drake.training.checkpoint import (  # noqa: E402
+import ferl_drake
+from ferl_drake import atomic
+from ferl_drake.control.policy import ACTIVATIONS
+from ferl_drake.diagram import ActionScale
+from ferl_drake.training.checkpoint import (
     CheckpointError,
     find_checkpoint,
     load_into,
     save_checkpoint,
 )
-from ferl_drake.training.config import TrainConfig, load_config, save_config  # noqa: E402
-from ferl_drake.training.fast import (  # noqa: E402,E501
+from ferl_drake.training.config import TrainConfig, load_config, save_config
+from ferl_drake.training.fast import (
     FastPPO,
     FerlPolicy,
     native_bf16,
     resolve_precision,
 )
-from ferl_drake.training.vec_env import SplitVecEnv  # noqa: E402
+from ferl_drake.training.vec_env import SplitVecEnv
 
-ACTIVATIONS = {"silu": torch.nn.SiLU, "tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}
 CURVE_FIELDS = ["timesteps", "wall_time_s", "steps_per_s", "episodes", "ep_rew_mean",
                 "ep_len_mean", "ep_vx_mean"]
 

@@ -58,10 +58,11 @@ class ChunkRunner:
     def load(self, spec: dict) -> None:
         import torch
 
+        from ferl_drake.control.policy import ACTIVATIONS
+
         layers, width = [], spec["obs_dim"]
-        act = {"silu": torch.nn.SiLU, "tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}
         for h in spec["hidden"]:
-            layers += [torch.nn.Linear(width, h), act[spec["activation"]]()]
+            layers += [torch.nn.Linear(width, h), ACTIVATIONS[spec["activation"]]()]
             width = h
         layers.append(torch.nn.Linear(width, spec["act_dim"]))
         net = torch.nn.Sequential(*layers)
@@ -196,7 +197,6 @@ class SplitVecEnv(VecEnv):
         self.local = EnvGroup([env_fns[i] for i in self.groups[0]]) if local else None
         ctx = mp.get_context(start_method)
         self.remotes, self.processes = [], []
-        os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # inherited by the workers
         for group in self.groups[1:]:
             remote, work_remote = ctx.Pipe()
             proc = ctx.Process(
