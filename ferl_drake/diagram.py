@@ -18,6 +18,7 @@ from pydrake.systems.primitives import (
 )
 
 from ferl_drake.control.feedforward import (
+    FIXED_T_STEP,
     FeedforwardParams,
     FeedforwardStateMachine,
     crouch_angles,
@@ -39,6 +40,10 @@ class Case:
     name: str
     feedforward: bool  # feedforward angles added to the feedback
     varied_period: bool  # T_step is the policy's 9th action
+    # rad at |a| = 1 for hip roll, hip pitch, knee, ankle: the offsets alone need the full
+    # range (rl); a FERL feedback of ±1 rad can cancel the feedforward's swing, ±0.3 rad
+    # corrects it (docs/results.md, "what was tried"). The one home of the per-case default.
+    default_joint_scale: tuple[float, float, float, float] = (0.3, 1.0, 1.0, 0.6)
 
     @property
     def action_dim(self) -> int:
@@ -47,8 +52,10 @@ class Case:
 
 CASES = {
     "rl": Case("rl", feedforward=False, varied_period=False),
-    "ferl_fixed": Case("ferl_fixed", feedforward=True, varied_period=False),
-    "ferl_varied": Case("ferl_varied", feedforward=True, varied_period=True),
+    "ferl_fixed": Case("ferl_fixed", feedforward=True, varied_period=False,
+                       default_joint_scale=(0.3, 0.3, 0.3, 0.3)),
+    "ferl_varied": Case("ferl_varied", feedforward=True, varied_period=True,
+                        default_joint_scale=(0.3, 0.3, 0.3, 0.3)),
 }
 
 
@@ -61,11 +68,14 @@ def get_case(name: str) -> Case:
 
 @dataclasses.dataclass(frozen=True)
 class ActionScale:
-    """Maps an action a ∈ [−1, 1] to joint-target offsets and T_step (docs/env.md#actions)."""
+    """Maps an action a ∈ [−1, 1] to joint-target offsets and T_step (docs/env.md#actions).
+
+    Each case has its own default (``ActionScale.for_case``); the bare constructor's joint
+    scale is rl's."""
 
     # rad at |a| = 1 for hip roll, hip pitch, knee, ankle
     joint: tuple[float, float, float, float] = (0.3, 1.0, 1.0, 0.6)
-    fixed_t_step: float = 0.4  # s, the paper's fixed period
+    fixed_t_step: float = FIXED_T_STEP  # s, the paper's fixed period
     t_step_range: tuple[float, float] = (0.2, 0.6)  # s, varied case
 
     @classmethod
@@ -86,6 +96,12 @@ class ActionScale:
             raise ValueError(f"action scale needs 4 positive joint scales, a positive "
                              f"fixed_t_step and a (lo, hi) t_step_range, got {scale}")
         return scale
+
+    @classmethod
+    def for_case(cls, case: str | Case) -> "ActionScale":
+        """The scale a case trains with unless told otherwise (Case.default_joint_scale)."""
+        case = get_case(case) if isinstance(case, str) else case
+        return cls(joint=case.default_joint_scale)
 
     def to_dict(self) -> dict:
         return {k: list(v) if isinstance(v, tuple) else v
@@ -183,7 +199,7 @@ def build_diagram(
                 f"policy outputs {feedback.act_dim} actions but case {case_.name!r} takes "
                 f"{case_.action_dim}")
         feedback = NeuralPolicy(feedback)
-    action_scale = _resolve_action_scale(action_scale, feedback)
+    action_scale = _resolve_action_scale(action_scale, feedback, case_)
     builder = DiagramBuilder()
     plant, scene_graph = add_ranger_max(builder, plant_options, model_path, hang_height)
     plant.set_name("plant")
@@ -272,11 +288,11 @@ def build_diagram(
                        action_scale)
 
 
-def _resolve_action_scale(given: ActionScale | None, feedback) -> ActionScale:
+def _resolve_action_scale(given: ActionScale | None, feedback, case: Case) -> ActionScale:
     # A policy only works with the scale it was trained with; its file says which.
     saved = feedback.policy.action_scale if isinstance(feedback, NeuralPolicy) else None
     if not saved:
-        return given or ActionScale()
+        return given or ActionScale.for_case(case)
     trained = ActionScale.from_dict(saved)
     if given is not None and given != trained:
         raise ValueError(f"action_scale {given} differs from the {trained} the policy was "

@@ -13,7 +13,7 @@ from pydrake.systems.analysis import Simulator
 from ferl_drake.contacts import FootContacts
 from ferl_drake.control.feedforward import FeedforwardParams
 from ferl_drake.control.observation import FALL_DROP, OBS_DIM, upright_reward
-from ferl_drake.diagram import ActionScale, build_diagram
+from ferl_drake.diagram import ActionScale, build_diagram, get_case
 from ferl_drake.model import MODEL_PATH, PlantOptions, standing_positions
 
 CONTROL_PERIOD = 0.01  # s, the paper's fixed time step
@@ -47,7 +47,11 @@ class RangerMaxEnv(gym.Env):
     ``case``: "rl" (8 actions, no feedforward), "ferl_fixed" (8, T_step 0.4 s) or
     "ferl_varied" (9, the last sets T_step in ActionScale.t_step_range). Actions in [−1, 1]
     (clipped) are scaled by ``action_scale`` (an ActionScale, or its ``to_dict()`` mapping;
-    None: the default) and added to the feedforward angles.
+    None: the case's default, ``ActionScale.for_case``) and added to the feedforward angles.
+
+    ``policy``: a policy file (or PolicyFile): the env is then the one it was trained in — its
+    case and action scale come from the file (a different ``case`` or ``action_scale`` given
+    too is a ValueError), and ``policy_action(obs)`` is its deterministic action.
 
     ``terminated``: the torso dropped FALL_DROP (0.4 m) below its start height.
     ``truncated``: ``max_episode_steps`` reached (a time limit, not a failure), or the
@@ -62,8 +66,9 @@ class RangerMaxEnv(gym.Env):
 
     def __init__(
         self,
-        case: str = "ferl_fixed",
+        case: str | None = None,
         *,
+        policy=None,
         plant_options: PlantOptions = PlantOptions(),
         feedforward: FeedforwardParams = FeedforwardParams(),
         action_scale: ActionScale | dict | None = None,
@@ -73,7 +78,13 @@ class RangerMaxEnv(gym.Env):
         model_path: str | Path = MODEL_PATH,
     ):
         super().__init__()
-        if not isinstance(action_scale, ActionScale):
+        self.policy = None
+        if policy is not None:
+            case, action_scale = self._fit_policy(policy, case, action_scale)
+        case = case or "ferl_fixed"
+        if action_scale is None:
+            action_scale = ActionScale.for_case(get_case(case))
+        elif not isinstance(action_scale, ActionScale):
             action_scale = ActionScale.from_dict(action_scale)
         if max_episode_steps < 1:
             raise ValueError(f"max_episode_steps must be >= 1, got {max_episode_steps}")
@@ -104,6 +115,34 @@ class RangerMaxEnv(gym.Env):
         self._fixed_t_step = action_scale.fixed_t_step
         self._steps = 0
         self._obs = None
+
+    def _fit_policy(self, policy, case, action_scale):
+        """(case, action scale) the policy was trained with; a given one that differs is an
+        error, not silently replaced."""
+        from ferl_drake.control.policy import NeuralPolicy, PolicyFile
+
+        pf = policy if isinstance(policy, PolicyFile) else PolicyFile.load(policy)
+        trained_case = pf.default_case
+        if case is not None and case != trained_case:
+            raise ValueError(f"the policy was trained for case {trained_case!r}, not {case!r}")
+        trained = ActionScale.from_dict(pf.action_scale) if pf.action_scale else \
+            ActionScale.for_case(get_case(trained_case))
+        if action_scale is not None:
+            given = action_scale if isinstance(action_scale, ActionScale) else \
+                ActionScale.from_dict(action_scale)
+            if given != trained:
+                raise ValueError(f"action_scale {given} differs from the {trained} the policy "
+                                 f"was trained with")
+        self.policy = pf
+        self._policy_system = NeuralPolicy(pf)
+        return trained_case, trained
+
+    def policy_action(self, obs) -> np.ndarray:
+        """The deterministic action of the policy given as ``policy=`` (as the diagram's
+        NeuralPolicy computes it)."""
+        if self.policy is None:
+            raise RuntimeError("no policy: make the env with policy=FILE")
+        return self._policy_system.act(np.asarray(obs, dtype=float)).astype(np.float32)
 
     # -- gymnasium API ------------------------------------------------------------------------
     def reset(self, *, seed=None, options=None):

@@ -167,3 +167,33 @@ def test_drakes_harmless_half_space_warning_is_filtered_and_others_pass(caplog):
     messages = [r.getMessage() for r in caplog.records]
     assert "some other drake warning" in messages
     assert not any("half spaces" in m for m in messages)
+
+
+def test_an_env_made_with_a_policy_file_runs_it_as_trained(tmp_path):
+    from conftest import random_policy
+
+    from ferl_drake.diagram import ActionScale
+
+    shipped = "models/policies/ferl_varied_8M.pt"
+    env = gym.make(ferl_drake.ENV_ID, policy=shipped)
+    u = env.unwrapped
+    assert u.case.name == "ferl_varied"
+    assert u.fd.action_scale.joint == (0.3, 0.3, 0.3, 0.3)  # what it was trained with
+    obs, _ = env.reset(seed=3)
+    for _ in range(300):
+        obs, r, term, trunc, _ = env.step(u.policy_action(obs))
+        assert not term  # the 8 M runner does not fall in its first 3 s
+    # Each case's default scale is the one it trains with; a policy's scale is its own.
+    assert gym.make(ferl_drake.ENV_ID, case="ferl_fixed").unwrapped.fd.action_scale == \
+        ActionScale.for_case("ferl_fixed")
+    assert ActionScale.for_case("rl").joint == (0.3, 1.0, 1.0, 0.6)
+    with pytest.raises(ValueError, match="trained for case 'ferl_varied', not 'rl'"):
+        gym.make(ferl_drake.ENV_ID, case="rl", policy=shipped)
+    with pytest.raises(ValueError, match="differs from the"):
+        gym.make(ferl_drake.ENV_ID, policy=shipped, action_scale=ActionScale())
+    with pytest.raises(RuntimeError, match="make the env with policy=FILE"):
+        gym.make(ferl_drake.ENV_ID, case="rl").unwrapped.policy_action(obs)
+    pf = random_policy(act_dim=8, case="rl")
+    pf.action_scale = {}  # no saved scale: the case's default
+    assert gym.make(ferl_drake.ENV_ID, policy=pf).unwrapped.fd.action_scale == \
+        ActionScale.for_case("rl")

@@ -97,6 +97,9 @@ def _symbolic_machine(params: FeedforwardParams, period: float, enabled: bool,
                                 output=angles + [k, t], time_period=period)
 
 
+FIXED_T_STEP = 0.4  # s: the paper's fixed period (FERL fixed); the one home of this default
+
+
 class FeedforwardStateMachine:
     """The feedforward of Fig. 2 as a Drake system with named ports: ``.system``, a Diagram.
 
@@ -119,7 +122,7 @@ class FeedforwardStateMachine:
     """
 
     def __init__(self, params: FeedforwardParams = FeedforwardParams(), period: float = 0.01,
-                 enabled: bool = True, t_step: float | None = 0.4):
+                 enabled: bool = True, t_step: float | None = FIXED_T_STEP):
         self.params, self.period, self.enabled, self.fixed_t_step = params, period, enabled, t_step
         builder = DiagramBuilder()
         self.machine = builder.AddNamedSystem(
@@ -132,7 +135,8 @@ class FeedforwardStateMachine:
         builder.ExportOutput(split.get_output_port(1), "phase")
         self.system = builder.Build()
         self.system.set_name("feedforward")
-        self._initial = np.array([float(LEFT_LIFT), 0.0, t_step if t_step is not None else 0.4])
+        self._initial = np.array([float(LEFT_LIFT), 0.0,
+                                  t_step if t_step is not None else FIXED_T_STEP])
 
     def __getattr__(self, name):  # the System API, e.g. GetOutputPort("phase")
         if name == "system":

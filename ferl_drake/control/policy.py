@@ -19,6 +19,10 @@ from ferl_drake.control.observation import OBS_DIM
 # array constructors only; `ferl migrate` rewrites a v1 file as v2.
 POLICY_FORMAT = "ferl_drake.policy.v2"
 POLICY_FORMAT_V1 = "ferl_drake.policy.v1"
+# What an empty action_scale meant in v1 files (ActionScale() then); in v2, empty means the
+# case's own default (ActionScale.for_case).
+V1_DEFAULT_ACTION_SCALE = {"joint": [0.3, 1.0, 1.0, 0.6], "fixed_t_step": 0.4,
+                           "t_step_range": [0.2, 0.6]}
 ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "silu": torch.nn.SiLU}
 
 
@@ -61,7 +65,8 @@ class PolicyFile:
     epsilon: float = 1e-8
     activation: str = "tanh"
     case: str = ""
-    action_scale: dict = dataclasses.field(default_factory=dict)  # ActionScale; {}: default
+    # ActionScale.to_dict() it was trained with; {}: the case's default (ActionScale.for_case)
+    action_scale: dict = dataclasses.field(default_factory=dict)
     meta: dict = dataclasses.field(default_factory=dict)
 
     def build_mlp(self) -> torch.nn.Sequential:
@@ -121,7 +126,9 @@ class PolicyFile:
                                                                           POLICY_FORMAT_V1):
             raise PolicyFileError(f"policy file {path} is not a {POLICY_FORMAT} file")
         payload = dict(payload)
-        payload.pop("format")
+        if payload.pop("format") == POLICY_FORMAT_V1 and not payload.get("action_scale"):
+            # v1 files without a scale were trained with the then default of every case
+            payload["action_scale"] = dict(V1_DEFAULT_ACTION_SCALE)
         try:
             pf = cls(**payload)
         except TypeError as e:

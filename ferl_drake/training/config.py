@@ -9,13 +9,10 @@ from pathlib import Path
 
 import yaml
 
-from ferl_drake.diagram import CASES, ActionScale
+from ferl_drake.diagram import CASES
 
-# Feedback range per case: the rl targets are the offsets alone and need the full range; a
-# FERL feedback of ±1 rad can cancel the feedforward's swing, ±0.3 rad corrects it
-# (docs/results.md, "what was tried").
-CASE_JOINT_SCALE = {"rl": ActionScale().joint, "ferl_fixed": (0.3, 0.3, 0.3, 0.3),
-                    "ferl_varied": (0.3, 0.3, 0.3, 0.3)}
+# The per-case feedback range lives with the case (diagram.Case.default_joint_scale).
+CASE_JOINT_SCALE = {name: case.default_joint_scale for name, case in CASES.items()}
 
 
 class ConfigError(ValueError):
