@@ -14,9 +14,10 @@ from ferl_drake.control.observation import FALL_DROP
 from ferl_drake.diagram import build_diagram, hold_still_feedback
 from ferl_drake.figures import save_figure
 from ferl_drake.gait.record import Rollout, record, replay_meshcat, write_replay
+from ferl_drake.resources import shipped_policy
 
 HANG_HEIGHT = 1.5  # m, torso welded here: the soles hang ~0.55 m above the ground
-POLICY = Path(__file__).resolve().parent.parent / "models" / "policies" / "ferl_varied_8M.pt"
+POLICY = shipped_policy("ferl_varied_8M")
 
 
 def feedforward_only_run(hang: bool, seconds: float) -> Rollout:

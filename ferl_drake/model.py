@@ -18,7 +18,9 @@ from pydrake.multibody.plant import (
 )
 from pydrake.multibody.tree import PdControllerGains
 
-MODEL_PATH = Path(__file__).resolve().parent.parent / "models" / "ranger_max.sdf"
+from ferl_drake.resources import data_dir
+
+MODEL_PATH = data_dir() / "ranger_max.sdf"
 
 SIDES = ("left", "right")
 JOINTS_PER_LEG = ("hip_roll", "hip_pitch", "knee", "ankle")

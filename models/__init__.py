@@ -1,0 +1,1 @@
+"""ferl_drake.data when installed: the robot model (ranger_max.sdf) and the shipped policies."""

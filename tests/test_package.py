@@ -1,0 +1,48 @@
+"""The package installed from its wheel, away from the checkout, finds its model and policies."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).parents[1]
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("wheel")
+    r = subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps",
+                        "--no-build-isolation", str(ROOT), "-w", str(tmp / "dist")],
+                       capture_output=True, text=True, cwd=tmp)
+    if r.returncode != 0:
+        pytest.fail(f"wheel build failed: {r.stderr[-2000:]}")
+    (wheel,) = (tmp / "dist").glob("ferl_drake-*.whl")
+    site = tmp / "site"
+    r = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target",
+                        str(site), str(wheel)], capture_output=True, text=True, cwd=tmp)
+    assert r.returncode == 0, r.stderr[-2000:]
+    return site
+
+
+def test_the_installed_wheel_runs_a_shipped_policy_from_any_folder(installed, tmp_path):
+    code = """
+import gymnasium as gym
+import ferl_drake
+from ferl_drake.diagram import build_diagram
+from ferl_drake.resources import shipped_policy
+assert ferl_drake.__file__.startswith(SITE), ferl_drake.__file__
+env = gym.make(ferl_drake.ENV_ID, policy=shipped_policy("ferl_varied_8M"))
+obs, _ = env.reset(seed=0)
+for _ in range(50):
+    obs, r, term, trunc, _ = env.step(env.unwrapped.policy_action(obs))
+assert not term
+fd = build_diagram("ferl_fixed", feedback=shipped_policy("ferl_fixed_8M"))
+print("ok", fd.case.name)
+""".replace("SITE", repr(str(installed)))
+    env = dict(os.environ, PYTHONPATH=str(installed))
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       cwd=tmp_path, env=env, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "ok ferl_fixed" in r.stdout
