@@ -50,9 +50,13 @@ def _parser() -> argparse.ArgumentParser:
     a.add_argument("--run", help="the policy's run folder: adds its reward curve")
     a.add_argument("--no-push", action="store_true", help="skip the push study")
     a.add_argument("--no-limit-cycle", action="store_true", help="skip the return map")
-    e = sub.add_parser("export", help="training checkpoint → Drake policy file")
-    e.add_argument("checkpoint", help="a checkpoint folder (RUN/checkpoints/step_N)")
-    e.add_argument("out", help="policy file to write (.pt)")
+    e = sub.add_parser("export", help="checkpoint → policy file; policy → torch.export")
+    e.add_argument("checkpoint", help="a checkpoint folder (RUN/checkpoints/step_N), or a "
+                                      "policy file with --format pt2")
+    e.add_argument("out", help="file to write")
+    e.add_argument("--format", choices=("policy", "pt2"), default="policy",
+                   help="policy: the Drake policy file (.pt); pt2: the deterministic policy as "
+                        "a torch.export program for other runtimes")
     m = sub.add_parser("migrate", help="rewrite v1 policy files in the safe v2 format")
     m.add_argument("files", nargs="+", help="policy files (.pt), rewritten in place")
     return ap
@@ -134,6 +138,19 @@ def main(argv=None) -> int:
             for path in args.files:
                 PolicyFile.load(path).save(path)  # load reads v1 safely; save writes v2
                 print(f"{path}: ferl_drake.policy.v2")
+        elif args.command == "export" and args.format == "pt2":
+            from pathlib import Path
+
+            from ferl_drake.control.policy import PolicyFile
+            from ferl_drake.training.export import export_checkpoint, export_program
+
+            src = Path(args.checkpoint)
+            pf = export_checkpoint(src, args.out + ".policy.tmp") if src.is_dir() else \
+                PolicyFile.load(src)
+            Path(args.out + ".policy.tmp").unlink(missing_ok=True)
+            export_program(pf, args.out)
+            print(f"wrote {args.out} (torch.export, {pf.act_dim} actions, case "
+                  f"{pf.default_case})")
         elif args.command == "export":
             from ferl_drake.training.export import export_checkpoint
 

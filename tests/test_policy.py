@@ -1,3 +1,5 @@
+from pathlib import Path
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -140,3 +142,28 @@ def test_missing_corrupt_and_mismatched_policy_files(tmp_path):
         build_diagram("ferl_fixed", feedback=random_policy(act_dim=9, case=""))
     with pytest.raises(ValueError, match="trained for case 'ferl_fixed', not 'rl'"):
         build_diagram("rl", feedback=random_policy(act_dim=8, case="ferl_fixed"))
+
+
+def test_torch_export_program_matches_the_policy_file(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    from ferl_drake.control.policy import NeuralPolicy
+
+    shipped = Path(__file__).parents[1] / "models" / "policies" / "ferl_varied_8M.pt"
+    out = tmp_path / "policy.pt2"
+    r = subprocess.run([sys.executable, "-m", "ferl_drake.cli", "export", str(shipped),
+                        str(out), "--format", "pt2"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    extra = {"ferl_drake.json": ""}
+    module = torch.export.load(str(out), extra_files=extra).module()
+    info = json.loads(extra["ferl_drake.json"])
+    assert info["case"] == "ferl_varied" and info["act_dim"] == 9
+    pf = PolicyFile.load(shipped)
+    reference = NeuralPolicy(pf)
+    rng = np.random.default_rng(0)
+    obs = pf.obs_mean + rng.normal(size=(200, 28)) * np.sqrt(pf.obs_var) * 2  # some clipped
+    got = module(torch.as_tensor(obs, dtype=torch.float32)).detach().numpy()
+    want = np.stack([reference.act(o) for o in obs])
+    assert np.abs(got - want).max() < 1e-5

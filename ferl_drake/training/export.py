@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from ferl_drake.control.observation import OBS_DIM
 from ferl_drake.control.policy import PolicyFile, PolicyFileError
@@ -68,3 +69,39 @@ def export_checkpoint(checkpoint: str | Path, out: str | Path) -> PolicyFile:
         action_scale=ActionScale(joint=config.joint_scale).to_dict(), meta=meta)
     pf.save(out)  # validates before writing
     return pf
+
+
+class _Deployed(torch.nn.Module):
+    """What a policy file computes, as one module: normalize, clip, MLP, clip to [−1, 1]."""
+
+    def __init__(self, pf: PolicyFile):
+        super().__init__()
+        self.net = pf.build_mlp().float()
+        self.register_buffer("mean", torch.as_tensor(pf.obs_mean, dtype=torch.float32))
+        self.register_buffer("scale", torch.as_tensor(
+            1.0 / np.sqrt(pf.obs_var + pf.epsilon), dtype=torch.float32))
+        self.clip_obs = float(min(pf.clip_obs, 3.0e38))
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        x = torch.clamp((obs - self.mean) * self.scale, -self.clip_obs, self.clip_obs)
+        return torch.clamp(self.net(x), -1.0, 1.0)
+
+
+def export_program(policy: str | Path | PolicyFile, out: str | Path) -> Path:
+    """The deterministic policy as a ``torch.export`` program (.pt2: a graph and its weights,
+    for AOTInductor/C++ and other runtimes; TorchScript is deprecated in torch 2.13): input
+    observations (N, 28) float32, output actions (N, 8 or 9) in [−1, 1], before the action
+    scale — its case and scale are in the file's extra ``ferl_drake.json``."""
+    pf = policy if isinstance(policy, PolicyFile) else PolicyFile.load(policy)
+    batch = torch.export.Dim("batch", min=1, max=65536)
+    program = torch.export.export(_Deployed(pf).eval(), (torch.zeros(2, pf.obs_dim),),
+                                  dynamic_shapes={"obs": {0: batch}})
+    extra = {"ferl_drake.json": json.dumps({"case": pf.default_case,
+                                            "action_scale": pf.action_scale,
+                                            "obs_dim": pf.obs_dim, "act_dim": pf.act_dim,
+                                            "meta": pf.meta})}
+    from ferl_drake import atomic
+
+    with atomic.atomic_path(out) as tmp:
+        torch.export.save(program, str(tmp), extra_files=extra)
+    return Path(out)
