@@ -14,6 +14,7 @@ from ferl_drake.contacts import FootContacts
 from ferl_drake.control.feedforward import FeedforwardParams
 from ferl_drake.control.observation import FALL_DROP, OBS_DIM, upright_reward
 from ferl_drake.diagram import ActionScale, build_diagram, get_case
+from ferl_drake.domain import DomainApplier, DomainOptions
 from ferl_drake.model import MODEL_PATH, PlantOptions, standing_positions
 
 CONTROL_PERIOD = 0.01  # s, the paper's fixed time step
@@ -76,6 +77,7 @@ class RangerMaxEnv(gym.Env):
         init_noise: float = 0.01,
         contact_info: bool = True,
         model_path: str | Path = MODEL_PATH,
+        domain: DomainOptions | dict | None = None,
     ):
         super().__init__()
         self.policy = None
@@ -115,6 +117,10 @@ class RangerMaxEnv(gym.Env):
         self._fixed_t_step = action_scale.fixed_t_step
         self._steps = 0
         self._obs = None
+        self.domain = DomainOptions.coerce(domain)
+        self._episode_domain = self.domain
+        self._domain = DomainApplier(self.fd)
+        self._forces = None  # the applied-force input, fixed only once a push is asked for
 
     def _fit_policy(self, policy, case, action_scale):
         """(case, action scale) the policy was trained with; a given one that differs is an
@@ -149,6 +155,7 @@ class RangerMaxEnv(gym.Env):
         super().reset(seed=seed)
         options = dict(options or {})
         angles = options.pop("joint_angles", None)
+        episode_domain = DomainOptions.coerce(options.pop("domain", self.domain))
         noise = options.pop("init_noise", self.init_noise)
         if not (isinstance(noise, (int, float, np.floating)) and 0 <= noise <= 0.5):
             raise ValueError(f"reset option init_noise must be a number in [0, 0.5] rad, got "
@@ -156,7 +163,7 @@ class RangerMaxEnv(gym.Env):
         noise = float(noise)
         if options:
             raise ValueError(f"unknown reset options {sorted(options)}; "
-                             "known: joint_angles, init_noise")
+                             "known: joint_angles, init_noise, domain")
         plant = self.fd.plant
         if angles is None:
             q = self._q_start.copy()
@@ -167,6 +174,11 @@ class RangerMaxEnv(gym.Env):
                                  f"{angles}")
             q = standing_positions(plant, self.fd.scene_graph, angles)
         self._context.SetTimeStateAndParametersFrom(self._default_context)
+        self._episode_domain = episode_domain
+        if episode_domain != DomainOptions():
+            self._domain.apply(self._context, episode_domain)
+        if episode_domain.push is not None or self._forces is not None:
+            self._set_forces(0.0)
         self.fd.feedforward.reset(self._context)
         q[self.fd.layout.q_joints] += self.np_random.uniform(-noise, noise, 8)
         plant.SetPositions(self._plant_context, q)
@@ -191,6 +203,8 @@ class RangerMaxEnv(gym.Env):
             raise ValueError(f"action contains NaN or inf: {a}")
         # The diagram's Saturation clips to [-1, 1] (in C++).
         self._action.GetMutableData().get_mutable_value().SetFromVector(a)
+        if self._forces is not None:
+            self._set_forces(self._steps * CONTROL_PERIOD)
         self._steps += 1
         sim_error = None
         try:
@@ -211,6 +225,13 @@ class RangerMaxEnv(gym.Env):
         return obs, upright_reward(*values[:4], values[7]), terminated, truncated, dict(info)
 
     # -- helpers ------------------------------------------------------------------------------
+    def _set_forces(self, t: float) -> None:
+        forces = self._domain.push_forces(self._episode_domain, t)
+        if self._forces is None:
+            self._forces = self._domain.force_port.FixValue(self._context, forces)
+        else:
+            self._forces.GetMutableData().set_value(forces)
+
     def _observation(self) -> tuple[np.ndarray, list[float]]:
         """The observation (a fresh array) and [obs; base height] as Python floats."""
         y = self._obs_port.Eval(self._obs_context)

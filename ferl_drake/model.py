@@ -42,7 +42,12 @@ class PlantOptions:
     discrete_contact_approximation: str = "lagged"
     kp: float = 1000.0  # Nm/rad, built-in PD of every actuator
     kd: float = 50.0  # Nm s/rad
+    # The ground's own Coulomb μ. Drake combines it with each sole's μ (1.0 in the SDF) as
+    # 2·μg·μs/(μg + μs), so this is NOT the friction a foot feels unless both are equal; set
+    # effective_friction for that.
     ground_friction: float = 1.0
+    # The foot–ground μ itself (the ground's μ is then solved for); None: use ground_friction.
+    effective_friction: float | None = None
 
     def __post_init__(self):
         if not (self.time_step > 0):
@@ -56,6 +61,25 @@ class PlantOptions:
             )
         if not (self.kp > 0 and self.kd >= 0):
             raise ValueError(f"PD gains must be kp > 0, kd >= 0, got kp={self.kp}, kd={self.kd}")
+        if not (self.ground_friction > 0):
+            raise ValueError(f"PlantOptions.ground_friction must be > 0, got "
+                             f"{self.ground_friction}")
+        if self.effective_friction is not None and not self.effective_friction > 0:
+            raise ValueError(f"PlantOptions.effective_friction must be > 0, got "
+                             f"{self.effective_friction}")
+
+
+def combined_friction(mu_a: float, mu_b: float) -> float:
+    """Drake's rule for two touching geometries' Coulomb μ (CoulombFriction combination)."""
+    return 2 * mu_a * mu_b / (mu_a + mu_b)
+
+
+def ground_friction_for(effective: float, sole: float) -> float:
+    """The ground μ that, combined with a sole's μ, gives ``effective`` (< 2·sole)."""
+    if not 0 < effective < 2 * sole:
+        raise ValueError(f"an effective friction of {effective} needs a ground μ beyond any "
+                         f"value: with the soles' μ = {sole} it must be below {2 * sole}")
+    return effective * sole / (2 * sole - effective)
 
 
 def check_model_file(path: Path) -> None:
@@ -109,6 +133,8 @@ def add_ranger_max(
         raise ModelError(f"robot model {model_path} failed to parse: {e}") from None
     ground = ProximityProperties()
     mu = options.ground_friction
+    if options.effective_friction is not None:
+        mu = ground_friction_for(options.effective_friction, sole_friction(plant, scene_graph))
     AddContactMaterial(friction=CoulombFriction(mu, mu), properties=ground)
     plant.RegisterCollisionGeometry(
         plant.world_body(), RigidTransform(), HalfSpace(), "ground", ground
@@ -130,6 +156,21 @@ def add_ranger_max(
     check_physics(plant, instance, model_path)
     plant.Finalize()
     return plant, scene_graph
+
+
+def sole_friction(plant: MultibodyPlant, scene_graph) -> float:
+    """The static μ of the feet's collision geometries (one value: the SDF gives all soles
+    the same)."""
+    inspector = scene_graph.model_inspector()
+    values = set()
+    for foot in FOOT_BODIES:
+        for gid in plant.GetCollisionGeometriesForBody(plant.GetBodyByName(foot)):
+            props = inspector.GetProximityProperties(gid)
+            if props is not None and props.HasProperty("material", "coulomb_friction"):
+                values.add(props.GetProperty("material", "coulomb_friction").static_friction())
+    if len(values) != 1:
+        raise ModelError(f"the soles must share one friction coefficient, found {values}")
+    return values.pop()
 
 
 def check_physics(plant: MultibodyPlant, instance, model_path) -> None:

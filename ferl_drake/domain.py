@@ -1,0 +1,113 @@
+"""Domain options of an env: link masses and inertias, PD gains, pushes (per env or per reset).
+
+Friction and PD gains are plant settings (``PlantOptions.effective_friction``, ``kp``, ``kd``:
+geometry properties are fixed when the plant is built, and pydrake 1.51 binds no per-context PD
+gain setter); these options are context parameters and inputs, so they change between
+episodes without rebuilding anything — for domain randomization during training and
+sim-to-sim checks of a trained policy (docs/env.md#domain-options).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from pydrake.multibody.math import SpatialForce
+from pydrake.multibody.plant import ExternallyAppliedSpatialForce
+from pydrake.multibody.tree import SpatialInertia
+
+TORSO = "torso"
+TORSO_COM = (0.0, 0.0, 0.25)  # m in the torso frame (docs/model.md)
+
+
+@dataclasses.dataclass(frozen=True)
+class Push:
+    """A constant force (N, world frame) on the torso's centre of mass from ``start`` (s
+    after the reset) for ``duration`` s; its impulse is force × duration."""
+
+    force: tuple[float, float, float]
+    start: float = 1.0
+    duration: float = 0.1
+
+    def __post_init__(self):
+        if len(self.force) != 3 or not all(math.isfinite(f) for f in self.force):
+            raise ValueError(f"Push.force must be 3 finite numbers (N), got {self.force}")
+        if not (self.start >= 0 and self.duration > 0
+                and math.isfinite(self.start + self.duration)):
+            raise ValueError(f"Push needs start >= 0 and duration > 0 (s), got {self.start}, "
+                             f"{self.duration}")
+
+
+@dataclasses.dataclass(frozen=True)
+class DomainOptions:
+    """``mass_scale``: every link's mass (inertia scales with it); ``torso_mass_scale``: the
+    torso's on top; ``inertia_scale``: every link's rotational inertia about its centre of mass
+    (mass kept); ``push``: a Push."""
+
+    mass_scale: float = 1.0
+    torso_mass_scale: float = 1.0
+    inertia_scale: float = 1.0
+    push: Push | None = None
+
+    def __post_init__(self):
+        for name in ("mass_scale", "torso_mass_scale", "inertia_scale"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and 0.2 <= v <= 5.0):
+                raise ValueError(f"DomainOptions.{name} must be in [0.2, 5], got {v!r}")
+        if self.push is not None and not isinstance(self.push, Push):
+            raise ValueError(f"DomainOptions.push must be a Push, got {self.push!r}")
+
+    @classmethod
+    def coerce(cls, value) -> "DomainOptions":
+        """A DomainOptions from itself, None or a mapping (a reset option); errors name keys."""
+        if value is None:
+            return cls()
+        if isinstance(value, cls):
+            return value
+        if not isinstance(value, dict):
+            raise ValueError(f"domain must be a DomainOptions or a mapping, got {value!r}")
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(value) - names)
+        if unknown:
+            raise ValueError(f"unknown domain options {unknown}; known: {sorted(names)}")
+        value = dict(value)
+        if isinstance(value.get("push"), dict):
+            value["push"] = Push(**{k: (tuple(v) if k == "force" else v)
+                                    for k, v in value["push"].items()})
+        return cls(**value)
+
+
+class DomainApplier:
+    """Applies DomainOptions to a context of one FERL diagram (what it changes, it restores
+    from the plant's defaults, so options never accumulate over resets)."""
+
+    def __init__(self, fd):
+        plant = self.plant = fd.plant
+        self.bodies = [plant.get_body(i) for i in plant.GetBodyIndices(
+            plant.GetModelInstanceByName("ranger_max"))]
+        self.defaults = {b.index(): b.default_spatial_inertia() for b in self.bodies}
+        self.force_port = fd.diagram.GetInputPort("applied_spatial_force")
+        self.torso = plant.GetBodyByName(TORSO).index()
+
+    def apply(self, root_context, options: DomainOptions) -> None:
+        pc = self.plant.GetMyMutableContextFromRoot(root_context)
+        for body in self.bodies:
+            M = self.defaults[body.index()]
+            scale = options.mass_scale * (options.torso_mass_scale
+                                          if body.index() == self.torso else 1.0)
+            com = M.get_com()
+            I_com = M.Shift(com).CalcRotationalInertia()  # about the centre of mass
+            body.SetSpatialInertiaInBodyFrame(pc, SpatialInertia.MakeFromCentralInertia(
+                M.get_mass() * scale, com, I_com * (scale * options.inertia_scale)))
+
+    def push_forces(self, options: DomainOptions, t: float) -> list:
+        """The applied spatial forces at time t (an empty list outside the push)."""
+        p = options.push
+        if p is None or not (p.start <= t < p.start + p.duration):
+            return []
+        f = ExternallyAppliedSpatialForce()
+        f.body_index = self.torso
+        f.p_BoBq_B = np.array(TORSO_COM)
+        f.F_Bq_W = SpatialForce(np.zeros(3), np.array(p.force, float))
+        return [f]
