@@ -36,6 +36,20 @@ def test_analyze_writes_every_figure_and_the_report(analyzed):
     assert "gait:" in stdout
 
 
+def test_the_gait_animation_moves_and_shows_the_robot(analyzed):
+    from PIL import Image
+
+    im = Image.open(analyzed[0] / "gait.gif")
+    assert im.n_frames >= 5  # a fall after ~0.5 s still gives a few frames at 12 fps
+    frames = []
+    for k in (0, im.n_frames - 1):
+        im.seek(k)
+        frames.append(np.asarray(im.convert("RGB"), dtype=int))
+    blue = [(f[:, :, 2] > f[:, :, 0] + 60).mean() for f in frames]  # the torso's colour
+    assert min(blue) > 0.005
+    assert np.abs(frames[0] - frames[-1]).mean() > 0.5  # the legs moved between them
+
+
 def chromium():
     return shutil.which("chromium") or shutil.which("chromium-browser")
 

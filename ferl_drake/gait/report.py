@@ -25,8 +25,8 @@ from ferl_drake.gait.limit_cycle import (
 from ferl_drake.gait.metrics import rollout_metrics
 from ferl_drake.gait.record import Rollout, record, replay_meshcat, write_replay
 
-FIGURES = ("velocity.png", "filmstrip.png", "t_step_histogram.png", "gait_diagram.png",
-           "floquet.png")
+FIGURES = ("gait.gif", "velocity.png", "filmstrip.png", "t_step_histogram.png",
+           "gait_diagram.png", "floquet.png")
 
 
 def plot_velocity(r: Rollout, path: Path, title: str):
@@ -45,6 +45,39 @@ def plot_velocity(r: Rollout, path: Path, title: str):
 def stance_label(contact) -> str:
     return {(True, True): "double", (True, False): "left", (False, True): "right",
             (False, False): "flight"}[tuple(bool(c) for c in contact)]
+
+
+def write_animation(r: Rollout, path: Path, seconds: float = 3.0, fps: int = 12,
+                    width: int = 288, height: int = 216, t0: float | None = None) -> Path:
+    """An animated GIF of the gait (RenderEngineVtk frames, Pillow's GIF writer), the camera
+    following the torso from the side; `seconds` of the rollout from `t0` (default: up to 2 s
+    in, or the last seconds before a fall)."""
+    from PIL import Image
+
+    from ferl_drake import atomic
+    from ferl_drake.gait.render import Renderer
+    from ferl_drake.model import StateLayout
+
+    renderer = Renderer(width=width, height=height, fov_y=np.pi / 4.2)
+    layout = StateLayout.of(renderer.plant)
+    end = r.fell_at if r.fell else r.t[-1]
+    if t0 is None:
+        t0 = max(0.0, min(end - seconds, 2.0))
+    frames = []
+    for t in np.arange(t0, min(t0 + seconds, end), 1.0 / fps):
+        i = int(np.argmin(np.abs(r.t - t)))
+        q = np.zeros(renderer.plant.num_positions())
+        q[:7] = r.base_pose[i]
+        q[layout.q_joints] = r.joint_angles[i]
+        x, y = q[4], q[5]
+        img = renderer.render(q, eye=[x + 0.1, y - 3.4, 1.3], target=[x + 0.1, y, 0.75])
+        frames.append(Image.fromarray(img).quantize(colors=64, method=Image.Quantize.MEDIANCUT))
+    if not frames:
+        raise ValueError("the rollout is too short to animate")
+    with atomic.atomic_path(path) as tmp:
+        frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:],
+                       duration=int(1000 / fps), loop=0, optimize=True)
+    return Path(path)
 
 
 def plot_filmstrip(r: Rollout, path: Path, frames: int = 8, t0: float | None = None,
@@ -208,6 +241,7 @@ def analyze(policy, out, *, case: str | None = None, seconds: float = 10.0, run=
     title = f"{case}: {Path(name).name}"
     plot_velocity(r, out / "velocity.png", title)
     plot_filmstrip(r, out / "filmstrip.png")
+    write_animation(r, out / "gait.gif")
     plot_t_step_histogram(r, out / "t_step_histogram.png", case)
     plot_gait_diagram(r, out / "gait_diagram.png")
     fd_lc = build_diagram(case, feedback=policy)
