@@ -15,6 +15,7 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 
 from ferl_drake.control.feedforward import FeedforwardParams
+from ferl_drake.control.observation import fell as fall_rule
 from ferl_drake.diagram import build_diagram, hold_still_feedback
 from ferl_drake.model import PlantOptions
 
@@ -54,7 +55,7 @@ def study(gains, settings, seconds):
             hung = simulate(opt, FeedforwardParams(), 1.5, 2.0)
             stand = simulate(opt, FeedforwardParams(theta_up=STAND.theta_down), None, seconds)
             walk = simulate(opt, FeedforwardParams(), None, seconds)
-            fell = walk["t"][walk["z"] < walk["z0"] - 0.4]
+            fell = walk["t"][fall_rule(walk["z"], walk["z0"])]
             stand_drop = stand["z0"] - stand["z"].min()
             rows.append(dict(
                 step=step, approx=approx, kp=kp, kd=kd,

@@ -12,12 +12,13 @@ from pydrake.systems.analysis import Simulator
 
 from ferl_drake.contacts import FootContacts
 from ferl_drake.control.feedforward import FeedforwardParams
-from ferl_drake.control.observation import FALL_DROP, OBS_DIM, upright_reward
+from ferl_drake.control.observation import OBS, OBS_DIM, fell, upright_reward
 from ferl_drake.diagram import ActionScale, build_diagram, get_case
 from ferl_drake.domain import DomainApplier, DomainOptions
 from ferl_drake.model import MODEL_PATH, PlantOptions, standing_positions
 
 CONTROL_PERIOD = 0.01  # s, the paper's fixed time step
+_VX, _KP = OBS["v_x"], OBS["k_p"]  # read on the hot path
 
 # Envs of one process with the same settings share one diagram, each with its own context:
 # Drake systems keep all state in the context, one diagram's data in the caches instead of
@@ -220,9 +221,9 @@ class RangerMaxEnv(gym.Env):
             return self._obs.copy(), 0.0, False, True, info
         self._obs = obs
         info = self._last_info = self._info(values, a)
-        terminated = values[OBS_DIM] < self._z0 - FALL_DROP
+        terminated = fell(values[OBS_DIM], self._z0)  # values[OBS_DIM]: the base height
         truncated = (not terminated) and self._steps >= self.max_episode_steps
-        return obs, upright_reward(*values[:4], values[7]), terminated, truncated, dict(info)
+        return obs, upright_reward(*values[:4], values[_VX]), terminated, truncated, dict(info)
 
     # -- helpers ------------------------------------------------------------------------------
     def _set_forces(self, t: float) -> None:
@@ -245,10 +246,10 @@ class RangerMaxEnv(gym.Env):
 
     def _info(self, values: list[float], a) -> dict:
         info = {
-            "vx": values[7],
+            "vx": values[_VX],
             "base_height": values[OBS_DIM],
             "t_step": self._t_step(a),
-            "k_p": int(values[26]),
+            "k_p": int(values[_KP]),
         }
         if self.contact_info:
             info["left_contact"], info["right_contact"] = self._contacts.flags(

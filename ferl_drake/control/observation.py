@@ -15,7 +15,14 @@ OBS_NAMES = (
     + [f"qd_{n}" for n in JOINT_NAMES]
     + ["k_p", "t_p"]
 )
+OBS = {name: i for i, name in enumerate(OBS_NAMES)}  # named indices, e.g. OBS["v_x"]
 FALL_DROP = 0.4  # m below the start height ends the episode (paper Sec. 2.4)
+
+
+def fell(height: float, start_height: float) -> bool:
+    """The paper's fall rule, the one place it is written: the torso dropped FALL_DROP below
+    where it started. Works elementwise on arrays too."""
+    return height < start_height - FALL_DROP
 UPRIGHT_WEIGHT = 0.05
 
 

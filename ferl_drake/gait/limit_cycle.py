@@ -18,6 +18,8 @@ from typing import Callable
 
 import numpy as np
 
+from ferl_drake.control.observation import fell
+
 
 class NoCrossing(RuntimeError):
     """The trajectory from this state never reached the section (it fell, or timed out)."""
@@ -262,7 +264,7 @@ class FerlReturnMap:
             self.sim.AdvanceTo(k * self.dt)
             k_p = self.machine.get_discrete_state_vector().value()[0]
             q = self.fd.plant.GetPositions(self.pc)
-            if q[6] < height0 - 0.4:
+            if fell(q[6], height0):
                 raise NoCrossing(f"the robot fell {k * self.dt:.2f} s after the section")
             if k_prev == 3 and k_p == 0:
                 return self.from_state(q, self.fd.plant.GetVelocities(self.pc)), k * self.dt

@@ -26,7 +26,7 @@ from pydrake.systems.analysis import Simulator
 
 from ferl_drake import atomic
 from ferl_drake.contacts import FootContacts
-from ferl_drake.control.observation import FALL_DROP
+from ferl_drake.control.observation import fell
 from ferl_drake.diagram import FerlDiagram, build_diagram
 from ferl_drake.model import FOOT_BODIES
 
@@ -188,7 +188,7 @@ def record(fd: FerlDiagram | None = None, *, case: str = "ferl_fixed", feedback=
         rows["contact_force"].append(forces)
         rows["foot_position"].append(
             np.array([plant.EvalBodyPoseInWorld(pc, b).translation() for b in feet]))
-        if layout.floating and not np.isfinite(fell_at) and q[6] < start_height - FALL_DROP:
+        if layout.floating and not np.isfinite(fell_at) and fell(q[6], start_height):
             fell_at = context.get_time() - t0
             if stop_on_fall:
                 break
