@@ -31,17 +31,17 @@ def record(env, actions, seed):
     """Desired states and reset start positions of a random-action run."""
     fd = env.fd
     dsys = fd.diagram.GetSubsystemByName("desired_state")
-    dctx = dsys.GetMyContextFromRoot(env._context)
+    dctx = dsys.GetMyContextFromRoot(env.context)
     env.reset(seed=seed)
-    starts, desired, reset_after = [env.fd.plant.GetPositions(env._plant_context).copy()], [], []
+    starts, desired, reset_after = [env.fd.plant.GetPositions(env.plant_context).copy()], [], []
     for k, a in enumerate(actions):
-        env._action.GetMutableData().get_mutable_value().SetFromVector(np.clip(a, -1, 1))
+        env.set_action(np.clip(a, -1, 1))
         desired.append(dsys.get_output_port().Eval(dctx).copy())
         _, _, term, trunc, _ = env.step(a)
         if term or trunc:
             env.reset(seed=seed + k + 1)
             reset_after.append(k)
-            starts.append(env.fd.plant.GetPositions(env._plant_context).copy())
+            starts.append(env.fd.plant.GetPositions(env.plant_context).copy())
     return np.array(desired), set(reset_after), starts
 
 
@@ -147,9 +147,9 @@ def breakdown(case, steps, seed):
             self.sim = sim
             self.AdvanceTo, self.Initialize = sim.AdvanceTo, sim.Initialize
 
-    env._simulator = Sim(env._simulator)
-    adv = _Timed(env._simulator, "AdvanceTo")
-    con = _Timed(env._contacts, "flags")
+    env.simulator = Sim(env.simulator)
+    adv = _Timed(env.simulator, "AdvanceTo")
+    con = _Timed(env.contacts, "flags")
     total = runner.run(steps)
     adv.restore()
     con.restore()

@@ -177,7 +177,7 @@ def build_diagram(
     The diagram always exports the ``observation`` (28) and ``base_height`` (1) outputs and the
     plant's ``applied_spatial_force`` input (pushes; left without a value it applies nothing).
     `action_scale` maps actions to joint offsets and T_step; None: the one a policy file was
-    trained with, else ``ActionScale()``.
+    trained with, else the case's (``ActionScale.for_case``).
     `hang_height` welds the torso at that height (the paper's robot hung in the air).
     The feedforward ticks every `control_period` (the paper's 0.01 s); a NeuralPolicy acts
     at every plant step, so it matches the env exactly when the plant step equals it (default).
@@ -187,36 +187,68 @@ def build_diagram(
     if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
         raise ValueError(f"control_period {control_period} must be a whole multiple of the "
                          f"plant step {plant_options.time_step}")
-    if isinstance(feedback, (str, Path)):
-        feedback = PolicyFile.load(feedback)
-    if isinstance(feedback, PolicyFile):
-        if feedback.case and feedback.case != case_.name:
-            raise ValueError(f"the policy was trained for case {feedback.case!r}, not "
-                             f"{case_.name!r}; build the diagram with case="
-                             f"{feedback.case!r}")
-        if feedback.act_dim != case_.action_dim:
-            raise ValueError(
-                f"policy outputs {feedback.act_dim} actions but case {case_.name!r} takes "
-                f"{case_.action_dim}")
-        feedback = NeuralPolicy(feedback)
+    feedback = _feedback_system(feedback, case_)
     action_scale = _resolve_action_scale(action_scale, feedback, case_)
     builder = DiagramBuilder()
     plant, scene_graph = add_ranger_max(builder, plant_options, model_path, hang_height)
     plant.set_name("plant")
     layout = StateLayout.of(plant)
-
     ff = FeedforwardStateMachine(
         feedforward, period=control_period, enabled=case_.feedforward,
         t_step=None if case_.varied_period else action_scale.fixed_t_step)
     builder.AddSystem(ff.system)
-    D, y0 = action_scale.matrix(case_)
+    clip, t_step = _add_action_path(builder, plant, layout, ff, case_, action_scale)
+    observation = _add_observation(builder, plant, layout, ff, hang_height)
+    # Pushes and other disturbances (ExternallyAppliedSpatialForce list); no value = no force.
+    builder.ExportInput(plant.get_applied_spatial_force_input_port(), "applied_spatial_force")
+    if feedback is None:
+        builder.ExportInput(clip.get_input_port(), "action")
+    else:
+        _connect_feedback(builder, feedback, plant, ff, observation, clip, case_)
+        if case_.varied_period:  # the period the plant stepped with (ActionLatch explains)
+            latch = builder.AddNamedSystem("t_step_latch", ActionLatch(1, control_period))
+            builder.Connect(t_step, latch.get_input_port())
+            t_step = latch.get_output_port()
+    if case_.varied_period:
+        builder.Connect(t_step, ff.GetInputPort("t_step"))
+    if meshcat is not None:
+        from pydrake.visualization import AddDefaultVisualization
+
+        AddDefaultVisualization(builder, meshcat)
+    diagram = builder.Build()
+    diagram.set_name(f"ranger_max_{case_.name}")
+    return FerlDiagram(diagram, plant, scene_graph, ff, feedback, layout, case_, plant_options,
+                       action_scale)
+
+
+def _feedback_system(feedback, case: Case):
+    """A policy file or PolicyFile as a NeuralPolicy system, checked against the case."""
+    if isinstance(feedback, (str, Path)):
+        feedback = PolicyFile.load(feedback)
+    if isinstance(feedback, PolicyFile):
+        if feedback.case and feedback.case != case.name:
+            raise ValueError(f"the policy was trained for case {feedback.case!r}, not "
+                             f"{case.name!r}; build the diagram with case="
+                             f"{feedback.case!r}")
+        if feedback.act_dim != case.action_dim:
+            raise ValueError(
+                f"policy outputs {feedback.act_dim} actions but case {case.name!r} takes "
+                f"{case.action_dim}")
+        feedback = NeuralPolicy(feedback)
+    return feedback
+
+
+def _add_action_path(builder, plant, layout, ff, case: Case, action_scale: ActionScale):
+    """clip → scale → (offsets + feedforward angles) → desired state of the built-in PD.
+    Returns the clip system (its input takes the action) and the T_step output port."""
+    D, y0 = action_scale.matrix(case)
     scale = builder.AddNamedSystem(
         "action_scale",
-        AffineSystem(A=np.zeros((0, 0)), B=np.zeros((0, case_.action_dim)), f0=np.zeros(0),
+        AffineSystem(A=np.zeros((0, 0)), B=np.zeros((0, case.action_dim)), f0=np.zeros(0),
                      C=np.zeros((9, 0)), D=D, y0=y0),
     )
     clip = builder.AddNamedSystem("action_clip", Saturation(
-        -np.ones(case_.action_dim), np.ones(case_.action_dim)))
+        -np.ones(case.action_dim), np.ones(case.action_dim)))
     builder.Connect(clip.get_output_port(), scale.get_input_port())
     split = builder.AddNamedSystem("split", Demultiplexer([8, 1]))  # offsets, T_step
     adder = builder.AddNamedSystem("adder", Adder(2, 8))
@@ -224,15 +256,18 @@ def build_diagram(
     to_state = np.zeros((16, 8))
     to_state[np.arange(8), layout.actuated_joints] = 1.0
     desired = builder.AddNamedSystem("desired_state", MatrixGain(to_state))
-
     builder.Connect(scale.get_output_port(), split.get_input_port())
     builder.Connect(ff.GetOutputPort("joint_angles"), adder.get_input_port(0))
     builder.Connect(split.get_output_port(0), adder.get_input_port(1))
     builder.Connect(adder.get_output_port(), desired.get_input_port())
     builder.Connect(desired.get_output_port(), plant.get_desired_state_input_port(
         plant.GetModelInstanceByName("ranger_max")))
+    return clip, split.get_output_port(1)
 
-    # Observation (paper Sec. 2.3) and base height as one C++ system: one Eval per env step.
+
+def _add_observation(builder, plant, layout, ff, hang_height):
+    """The observation (paper Sec. 2.3) and base height as one C++ system (one Eval per env
+    step), exported as ``observation`` and ``base_height``; returns the observation port."""
     obs_in = builder.AddNamedSystem("observation_input", Multiplexer(
         [layout.nq + layout.nv, 2]))
     D_obs, y0_obs = observation_map(layout)
@@ -250,42 +285,26 @@ def build_diagram(
     builder.Connect(obs.get_output_port(), obs_split.get_input_port())
     builder.ExportOutput(obs_split.get_output_port(0), "observation")
     builder.ExportOutput(obs_split.get_output_port(1), "base_height")
-    # Pushes and other disturbances (ExternallyAppliedSpatialForce list); no value = no force.
-    builder.ExportInput(plant.get_applied_spatial_force_input_port(), "applied_spatial_force")
+    return obs_split.get_output_port(0)
 
-    t_step_source = split.get_output_port(1)
-    if feedback is None:
-        builder.ExportInput(clip.get_input_port(), "action")
-    else:
-        builder.AddSystem(feedback)
-        if not feedback.get_name() or feedback.get_name().startswith("drake/"):
-            feedback.set_name("feedback")
-        if feedback.HasInputPort("observation"):
-            builder.Connect(obs_split.get_output_port(0), feedback.GetInputPort("observation"))
-        if feedback.HasInputPort("plant_state"):
-            builder.Connect(plant.get_state_output_port(), feedback.GetInputPort("plant_state"))
-        if feedback.HasInputPort("phase"):
-            builder.Connect(ff.GetOutputPort("phase"), feedback.GetInputPort("phase"))
-        out = (feedback.GetOutputPort("action") if feedback.HasOutputPort("action")
-               else feedback.get_output_port())
-        if out.size() != case_.action_dim:
-            raise ValueError(f"feedback output has size {out.size()}, case {case_.name!r} "
-                             f"takes {case_.action_dim} actions")
-        builder.Connect(out, clip.get_input_port())
-        if case_.varied_period:
-            latch = builder.AddNamedSystem("t_step_latch", ActionLatch(1, control_period))
-            builder.Connect(t_step_source, latch.get_input_port())
-            t_step_source = latch.get_output_port()
-    if case_.varied_period:
-        builder.Connect(t_step_source, ff.GetInputPort("t_step"))
-    if meshcat is not None:
-        from pydrake.visualization import AddDefaultVisualization
 
-        AddDefaultVisualization(builder, meshcat)
-    diagram = builder.Build()
-    diagram.set_name(f"ranger_max_{case_.name}")
-    return FerlDiagram(diagram, plant, scene_graph, ff, feedback, layout, case_, plant_options,
-                       action_scale)
+def _connect_feedback(builder, feedback, plant, ff, observation, clip, case: Case) -> None:
+    """A feedback system's optional inputs (observation, plant_state, phase) and its action."""
+    builder.AddSystem(feedback)
+    if not feedback.get_name() or feedback.get_name().startswith("drake/"):
+        feedback.set_name("feedback")
+    if feedback.HasInputPort("observation"):
+        builder.Connect(observation, feedback.GetInputPort("observation"))
+    if feedback.HasInputPort("plant_state"):
+        builder.Connect(plant.get_state_output_port(), feedback.GetInputPort("plant_state"))
+    if feedback.HasInputPort("phase"):
+        builder.Connect(ff.GetOutputPort("phase"), feedback.GetInputPort("phase"))
+    out = (feedback.GetOutputPort("action") if feedback.HasOutputPort("action")
+           else feedback.get_output_port())
+    if out.size() != case.action_dim:
+        raise ValueError(f"feedback output has size {out.size()}, case {case.name!r} "
+                         f"takes {case.action_dim} actions")
+    builder.Connect(out, clip.get_input_port())
 
 
 def _resolve_action_scale(given: ActionScale | None, feedback, case: Case) -> ActionScale:

@@ -259,3 +259,33 @@ class RangerMaxEnv(gym.Env):
     @property
     def start_height(self) -> float:
         return self._z0
+
+    # -- for scripts, benchmarks and analysis: the Drake objects behind the env ---------------
+    @property
+    def context(self):
+        """The diagram's root context (the env's whole state)."""
+        return self._context
+
+    @property
+    def plant_context(self):
+        return self._plant_context
+
+    @property
+    def simulator(self):
+        """The Simulator that steps the diagram (replaceable by a wrapper with ``AdvanceTo``
+        and ``Initialize``, e.g. to time it)."""
+        return self._simulator
+
+    @simulator.setter
+    def simulator(self, sim) -> None:
+        self._simulator = sim
+
+    @property
+    def contacts(self):
+        """The FootContacts reader the env's info uses."""
+        return self._contacts
+
+    def set_action(self, action) -> None:
+        """Sets the diagram's action input without stepping (what step() does first)."""
+        self._action.GetMutableData().get_mutable_value().SetFromVector(
+            np.asarray(action, dtype=float))
