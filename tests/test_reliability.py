@@ -374,3 +374,27 @@ def test_fuzzed_actions_and_reset_options_give_only_documented_errors():
                 env.reset()
         env.close()
         deadline += 10
+
+
+def test_fuzzed_config_values_give_only_config_errors():
+    """Every config key, set to random and adversarial values: a valid config or a
+    ConfigError naming the key — never another exception."""
+    import dataclasses
+
+    rng = np.random.default_rng(7)
+    base = TrainConfig().to_dict()
+    keys = [f"{s}.{k}" for s, sub in base.items() if isinstance(sub, dict) for k in sub] + \
+        [s for s, sub in base.items() if not isinstance(sub, dict)]
+    assert len(keys) > 30 and "runtime.n_envs" in keys
+    values = [0, -1, 1, 2**40, -(2**40), 0.5, -0.5, float("nan"), float("inf"), "", "x", "1e3",
+              True, None, [], [1, 2], {"a": 1}, 1e-300, 64]
+    for _ in range(600):
+        key = keys[int(rng.integers(len(keys)))]
+        value = values[int(rng.integers(len(values)))]
+        try:
+            config = TrainConfig().replace(**{key: value})
+        except ConfigError as e:
+            assert key.split(".")[-1] in str(e) or "config" in str(e) or "must" in str(e), e
+            continue
+        assert dataclasses.is_dataclass(config)
+        assert config.n_steps * config.runtime.n_envs == config.hyperparameters.buffer_size
