@@ -81,7 +81,7 @@ def policy_demo(out: Path, policy: Path, seconds: float) -> dict:
     meshcat = replay_meshcat()
     fd = build_diagram("ferl_varied", feedback=policy, meshcat=meshcat)
     r = record(fd, seconds=seconds)
-    write_replay(meshcat, out / "ferl_varied_replay.html")
+    write_replay(meshcat, out / "ferl_varied_replay.html", follow=r)
     plot_policy(r, out / "ferl_varied_velocity.png",
                 f"FERL varied period, shipped policy ({policy.name}) in the Drake diagram")
     steady = r.t > 2.0

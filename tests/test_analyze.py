@@ -56,26 +56,55 @@ def chromium():
 
 @pytest.mark.skipif(chromium() is None, reason="Debian's chromium is not installed "
                     "(.ci/run installs it)")
-def test_meshcat_replay_renders_the_robot_in_headless_chromium(analyzed, tmp_path):
-    out, _ = analyzed
-    shot = tmp_path / "replay.png"
+def screenshot_robot_pixels(html, tmp_path, at_ms: int) -> int:
+    """Renders a replay in headless Chromium `at_ms` of virtual time after loading (the
+    recording autoplays) and counts the torso's blue (0.20, 0.35, 0.65) pixels."""
+    import matplotlib.image
+
+    shot = tmp_path / f"shot_{html.stem}_{at_ms}.png"
     r = subprocess.run([
         chromium(), "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
         "--no-first-run", "--disable-background-networking", "--disable-component-update",
-        "--disable-sync", f"--user-data-dir={tmp_path / 'profile'}", "--enable-logging=stderr",
-        "--window-size=800,600", "--virtual-time-budget=8000", f"--screenshot={shot}",
-        (out / "replay.html").as_uri()], capture_output=True, text=True, timeout=120)
+        "--disable-sync", f"--user-data-dir={tmp_path / f'profile_{html.stem}_{at_ms}'}",
+        "--enable-logging=stderr", "--window-size=800,600", f"--virtual-time-budget={at_ms}",
+        f"--screenshot={shot}", html.as_uri()], capture_output=True, text=True, timeout=120)
     assert shot.exists(), r.stderr[-2000:]
     console_errors = [line for line in r.stderr.splitlines()
                       if "CONSOLE" in line and ("Error" in line or "Uncaught" in line)]
     assert not console_errors, console_errors
-    import matplotlib.image
-
     img = (matplotlib.image.imread(shot)[:, :, :3] * 255).astype(int)
-    # The torso's blue (0.20, 0.35, 0.65) appears: the robot was drawn.
     blue = (np.abs(img[:, :, 0] - 51) < 40) & (np.abs(img[:, :, 1] - 89) < 45) & \
         (img[:, :, 2] > 110) & (img[:, :, 2] > img[:, :, 0] + 40)
-    assert blue.sum() > 30, "no robot pixels in the screenshot"
+    return int(blue.sum())
+
+
+def test_meshcat_replay_renders_the_robot_in_headless_chromium(analyzed, tmp_path):
+    out, _ = analyzed
+    assert screenshot_robot_pixels(out / "replay.html", tmp_path, 8000) > 30, \
+        "no robot pixels in the screenshot"
+
+
+@pytest.mark.skipif(chromium() is None, reason="Debian's chromium is not installed "
+                    "(.ci/run installs it)")
+def test_a_replay_follows_the_robot_for_its_whole_length(tmp_path):
+    """The shipped runner covers ~12 m in 5 s: in view at 1 s and at 4.8 s with the tracking
+    replay; out of view at 4.8 s without it (so the check can fail)."""
+    from ferl_drake.diagram import build_diagram
+    from ferl_drake.gait.record import record, replay_meshcat, write_replay
+    from ferl_drake.resources import shipped_policy
+
+    for follow in (True, False):
+        meshcat = replay_meshcat()
+        fd = build_diagram("ferl_varied", feedback=shipped_policy("ferl_varied_8M"),
+                           meshcat=meshcat)
+        r = record(fd, seconds=5.0)
+        assert r.base_pose[-1, 4] > 8.0
+        write_replay(meshcat, tmp_path / f"{'follow' if follow else 'fixed'}.html",
+                     follow=r if follow else None)
+    follow, fixed = tmp_path / "follow.html", tmp_path / "fixed.html"
+    assert screenshot_robot_pixels(follow, tmp_path, 1000) > 30
+    assert screenshot_robot_pixels(follow, tmp_path, 4800) > 30
+    assert screenshot_robot_pixels(fixed, tmp_path, 4800) < 5
 
 
 def test_reward_curves_plot_reads_csv_files_and_leaves_them_alone(tmp_path):

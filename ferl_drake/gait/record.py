@@ -127,9 +127,25 @@ def replay_meshcat():
     return meshcat
 
 
-def write_replay(meshcat, path: str | Path) -> None:
-    """Ends the recording and writes it as one self-contained HTML file (atomically)."""
+def write_replay(meshcat, path: str | Path, follow: "Rollout | None" = None) -> None:
+    """Ends the recording and writes it as one self-contained HTML file (atomically).
+
+    ``follow``: the rollout recorded with it — the replay then keeps the robot in view for its
+    whole length: the scene (robot and ground) is shifted back by the torso's horizontal
+    position at every frame, so the camera travels with the robot (a tracking shot; the
+    viewer's camera target cannot be animated).
+    """
     meshcat.StopRecording()
+    if follow is not None:
+        from pydrake.math import RigidTransform
+
+        animation = meshcat.get_mutable_recording()
+        fps = animation.frames_per_second()
+        for t in np.arange(0.0, follow.t[-1] + 1e-9, 1.0 / fps):
+            i = int(np.argmin(np.abs(follow.t - t)))
+            x, y = follow.base_pose[i, 4], follow.base_pose[i, 5]
+            animation.SetTransform(int(round(t * fps)), "/drake",
+                                   RigidTransform([-x, -y, 0.0]))
     meshcat.PublishRecording()
     atomic.write_text(path, meshcat.StaticHtml())
 

@@ -236,7 +236,7 @@ def analyze(policy, out, *, case: str | None = None, seconds: float = 10.0, run=
     r = record(fd, seconds=seconds)
     r.save(out / "rollout.npz")
     if meshcat is not None:
-        write_replay(meshcat, out / "replay.html")
+        write_replay(meshcat, out / "replay.html", follow=r)
     metrics = rollout_metrics(r)
     title = f"{case}: {Path(name).name}"
     plot_velocity(r, out / "velocity.png", title)
