@@ -74,6 +74,12 @@ def test_fast_path_bf16_update_within_two_percent(sb3_fp32):
     assert update_difference(sb3_fp32, bf16) < 0.02
 
 
+def test_fast_path_bf16_actor_update_within_one_percent(sb3_fp32):
+    """bf16 in the actor only (the shipped configs' `auto` on a CPU with native bf16)."""
+    actor = first_update(True, precision="bf16-actor", sync=1)
+    assert update_difference(sb3_fp32, actor) < 0.01
+
+
 def test_fast_path_chunks_fill_the_buffer_like_sb3(sb3_fp32):
     """sync_steps > 1 normalizes a chunk with the statistics of its start: the same number of
     transitions and statistics over the same observations, other normalized values."""
@@ -86,10 +92,10 @@ def test_fast_path_chunks_fill_the_buffer_like_sb3(sb3_fp32):
 
 def test_precision_is_resolved_and_recorded(tmp_path):
     assert resolve_precision("fp32") == "fp32"
-    assert resolve_precision("auto") == ("bf16" if native_bf16() else "fp32")
+    assert resolve_precision("auto") == ("bf16-actor" if native_bf16() else "fp32")
     with pytest.raises(ValueError, match="precision must be one of"):
         resolve_precision("fp16")
-    with pytest.raises(ConfigError, match="runtime.precision must be auto, fp32 or bf16"):
+    with pytest.raises(ConfigError, match="runtime.precision must be auto, fp32, bf16"):
         TrainConfig().replace(**{"runtime.precision": "fp8"})
     with pytest.raises(ConfigError, match="runtime.sync_steps must be >= 1"):
         TrainConfig().replace(**{"runtime.sync_steps": 0})
@@ -112,7 +118,7 @@ def test_autocast_extractor_matches_mlp_extractor_in_fp32():
     x = torch.randn(64, 28)
     for a, b in zip(plain(x), fast(x)):
         assert torch.equal(a, b)
-    fast.bf16 = True
+    fast.bf16_actor = fast.bf16_critic = True
     for a, b in zip(plain(x), fast(x)):
         assert b.dtype == torch.float32 and not torch.equal(a, b)
         torch.testing.assert_close(b, a, rtol=0.05, atol=0.02)

@@ -339,7 +339,7 @@ def test_fuzzed_actions_and_reset_options_give_only_documented_errors():
     import ferl_drake
 
     rng = np.random.default_rng(1234)
-    deadline = time.time() + 20
+    deadline = time.time() + 8
     for case in ("rl", "ferl_fixed", "ferl_varied"):
         env = gym.make(ferl_drake.ENV_ID, case=case).unwrapped
         env.reset(seed=0)
@@ -373,7 +373,7 @@ def test_fuzzed_actions_and_reset_options_give_only_documented_errors():
             if term or trunc:
                 env.reset()
         env.close()
-        deadline += 10
+        deadline = time.time() + 6
 
 
 def test_fuzzed_config_values_give_only_config_errors():

@@ -65,7 +65,7 @@ class Runtime:
     # Actor-only inference in the rollout loop, values batched after it, envs in workers only
     # (training/fast.py); false: SB3's own PPO loop with envs in this process too.
     fast_path: bool = True
-    precision: str = "auto"  # auto: bf16 where the CPU has native bf16, else fp32
+    precision: str = "auto"  # auto: bf16-actor where the CPU has native bf16, else fp32
     # Fast path: steps the env workers run between two syncs with the trainer; 1 = SB3's
     # per-step normalization statistics exactly (training/fast.py).
     sync_steps: int = 64
@@ -127,8 +127,9 @@ class TrainConfig:
              f"runtime.env_processes must be in 1..n_envs, got {r.env_processes}"),
             (r.torch_threads >= 1, f"runtime.torch_threads must be >= 1, got {r.torch_threads}"),
             (r.sync_steps >= 1, f"runtime.sync_steps must be >= 1, got {r.sync_steps}"),
-            (r.precision in ("auto", "fp32", "bf16"),
-             f"runtime.precision must be auto, fp32 or bf16, got {r.precision!r}"),
+            (r.precision in ("auto", "fp32", "bf16", "bf16-actor"),
+             f"runtime.precision must be auto, fp32, bf16 or bf16-actor, got "
+             f"{r.precision!r}"),
             (all(v > 0 for v in self.env.joint_scale),
              f"env.joint_scale must be 4 positive numbers, got {list(self.env.joint_scale)}"),
             (r.checkpoint_interval > 0,

@@ -30,7 +30,9 @@ from stable_baselines3.common.utils import obs_as_tensor
 
 from ferl_drake.control.policy import ACTIVATIONS
 
-PRECISIONS = ("auto", "fp32", "bf16")
+# bf16: the hidden layers of both nets; bf16-actor: the actor's only (the critic's value
+# regression keeps fp32); auto: bf16-actor where the CPU has native bf16, else fp32.
+PRECISIONS = ("auto", "fp32", "bf16", "bf16-actor")
 
 
 def native_bf16() -> bool:
@@ -47,11 +49,11 @@ def native_bf16() -> bool:
 
 
 def resolve_precision(precision: str) -> str:
-    """'auto' → 'bf16' on a CPU with native bf16, else 'fp32'."""
+    """'auto' → 'bf16-actor' on a CPU with native bf16, else 'fp32'."""
     if precision not in PRECISIONS:
         raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
     if precision == "auto":
-        return "bf16" if native_bf16() else "fp32"
+        return "bf16-actor" if native_bf16() else "fp32"
     return precision
 
 
@@ -59,23 +61,24 @@ class AutocastMlpExtractor(MlpExtractor):
     """SB3's MlpExtractor whose hidden layers may run in bf16; outputs are always fp32.
 
     The same modules and state-dict keys as MlpExtractor: checkpoints and policy export do
-    not see the difference. With ``bf16 = False`` it computes exactly what MlpExtractor does.
+    not see the difference. With both flags off it computes exactly what MlpExtractor does.
     """
 
-    bf16: bool = False
+    bf16_actor: bool = False
+    bf16_critic: bool = False
 
-    def _run(self, net, features):
-        if not self.bf16:
+    def _run(self, net, features, bf16: bool):
+        if not bf16:
             return net(features)
         with torch.autocast("cpu", dtype=torch.bfloat16):
             out = net(features)
         return out.float()
 
     def forward_actor(self, features):
-        return self._run(self.policy_net, features)
+        return self._run(self.policy_net, features, self.bf16_actor)
 
     def forward_critic(self, features):
-        return self._run(self.value_net, features)
+        return self._run(self.value_net, features, self.bf16_critic)
 
 
 class FerlPolicy(ActorCriticPolicy):
@@ -87,7 +90,9 @@ class FerlPolicy(ActorCriticPolicy):
             device=self.device)
 
     def set_precision(self, precision: str) -> None:
-        self.mlp_extractor.bf16 = resolve_precision(precision) == "bf16"
+        p = resolve_precision(precision)
+        self.mlp_extractor.bf16_actor = p in ("bf16", "bf16-actor")
+        self.mlp_extractor.bf16_critic = p == "bf16"
 
 
 @contextlib.contextmanager
@@ -139,7 +144,7 @@ class FastPPO(PPO):
                 "obs_dim": linear[0].in_features, "act_dim": linear[-1].out_features,
                 "log_std": p.log_std.detach().numpy().copy(), "norm_obs": env.norm_obs,
                 "clip_obs": env.clip_obs, "epsilon": env.epsilon,
-                "bf16": bool(getattr(p.mlp_extractor, "bf16", False))}
+                "bf16": bool(getattr(p.mlp_extractor, "bf16_actor", False))}
 
     def collect_rollouts(self, env, callback, rollout_buffer, n_rollout_steps) -> bool:
         assert self._last_obs is not None, "No previous observation was provided"
