@@ -31,10 +31,11 @@ runtime:
   env_processes: 2
   torch_threads: 2
   # The fast path (ferl_drake/training/fast.py, docs/PERFORMANCE.md#training-throughput):
-  # env workers infer the actor and sync with the trainer every 64 steps; bf16 update where
-  # the CPU has native bf16. fast_path: false is SB3's own PPO loop.
+  # env workers infer the actor and sync with the trainer every 64 steps. fp32: bf16 (twice
+  # as fast an update) learned 20-33 % less by 2.46 M steps in three runs. fast_path: false
+  # is SB3's own PPO loop.
   fast_path: true
-  precision: auto
+  precision: fp32
   sync_steps: 64
   checkpoint_interval: 409600
   keep_checkpoints: 3

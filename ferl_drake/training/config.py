@@ -65,7 +65,9 @@ class Runtime:
     # Actor-only inference in the rollout loop, values batched after it, envs in workers only
     # (training/fast.py); false: SB3's own PPO loop with envs in this process too.
     fast_path: bool = True
-    precision: str = "auto"  # auto: bf16-actor where the CPU has native bf16, else fp32
+    # fp32 | bf16 | bf16-actor | auto (bf16-actor where the CPU has native bf16, else fp32);
+    # fp32 by default: bf16 learned less in the learning check (docs/PERFORMANCE.md)
+    precision: str = "fp32"
     # Fast path: steps the env workers run between two syncs with the trainer; 1 = SB3's
     # per-step normalization statistics exactly (training/fast.py).
     sync_steps: int = 64

@@ -1,4 +1,4 @@
-"""The fast PPO path: SB3's PPO with a cheaper rollout loop and a bf16 update where native.
+"""The fast PPO path: SB3's PPO with a cheaper rollout loop (and an opt-in bf16 update).
 
 Same algorithm, same semantics as stable-baselines3's PPO (docs/PERFORMANCE.md#training):
 
@@ -10,9 +10,11 @@ Same algorithm, same semantics as stable-baselines3's PPO (docs/PERFORMANCE.md#t
 - **Collection infers the actor only.** SB3 runs actor and critic for every step; the critic's
   values (and the log-probabilities) are needed only for GAE, so they are computed here in one
   batched pass over the whole rollout after it, with both cores, while the envs wait anyway.
-- **bf16 where the CPU has it natively** (AVX512-BF16 or AMX): the hidden layers of both nets
-  run under ``torch.autocast`` in the update and in inference; the heads (action mean, value),
-  log-std, losses and the optimizer stay fp32, so values keep fp32 resolution for GAE.
+- **bf16, opt-in** (``precision: bf16``, ``bf16-actor``; ``auto`` only where the CPU has it
+  natively, AVX512-BF16 or AMX): the hidden layers run under ``torch.autocast`` in the update
+  and in inference; the heads (action mean, value), log-std, losses and the optimizer stay
+  fp32. Twice as fast an update, but it learned 20–33 % less by 2.46 M steps in three runs
+  (docs/PERFORMANCE.md), so fp32 is the default.
 """
 
 from __future__ import annotations
