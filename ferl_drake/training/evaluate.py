@@ -1,87 +1,197 @@
-"""Deterministic evaluation of a policy file in the env: return, speed, falls, stepping."""
+"""Deterministic evaluation of a policy file: falls, speed, gait class per episode, with intervals.
+
+    ferl evaluate models/policies/ferl_varied_8M.pt --episodes 50
+    ferl evaluate models/policies/ferl_varied_8M.pt --approximation sap --plant-step 0.005
+
+The protocol (docs/results.md#evaluation-protocol): ≥ 50 deterministic episodes from the env's
+noisy starts on seeds disjoint from training (training seeds its 16 envs 0–15, resumes
+offset them by the step count ≥ 409,600; evaluation starts at 10,000); the fall rate with its
+Wilson 95 % interval; the mean speed and return with bootstrap 95 % intervals; the gait class
+of every episode (before its fall, if it fell) by the gait analysis' own classifier; the
+T_step distribution. Sim-to-sim variants (another contact approximation, plant step, friction,
+torso mass) evaluate the same policy in a changed plant.
+"""
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import json
+import math
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 
 import ferl_drake
-from ferl_drake.control.policy import NeuralPolicy, PolicyFile
+from ferl_drake.control.policy import PolicyFile
 from ferl_drake.env import CONTROL_PERIOD
-from ferl_drake.gait.metrics import debounce, touchdowns
+from ferl_drake.gait.metrics import debounce, gait_metrics, touchdowns
+from ferl_drake.model import FOOT_BODIES, PlantOptions
+
+EVAL_SEED = 10_000  # far from the training seeds (0–15, and ≥ 409,600 after resumes)
+SKIP = 0.5  # s of start transient left out of the gait class
+
+
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval of a proportion k/n (95 % for z = 1.96)."""
+    if n <= 0:
+        return (float("nan"), float("nan"))
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def bootstrap_mean(x, resamples: int = 2000, seed: int = 0) -> tuple[float, float]:
+    """Percentile bootstrap 95 % interval of the mean."""
+    x = np.asarray(x, float)
+    if len(x) < 2:
+        return (float("nan"), float("nan"))
+    rng = np.random.default_rng(seed)
+    means = x[rng.integers(0, len(x), (resamples, len(x)))].mean(axis=1)
+    return (float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5)))
 
 
 @dataclasses.dataclass
 class Evaluation:
     episodes: int
+    seed: int  # of the first episode; episode i uses seed + i
     mean_return: float
+    return_ci: tuple[float, float]
     std_return: float
     mean_length: float
-    mean_vx: float  # m/s over all steps of all episodes
+    mean_vx: float  # mean of the episodes' mean forward speeds, m/s
+    vx_ci: tuple[float, float]
     fall_rate: float  # fraction of episodes that terminated (fell)
+    fall_ci: tuple[float, float]  # Wilson 95 %
+    gait_share: dict  # class → fraction of episodes (the class before the fall, if any)
     touchdowns_per_s: tuple[float, float]  # left, right foot touchdowns per second
     alternation: float  # fraction of touchdowns whose previous touchdown was the other foot
     mean_t_step: float
+    t_step_percentiles: tuple[float, ...]  # 5, 25, 50, 75, 95 % of every step's T_step
+    variant: dict = dataclasses.field(default_factory=dict)  # sim-to-sim changes, if any
 
     def to_dict(self):
         return dataclasses.asdict(self)
 
+    @property
+    def main_gait(self) -> str:
+        return max(self.gait_share, key=self.gait_share.get) if self.gait_share else "none"
 
-def evaluate(policy: str | Path | PolicyFile, episodes: int = 10, seed: int = 0,
-             case: str | None = None) -> Evaluation:
+
+def evaluate(policy: str | Path | PolicyFile, episodes: int = 50, seed: int = EVAL_SEED,
+             case: str | None = None, plant_options: PlantOptions = PlantOptions(),
+             domain=None, variant: dict | None = None) -> Evaluation:
+    """`episodes` deterministic episodes of the policy in the env it was trained in (its case
+    and action scale), in the plant `plant_options` describes and the `domain` given."""
+    if not (isinstance(episodes, int) and episodes >= 1):
+        raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
     pf = policy if isinstance(policy, PolicyFile) else PolicyFile.load(policy)
-    case = case or pf.default_case
-    actor = NeuralPolicy(pf)
-    env = gym.make(ferl_drake.ENV_ID, case=case, contact_info=True,
-                   action_scale=pf.action_scale)
-    returns, lengths, falls, vx, t_steps = [], [], 0, [], []
+    env = gym.make(ferl_drake.ENV_ID, policy=pf, case=case, contact_info=True,
+                   plant_options=plant_options, domain=domain).unwrapped
+    plant = env.fd.plant
+    feet = [plant.GetBodyByName(n) for n in FOOT_BODIES]
+    returns, lengths, falls, mean_vx, t_steps = [], [], 0, [], []
     touch, alternations, duration = np.zeros(2), [], 0.0
+    gaits = collections.Counter()
     for ep in range(episodes):
         obs, info = env.reset(seed=seed + ep)
-        contact = [(info["left_contact"], info["right_contact"])]
+        contact, vx, foot_x, body_x = [], [], [], []
         total, n = 0.0, 0
         while True:
-            obs, r, term, trunc, info = env.step(actor.act(obs))
+            obs, r, term, trunc, info = env.step(env.policy_action(obs))
             total, n = total + r, n + 1
+            pc = env.plant_context
+            contact.append((info["left_contact"], info["right_contact"]))
             vx.append(info["vx"])
             t_steps.append(info["t_step"])
-            contact.append((info["left_contact"], info["right_contact"]))
+            foot_x.append([plant.EvalBodyPoseInWorld(pc, f).translation()[0] for f in feet])
+            body_x.append(plant.GetPositions(pc)[4])
             if term or trunc:
                 falls += int(term)
                 break
+        contact = np.array(contact, dtype=bool)
         # The gait analysis' touchdowns: contact chatter (≤ 20 ms) is not a step.
-        td = touchdowns(debounce(np.array(contact, dtype=bool), CONTROL_PERIOD))
+        td = touchdowns(debounce(contact, CONTROL_PERIOD))
         touch += [len(x) for x in td]
         order = [f for _, f in sorted([(i, 0) for i in td[0]] + [(i, 1) for i in td[1]])]
         alternations += [a != b for a, b in zip(order, order[1:])]
+        k = min(int(SKIP / CONTROL_PERIOD), max(0, n - 20))
+        m = gait_metrics(contact[k:], CONTROL_PERIOD, np.array(vx[k:]),
+                         np.array(foot_x[k:]), fell=bool(term), body_x=np.array(body_x[k:]))
+        gaits[m.gait_before_fall] += 1
         returns.append(total)
         lengths.append(n)
+        mean_vx.append(float(np.mean(vx)))
         duration += n * CONTROL_PERIOD
+    env.close()
     return Evaluation(
-        episodes=episodes, mean_return=float(np.mean(returns)),
-        std_return=float(np.std(returns)), mean_length=float(np.mean(lengths)),
-        mean_vx=float(np.mean(vx)), fall_rate=falls / episodes,
+        episodes=episodes, seed=seed, mean_return=float(np.mean(returns)),
+        return_ci=bootstrap_mean(returns), std_return=float(np.std(returns)),
+        mean_length=float(np.mean(lengths)), mean_vx=float(np.mean(mean_vx)),
+        vx_ci=bootstrap_mean(mean_vx), fall_rate=falls / episodes,
+        fall_ci=wilson(falls, episodes),
+        gait_share={g: c / episodes for g, c in gaits.most_common()},
         touchdowns_per_s=tuple(float(x) for x in touch / duration),
         alternation=float(np.mean(alternations)) if alternations else float("nan"),
-        mean_t_step=float(np.mean(t_steps)))
+        mean_t_step=float(np.mean(t_steps)),
+        t_step_percentiles=tuple(float(x) for x in np.percentile(t_steps, [5, 25, 50, 75, 95])),
+        variant=dict(variant or {}))
+
+
+# -- sim-to-sim variants ---------------------------------------------------------------------
+SIM_TO_SIM = {  # name → (PlantOptions changes, DomainOptions mapping)
+    "nominal (lagged, 0.01 s)": ({}, None),
+    "sap": ({"discrete_contact_approximation": "sap"}, None),
+    "similar": ({"discrete_contact_approximation": "similar"}, None),
+    "0.005 s plant step": ({"time_step": 0.005}, None),
+    "friction ×0.6": ({"effective_friction": 0.6}, None),
+    "friction ×1.5": ({"effective_friction": 1.5}, None),
+    "torso mass −10 %": ({}, {"torso_mass_scale": 0.9}),
+    "torso mass +10 %": ({}, {"torso_mass_scale": 1.1}),
+}
+
+
+def evaluate_variant(policy, name: str, episodes: int = 50, seed: int = EVAL_SEED):
+    """One sim-to-sim variant of SIM_TO_SIM (the 0.01 s control period is always kept)."""
+    if name not in SIM_TO_SIM:
+        raise ValueError(f"unknown variant {name!r}; known: {list(SIM_TO_SIM)}")
+    plant_changes, domain = SIM_TO_SIM[name]
+    return evaluate(policy, episodes, seed, plant_options=PlantOptions(**plant_changes),
+                    domain=domain, variant={"name": name, **plant_changes, "domain": domain})
+
+
+def summary_line(ev: Evaluation) -> str:
+    lo, hi = ev.fall_ci
+    vlo, vhi = ev.vx_ci
+    gaits = ", ".join(f"{g} {s:.0%}" for g, s in ev.gait_share.items())
+    return (f"{ev.episodes} episodes: falls {ev.fall_rate:.0%} [{lo:.0%}, {hi:.0%}], speed "
+            f"{ev.mean_vx:.2f} m/s [{vlo:.2f}, {vhi:.2f}], return {ev.mean_return:.0f}, "
+            f"gait {gaits}, T_step median {ev.t_step_percentiles[2] * 1e3:.0f} ms")
 
 
 def main(argv=None):
     import argparse
 
-    ap = argparse.ArgumentParser(prog="ferl evaluate", description=__doc__)
+    ap = argparse.ArgumentParser(prog="ferl evaluate", description=__doc__.splitlines()[0])
     ap.add_argument("policy")
-    ap.add_argument("--episodes", type=int, default=10)
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--episodes", type=int, default=50)
+    ap.add_argument("--seed", type=int, default=EVAL_SEED,
+                    help=f"seed of the first episode (default {EVAL_SEED}: not a training seed)")
+    ap.add_argument("--variant", choices=list(SIM_TO_SIM), help="a sim-to-sim variant")
     ap.add_argument("--json", help="also write the figures here")
     args = ap.parse_args(argv)
-    ev = evaluate(args.policy, args.episodes, args.seed)
+    if args.episodes < 1:
+        raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+    if 0 <= args.seed < 16:
+        print(f"note: seed {args.seed} is one of the training seeds (0–15)")
+    ev = evaluate_variant(args.policy, args.variant, args.episodes, args.seed) if args.variant \
+        else evaluate(args.policy, args.episodes, args.seed)
+    print(summary_line(ev))
     text = json.dumps(ev.to_dict(), indent=2)
-    print(text)
     if args.json:
-        Path(args.json).write_text(text + "\n")
+        from ferl_drake import atomic
+
+        atomic.write_text(args.json, text + "\n")
     return ev

@@ -1,0 +1,50 @@
+"""The evaluation protocol's statistics and its per-episode gait classes."""
+
+import numpy as np
+import pytest
+
+from ferl_drake.training.evaluate import (
+    EVAL_SEED,
+    SIM_TO_SIM,
+    bootstrap_mean,
+    evaluate,
+    evaluate_variant,
+    wilson,
+)
+
+
+def test_wilson_interval_matches_known_values():
+    lo, hi = wilson(5, 10)
+    assert (lo, hi) == pytest.approx((0.2366, 0.7634), abs=1e-4)
+    lo, hi = wilson(0, 50)
+    assert lo == 0.0 and hi == pytest.approx(0.0713, abs=1e-4)  # no fall is not "0 %"
+    assert wilson(50, 50)[1] == 1.0 and wilson(50, 50)[0] == pytest.approx(0.9287, abs=1e-4)
+
+
+def test_bootstrap_interval_covers_the_mean_and_shrinks_with_n():
+    rng = np.random.default_rng(0)
+    small, large = rng.normal(2.0, 0.5, 20), rng.normal(2.0, 0.5, 500)
+    for x in (small, large):
+        lo, hi = bootstrap_mean(x)
+        assert lo < x.mean() < hi
+    assert np.diff(bootstrap_mean(large)) < np.diff(bootstrap_mean(small))
+
+
+def test_evaluation_classifies_every_episode_on_disjoint_seeds():
+    """The feedforward alone (a zero policy) falls at ~1.6 s after alternating steps: every
+    episode is a fall, its steps before it alternate, and the intervals say how sure."""
+    from conftest import random_policy
+
+    pf = random_policy(act_dim=8, case="ferl_fixed")
+    pf.state_dict = {k: np.zeros_like(v) for k, v in pf.state_dict.items()}
+    ev = evaluate(pf, episodes=3)
+    assert ev.seed == EVAL_SEED >= 10_000 and ev.episodes == 3
+    assert ev.fall_rate == 1.0 and ev.fall_ci == pytest.approx(wilson(3, 3))
+    assert sum(ev.gait_share.values()) == pytest.approx(1.0)
+    assert ev.vx_ci[0] <= ev.mean_vx <= ev.vx_ci[1]
+    assert ev.t_step_percentiles[2] == pytest.approx(0.4)  # the fixed period
+    heavy = evaluate_variant(pf, "torso mass +10 %", episodes=2)
+    assert heavy.variant["domain"] == {"torso_mass_scale": 1.1}
+    with pytest.raises(ValueError, match="unknown variant"):
+        evaluate_variant(pf, "moon gravity")
+    assert "sap" in SIM_TO_SIM and "0.005 s plant step" in SIM_TO_SIM
