@@ -215,20 +215,6 @@ def test_bad_config_values_are_one_line_errors_and_write_nothing(tmp_path, key, 
     assert not out.exists()
 
 
-@pytest.mark.parametrize("args,match", [
-    (["--seed", "-3"], "--seed must be"),
-    (["--seed", "1.5"], "--seed must be"),
-    (["--steps", "nan"], "--steps must be"),
-    (["--steps", "inf"], "--steps must be"),
-])
-def test_bad_cli_numbers_are_one_line_errors(tmp_path, args, match):
-    out = tmp_path / "run"
-    r = subprocess.run(FERL + ["train", "--out", str(out), "--no-progress"] + args,
-                       capture_output=True, text=True)
-    assert r.returncode == 2 and match in r.stderr and "Traceback" not in r.stderr
-    assert not out.exists()
-
-
 def test_an_unwritable_output_folder_is_refused_before_anything(tmp_path):
     blocker = tmp_path / "a_file"
     blocker.write_text("not a folder")

@@ -95,6 +95,10 @@ def test_config_save_load_round_trip(tmp_path):
     (["--steps", "many"], "must be a number"),
     (["--case", "hop"], "case must be one of"),
     (["--set", "runtime.nope=1"], "unknown config key 'runtime.nope'"),
+    (["--seed", "-3"], "--seed must be"),
+    (["--seed", "1.5"], "--seed must be"),
+    (["--steps", "nan"], "--steps must be"),
+    (["--steps", "inf"], "--steps must be"),
 ])
 def test_cli_bad_input_is_one_line_and_nonzero(tmp_path, args, match):
     out = tmp_path / "run"
