@@ -1,0 +1,90 @@
+"""Stride-to-stride stability validated on systems with known multipliers, plus noise."""
+
+import numpy as np
+import pytest
+
+from ferl_drake.gait.stride import (
+    TooFewStrides,
+    divergence_exponent,
+    floquet_from_strides,
+    section_states,
+    stride_stability,
+)
+
+
+def noisy_linear_strides(n, seed=1):
+    """x_{k+1} = A x_k + noise, A with multipliers 0.8, −0.5, 0.3 and 0.6∠±40° (5-D)."""
+    rng = np.random.default_rng(seed)
+    A = np.zeros((5, 5))
+    A[:3, :3] = np.diag([0.8, -0.5, 0.3])
+    A[3:, 3:] = 0.6 * np.array([[np.cos(0.7), -np.sin(0.7)], [np.sin(0.7), np.cos(0.7)]])
+    P = np.linalg.qr(rng.normal(size=(5, 5)))[0]
+    A = P @ A @ P.T
+    x, out = np.zeros(5), []
+    for _ in range(n):
+        x = A @ x + 0.1 * rng.normal(size=5)
+        out.append(x + 3.0)
+    return np.array(out)
+
+
+def test_known_multipliers_are_recovered_and_beat_the_shuffled_baseline():
+    f = floquet_from_strides(noisy_linear_strides(1000), dims=5)
+    assert f.max_multiplier == pytest.approx(0.8, abs=0.05)
+    assert f.interval[0] < 0.8 < f.interval[1]
+    assert f.baseline < 0.15 and f.above_baseline
+    assert all(h == pytest.approx(0.8, abs=0.1) for h in f.halves)
+    few = floquet_from_strides(noisy_linear_strides(60), dims=5)
+    # Few strides: the regression estimate is biased low (Ahn & Hogan 2015) and its baseline
+    # is far from 0 — why both are reported.
+    assert few.baseline > f.baseline and few.interval[1] - few.interval[0] > \
+        f.interval[1] - f.interval[0]
+
+
+def test_rimless_wheel_with_random_slopes_gives_cos2_2alpha():
+    """The rimless wheel's step map ω⁺ ← cos 2α · sqrt(ω⁺² + 4 (g/l) sin α sin γ), the slope
+    γ perturbed at every step: its multiplier at the fixed point is cos² 2α."""
+    rng = np.random.default_rng(2)
+    alpha, gamma, w, ws = np.pi / 8, 0.08, 1.0, []
+    for _ in range(400):
+        g = gamma + 0.01 * rng.normal()
+        w = np.cos(2 * alpha) * np.sqrt(w * w + 4 * 9.81 * np.sin(alpha) * np.sin(g))
+        ws.append(w)
+    f = floquet_from_strides(np.array(ws)[50:, None], dims=1)
+    assert f.max_multiplier == pytest.approx(np.cos(2 * alpha) ** 2, abs=0.05)
+
+
+def test_too_few_strides_and_bad_states_are_refused():
+    with pytest.raises(TooFewStrides, match="at least 20"):
+        floquet_from_strides(np.zeros((10, 3)))
+    with pytest.raises(ValueError, match="NaN"):
+        floquet_from_strides(np.full((30, 3), np.nan))
+    f = floquet_from_strides(noisy_linear_strides(41))  # dims capped at (41 − 1) / 4 = 10
+    assert f.dims <= 10
+
+
+def test_divergence_exponent_separates_chaos_from_a_cycle():
+    rng = np.random.default_rng(3)
+    t = np.arange(0, 60, 0.01)
+    cycle = divergence_exponent(np.sin(2 * np.pi * t) + 1e-3 * rng.normal(size=len(t)),
+                                0.01, 1.0)
+    s, xs = np.array([1.0, 1.0, 1.0]), []
+    for _ in range(6000):  # Lorenz, 10 Euler substeps per sample
+        for _ in range(10):
+            x, y, z = s
+            s = s + 0.001 * np.array([10 * (y - x), x * (28 - z) - y, x * y - 8 / 3 * z])
+        xs.append(s[0])
+    chaos = divergence_exponent(np.array(xs[1000:]), 0.01, 0.75)
+    assert cycle < 0.3 < 0.6 < chaos
+    with pytest.raises(TooFewStrides):
+        divergence_exponent(np.sin(np.arange(100) * 0.1), 0.01, 1.0)
+
+
+def test_a_shipped_gait_has_a_stride_to_stride_estimate():
+    from ferl_drake.gait.record import Rollout
+
+    r = Rollout.load("docs/figures/results/ferl_varied_8M/rollout.npz")  # 10 s: ~25 strides
+    states = section_states(r, 0.0)
+    assert states.shape[1] == 24 and len(states) >= 20
+    s = stride_stability(r, phases=(0.0,))
+    assert 0 < s["max_multiplier"] < 5 and s["strides"] == len(states)
+    assert np.isfinite(s["stride_time_cv"])
