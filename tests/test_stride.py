@@ -80,11 +80,19 @@ def test_divergence_exponent_separates_chaos_from_a_cycle():
 
 
 def test_a_shipped_gait_has_a_stride_to_stride_estimate():
-    from ferl_drake.gait.record import Rollout
+    from ferl_drake.diagram import build_diagram
+    from ferl_drake.gait.record import record
+    from ferl_drake.gait.stride import stride_events
+    from ferl_drake.resources import shipped_policy
 
-    r = Rollout.load("docs/figures/results/ferl_varied_8M/rollout.npz")  # 10 s: ~25 strides
+    fd = build_diagram("ferl_varied", feedback=shipped_policy("ferl_varied_8M"))
+    r = record(fd, seconds=16.0)
+    assert not r.fell
     states = section_states(r, 0.0)
     assert states.shape[1] == 24 and len(states) >= 20
+    # Bounces of the stance foot do not start strides: a stride is 0.4–0.8 s here.
+    strides = np.diff(r.t[stride_events(r)])
+    assert 0.4 < np.median(strides) < 0.8
     s = stride_stability(r, phases=(0.0,))
     assert 0 < s["max_multiplier"] < 5 and s["strides"] == len(states)
     assert np.isfinite(s["stride_time_cv"])

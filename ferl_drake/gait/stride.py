@@ -153,12 +153,20 @@ def state_features(rollout) -> np.ndarray:
 
 
 def stride_events(rollout, foot: int = 0, skip: float = 1.0) -> np.ndarray:
-    """Sample indices of the touchdowns of one foot (0 left, 1 right) after `skip` seconds
-    and before a fall, contact chatter removed as in the gait metrics."""
+    """Sample indices of the stride-starting touchdowns of one foot (0 left, 1 right) after
+    `skip` seconds and before a fall, contact chatter removed as in the gait metrics."""
     from ferl_drake.gait.metrics import debounce, touchdowns
 
     contact = debounce(np.asarray(rollout.contact, bool), rollout.dt)
-    td = np.asarray(touchdowns(contact)[foot], int)
+    both = touchdowns(contact)
+    own, other = np.asarray(both[foot], int), np.asarray(both[1 - foot], int)
+    # A stride ends at the foot's next touchdown after the other foot has touched down: a
+    # re-landing of the stance foot (a bounce) does not start a new stride.
+    kept = []
+    for i in own:
+        if not kept or np.any((other > kept[-1]) & (other <= i)):
+            kept.append(i)
+    td = np.asarray(kept, int)
     end = rollout.fell_at if rollout.fell else np.inf
     t = rollout.t[td] if len(td) else np.array([])
     return td[(t >= skip) & (t < end - 0.2)]

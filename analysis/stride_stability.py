@@ -1,0 +1,105 @@
+"""Stride-to-stride stability of every shipped policy from 30 s rollouts → docs/gait.md, figure.
+
+    python analysis/stride_stability.py [--seconds 30]
+
+Each policy runs 30 s in the Drake diagram from the nominal crouch (if it falls first, from
+noisy starts, seeds 1–8, keeping the longest); `ferl_drake.gait.stride.stride_stability` gives
+the stride-to-stride max |λ| at four phases of the left stride with its bootstrap interval and
+the shuffled-order baseline, the stride-time CV and the divergence exponent. Writes the table
+between the markers of docs/gait.md, docs/figures/stride_stability.png and .json.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).parents[1]
+POLICIES = ["rl_3.6M", "rl_8M", "ferl_fixed_2.4M", "ferl_fixed_8M", "ferl_varied_2.4M",
+            "ferl_varied_8M"]
+
+
+def long_rollout(name: str, seconds: float):
+    from ferl_drake.control.policy import PolicyFile
+    from ferl_drake.diagram import build_diagram
+    from ferl_drake.gait.record import record
+
+    pf = PolicyFile.load(ROOT / "models" / "policies" / f"{name}.pt")
+    fd = build_diagram(pf.default_case, feedback=pf)
+    best, start = record(fd, seconds=seconds, stop_on_fall=True), "nominal"
+    for seed in range(1, 9):
+        if not best.fell:
+            break
+        ctx = fd.create_context()
+        q = fd.start_positions()
+        q[fd.layout.q_joints] += np.random.default_rng(seed).uniform(-0.01, 0.01, 8)
+        fd.plant.SetPositions(fd.plant.GetMyMutableContextFromRoot(ctx), q)
+        r = record(fd, seconds=seconds, context=ctx, stop_on_fall=True)
+        if (not r.fell) or r.fell_at > best.fell_at:
+            best, start = r, f"seed {seed}"
+    return best, start
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=30.0)
+    args = ap.parse_args()
+    from ferl_drake import atomic
+    from ferl_drake.figures import plt, save_figure
+    from ferl_drake.gait.stride import stride_stability
+
+    results, rows = {}, []
+    fig, axes = plt.subplots(1, len(POLICIES), figsize=(2.6 * len(POLICIES), 2.9))
+    for ax, name in zip(axes, POLICIES):
+        r, start = long_rollout(name, args.seconds)
+        s = stride_stability(r)
+        s["rollout_seconds"] = float(r.fell_at if r.fell else r.t[-1])
+        s["start"] = start
+        results[name] = s
+        th = np.linspace(0, 2 * np.pi, 200)
+        ax.plot(np.cos(th), np.sin(th), "k-", lw=0.8)
+        cells = []
+        for phase, p in s["phases"].items():
+            if "max_multiplier" not in p:
+                cells.append("too few strides")
+                continue
+            z = np.array([complex(a, b) for a, b in p["multipliers"]])
+            ax.plot(z.real, z.imag, "o", ms=3, label=f"φ {phase}")
+            lo, hi = p["interval"]
+            cells.append(f"{p['max_multiplier']:.2f} ({lo:.2f}–{hi:.2f}; shuffled "
+                         f"{p['baseline']:.2f}, halves {p['halves'][0]:.2f}/"
+                         f"{p['halves'][1]:.2f})")
+        if s["phases"].get("0.00", {}).get("baseline"):
+            ax.add_patch(plt.Circle((0, 0), s["phases"]["0.00"]["baseline"], color="0.85",
+                                    zorder=0))
+        ax.set_aspect("equal")
+        ax.set_xlim(-1.3, 1.3)
+        ax.set_ylim(-1.3, 1.3)
+        ax.set_title(f"{name}\n{s['strides']} strides", fontsize=8)
+        ax.tick_params(labelsize=6)
+        rows.append(f"| {name} | {s['rollout_seconds']:.0f} s ({start}), {s['strides']} | "
+                    + " | ".join(cells) + f" | {s['stride_time_cv']:.3f} | "
+                    f"{s['divergence_exponent']:.2f} |")
+        print(rows[-1], flush=True)
+    axes[0].legend(fontsize=6, loc="lower left")
+    fig.suptitle("stride-to-stride multipliers at four phases of the left stride (grey: the "
+                 "shuffled-order baseline's mean |λ| at φ 0)", fontsize=8)
+    save_figure(fig, ROOT / "docs" / "figures" / "stride_stability.png", dpi=110)
+    table = "\n".join(["| policy | rollout, strides | max \\|λ\\| at φ 0 (95 % CI; baseline; "
+                       "halves) | φ 0.25 | φ 0.5 | φ 0.75 | stride-time CV | divergence "
+                       "exponent (1/stride) |", "|---|---|---|---|---|---|---|---|"] + rows)
+    doc = ROOT / "docs" / "gait.md"
+    text = doc.read_text()
+    begin, end = "<!-- stride-stability:begin -->", "<!-- stride-stability:end -->"
+    block = f"{begin}\n{table}\n{end}"
+    text = text[: text.index(begin)] + block + text[text.index(end) + len(end):] \
+        if begin in text else text.rstrip("\n") + "\n\n" + block + "\n"
+    atomic.write_text(doc, text)
+    atomic.write_json(ROOT / "docs" / "figures" / "stride_stability.json", results)
+    print(table)
+
+
+if __name__ == "__main__":
+    main()
