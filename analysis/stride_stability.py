@@ -1,12 +1,13 @@
-"""Stride-to-stride stability of every shipped policy from 30 s rollouts → docs/gait.md, figure.
+"""Stride-to-stride stability of every shipped policy from 60 s rollouts → docs/gait.md, figure.
 
-    python analysis/stride_stability.py [--seconds 30]
+    python analysis/stride_stability.py [--seconds 60]
 
-Each policy runs 30 s in the Drake diagram from the nominal crouch (if it falls first, from
-noisy starts, seeds 1–8, keeping the longest); `ferl_drake.gait.stride.stride_stability` gives
-the stride-to-stride max |λ| at four phases of the left stride with its bootstrap interval and
-the shuffled-order baseline, the stride-time CV and the divergence exponent. Writes the table
-between the markers of docs/gait.md, docs/figures/stride_stability.png and .json.
+Each policy runs 60 s (~100 strides) in the Drake diagram from the nominal crouch (if it falls
+first, from noisy starts, seeds 1–8, keeping the longest). `stride_stability` (gait/stride.py)
+gives the stride-to-stride max |λ| at four phases of the left stride with its bootstrap
+interval and the shuffled-order baseline, the stride-time CV and the divergence exponent.
+Writes the table between the markers of docs/gait.md, docs/figures/stride_stability.png and
+.json.
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ def long_rollout(name: str, seconds: float):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=30.0)
+    ap.add_argument("--seconds", type=float, default=60.0)
     args = ap.parse_args()
     from ferl_drake import atomic
     from ferl_drake.figures import plt, save_figure

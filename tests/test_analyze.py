@@ -30,6 +30,8 @@ def test_analyze_writes_every_figure_and_the_report(analyzed):
     s = json.loads((out / "metrics.json").read_text())
     assert s["gait"]["gait"] == "fall"  # an untrained policy falls
     assert not s["limit_cycle"]["found"] and s["limit_cycle"]["reason"]
+    # 2 s and a fall: too few strides, and it says so rather than giving a number.
+    assert "at least" in s["stride_stability"]["phases"]["0.00"]["error"]
     report = (out / "report.html").read_text()
     for name in FIGURES:
         assert f'src="{name}"' in report

@@ -24,6 +24,7 @@ from ferl_drake.gait.limit_cycle import (
 )
 from ferl_drake.gait.metrics import rollout_metrics
 from ferl_drake.gait.record import Rollout, record, replay_meshcat, write_replay
+from ferl_drake.gait.stride import stride_stability
 
 FIGURES = ("gait.gif", "velocity.png", "filmstrip.png", "t_step_histogram.png",
            "gait_diagram.png", "floquet.png")
@@ -264,8 +265,13 @@ def analyze(policy, out, *, case: str | None = None, seconds: float = 10.0, run=
                                                   reverse=True)[:6] if lc.found else None,
                         "periodicity_error": lc.periodicity_error, "period_s": lc.period},
         "pushes": pushes,
+        # Data-driven stability of the recorded strides (gait/stride.py): a number for
+        # gaits whose return map has no fixed point; needs ≥ 20 strides (--seconds 30+).
+        "stride_stability": stride_stability(r, phases=(0.0, 0.5)),
     }
-    (out / "metrics.json").write_text(json.dumps(summary, indent=2, default=float) + "\n")
+    from ferl_drake import atomic
+
+    atomic.write_text(out / "metrics.json", json.dumps(summary, indent=2, default=float) + "\n")
     write_report(out, summary, run is not None, replay)
     return summary
 
