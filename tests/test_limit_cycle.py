@@ -71,3 +71,51 @@ def test_feedforward_alone_has_no_limit_cycle():
     assert isinstance(lc, LimitCycle) and not lc.found
     assert "no section crossing" in lc.reason and "fell" in lc.reason
     assert math.isnan(lc.max_multiplier)
+
+
+def test_the_rimless_wheel_cycle_is_reliable_and_polished():
+    from ferl_drake.gait.limit_cycle import find_limit_cycle, rimless_wheel_map
+
+    lc = find_limit_cycle(rimless_wheel_map(), np.array([1.0]))
+    assert lc.found and lc.reliable and not lc.unsure, lc.unsure
+    assert lc.periodicity_error < 1e-8 and lc.evaluations > 0
+
+
+def test_a_non_smooth_map_is_flagged_unsure():
+    """P(x) = 0.5 x + 0.3 |x|: fixed point 0, slopes 0.8 and 0.2 on either side."""
+    from ferl_drake.gait.limit_cycle import find_limit_cycle
+
+    lc = find_limit_cycle(lambda x: (0.5 * x + 0.3 * np.abs(x), 1.0), np.array([0.3]))
+    assert lc.found and not lc.reliable
+    assert any("not smooth" in u for u in lc.unsure) and "unsure" in lc.reason
+
+
+def test_a_noisy_map_fails_its_step_study():
+    """A contraction with 1e-9 of deterministic 'solver noise': small FD steps amplify it."""
+    from ferl_drake.gait.limit_cycle import find_limit_cycle
+
+    def P(x):
+        noise = 1e-9 * np.sin(1e7 * x)
+        return 0.6 * x + noise, 1.0
+
+    lc = find_limit_cycle(P, np.array([0.2]), fd_steps=(1e-2, 1e-4, 1e-6, 1e-8),
+                          fd_step=1e-4)
+    assert lc.found and not lc.reliable
+    assert any("step study disagrees" in u for u in lc.unsure)
+
+
+def test_a_call_stops_at_its_budget():
+    import time
+
+    from ferl_drake.gait.limit_cycle import find_limit_cycle
+
+    def slow(x):
+        time.sleep(0.01)
+        return 0.99 * x + 1.0, 1.0  # converges slowly to 100
+
+    t0 = time.perf_counter()
+    lc = find_limit_cycle(slow, np.array([0.0]), iterations=10_000, max_seconds=0.3)
+    assert not lc.found and "budget exhausted" in lc.reason
+    assert time.perf_counter() - t0 < 2.0
+    lc = find_limit_cycle(slow, np.array([0.0]), iterations=10_000, max_evaluations=20)
+    assert not lc.found and lc.evaluations == 20 and "max_evaluations" in lc.reason

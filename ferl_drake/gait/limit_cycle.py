@@ -25,6 +25,29 @@ class NoCrossing(RuntimeError):
     """The trajectory from this state never reached the section (it fell, or timed out)."""
 
 
+class BudgetExhausted(RuntimeError):
+    """find_limit_cycle used up its wall-clock or map-evaluation budget."""
+
+
+class _Budget:
+    """Counts map evaluations and wall time; raises BudgetExhausted past either limit."""
+
+    def __init__(self, P, max_evaluations: int | None, max_seconds: float | None):
+        import time
+
+        self.P, self.time = P, time.perf_counter
+        self.max_evaluations, self.max_seconds = max_evaluations, max_seconds
+        self.evaluations, self.start = 0, self.time()
+
+    def __call__(self, x):
+        if self.max_evaluations is not None and self.evaluations >= self.max_evaluations:
+            raise BudgetExhausted(f"{self.evaluations} map evaluations (max_evaluations)")
+        if self.max_seconds is not None and self.time() - self.start > self.max_seconds:
+            raise BudgetExhausted(f"{self.time() - self.start:.1f} s (max_seconds)")
+        self.evaluations += 1
+        return self.P(x)
+
+
 @dataclasses.dataclass
 class LimitCycle:
     found: bool
@@ -36,6 +59,11 @@ class LimitCycle:
     stride_variability: float = float("nan")  # std of |P^k(x*) − x*| over the iterates
     step_study: dict = dataclasses.field(default_factory=dict)  # h -> multipliers
     iterations: int = 0
+    # False with the reasons when the answer should not be trusted as it stands: the step
+    # study disagrees, the fixed point is not polished, or the map is not smooth there.
+    reliable: bool = False
+    unsure: list = dataclasses.field(default_factory=list)
+    evaluations: int = 0
 
     @property
     def max_multiplier(self) -> float:
@@ -57,23 +85,50 @@ def jacobian(P: Callable, x: np.ndarray, h: float) -> np.ndarray:
     return J
 
 
+def one_sided_jacobians(P: Callable, x: np.ndarray, h: float):
+    """(central, forward, backward) difference Jacobians from the same 2n + 1 evaluations."""
+    n = len(x)
+    p0 = P(x)[0]
+    C, Fw, Bw = np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, n))
+    for i in range(n):
+        e = np.zeros(n)
+        e[i] = h
+        plus, minus = P(x + e)[0], P(x - e)[0]
+        C[:, i], Fw[:, i], Bw[:, i] = (plus - minus) / (2 * h), (plus - p0) / h, (p0 - minus) / h
+    return C, Fw, Bw
+
+
 def find_limit_cycle(P: Callable, x0, *, iterations: int = 30, tol: float = 1e-6,
-                     newton_steps: int = 8, fd_steps=(1e-2, 1e-3, 1e-4, 1e-5),
-                     fd_step: float = 1e-4) -> LimitCycle:
-    """P(x) -> (x_next, period). Returns a LimitCycle; found=False carries the reason."""
+                     polish_tol: float = 1e-10, newton_steps: int = 20,
+                     fd_steps=(1e-2, 1e-3, 1e-4, 1e-5), fd_step: float = 1e-4,
+                     study_tol: float = 1e-2, smooth_tol: float = 0.05,
+                     max_evaluations: int | None = 2000,
+                     max_seconds: float | None = 300.0) -> LimitCycle:
+    """P(x) -> (x_next, period). Returns a LimitCycle; found=False carries the reason.
+
+    Iterates P until |P(x) − x| < `tol`, then always polishes with damped Newton to
+    `polish_tol` (relative to |x|). The result is `reliable` only when (1) the polish reached
+    that tolerance, (2) max |λ| agrees within `study_tol` (relative) across the step study
+    `fd_steps` bar the largest step, and (3) the one-sided difference Jacobians at `fd_step`
+    agree within `smooth_tol` (relative): else `unsure` says which failed. `max_evaluations`
+    and `max_seconds` bound one call (None: unbounded); past them found=False, with the reason.
+    """
+    P = _Budget(P, max_evaluations, max_seconds)
     x = np.asarray(x0, dtype=float)
+    k = 0
     try:
-        history = []
         for k in range(iterations):  # let the cycle attract the state
             x_next, period = P(x)
-            history.append(np.max(np.abs(x_next - x)))
+            step = np.max(np.abs(x_next - x))
             x = x_next
-            if history[-1] < tol:
+            if step < tol:
                 break
-        # Damped Newton on F(x) = P(x) − x, accepted only when the residual falls.
+        # Damped Newton on F(x) = P(x) − x, accepted only when the residual falls; always run
+        # to the polish tolerance (the iteration's `tol` is far too loose for multipliers).
         res = np.max(np.abs(P(x)[0] - x))
+        scale = max(1.0, float(np.max(np.abs(x))))
         for _ in range(newton_steps):
-            if res < tol:
+            if res < polish_tol * scale:
                 break
             J = jacobian(P, x, fd_step) - np.eye(len(x))
             F = P(x)[0] - x
@@ -95,34 +150,67 @@ def find_limit_cycle(P: Callable, x0, *, iterations: int = 30, tol: float = 1e-6
         x_next, period = P(x)
         err = float(np.max(np.abs(x_next - x)))
     except NoCrossing as e:
-        return LimitCycle(False, f"no section crossing: {e}")
+        return LimitCycle(False, f"no section crossing: {e}", evaluations=P.evaluations)
+    except BudgetExhausted as e:
+        return LimitCycle(False, f"budget exhausted after {e}", fixed_point=x,
+                          evaluations=P.evaluations)
     if not math.isfinite(err):
-        return LimitCycle(False, "the return map produced a non-finite state")
+        return LimitCycle(False, "the return map produced a non-finite state",
+                          evaluations=P.evaluations)
     scale = max(1.0, float(np.max(np.abs(x))))
     if err > 1e-3 * scale:
         return LimitCycle(False, f"the return map did not converge: |P(x) − x| = {err:.2e} "
                                  f"after {iterations} iterations and Newton polishing",
-                          fixed_point=x, period=period, periodicity_error=err)
+                          fixed_point=x, period=period, periodicity_error=err,
+                          evaluations=P.evaluations)
     study = {}
     try:
         for h in fd_steps:
-            study[h] = np.linalg.eigvals(jacobian(P, x, h))
+            if h == fd_step:
+                J, J_fw, J_bw = one_sided_jacobians(P, x, h)
+                study[h] = np.linalg.eigvals(J)
+            else:
+                study[h] = np.linalg.eigvals(jacobian(P, x, h))
+        if fd_step not in study:
+            J, J_fw, J_bw = one_sided_jacobians(P, x, fd_step)
+            study[fd_step] = np.linalg.eigvals(J)
     except NoCrossing as e:
         return LimitCycle(False, f"a perturbed state never reached the section: {e}",
-                          fixed_point=x, period=period, periodicity_error=err)
-    mults = study.get(fd_step, next(iter(study.values())))
+                          fixed_point=x, period=period, periodicity_error=err,
+                          evaluations=P.evaluations)
+    except BudgetExhausted as e:
+        return LimitCycle(False, f"budget exhausted in the step study after {e}",
+                          fixed_point=x, period=period, periodicity_error=err,
+                          evaluations=P.evaluations)
+    mults = study[fd_step]
+    unsure = []
+    if err > polish_tol * scale * 10:
+        unsure.append(f"the fixed point is not polished: |P(x) − x| = {err:.1e} > "
+                      f"{polish_tol * scale * 10:.0e}")
+    maxes = {h: float(np.max(np.abs(m))) for h, m in sorted(study.items())}
+    kept = [v for h, v in maxes.items() if h != max(maxes)] or list(maxes.values())
+    ref = max(abs(float(np.max(np.abs(mults)))), 1e-12)
+    if (max(kept) - min(kept)) / max(ref, 1e-3) > study_tol:
+        unsure.append("the finite-difference step study disagrees: max |λ| = " +
+                      ", ".join(f"{v:.4g} (h={h:g})" for h, v in maxes.items()))
+    gap = float(np.max(np.abs(J_fw - J_bw)))
+    if gap / max(float(np.max(np.abs(J))), 1e-3) > smooth_tol:
+        unsure.append(f"the map is not smooth at the fixed point: one-sided derivatives "
+                      f"differ by {gap:.3g}")
     # Stride-to-stride variability: how much the iterates wander about the fixed point.
     xs, dev = x, []
     try:
         for _ in range(5):
             xs = P(xs)[0]
             dev.append(np.max(np.abs(xs - x)))
-    except NoCrossing:
+    except (NoCrossing, BudgetExhausted):
         pass
     mults = mults[np.argsort(-np.abs(mults))]
-    return LimitCycle(True, "converged", fixed_point=x, period=period, multipliers=mults,
+    return LimitCycle(True, "converged" if not unsure else "converged, but unsure: " +
+                      "; ".join(unsure), fixed_point=x, period=period, multipliers=mults,
                       periodicity_error=err, stride_variability=float(np.std(dev)) if dev
-                      else float("nan"), step_study=study, iterations=k + 1)
+                      else float("nan"), step_study=study, iterations=k + 1,
+                      reliable=not unsure, unsure=unsure, evaluations=P.evaluations)
 
 
 # -- Drake's rimless wheel: a walker with a closed-form answer ------------------------------

@@ -259,7 +259,8 @@ def analyze(policy, out, *, case: str | None = None, seconds: float = 10.0, run=
     summary = {
         "policy": name, "case": case, "seconds": seconds, "fell_at": r.fell_at if r.fell
         else None, "gait": metrics.to_dict(),
-        "limit_cycle": {"found": lc.found, "reason": lc.reason,
+        "limit_cycle": {"found": lc.found, "reason": lc.reason, "reliable": lc.reliable,
+                        "unsure": lc.unsure,
                         "max_multiplier": lc.max_multiplier if lc.found else None,
                         "multipliers_abs": sorted(np.abs(lc.multipliers).tolist(),
                                                   reverse=True)[:6] if lc.found else None,
