@@ -32,6 +32,7 @@ def test_analyze_writes_every_figure_and_the_report(analyzed):
     assert not s["limit_cycle"]["found"] and s["limit_cycle"]["reason"]
     # 2 s and a fall: too few strides, and it says so rather than giving a number.
     assert "at least" in s["stride_stability"]["phases"]["0.00"]["error"]
+    assert "at least 3" in s["humanlike"]["error"]
     report = (out / "report.html").read_text()
     for name in FIGURES:
         assert f'src="{name}"' in report

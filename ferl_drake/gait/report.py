@@ -269,12 +269,24 @@ def analyze(policy, out, *, case: str | None = None, seconds: float = 10.0, run=
         # Data-driven stability of the recorded strides (gait/stride.py): a number for
         # gaits whose return map has no fixed point; needs ≥ 20 strides (--seconds 30+).
         "stride_stability": stride_stability(r, phases=(0.0, 0.5)),
+        "humanlike": _humanlike(r, metrics.gait_before_fall),
     }
     from ferl_drake import atomic
 
     atomic.write_text(out / "metrics.json", json.dumps(summary, indent=2, default=float) + "\n")
     write_report(out, summary, run is not None, replay)
     return summary
+
+
+def _humanlike(r: Rollout, gait: str) -> dict:
+    """Humanlike markers against the human range of the gait, and the paper's statements."""
+    from ferl_drake.gait.human import humanlike_markers, judge, paper_statements
+
+    m = humanlike_markers(r)
+    if "error" in m:
+        return {"error": m["error"]}
+    return {"markers": {k: v for k, v in m.items()}, "against_human": judge(m, gait),
+            "paper_statements": paper_statements(m)}
 
 
 def _fmt(v):

@@ -1,0 +1,103 @@
+"""How human each shipped gait is: markers against human ranges, the paper's two statements.
+
+    python analysis/humanlike.py
+
+From each shipped policy's committed 10 s rollout (docs/figures/results/<policy>/rollout.npz):
+`ferl_drake.gait.human` markers with bootstrap intervals over strides, each against the human
+range of its gait class (walk or run; skip and hop against the nearer of the two by duty
+factor), the paper's "straight stance leg" and "push-off" statements judged, and the left
+leg's joint angles over a normalized stride (mean ± 1 sd). Writes docs/humanlike.md's tables
+and docs/figures/humanlike_joints.png.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).parents[1]
+RESULTS = ROOT / "docs" / "figures" / "results"
+POLICIES = ["rl_3.6M", "rl_8M", "ferl_fixed_2.4M", "ferl_fixed_8M", "ferl_varied_2.4M",
+            "ferl_varied_8M"]
+NAMES = {"duty_factor": "duty factor", "double_support": "double support",
+         "flight": "flight", "stance_knee_flexion_deg": "stance knee flexion (°)",
+         "knee_rom_deg": "knee ROM (°)", "hip_rom_deg": "hip ROM (°)",
+         "pushoff_plantarflexion_deg": "push-off plantarflexion (°)", "froude": "Froude",
+         "stride_length_per_leg": "stride length / leg", "stride_frequency_hz":
+         "stride frequency (Hz)", "stride_time_cv": "stride-time CV"}
+
+
+def main():
+    from ferl_drake import atomic
+    from ferl_drake.figures import plt, save_figure
+    from ferl_drake.gait.human import humanlike_markers, judge, paper_statements
+    from ferl_drake.gait.metrics import rollout_metrics
+    from ferl_drake.gait.record import Rollout
+    from ferl_drake.gait.stride import stride_events
+
+    tables, statements = [], ["| policy | gait | mid-stance knee flexion | straight stance "
+                              "leg (≤ 25°) | push-off plantarflexion | push-off (≥ 10°) |",
+                              "|---|---|---|---|---|---|"]
+    fig, axes = plt.subplots(3, len(POLICIES), figsize=(2.5 * len(POLICIES), 6.2),
+                             sharex=True, sharey="row")
+    for col, name in enumerate(POLICIES):
+        r = Rollout.load(RESULTS / name / "rollout.npz")
+        gait = rollout_metrics(r).gait_before_fall
+        m = humanlike_markers(r)
+        if "error" in m:
+            tables.append(f"**{name}**: {m['error']}\n")
+            continue
+        rows = judge(m, gait)
+        ref = rows[0]["reference"] if rows else "walk"
+        lines = [f"**{name}** — {gait} ({m['strides']} strides; against human {ref})", "",
+                 "| marker | robot (95 % CI) | human | inside |", "|---|---|---|---|"]
+        for row in rows:
+            lo, hi = row["ci"]
+            ci = f" ({lo:.2f}–{hi:.2f})" if np.isfinite(lo) else ""
+            lines.append(f"| {NAMES.get(row['marker'], row['marker'])} | {row['value']:.2f}"
+                         f"{ci} | {row['range'][0]}–{row['range'][1]} [{row['source']}] | "
+                         f"{'yes' if row['inside'] else '**no**'} |")
+        inside = sum(row["inside"] for row in rows)
+        lines.append(f"\n{inside} of {len(rows)} markers inside the human {ref} range.\n")
+        tables.append("\n".join(lines))
+        s = paper_statements(m)
+        statements.append(
+            f"| {name} | {gait} | {s['straight_stance_leg']['value_deg']:.0f}° | "
+            f"{'yes' if s['straight_stance_leg']['holds'] else 'no'} | "
+            f"{s['push_off']['value_deg']:.0f}° | {'yes' if s['push_off']['holds'] else 'no'} |")
+        events = stride_events(r)
+        grid = np.linspace(0, 1, 51)
+        for row_i, (joint, label) in enumerate(((1, "hip pitch"), (2, "knee"), (3, "ankle"))):
+            curves = [np.interp(grid, np.linspace(0, 1, b - a),
+                                np.degrees(r.joint_angles[a:b, joint]))
+                      for a, b in zip(events, events[1:]) if b - a > 3]
+            ax = axes[row_i, col]
+            if curves:
+                c = np.array(curves)
+                ax.plot(grid * 100, c.mean(0), color="tab:red")
+                ax.fill_between(grid * 100, c.mean(0) - c.std(0), c.mean(0) + c.std(0),
+                                color="tab:red", alpha=0.25)
+            ax.grid(alpha=0.3)
+            if col == 0:
+                ax.set_ylabel(f"left {label} (°)", fontsize=8)
+            if row_i == 0:
+                ax.set_title(f"{name} ({gait})", fontsize=8)
+            if row_i == 2:
+                ax.set_xlabel("% of the left stride", fontsize=8)
+    fig.suptitle("left-leg joint angles over a normalized stride (mean ± 1 sd; knee: flexion "
+                 "+, ankle: dorsiflexion +)", fontsize=9)
+    save_figure(fig, ROOT / "docs" / "figures" / "humanlike_joints.png", dpi=100)
+    doc = ROOT / "docs" / "humanlike.md"
+    text = doc.read_text()
+    for key, body in (("humanlike-statements", "\n".join(statements)),
+                      ("humanlike-markers", "\n".join(tables))):
+        begin, end = f"<!-- {key}:begin -->", f"<!-- {key}:end -->"
+        text = text[: text.index(begin)] + f"{begin}\n{body}\n{end}" + \
+            text[text.index(end) + len(end):]
+    atomic.write_text(doc, text)
+    print("\n".join(statements))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,72 @@
+"""Humanlike markers on synthetic strides with known answers; the reference file."""
+
+import numpy as np
+import pytest
+
+from ferl_drake.gait.human import humanlike_markers, judge, load_references, paper_statements
+from ferl_drake.gait.record import Rollout
+
+
+def synthetic_walk(strides=8, T=1.0, dt=0.01, speed=1.2):
+    """Left stance the first 60 % of each stride, right stance shifted by half a stride: duty
+    0.6, double support 0.2; left knee 20° in stance, 60° in swing; left ankle 0 in stance,
+    15° plantarflexed at toe-off; the torso at `speed`."""
+    n = int(strides * T / dt)
+    t = np.arange(n) * dt
+    phase = (t % T) / T
+    left = phase < 0.6
+    right = ((phase + 0.5) % 1.0) < 0.6
+    q = np.zeros((n, 8))
+    q[:, 2] = np.radians(np.where(left, 20.0, 60.0))
+    q[:, 3] = np.radians(np.where(left, 0.0, -15.0))  # plantarflexion is negative ankle
+    q[:, 1] = np.radians(20 * np.sin(2 * np.pi * phase))  # hip: 40° range
+    pose = np.zeros((n, 7))
+    pose[:, 0] = 1.0
+    pose[:, 4] = speed * t
+    vel = np.zeros((n, 6))
+    vel[:, 3] = speed
+    return Rollout(t=t, base_pose=pose, base_velocity=vel, joint_angles=q,
+                   joint_velocities=np.zeros((n, 8)), k_p=np.zeros(n), t_p=np.zeros(n),
+                   t_step=np.zeros(n), contact=np.column_stack([left, right]),
+                   contact_force=np.zeros((n, 2)), foot_position=np.zeros((n, 2, 3)),
+                   dt=dt, leg_length=0.96)
+
+
+def test_markers_of_synthetic_strides_are_the_known_answers():
+    m = humanlike_markers(synthetic_walk(), skip=0.5)
+    assert m["strides"] >= 5
+    assert m["duty_factor"][0] == pytest.approx(0.6, abs=0.02)
+    assert m["double_support"][0] == pytest.approx(0.2, abs=0.02)
+    assert m["flight"][0] == pytest.approx(0.0, abs=1e-9)
+    assert m["stance_knee_flexion_deg"][0] == pytest.approx(20.0, abs=0.5)
+    assert m["knee_rom_deg"][0] == pytest.approx(40.0, abs=0.5)
+    assert m["hip_rom_deg"][0] == pytest.approx(40.0, abs=1.0)
+    assert m["pushoff_plantarflexion_deg"][0] == pytest.approx(15.0, abs=0.5)
+    assert m["stride_frequency_hz"][0] == pytest.approx(1.0, abs=0.02)
+    assert m["stride_length_per_leg"][0] == pytest.approx(1.2 / 0.96, abs=0.02)
+    assert m["froude"][0] == pytest.approx(1.2 ** 2 / (9.81 * 0.96), rel=1e-6)
+    assert m["step_time_symmetry"][0] == pytest.approx(0.0, abs=0.03)
+    assert m["stride_time_cv"][0] == pytest.approx(0.0, abs=0.02)
+    s = paper_statements(m)
+    assert s["straight_stance_leg"]["holds"] and s["push_off"]["holds"]
+    rows = {r["marker"]: r for r in judge(m, "walk")}
+    assert rows["duty_factor"]["inside"] and rows["stance_knee_flexion_deg"]["inside"]
+    assert not rows["knee_rom_deg"]["inside"]  # 40° is below a human's 55–70°
+
+
+def test_the_reference_file_loads_and_names_its_sources(tmp_path):
+    refs = load_references()
+    assert {"walk", "run", "sources"} <= set(refs)
+    for gait in ("walk", "run"):
+        for entry in refs[gait].values():
+            assert entry["source"] in refs["sources"]
+    assert refs["walk"]["froude"]["range"][1] == pytest.approx(0.5)  # the walk-run transition
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"format": "other"}')
+    with pytest.raises(ValueError, match="not a ferl_drake.human_gait_references.v1"):
+        load_references(bad)
+
+
+def test_too_few_strides_are_said_not_guessed():
+    m = humanlike_markers(synthetic_walk(strides=3), skip=0.5)
+    assert "at least 3" in m["error"]
