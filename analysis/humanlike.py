@@ -26,6 +26,10 @@ NAMES = {"duty_factor": "duty factor", "double_support": "double support",
          "pushoff_plantarflexion_deg": "push-off plantarflexion (°)", "froude": "Froude",
          "stride_length_per_leg": "stride length / leg", "stride_frequency_hz":
          "stride frequency (Hz)", "stride_time_cv": "stride-time CV"}
+EXTRA = {"step_time_symmetry": "step-time symmetry index", "step_length_symmetry":
+         "step-length symmetry index", "pushoff_impulse": "late-stance impulse / (weight × "
+         "stride)", "swing_clearance_per_leg": "swing ankle lift / leg",
+         "torso_pitch_deg": "torso pitch (°)"}
 
 
 def main():
@@ -58,6 +62,10 @@ def main():
             lines.append(f"| {NAMES.get(row['marker'], row['marker'])} | {row['value']:.2f}"
                          f"{ci} | {row['range'][0]}–{row['range'][1]} [{row['source']}] | "
                          f"{'yes' if row['inside'] else '**no**'} |")
+        for key, label in EXTRA.items():  # no human range given: reported as measured
+            v, lo, hi = m[key]
+            ci = f" ({lo:.2f}–{hi:.2f})" if np.isfinite(lo) else ""
+            lines.append(f"| {label} | {v:.2f}{ci} | — | — |")
         inside = sum(row["inside"] for row in rows)
         lines.append(f"\n{inside} of {len(rows)} markers inside the human {ref} range.\n")
         tables.append("\n".join(lines))

@@ -70,3 +70,10 @@ def test_the_reference_file_loads_and_names_its_sources(tmp_path):
 def test_too_few_strides_are_said_not_guessed():
     m = humanlike_markers(synthetic_walk(strides=3), skip=0.5)
     assert "at least 3" in m["error"]
+
+
+def test_markers_of_a_shipped_gait_are_finite_and_in_range():
+    m = humanlike_markers(Rollout.load("docs/figures/results/ferl_varied_2.4M/rollout.npz"))
+    for name in ("step_length_symmetry", "step_time_symmetry"):
+        assert 0 <= m[name][0] <= 2
+    assert 0 < m["pushoff_impulse"][0] < 2 and 0 < m["swing_clearance_per_leg"][0] < 0.5

@@ -61,6 +61,7 @@ def stride_markers(rollout, skip: float = 1.0) -> list[dict]:
     contact = debounce(np.asarray(rollout.contact, bool), rollout.dt)
     q = np.degrees(rollout.joint_angles)
     _, pitch = _roll_pitch(rollout.base_pose[:, :4])
+    feet_z = rollout.foot_position[:, :, 2]
     out = []
     for a, b in zip(events, events[1:]):
         c = contact[a:b]
@@ -94,8 +95,35 @@ def stride_markers(rollout, skip: float = 1.0) -> list[dict]:
             "torso_pitch_deg": float(np.degrees(np.mean(pitch[a:b]))),
             "step_time_symmetry": float(2 * abs(step_l - step_r) / (step_l + step_r))
             if math.isfinite(step_l) else float("nan"),
+            "step_length_symmetry": _step_length_symmetry(rollout, a, b, right_td),
+            # Late-stance impulse of the left foot's contact force, per body weight × stride.
+            "pushoff_impulse": float(np.sum(rollout.contact_force[a + 2 * toe_off // 3:
+                                                                  a + toe_off, 0])
+                                     * rollout.dt / (rollout_mass(rollout) * G * duration)),
+            "swing_clearance_per_leg": float(
+                (np.max(feet_z[a + toe_off:b, 0]) - np.mean(feet_z[a:b][mid, 0]))
+                / rollout.leg_length),
         })
     return out
+
+
+ROBOT_MASS = 49.0  # kg (docs/model.md)
+
+
+def rollout_mass(rollout) -> float:
+    return ROBOT_MASS
+
+
+def _step_length_symmetry(rollout, a: int, b: int, right_td) -> float:
+    """2 |L − R| / (L + R) of the two step lengths of a stride (foot travel between the
+    touchdowns), NaN without a right touchdown inside it."""
+    if not len(right_td):
+        return float("nan")
+    r = a + int(right_td[0]) + 1
+    x = rollout.foot_position[:, :, 0]
+    step_r, step_l = x[r, 1] - x[a, 0], x[b, 0] - x[r, 1]
+    total = step_l + step_r
+    return float(2 * abs(step_l - step_r) / total) if abs(total) > 1e-6 else float("nan")
 
 
 def humanlike_markers(rollout, skip: float = 1.0) -> dict:
