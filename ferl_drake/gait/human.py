@@ -99,7 +99,7 @@ def stride_markers(rollout, skip: float = 1.0) -> list[dict]:
             # Late-stance impulse of the left foot's contact force, per body weight × stride.
             "pushoff_impulse": float(np.sum(rollout.contact_force[a + 2 * toe_off // 3:
                                                                   a + toe_off, 0])
-                                     * rollout.dt / (rollout_mass(rollout) * G * duration)),
+                                     * rollout.dt / (ROBOT_MASS * G * duration)),
             "swing_clearance_per_leg": float(
                 (np.max(feet_z[a + toe_off:b, 0]) - np.mean(feet_z[a:b][mid, 0]))
                 / rollout.leg_length),
@@ -108,10 +108,6 @@ def stride_markers(rollout, skip: float = 1.0) -> list[dict]:
 
 
 ROBOT_MASS = 49.0  # kg (docs/model.md)
-
-
-def rollout_mass(rollout) -> float:
-    return ROBOT_MASS
 
 
 def _step_length_symmetry(rollout, a: int, b: int, right_td) -> float:
