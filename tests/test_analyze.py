@@ -65,12 +65,20 @@ def screenshot_robot_pixels(html, tmp_path, at_ms: int) -> int:
     import matplotlib.image
 
     shot = tmp_path / f"shot_{html.stem}_{at_ms}.png"
-    r = subprocess.run([
-        chromium(), "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
-        "--no-first-run", "--disable-background-networking", "--disable-component-update",
-        "--disable-sync", f"--user-data-dir={tmp_path / f'profile_{html.stem}_{at_ms}'}",
-        "--enable-logging=stderr", "--window-size=800,600", f"--virtual-time-budget={at_ms}",
-        f"--screenshot={shot}", html.as_uri()], capture_output=True, text=True, timeout=120)
+    for attempt in range(2):  # a headless Chromium occasionally hangs at start-up: once more
+        try:
+            r = subprocess.run([
+                chromium(), "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+                "--no-first-run", "--disable-background-networking",
+                "--disable-component-update", "--disable-sync",
+                f"--user-data-dir={tmp_path / f'profile_{html.stem}_{at_ms}_{attempt}'}",
+                "--enable-logging=stderr", "--window-size=800,600",
+                f"--virtual-time-budget={at_ms}", f"--screenshot={shot}", html.as_uri()],
+                capture_output=True, text=True, timeout=90)
+            break
+        except subprocess.TimeoutExpired:
+            if attempt == 1:
+                raise
     assert shot.exists(), r.stderr[-2000:]
     console_errors = [line for line in r.stderr.splitlines()
                       if "CONSOLE" in line and ("Error" in line or "Uncaught" in line)]
