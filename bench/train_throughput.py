@@ -134,7 +134,6 @@ def main():
         for fast in (True, False):  # bare env measured around each, interleaved
             bare.append(bare_rate(case))
             r = bench_case(case, fast, args.iterations)
-            r["bare"] = None
             r["path"] = f"fast ({r['precision']})" if fast else "SB3 loop (fp32)"
             bare.append(bare_rate(case))
             b = float(np.median(bare))
