@@ -1,0 +1,294 @@
+"""Study: why stance feet lift and re-land within a stance. Writes docs/stance_bounce.md.
+
+A "bounce" is a touchdown of a foot that is not a step: the foot leaves the ground for more
+than the 20 ms chatter gap and lands again while the feedforward has not lifted it (its
+own lift state has not come round since it last landed). For every shipped 8 M policy, and for
+the skipping ferl_varied 8 M policy under each changed setting (contact stiffness and
+dissipation, the sole's spheres, the plant step, the PD gains, the contact approximation),
+it measures bounces per stance, touchdowns per foot per stride and the flight fraction, over
+deterministic episodes; then two counterfactuals that separate the policy from the physics:
+a drop test of the feedforward-only robot (does the contact itself rebound?) and the
+policy's stance-leg feedback held at its touchdown value (does the bounce go?).
+
+    python analysis/stance_bounce.py            # ~15 min on one core
+    python analysis/stance_bounce.py --quick    # 3 episodes a setting
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import re
+import tempfile
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+import ferl_drake  # noqa: E402
+from ferl_drake import atomic  # noqa: E402
+from ferl_drake.control.feedforward import LEFT_LIFT, RIGHT_LIFT  # noqa: E402
+from ferl_drake.control.observation import OBS  # noqa: E402
+from ferl_drake.control.policy import PolicyFile  # noqa: E402
+from ferl_drake.env import CONTROL_PERIOD  # noqa: E402
+from ferl_drake.gait.metrics import debounce, gait_metrics, touchdowns  # noqa: E402
+from ferl_drake.model import FOOT_BODIES, MODEL_PATH, PlantOptions  # noqa: E402
+from ferl_drake.resources import shipped_policy  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+DOC = ROOT / "docs" / "stance_bounce.md"
+FIG = ROOT / "docs" / "figures" / "stance_bounce.png"
+JSON = ROOT / "docs" / "figures" / "stance_bounce.json"
+LIFT = (LEFT_LIFT, RIGHT_LIFT)
+SEED = 20_000  # evaluation seeds, disjoint from training (0-15, >= 409,600) and ferl evaluate
+
+
+def sdf_variant(changes: dict[str, float]) -> Path:
+    """A copy of the model with the soles' contact properties scaled (`stiffness`,
+    `dissipation`) or their sphere radius set (`sole_radius`, m); the torso and knee spheres
+    keep theirs."""
+    text = MODEL_PATH.read_text()
+
+    def edit(block: str) -> str:
+        if "stiffness" in changes:
+            block = re.sub(r"(<drake:point_contact_stiffness>)([^<]+)",
+                           lambda m: m[1] + repr(float(m[2]) * changes["stiffness"]), block)
+        if "dissipation" in changes:
+            block = re.sub(r"(<drake:hunt_crossley_dissipation>)([^<]+)",
+                           lambda m: m[1] + repr(float(m[2]) * changes["dissipation"]), block)
+        if "sole_radius" in changes:
+            old = float(re.search(r"<radius>([^<]+)</radius>", block)[1])
+            block = re.sub(r"<radius>[^<]+</radius>",
+                           f"<radius>{changes['sole_radius']}</radius>", block)
+            # The sphere's lowest point stays on the sole plane.
+            block = re.sub(r"<pose>(\S+) (\S+) (\S+)",
+                           lambda m: f"<pose>{m[1]} {m[2]} "
+                                     f"{float(m[3]) + changes['sole_radius'] - old!r}", block)
+        return block
+
+    text = re.sub(r'<collision name="(left|right)_sole[^"]*">.*?</collision>',
+                  lambda m: edit(m[0]), text, flags=re.S)
+    path = Path(tempfile.mkdtemp(prefix="ferl_bounce_")) / "ranger_max.sdf"
+    path.write_text(text)
+    return path
+
+
+@dataclasses.dataclass
+class Census:
+    episodes: int
+    falls: int
+    bounces_per_stance: float  # touchdowns within a stance beyond the first, per stance
+    touchdowns_per_stride: float  # per foot (1: walk/run, 2: step-hop)
+    flight: float  # fraction of time with neither foot down
+    speed: float  # m/s, mean forward velocity
+    gait: dict  # class -> share of episodes
+    bounce_gap_ms: float  # median time a bouncing foot is up
+    bounce_clearance_mm: float  # median peak rise of its ankle over where it lands again
+    bounce_in_flight: float  # share of the bounce's air time with the other foot up too
+
+
+def stance_bounces(contact: np.ndarray, k_p: np.ndarray) -> tuple[list, int]:
+    """(bounces, stances): per foot, touchdowns after the foot's first landing since its
+    feedforward lift began, counted until the next lift; each bounce as (foot, index of its
+    lift-off, index of its touchdown)."""
+    c = debounce(contact, CONTROL_PERIOD)
+    bounces, stances = [], 0
+    for foot in (0, 1):
+        lifting = k_p == LIFT[foot]
+        starts = set(touchdowns(c)[foot].tolist())
+        landed = False
+        for i in range(len(c)):
+            if lifting[i] and (i == 0 or not lifting[i - 1]):
+                landed = False
+            if i in starts:
+                if landed and not lifting[i]:
+                    off = i - 1
+                    while off > 0 and not c[off - 1, foot]:
+                        off -= 1
+                    bounces.append((foot, off, i))
+                elif not landed:
+                    landed, stances = True, stances + 1
+    return bounces, stances
+
+
+def census(policy: PolicyFile, episodes: int, seconds: float = 10.0, *,
+           plant_options: PlantOptions = PlantOptions(), model_path: Path = MODEL_PATH,
+           hold_stance_feedback: bool = False, trace: bool = False):
+    """Deterministic episodes of `policy` in a changed plant; with `trace`, also the first
+    episode's per-step contact forces, heights and states (the figure)."""
+    env = gym.make(ferl_drake.ENV_ID, policy=policy, plant_options=plant_options,
+                   model_path=model_path, max_episode_steps=int(round(seconds / CONTROL_PERIOD)),
+                   contact_info=True).unwrapped
+    plant = env.fd.plant
+    feet = [plant.GetBodyByName(n) for n in FOOT_BODIES]
+    bounces = stances = falls = 0
+    tps, flights, speeds, gaits, first = [], [], [], {}, None
+    gap_ms, clearance_mm, in_flight = [], [], []
+    for ep in range(episodes):
+        obs, _ = env.reset(seed=SEED + ep)
+        rows = []
+        held = [None, None]  # stance-leg feedback held since that foot's touchdown
+        was_down = [True, True]
+        while True:
+            a = env.policy_action(obs)
+            if hold_stance_feedback:
+                k_p = int(round(obs[OBS["k_p"]]))
+                for foot in (0, 1):
+                    legs = slice(4 * foot, 4 * foot + 4)
+                    if k_p == LIFT[foot]:
+                        held[foot] = None
+                    elif held[foot] is not None:
+                        a[legs] = held[foot]
+                    elif was_down[foot] and rows and rows[-1]["contact"][foot]:
+                        held[foot] = a[legs].copy()
+            obs, _, term, trunc, info = env.step(a)
+            pc = env.plant_context
+            contact = (info["left_contact"], info["right_contact"])
+            was_down = list(contact)
+            rows.append(dict(
+                contact=contact, k_p=info["k_p"], vx=info["vx"],
+                force=env.contacts.forces(pc).tolist(),
+                foot=[plant.EvalBodyPoseInWorld(pc, f).translation().tolist() for f in feet],
+                body_x=float(plant.GetPositions(pc)[4]), z=info["base_height"]))
+            if term or trunc:
+                falls += int(term)
+                break
+        contact = np.array([r["contact"] for r in rows], bool)
+        k_p = np.array([r["k_p"] for r in rows])
+        b, s = stance_bounces(contact, k_p)
+        bounces, stances = bounces + len(b), stances + s
+        ankle_z = np.array([[f[2] for f in r["foot"]] for r in rows])
+        for foot, off, on in b:
+            gap_ms.append(1000 * (on - off) * CONTROL_PERIOD)
+            clearance_mm.append(1000 * (ankle_z[off:on, foot].max() - ankle_z[on, foot]))
+            in_flight.append(float(np.mean(~contact[off:on, 1 - foot])))
+        skip = min(50, max(0, len(rows) - 20))
+        foot_x = np.array([[f[0] for f in r["foot"]] for r in rows])
+        m = gait_metrics(contact[skip:], CONTROL_PERIOD,
+                         np.array([r["vx"] for r in rows])[skip:], foot_x[skip:],
+                         fell=bool(term), body_x=np.array([r["body_x"] for r in rows])[skip:])
+        tps.append(m.touchdowns_per_stride)
+        flights.append(m.flight)
+        speeds.append(m.speed)
+        gaits[m.gait_before_fall] = gaits.get(m.gait_before_fall, 0) + 1
+        if trace and first is None:
+            first = {k: np.array([r[k] for r in rows]) for k in rows[0]}
+    env.close()
+    result = Census(episodes, falls, bounces / max(stances, 1), float(np.nanmean(tps)),
+                    float(np.mean(flights)), float(np.mean(speeds)),
+                    {g: c / episodes for g, c in sorted(gaits.items(), key=lambda x: -x[1])},
+                    *(float(np.median(x)) if x else float("nan")
+                      for x in (gap_ms, clearance_mm, in_flight)))
+    return (result, first) if trace else result
+
+
+def drop_test(plant_options: PlantOptions = PlantOptions(), model_path: Path = MODEL_PATH,
+              height: float = 0.05, seconds: float = 1.5) -> dict:
+    """The robot in its θ1 crouch holding still (zero action, ferl_fixed with the feedforward
+    off would step: rl's feedforward is off) dropped from `height`: the number of times a foot
+    leaves the ground after the first landing, and the torso's peak rebound."""
+    env = gym.make(ferl_drake.ENV_ID, case="rl", plant_options=plant_options,
+                   model_path=model_path, init_noise=0.0, contact_info=True).unwrapped
+    env.reset(seed=0)
+    pc = env.plant_context
+    q = env.fd.plant.GetPositions(pc).copy()
+    q[6] += height
+    env.fd.plant.SetPositions(pc, q)
+    contact, z = [], []
+    for _ in range(int(round(seconds / CONTROL_PERIOD))):
+        _, _, term, _, info = env.step(np.zeros(env.action_space.shape, np.float32))
+        contact.append((info["left_contact"], info["right_contact"]))
+        z.append(info["base_height"])
+    env.close()
+    c = debounce(np.array(contact, bool), CONTROL_PERIOD)
+    raw = np.array(contact, bool)
+    lifts = sum(max(0, len(td) - 1) for td in touchdowns(raw))
+    land = int(np.argmax(raw.any(axis=1)))
+    z = np.array(z)
+    low = land + int(np.argmin(z[land:]))
+    return {"height": height, "lift_offs_after_landing": lifts,
+            "debounced_lift_offs": sum(max(0, len(td) - 1) for td in touchdowns(c)),
+            "rebound_mm": float(1000 * (z[low:].max() - z[low])), "fell": bool(term)}
+
+
+SETTINGS = {  # name -> (PlantOptions changes, SDF changes of the soles)
+    "nominal (lagged, 0.01 s, k 2e5, d 20, r 0.01)": ({}, {}),
+    "plant step 0.005 s": ({"time_step": 0.005}, {}),
+    "plant step 0.002 s": ({"time_step": 0.002}, {}),
+    "sap": ({"discrete_contact_approximation": "sap"}, {}),
+    "similar": ({"discrete_contact_approximation": "similar"}, {}),
+    "sole stiffness ×0.1": ({}, {"stiffness": 0.1}),
+    "sole stiffness ×10": ({}, {"stiffness": 10.0}),
+    "sole dissipation ×0.1": ({}, {"dissipation": 0.1}),
+    "sole dissipation ×5": ({}, {"dissipation": 5.0}),
+    "sole spheres r 0.03": ({}, {"sole_radius": 0.03}),
+    "PD kd ×2 (100)": ({"kd": 100.0}, {}),
+    "PD kp ×2 (2000, kd 100)": ({"kp": 2000.0, "kd": 100.0}, {}),
+}
+POLICIES = ("rl_8M", "ferl_fixed_8M", "ferl_varied_2.4M", "ferl_varied_8M",
+            "ferl_varied_s1_8M")
+SUBJECT = "ferl_varied_8M"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--episodes", type=int, default=10)
+    ap.add_argument("--quick", action="store_true", help="3 episodes a setting")
+    args = ap.parse_args(argv)
+    n = 3 if args.quick else args.episodes
+    t0 = time.perf_counter()
+    out = {"episodes": n, "seconds": 10.0, "policies": {}, "settings": {}, "drop": {},
+           "hold_stance_feedback": {}}
+    for name in POLICIES:
+        out["policies"][name] = dataclasses.asdict(census(PolicyFile.load(shipped_policy(name)), n))
+        print(f"{name}: {out['policies'][name]}", flush=True)
+    subject = PolicyFile.load(shipped_policy(SUBJECT))
+    traces = {}
+    for name, (plant, sole) in SETTINGS.items():
+        path = sdf_variant(sole) if sole else MODEL_PATH
+        res, tr = census(subject, n, plant_options=PlantOptions(**plant), model_path=path,
+                         trace=True)
+        out["settings"][name] = dataclasses.asdict(res)
+        traces[name] = tr
+        out["drop"][name] = drop_test(PlantOptions(**plant), path)
+        print(f"{name}: {out['settings'][name]} drop {out['drop'][name]}", flush=True)
+    for name in ("ferl_varied_8M", "ferl_varied_s1_8M", "ferl_fixed_8M"):
+        out["hold_stance_feedback"][name] = dataclasses.asdict(
+            census(PolicyFile.load(shipped_policy(name)), n, hold_stance_feedback=True))
+        print(f"held {name}: {out['hold_stance_feedback'][name]}", flush=True)
+    out["wall_s"] = time.perf_counter() - t0
+    atomic.write_text(JSON, json.dumps(out, indent=1))
+    figure(traces)
+    print(f"wrote {JSON} and {FIG} in {out['wall_s']:.0f} s")
+
+
+def figure(traces):
+    names = [k for k in SETTINGS if k.startswith(("nominal", "plant step 0.002", "sole dissipation ×5"))]
+    fig, axes = plt.subplots(len(names), 1, figsize=(9, 2.4 * len(names)), sharex=True)
+    for ax, name in zip(np.atleast_1d(axes), names):
+        tr = traces[name]
+        t = np.arange(len(tr["k_p"])) * CONTROL_PERIOD
+        window = (t >= 3.0) & (t < 4.5)
+        for foot, colour in ((0, "tab:blue"), (1, "tab:orange")):
+            ax.plot(t[window], tr["force"][window, foot], color=colour,
+                    label=f"{('left', 'right')[foot]} foot normal+friction force")
+            lifting = tr["k_p"] == LIFT[foot]
+            ax.fill_between(t[window], 0, 1, where=lifting[window], color=colour, alpha=0.12,
+                            transform=ax.get_xaxis_transform(), step="pre")
+        ax.set_ylabel("force (N)")
+        ax.set_title(name, fontsize=9)
+    ax.set_xlabel("time (s); shaded: that foot's feedforward lift")
+    np.atleast_1d(axes)[0].legend(fontsize=8, loc="upper right")
+    fig.tight_layout()
+    FIG.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(FIG, dpi=110)
+
+
+if __name__ == "__main__":
+    main()
