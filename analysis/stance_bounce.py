@@ -37,7 +37,7 @@ from ferl_drake.control.feedforward import LEFT_LIFT, RIGHT_LIFT  # noqa: E402
 from ferl_drake.control.observation import OBS  # noqa: E402
 from ferl_drake.control.policy import PolicyFile  # noqa: E402
 from ferl_drake.env import CONTROL_PERIOD  # noqa: E402
-from ferl_drake.gait.metrics import debounce, gait_metrics, touchdowns  # noqa: E402
+from ferl_drake.gait.metrics import debounce, gait_metrics, stance_bounces, touchdowns  # noqa: E402
 from ferl_drake.model import FOOT_BODIES, MODEL_PATH, PlantOptions  # noqa: E402
 from ferl_drake.resources import shipped_policy  # noqa: E402
 
@@ -49,11 +49,11 @@ LIFT = (LEFT_LIFT, RIGHT_LIFT)
 SEED = 20_000  # evaluation seeds, disjoint from training (0-15, >= 409,600) and ferl evaluate
 
 
-def sdf_variant(changes: dict[str, float]) -> Path:
-    """A copy of the model with the soles' contact properties scaled (`stiffness`,
+def sdf_variant(changes: dict[str, float], base: Path = MODEL_PATH) -> Path:
+    """A copy of the model `base` with the soles' contact properties scaled (`stiffness`,
     `dissipation`) or their sphere radius set (`sole_radius`, m); the torso and knee spheres
     keep theirs."""
-    text = MODEL_PATH.read_text()
+    text = Path(base).read_text()
 
     def edit(block: str) -> str:
         if "stiffness" in changes:
@@ -91,42 +91,37 @@ class Census:
     bounce_gap_ms: float  # median time a bouncing foot is up
     bounce_clearance_mm: float  # median peak rise of its ankle over where it lands again
     bounce_in_flight: float  # share of the bounce's air time with the other foot up too
+    landing_depth_mm: float  # median deepest sole penetration in the step a foot lands
+    stance_depth_mm: float  # median deepest sole penetration of a foot in contact
 
 
-def stance_bounces(contact: np.ndarray, k_p: np.ndarray) -> tuple[list, int]:
-    """(bounces, stances): per foot, touchdowns after the foot's first landing since its
-    feedforward lift began, counted until the next lift; each bounce as (foot, index of its
-    lift-off, index of its touchdown)."""
-    c = debounce(contact, CONTROL_PERIOD)
-    bounces, stances = [], 0
-    for foot in (0, 1):
-        lifting = k_p == LIFT[foot]
-        starts = set(touchdowns(c)[foot].tolist())
-        landed = False
-        for i in range(len(c)):
-            if lifting[i] and (i == 0 or not lifting[i - 1]):
-                landed = False
-            if i in starts:
-                if landed and not lifting[i]:
-                    off = i - 1
-                    while off > 0 and not c[off - 1, foot]:
-                        off -= 1
-                    bounces.append((foot, off, i))
-                elif not landed:
-                    landed, stances = True, stances + 1
-    return bounces, stances
+def sole_depths(plant, plant_context, port, feet) -> list[float]:
+    """Deepest penetration (m) of each foot's spheres into the ground at the last step."""
+    results = port.Eval(plant_context)
+    out = [0.0, 0.0]
+    for i in range(results.num_point_pair_contacts()):
+        info = results.point_pair_contact_info(i)
+        bodies = (int(info.bodyA_index()), int(info.bodyB_index()))
+        for k, foot in enumerate(feet):
+            if foot in bodies and int(plant.world_body().index()) in bodies:
+                out[k] = max(out[k], info.point_pair().depth)
+    return out
 
 
 def census(policy: PolicyFile, episodes: int, seconds: float = 10.0, *,
-           plant_options: PlantOptions = PlantOptions(), model_path: Path = MODEL_PATH,
+           plant_options: PlantOptions = PlantOptions(), model_path: Path | None = None,
            hold_stance_feedback: bool = False, trace: bool = False):
     """Deterministic episodes of `policy` in a changed plant; with `trace`, also the first
-    episode's per-step contact forces, heights and states (the figure)."""
+    episode's per-step contact forces, heights and states (the figure). `model_path` None:
+    the robot model the policy was trained on."""
     env = gym.make(ferl_drake.ENV_ID, policy=policy, plant_options=plant_options,
                    model_path=model_path, max_episode_steps=int(round(seconds / CONTROL_PERIOD)),
                    contact_info=True).unwrapped
     plant = env.fd.plant
     feet = [plant.GetBodyByName(n) for n in FOOT_BODIES]
+    foot_index = [int(f.index()) for f in feet]
+    port = plant.get_contact_results_output_port()
+    landing_depth, stance_depth = [], []
     bounces = stances = falls = 0
     tps, flights, speeds, gaits, first = [], [], [], {}, None
     gap_ms, clearance_mm, in_flight = [], [], []
@@ -155,14 +150,20 @@ def census(policy: PolicyFile, episodes: int, seconds: float = 10.0, *,
                 contact=contact, k_p=info["k_p"], vx=info["vx"],
                 force=env.contacts.forces(pc).tolist(),
                 foot=[plant.EvalBodyPoseInWorld(pc, f).translation().tolist() for f in feet],
-                body_x=float(plant.GetPositions(pc)[4]), z=info["base_height"]))
+                body_x=float(plant.GetPositions(pc)[4]), z=info["base_height"],
+                depth=sole_depths(plant, pc, port, foot_index)))
             if term or trunc:
                 falls += int(term)
                 break
         contact = np.array([r["contact"] for r in rows], bool)
         k_p = np.array([r["k_p"] for r in rows])
-        b, s = stance_bounces(contact, k_p)
+        b, s = stance_bounces(contact, np.stack([k_p == lift for lift in LIFT], axis=1),
+                              CONTROL_PERIOD)
         bounces, stances = bounces + len(b), stances + s
+        depth = np.array([r["depth"] for r in rows])
+        for foot, starts in enumerate(touchdowns(contact)):
+            landing_depth += depth[starts, foot].tolist()
+            stance_depth += depth[contact[:, foot], foot].tolist()
         ankle_z = np.array([[f[2] for f in r["foot"]] for r in rows])
         for foot, off, on in b:
             gap_ms.append(1000 * (on - off) * CONTROL_PERIOD)
@@ -184,7 +185,9 @@ def census(policy: PolicyFile, episodes: int, seconds: float = 10.0, *,
                     float(np.mean(flights)), float(np.mean(speeds)),
                     {g: c / episodes for g, c in sorted(gaits.items(), key=lambda x: -x[1])},
                     *(float(np.median(x)) if x else float("nan")
-                      for x in (gap_ms, clearance_mm, in_flight)))
+                      for x in (gap_ms, clearance_mm, in_flight)),
+                    *(1000 * float(np.median(x)) if x else float("nan")
+                      for x in (landing_depth, stance_depth)))
     return (result, first) if trace else result
 
 
@@ -223,7 +226,7 @@ SETTINGS = {  # name -> (PlantOptions changes, SDF changes of the soles)
     "plant step 0.002 s": ({"time_step": 0.002}, {}),
     "sap": ({"discrete_contact_approximation": "sap"}, {}),
     "similar": ({"discrete_contact_approximation": "similar"}, {}),
-    "sole stiffness ×0.1": ({}, {"stiffness": 0.1}),
+    "sole stiffness ×0.1 (model v2)": ({}, {"stiffness": 0.1}),
     "sole stiffness ×10": ({}, {"stiffness": 10.0}),
     "sole dissipation ×0.1": ({}, {"dissipation": 0.1}),
     "sole dissipation ×5": ({}, {"dissipation": 5.0}),
@@ -231,9 +234,12 @@ SETTINGS = {  # name -> (PlantOptions changes, SDF changes of the soles)
     "PD kd ×2 (100)": ({"kd": 100.0}, {}),
     "PD kp ×2 (2000, kd 100)": ({"kp": 2000.0, "kd": 100.0}, {}),
 }
+STIFFNESS = (0.03, 0.1, 0.3, 1.0)  # sole stiffness scales of the v1 model (0.1: model v2)
 POLICIES = ("rl_8M", "ferl_fixed_8M", "ferl_varied_2.4M", "ferl_varied_8M",
             "ferl_varied_s1_8M")
 SUBJECT = "ferl_varied_8M"
+# Policies trained on model v2, in their own model (none until they are shipped).
+V2_POLICIES = tuple(p.stem for p in sorted((ROOT / "models" / "policies").glob("*_v2_*.pt")))
 
 
 def main(argv=None):
@@ -244,50 +250,68 @@ def main(argv=None):
     n = 3 if args.quick else args.episodes
     t0 = time.perf_counter()
     out = {"episodes": n, "seconds": 10.0, "policies": {}, "settings": {}, "drop": {},
-           "hold_stance_feedback": {}}
-    for name in POLICIES:
-        out["policies"][name] = dataclasses.asdict(census(PolicyFile.load(shipped_policy(name)), n))
-        print(f"{name}: {out['policies'][name]}", flush=True)
-    subject = PolicyFile.load(shipped_policy(SUBJECT))
+           "stiffness": {}, "hold_stance_feedback": {}, "v2_policies": {}}
     traces = {}
+
+    def run(section, key, policy, **kw):
+        res, tr = census(policy, n, trace=True, **kw)
+        out[section][key] = dataclasses.asdict(res)
+        print(f"{section} {key}: {out[section][key]}", flush=True)
+        return tr
+
+    for name in POLICIES:  # each in the model it was trained on
+        run("policies", name, PolicyFile.load(shipped_policy(name)))
+    subject = PolicyFile.load(shipped_policy(SUBJECT))
     for name, (plant, sole) in SETTINGS.items():
-        path = sdf_variant(sole) if sole else MODEL_PATH
-        res, tr = census(subject, n, plant_options=PlantOptions(**plant), model_path=path,
-                         trace=True)
-        out["settings"][name] = dataclasses.asdict(res)
-        traces[name] = tr
+        path = sdf_variant(sole, subject.model_path) if sole else subject.model_path
+        traces[f"{SUBJECT}, {name}"] = run("settings", name, subject,
+                                           plant_options=PlantOptions(**plant), model_path=path)
         out["drop"][name] = drop_test(PlantOptions(**plant), path)
-        print(f"{name}: {out['settings'][name]} drop {out['drop'][name]}", flush=True)
+        print(f"drop {name}: {out['drop'][name]}", flush=True)
+    for name in POLICIES[1:]:
+        pf = PolicyFile.load(shipped_policy(name))
+        for k in STIFFNESS:
+            run("stiffness", f"{name} ×{k}", pf,
+                model_path=sdf_variant({"stiffness": k}, pf.model_path))
     for name in ("ferl_varied_8M", "ferl_varied_s1_8M", "ferl_fixed_8M"):
-        out["hold_stance_feedback"][name] = dataclasses.asdict(
-            census(PolicyFile.load(shipped_policy(name)), n, hold_stance_feedback=True))
-        print(f"held {name}: {out['hold_stance_feedback'][name]}", flush=True)
+        run("hold_stance_feedback", name, PolicyFile.load(shipped_policy(name)),
+            hold_stance_feedback=True)
+    for name in V2_POLICIES:
+        traces[f"{name} (trained on model v2)"] = run(
+            "v2_policies", name, PolicyFile.load(shipped_policy(name)))
     out["wall_s"] = time.perf_counter() - t0
     atomic.write_text(JSON, json.dumps(out, indent=1))
-    figure(traces)
+    figure({k: v for k, v in traces.items()
+            if k.endswith(("nominal (lagged, 0.01 s, k 2e5, d 20, r 0.01)", "×0.1 (model v2)",
+                           "8M (trained on model v2)"))})
     print(f"wrote {JSON} and {FIG} in {out['wall_s']:.0f} s")
 
 
 def figure(traces):
-    names = [k for k in SETTINGS if k.startswith(("nominal", "plant step 0.002", "sole dissipation ×5"))]
-    fig, axes = plt.subplots(len(names), 1, figsize=(9, 2.4 * len(names)), sharex=True)
-    for ax, name in zip(np.atleast_1d(axes), names):
-        tr = traces[name]
+    """Per trace: both feet's contact force (top) and deepest sole penetration (bottom) over
+    1.5 s, each foot's feedforward lift shaded."""
+    fig, axes = plt.subplots(2 * len(traces), 1, figsize=(9, 3.6 * len(traces)), sharex=True,
+                             gridspec_kw={"height_ratios": [2, 1] * len(traces)})
+    for (title, tr), (ax, ax_d) in zip(traces.items(), zip(axes[::2], axes[1::2])):
         t = np.arange(len(tr["k_p"])) * CONTROL_PERIOD
         window = (t >= 3.0) & (t < 4.5)
         for foot, colour in ((0, "tab:blue"), (1, "tab:orange")):
-            ax.plot(t[window], tr["force"][window, foot], color=colour,
-                    label=f"{('left', 'right')[foot]} foot normal+friction force")
-            lifting = tr["k_p"] == LIFT[foot]
-            ax.fill_between(t[window], 0, 1, where=lifting[window], color=colour, alpha=0.12,
-                            transform=ax.get_xaxis_transform(), step="pre")
-        ax.set_ylabel("force (N)")
-        ax.set_title(name, fontsize=9)
-    ax.set_xlabel("time (s); shaded: that foot's feedforward lift")
-    np.atleast_1d(axes)[0].legend(fontsize=8, loc="upper right")
+            side = ("left", "right")[foot]
+            ax.plot(t[window], tr["force"][window, foot], color=colour, label=f"{side} foot")
+            ax_d.plot(t[window], 1000 * tr["depth"][window, foot], color=colour)
+            lifting = tr["k_p"][window] == LIFT[foot]
+            for a in (ax, ax_d):
+                a.fill_between(t[window], 0, 1, where=lifting, color=colour, alpha=0.12,
+                               transform=a.get_xaxis_transform(), step="pre")
+        ax.set_ylabel("contact force (N)")
+        ax_d.set_ylabel("depth (mm)")
+        ax.set_title(title, fontsize=9)
+        ax.legend(fontsize=8, loc="upper right")
+    axes[-1].set_xlabel("time (s); shaded: that foot's feedforward lift")
     fig.tight_layout()
     FIG.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(FIG, dpi=110)
+    plt.close(fig)
 
 
 if __name__ == "__main__":

@@ -57,14 +57,26 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--format", choices=("policy", "pt2"), default="policy",
                    help="policy: the Drake policy file (.pt); pt2: the deterministic policy as "
                         "a torch.export program for other runtimes")
+    w = sub.add_parser("sweep", help="case × seed training runs as Ray Tune trials")
+    w.add_argument("--resume", metavar="SWEEP", help="continue SWEEP: finished trials stay, "
+                                                     "the others resume or start")
+    w.add_argument("--cases", nargs="+", help="rl ferl_fixed ferl_varied (default: all)")
+    w.add_argument("--seeds", nargs="+", type=_whole("--seeds", 0), help="default: 0 1 2")
+    w.add_argument("--out", help="new sweep folder (must not exist)")
+    w.add_argument("--steps", type=_steps, help="total env steps per trial, e.g. 8e6")
+    w.add_argument("--configs", default="configs", help="folder of <case>.yaml configs "
+                                                        "(default: configs)")
+    w.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config key in every trial (repeatable)")
+    w.add_argument("--address", help="an existing Ray cluster (default: local Ray)")
+    w.add_argument("--cpus-per-trial", type=_whole("--cpus-per-trial", 1),
+                   help="default: the config's runtime.env_processes")
     m = sub.add_parser("migrate", help="rewrite v1 policy files in the safe v2 format")
     m.add_argument("files", nargs="+", help="policy files (.pt), rewritten in place")
     return ap
 
 
 def _train(args) -> None:
-    import yaml
-
     from ferl_drake.training.config import TrainConfig, load_config
     from ferl_drake.training.train import resume, train
 
@@ -87,12 +99,43 @@ def _train(args) -> None:
         changes["max_steps"] = args.steps
     if args.seed is not None:
         changes["seed"] = args.seed
-    for item in args.set:
+    changes.update(_set_changes(args.set, "train"))
+    train(config.replace(**changes), args.out, progress=not args.no_progress)
+
+
+def _set_changes(items: list[str], command: str) -> dict:
+    import yaml
+
+    changes = {}
+    for item in items:
         key, sep, value = item.partition("=")
         if not sep:
-            raise SystemExit(f"ferl train: --set needs KEY=VALUE, got {item!r}")
+            raise SystemExit(f"ferl {command}: --set needs KEY=VALUE, got {item!r}")
         changes[key] = yaml.safe_load(value)
-    train(config.replace(**changes), args.out, progress=not args.no_progress)
+    return changes
+
+
+def _sweep(args) -> None:
+    from ferl_drake.diagram import CASES
+    from ferl_drake.training.sweep import SweepSpec, sweep
+
+    if args.resume:
+        extra = [k for k in ("cases", "seeds", "out", "steps") if getattr(args, k)]
+        if extra or args.set:
+            flags = ", ".join("--" + k for k in extra + (["set"] if args.set else []))
+            raise SystemExit(f"ferl sweep: --resume continues the sweep's saved spec; drop "
+                             f"{flags}")
+        sweep(None, args.resume, address=args.address, cpus_per_trial=args.cpus_per_trial,
+              resume_sweep=True)
+        return
+    if not args.out:
+        raise SystemExit("ferl sweep: --out SWEEP_FOLDER is required for a new sweep")
+    changes = _set_changes(args.set, "sweep")
+    if args.steps:
+        changes["max_steps"] = args.steps
+    spec = SweepSpec(tuple(args.cases or CASES), tuple(args.seeds or (0, 1, 2)), changes,
+                     args.configs)
+    sweep(spec, args.out, address=args.address, cpus_per_trial=args.cpus_per_trial)
 
 
 def main(argv=None) -> int:
@@ -123,6 +166,8 @@ def main(argv=None) -> int:
     try:
         if args.command == "train":
             _train(args)
+        elif args.command == "sweep":
+            _sweep(args)
         elif args.command == "analyze":
             from ferl_drake.gait.report import analyze
 

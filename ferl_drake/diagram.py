@@ -160,7 +160,7 @@ def build_diagram(
     plant_options: PlantOptions = PlantOptions(),
     feedforward: FeedforwardParams = FeedforwardParams(),
     action_scale: ActionScale | None = None,
-    model_path: str | Path = MODEL_PATH,
+    model_path: str | Path | None = None,
     hang_height: float | None = None,
     control_period: float = 0.01,
     meshcat=None,
@@ -178,6 +178,8 @@ def build_diagram(
     plant's ``applied_spatial_force`` input (pushes; left without a value it applies nothing).
     `action_scale` maps actions to joint offsets and T_step; None: the one a policy file was
     trained with, else the case's (``ActionScale.for_case``).
+    `model_path`: the robot's SDF; None: the one a policy file was trained on, else
+    models/ranger_max.sdf.
     `hang_height` welds the torso at that height (the paper's robot hung in the air).
     The feedforward ticks every `control_period` (the paper's 0.01 s); a NeuralPolicy acts
     at every plant step, so it matches the env exactly when the plant step equals it (default).
@@ -187,6 +189,10 @@ def build_diagram(
     if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
         raise ValueError(f"control_period {control_period} must be a whole multiple of the "
                          f"plant step {plant_options.time_step}")
+    if isinstance(feedback, (str, Path)):
+        feedback = PolicyFile.load(feedback)
+    if model_path is None:
+        model_path = feedback.model_path if isinstance(feedback, PolicyFile) else MODEL_PATH
     feedback = _feedback_system(feedback, case_)
     action_scale = _resolve_action_scale(action_scale, feedback, case_)
     builder = DiagramBuilder()

@@ -52,8 +52,9 @@ class RangerMaxEnv(gym.Env):
     None: the case's default, ``ActionScale.for_case``) and added to the feedforward angles.
 
     ``policy``: a policy file (or PolicyFile): the env is then the one it was trained in — its
-    case and action scale come from the file (a different ``case`` or ``action_scale`` given
-    too is a ValueError), and ``policy_action(obs)`` is its deterministic action.
+    case, action scale and robot model come from the file (a different ``case`` or
+    ``action_scale`` given too is a ValueError; a ``model_path`` given is used instead of the
+    file's model: a sim-to-sim change), and ``policy_action(obs)`` is its deterministic action.
 
     ``terminated``: the torso dropped FALL_DROP (0.4 m) below its start height.
     ``truncated``: ``max_episode_steps`` reached (a time limit, not a failure), or the
@@ -77,13 +78,15 @@ class RangerMaxEnv(gym.Env):
         max_episode_steps: int = 1000,
         init_noise: float = 0.01,
         contact_info: bool = True,
-        model_path: str | Path = MODEL_PATH,
+        model_path: str | Path | None = None,
         domain: DomainOptions | dict | None = None,
     ):
         super().__init__()
         self.policy = None
         if policy is not None:
             case, action_scale = self._fit_policy(policy, case, action_scale)
+        if model_path is None:  # the robot the policy was trained on, else the current one
+            model_path = self.policy.model_path if self.policy is not None else MODEL_PATH
         case = case or "ferl_fixed"
         if action_scale is None:
             action_scale = ActionScale.for_case(get_case(case))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from importlib import resources
 from pathlib import Path
 
@@ -16,6 +17,21 @@ def data_dir() -> Path:
         return Path(str(resources.files("ferl_drake.data")))
     except ModuleNotFoundError:
         return _CHECKOUT  # neither: the caller's file check names the missing path
+
+
+MODEL_NAME = re.compile(r"[A-Za-z0-9_]+")
+
+
+def model_file(name: str) -> Path:
+    """A shipped robot model by name: ``model_file("ranger_max")`` (the current one) or
+    ``"ranger_max_v1"`` (the stiff-soled model the first policies were trained on)."""
+    if not (isinstance(name, str) and MODEL_NAME.fullmatch(name)):
+        raise ValueError(f"a robot model name is letters, digits and _, got {name!r}")
+    path = data_dir() / f"{name}.sdf"
+    if not path.is_file():
+        known = sorted(p.stem for p in data_dir().glob("*.sdf"))
+        raise FileNotFoundError(f"no shipped robot model {name!r}; shipped: {known}")
+    return path
 
 
 def shipped_policy(name: str) -> Path:

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from ferl_drake.gait.metrics import gait_metrics, rollout_metrics
+from ferl_drake.gait.metrics import gait_metrics, rollout_metrics, stance_bounces
 
 DT = 0.01
 
@@ -145,3 +145,23 @@ def test_contact_chatter_is_not_a_step():
     bounce = c.copy()
     bounce[130:135, 0] = False  # 50 ms in the air: a real bounce, counted
     assert gait_metrics(bounce, DT).touchdown_rate[0] > clean.touchdown_rate[0]
+
+
+def test_stance_bounces_counts_relandings_within_a_stance():
+    # Left foot: lifted 0.0-0.2 s each 0.5 s stride, lands at 0.2 s, bounces 0.30-0.35 s
+    # (a 50 ms hop, above the 20 ms chatter gap) and 0.40-0.41 s (chatter: not a bounce).
+    t = np.arange(0, 2.0, DT)
+    phase = t % 0.5
+    lifting = np.stack([phase < 0.2, (phase >= 0.25) & (phase < 0.45)], axis=1)
+    left = ~lifting[:, 0] & ~((phase >= 0.30 - 1e-9) & (phase < 0.35 - 1e-9)) \
+        & ~((phase >= 0.40 - 1e-9) & (phase < 0.41 - 1e-9))
+    right = ~lifting[:, 1]
+    bounces, stances = stance_bounces(np.stack([left, right], axis=1), lifting, DT)
+    left_bounces = [b for b in bounces if b[0] == 0]
+    assert stances == 4 + 4  # one landing per stride per foot (the right starts down)
+    assert len(left_bounces) == 4 and not [b for b in bounces if b[0] == 1]
+    for foot, off, on in left_bounces:
+        assert (on - off) * DT == pytest.approx(0.05, abs=1e-9)
+        assert phase[on] == pytest.approx(0.35, abs=1e-9)
+    with pytest.raises(ValueError, match="lifting must have the contact's shape"):
+        stance_bounces(np.stack([left, right], axis=1), lifting[:10], DT)

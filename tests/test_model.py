@@ -73,6 +73,36 @@ def test_committed_sdf_is_what_the_generator_writes(tmp_path):
         "m = importlib.util.module_from_spec(spec); spec.loader.exec_module(m);"
         "sys.stdout.write(m.sdf_text())")], capture_output=True, text=True, check=True)
     assert out.stdout == Path(MODEL_PATH).read_text()
+    v1 = subprocess.run([sys.executable, "-c", (
+        "import importlib.util, sys;"
+        f"spec = importlib.util.spec_from_file_location('g', {str(gen)!r});"
+        "m = importlib.util.module_from_spec(spec); spec.loader.exec_module(m);"
+        "sys.stdout.write(m.sdf_text(m.SOLE_STIFFNESS_V1))")], capture_output=True, text=True,
+        check=True)
+    assert v1.stdout == Path(MODEL_PATH).with_name("ranger_max_v1.sdf").read_text()
+
+
+def contact_stiffness(plant, sg) -> dict[str, float]:
+    """point_contact_stiffness of every collision geometry, by name."""
+    inspector = sg.model_inspector()
+    out = {}
+    for body in plant.GetBodyIndices(plant.GetModelInstanceByName("ranger_max")):
+        for g in plant.GetCollisionGeometriesForBody(plant.get_body(body)):
+            props = inspector.GetProximityProperties(g)
+            out[inspector.GetName(g).split("::")[-1]] = props.GetProperty(
+                "material", "point_contact_stiffness")
+    return out
+
+
+def test_model_v2_soles_are_ten_times_softer_than_v1():
+    v2 = contact_stiffness(*build())
+    v1 = contact_stiffness(*build(model_path=Path(MODEL_PATH).with_name("ranger_max_v1.sdf")))
+    assert v1.keys() == v2.keys()
+    soles = [k for k in v2 if "_sole_" in k]
+    assert len(soles) == 8
+    for name in v2:
+        assert v2[name] == pytest.approx(2e4 if name in soles else 2e5)
+        assert v1[name] == pytest.approx(2e5)
 
 
 def test_missing_model_is_a_clear_error(tmp_path):

@@ -167,3 +167,39 @@ def test_torch_export_program_matches_the_policy_file(tmp_path):
     got = module(torch.as_tensor(obs, dtype=torch.float32)).detach().numpy()
     want = np.stack([reference.act(o) for o in obs])
     assert np.abs(got - want).max() < 1e-5
+
+
+def _sole_stiffness(fd) -> float:
+    inspector = fd.scene_graph.model_inspector()
+    foot = fd.plant.GetBodyByName("left_foot")
+    (g, *_) = fd.plant.GetCollisionGeometriesForBody(foot)
+    return inspector.GetProximityProperties(g).GetProperty("material", "point_contact_stiffness")
+
+
+def test_policy_runs_on_the_robot_model_it_was_trained_on(tmp_path):
+    """A file from before the model field was trained on model v1 (stiff soles); a new one
+    names its model; env and diagram build that robot unless told otherwise."""
+    pf = random_policy(seed=4)
+    assert pf.model == "ranger_max"
+    old = tmp_path / "old.pt"
+    pf.save(old)
+    payload = torch.load(old, weights_only=True)
+    del payload["model"]  # as written before the field existed
+    torch.save(payload, old)
+    loaded = PolicyFile.load(old)
+    assert loaded.model == "ranger_max_v1" and loaded.model_path.name == "ranger_max_v1.sdf"
+    env_old = gym.make(ferl_drake.ENV_ID, policy=loaded).unwrapped
+    env_new = gym.make(ferl_drake.ENV_ID, policy=pf).unwrapped
+    assert _sole_stiffness(env_old.fd) == pytest.approx(2e5)
+    assert _sole_stiffness(env_new.fd) == pytest.approx(2e4)
+    assert _sole_stiffness(build_diagram("ferl_varied", feedback=old)) == pytest.approx(2e5)
+    told = gym.make(ferl_drake.ENV_ID, policy=loaded, model_path=pf.model_path).unwrapped
+    assert _sole_stiffness(told.fd) == pytest.approx(2e4)
+    loaded.save(tmp_path / "again.pt")  # the model is written explicitly from now on
+    assert torch.load(tmp_path / "again.pt", weights_only=True)["model"] == "ranger_max_v1"
+    pf.model = "ranger_max_v7"
+    with pytest.raises(PolicyFileError, match="no shipped robot model 'ranger_max_v7'"):
+        pf.save(tmp_path / "bad.pt")
+    pf.model = "../../etc/passwd"
+    with pytest.raises(PolicyFileError, match="letters, digits and _"):
+        pf.validate()

@@ -13,6 +13,7 @@ from pydrake.systems.framework import LeafSystem
 
 from ferl_drake import atomic
 from ferl_drake.control.observation import OBS_DIM
+from ferl_drake.resources import model_file
 
 # v2: tensors and plain values only, read with torch.load(weights_only=True): loading a policy
 # file runs no code. v1 (numpy arrays inside) is still read, through an allowlist of numpy's
@@ -68,6 +69,9 @@ class PolicyFile:
     # ActionScale.to_dict() it was trained with; {}: the case's default (ActionScale.for_case)
     action_scale: dict = dataclasses.field(default_factory=dict)
     meta: dict = dataclasses.field(default_factory=dict)
+    # The shipped robot model it was trained on (resources.model_file). Files from before the
+    # field load as ranger_max_v1: they were all trained on its stiff soles.
+    model: str = "ranger_max"
 
     def build_mlp(self) -> torch.nn.Sequential:
         if self.activation not in ACTIVATIONS:
@@ -83,6 +87,14 @@ class PolicyFile:
         net.load_state_dict({k: torch.as_tensor(v, dtype=torch.float64)
                              for k, v in self.state_dict.items()})
         return net.eval()
+
+    @property
+    def model_path(self) -> Path:
+        """The SDF of the robot it was trained on (the env and diagrams use it by default)."""
+        try:
+            return model_file(self.model)
+        except (ValueError, FileNotFoundError) as e:
+            raise PolicyFileError(f"the policy's robot model: {e}") from None
 
     @property
     def default_case(self) -> str:
@@ -101,7 +113,7 @@ class PolicyFile:
             "obs_var": torch.as_tensor(self.obs_var), "clip_obs": float(self.clip_obs),
             "epsilon": float(self.epsilon), "activation": str(self.activation),
             "case": str(self.case), "action_scale": _plain(self.action_scale),
-            "meta": _plain(self.meta),
+            "meta": _plain(self.meta), "model": str(self.model),
         }
         with atomic.atomic_path(path) as tmp:
             torch.save(payload, tmp)
@@ -126,6 +138,7 @@ class PolicyFile:
                                                                           POLICY_FORMAT_V1):
             raise PolicyFileError(f"policy file {path} is not a {POLICY_FORMAT} file")
         payload = dict(payload)
+        payload.setdefault("model", "ranger_max_v1")
         if payload.pop("format") == POLICY_FORMAT_V1 and not payload.get("action_scale"):
             # v1 files without a scale were trained with the then default of every case
             payload["action_scale"] = dict(V1_DEFAULT_ACTION_SCALE)
@@ -165,6 +178,8 @@ class PolicyFile:
         if not (self.clip_obs > 0 and self.epsilon >= 0 and not math.isnan(self.clip_obs)):
             raise PolicyFileError(f"{where}: clip_obs must be > 0 and epsilon >= 0, got "
                                   f"{self.clip_obs} and {self.epsilon}")
+        if not isinstance(self.model, str) or not self.model_path.is_file():
+            raise PolicyFileError(f"{where}: model must name a shipped robot model")
         if self.case and self.case not in ("rl", "ferl_fixed", "ferl_varied"):
             raise PolicyFileError(f"{where}: unknown case {self.case!r}")
         if self.case and (self.act_dim == 9) != (self.case == "ferl_varied"):

@@ -96,6 +96,33 @@ def touchdowns(contact: np.ndarray) -> list[np.ndarray]:
     return [np.flatnonzero(np.diff(c[:, f]) == 1) + 1 for f in (0, 1)]
 
 
+def stance_bounces(contact: np.ndarray, lifting: np.ndarray, dt: float
+                   ) -> tuple[list[tuple[int, int, int]], int]:
+    """Touchdowns that are not steps: (bounces, stances) of a (N, 2) contact sequence, given
+    `lifting` (N, 2), when the feedforward lifts each foot. A stance begins with a foot's first
+    touchdown since its lift began; each further touchdown before its next lift is a bounce,
+    returned as (foot, lift-off index, touchdown index). Chatter is debounced first."""
+    c = debounce(np.asarray(contact, dtype=bool), dt)
+    lifting = np.asarray(lifting, dtype=bool)
+    if lifting.shape != c.shape:
+        raise ValueError(f"lifting must have the contact's shape {c.shape}, got {lifting.shape}")
+    bounces, stances = [], 0
+    for foot, starts in enumerate(touchdowns(c)):
+        lift_starts = np.flatnonzero(np.diff(lifting[:, foot].astype(int), prepend=0) == 1)
+        landed_since = -1  # the lift start after which this foot has landed
+        for i in starts:
+            last_lift = lift_starts[lift_starts <= i]
+            since = int(last_lift[-1]) if len(last_lift) else -1
+            if landed_since != since:  # the first landing since the lift began: the step
+                landed_since, stances = since, stances + 1
+            elif not lifting[i, foot]:
+                off = i - 1
+                while off > 0 and not c[off - 1, foot]:
+                    off -= 1
+                bounces.append((foot, off, int(i)))
+    return bounces, stances
+
+
 def _events(td: list[np.ndarray], dt: float) -> list[tuple[float, int]]:
     """Touchdown events in time order; near-simultaneous touchdowns of both feet → foot 2."""
     ev = sorted([(i * dt, 0) for i in td[0]] + [(i * dt, 1) for i in td[1]])

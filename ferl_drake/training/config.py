@@ -10,6 +10,7 @@ from pathlib import Path
 import yaml
 
 from ferl_drake.diagram import CASES
+from ferl_drake.resources import model_file
 
 # The per-case feedback range lives with the case (diagram.Case.default_joint_scale).
 CASE_JOINT_SCALE = {name: case.default_joint_scale for name, case in CASES.items()}
@@ -55,6 +56,9 @@ class EnvSettings:
     # case's default (CASE_JOINT_SCALE). Saved in the exported policy file so the diagram
     # scales its actions the same way.
     joint_scale: tuple[float, float, float, float] = ()
+    # The shipped robot model trained on (ferl_drake.resources.model_file): ranger_max, or
+    # ranger_max_v1 (the stiff soles of the first runs, docs/stance_bounce.md).
+    model: str = "ranger_max"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -143,6 +147,10 @@ class TrainConfig:
         for ok, msg in checks:
             if not ok:
                 raise ConfigError(msg)
+        try:
+            model_file(e.model)
+        except (ValueError, FileNotFoundError) as err:
+            raise ConfigError(f"env.model: {err}") from None
 
     @property
     def joint_scale(self) -> tuple[float, float, float, float]:

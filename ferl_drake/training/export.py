@@ -65,7 +65,7 @@ def export_checkpoint(checkpoint: str | Path, out: str | Path) -> PolicyFile:
         state_dict=weights, hidden=(n.hidden_units,) * n.num_layers, obs_dim=OBS_DIM,
         act_dim=int(last.shape[0]), obs_mean=np.asarray(mean, float),
         obs_var=np.asarray(var, float), clip_obs=float(clip), epsilon=VEC_NORMALIZE_EPSILON,
-        activation=n.activation, case=config.case,
+        activation=n.activation, case=config.case, model=config.env.model,
         action_scale=ActionScale(joint=config.joint_scale).to_dict(), meta=meta)
     pf.save(out)  # validates before writing
     return pf

@@ -34,6 +34,7 @@ import ferl_drake
 from ferl_drake import atomic
 from ferl_drake.control.policy import ACTIVATIONS
 from ferl_drake.diagram import ActionScale
+from ferl_drake.resources import model_file
 from ferl_drake.training.checkpoint import (
     CheckpointError,
     find_checkpoint,
@@ -91,6 +92,7 @@ def _linear(initial: float, progress_remaining: float) -> float:
 def build_venv(config: TrainConfig, seed: int) -> VecNormalize:
     env_kwargs = dataclasses.asdict(config.env)
     del env_kwargs["joint_scale"]
+    env_kwargs["model_path"] = model_file(env_kwargs.pop("model"))
     env_kwargs["action_scale"] = ActionScale(joint=config.joint_scale)
     fns = [functools.partial(make_env, config.case, env_kwargs)
            for _ in range(config.runtime.n_envs)]
