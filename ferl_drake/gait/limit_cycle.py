@@ -6,8 +6,10 @@ point with damped Newton steps on P(x) − x, and takes the Jacobian of P by cen
 differences at several step sizes; its eigenvalues are the Floquet multipliers (a limit cycle
 is locally stable when all have magnitude < 1).
 
-Two maps come with it: Drake's `RimlessWheel` (section: just after a spoke collision; known
-answer in closed form) and the FERL diagram (section: the feedforward entering left lift).
+The maps are `ReturnMap`s (ferl_drake/gait/return_map.py: any Drake system, the crossing
+located by bisection or, for discrete-time systems, at the first sample past it). Two come
+ready: Drake's `RimlessWheel` (section: just after a spoke collision; known answer in closed
+form) and the FERL diagram (section: the feedforward entering left lift).
 """
 
 from __future__ import annotations
@@ -19,14 +21,10 @@ from typing import Callable
 import numpy as np
 
 from ferl_drake.control.observation import fell
+from ferl_drake.gait.return_map import BudgetExhausted, NoCrossing, ReturnMap
 
-
-class NoCrossing(RuntimeError):
-    """The trajectory from this state never reached the section (it fell, or timed out)."""
-
-
-class BudgetExhausted(RuntimeError):
-    """find_limit_cycle used up its wall-clock or map-evaluation budget."""
+__all__ = ["BudgetExhausted", "FerlReturnMap", "LimitCycle", "NoCrossing", "ReturnMap",
+           "find_limit_cycle", "rimless_wheel_answer", "rimless_wheel_map"]
 
 
 class _Budget:
@@ -215,10 +213,10 @@ def find_limit_cycle(P: Callable, x0, *, iterations: int = 30, tol: float = 1e-6
 
 # -- Drake's rimless wheel: a walker with a closed-form answer ------------------------------
 def rimless_wheel_map(slope: float = 0.08, spokes: int = 8, length: float = 1.0,
-                      gravity: float = 9.81):
-    """Return map of Drake's RimlessWheel on θ̇ just after a collision (1-D)."""
+                      gravity: float = 9.81) -> ReturnMap:
+    """Return map of Drake's RimlessWheel on θ̇ just after a spoke collision (1-D): the
+    section is the collision reset itself (the toe's position jumps), located by ReturnMap."""
     from pydrake.examples import RimlessWheel
-    from pydrake.systems.analysis import Simulator
 
     wheel = RimlessWheel()
     context = wheel.CreateDefaultContext()
@@ -228,33 +226,15 @@ def rimless_wheel_map(slope: float = 0.08, spokes: int = 8, length: float = 1.0,
     params.set_length(length)
     params.set_gravity(gravity)
     alpha = math.pi / spokes
-    sim = Simulator(wheel, context)
-    context.SetAccuracy(1e-10)
-    sim.get_mutable_integrator().set_target_accuracy(1e-10)
 
-    def P(x):
-        context.SetTime(0.0)
-        context.SetContinuousState([slope - alpha, float(x[0])])  # just after a collision
-        context.SetDiscreteState([0.0])
-        context.get_mutable_abstract_state(0).set_value(False)
-        sim.Initialize()
-        toe = context.get_discrete_state_vector().value()[0]
-        t, dt = 0.0, 0.002
-        while t < 5.0:
-            t += dt
-            sim.AdvanceTo(t)
-            if context.get_discrete_state_vector().value()[0] != toe:
-                # Crossed within the last dt: carry the state back to the section
-                # θ = slope − α along the (exact) energy integral of the stance phase,
-                # ½θ̇² + (g/l)cos θ = const, so the map has no dt-sized sampling error.
-                theta, thetadot = context.get_continuous_state_vector().CopyToVector()
-                w2 = thetadot ** 2 + 2 * gravity / length * (math.cos(theta) -
-                                                              math.cos(slope - alpha))
-                return np.array([math.copysign(math.sqrt(max(w2, 0.0)), thetadot)]), \
-                    context.get_time()
-        raise NoCrossing("the wheel stopped before the next collision")
+    def embed(x, ctx):
+        ctx.SetContinuousState([slope - alpha, float(x[0])])  # just after a collision
+        ctx.SetDiscreteState([0.0])  # the toe's position along the ramp
+        ctx.get_mutable_abstract_state(0).set_value(False)
 
-    return P
+    return ReturnMap(wheel, lambda ctx: ctx.get_discrete_state_vector()[0] - 1e-9, embed,
+                     lambda ctx: [ctx.get_continuous_state_vector()[1]], context=context,
+                     step=0.01, max_time=5.0)
 
 
 def rimless_wheel_answer(slope=0.08, spokes=8, length=1.0, gravity=9.81):
@@ -286,26 +266,56 @@ def _quat_to_rpy(q):
 
 
 class FerlReturnMap:
-    """Section: the feedforward machine entering left lift (k_p = 0, t_p = 0).
+    """Section: the feedforward machine entering left lift (k_p = 0, t_p = 0), a ReturnMap on
+    the FERL diagram (discrete-time: the crossing is the first 0.01 s sample in left lift).
 
     Coordinates on the section: torso roll, pitch, yaw, height, the 8 joint angles and all 14
     velocities (26). The torso's x and y are left out: nothing in the closed loop observes
-    them, so they are neutral and would add two multipliers of exactly 1.
+    them, so they are neutral and would add two multipliers of exactly 1. A fall (judged
+    against the rollout's start height, else the section state's own) is a NoCrossing.
     """
 
-    def __init__(self, fd, max_time: float = 4.0, t_step: float = 0.4):
-        from pydrake.systems.analysis import Simulator
-
+    def __init__(self, fd, max_time: float = 4.0, t_step: float = 0.4, crossing: int = 1,
+                 max_seconds: float | None = None):
         if not fd.layout.floating:
             raise ValueError("the return map needs the floating robot (no hang_height)")
-        self.fd, self.max_time, self.t_step = fd, max_time, t_step
-        self.context = fd.diagram.CreateDefaultContext()
-        self.default = self.context.Clone()
-        self.pc = fd.plant.GetMyMutableContextFromRoot(self.context)
-        self.machine = fd.feedforward.machine.GetMyContextFromRoot(self.context)
-        self.sim = Simulator(fd.diagram, self.context)
-        self.dt = fd.feedforward.period
+        self.fd, self.t_step = fd, t_step
         self.start_height = None
+        context = fd.diagram.CreateDefaultContext()
+        self._height0 = float("nan")
+        self.map = ReturnMap(fd.diagram, self._guard, self._embed, self._project,
+                             context=context, step=fd.feedforward.period, max_time=max_time,
+                             max_seconds=max_seconds, abort=self._fell, crossing=crossing)
+        self.pc = fd.plant.GetMyMutableContextFromRoot(self.map.context)
+
+    def _guard(self, context):
+        machine = self.fd.feedforward.machine.GetMyContextFromRoot(context)
+        return 1.0 if machine.get_discrete_state_vector().value()[0] == 0 else -1.0
+
+    def _embed(self, x, context):
+        q, v = self.to_state(x)
+        pc = self.fd.plant.GetMyMutableContextFromRoot(context)
+        self.fd.plant.SetPositions(pc, q)
+        self.fd.plant.SetVelocities(pc, v)
+        self.fd.feedforward.set_phase(context, 0, 0.0, self.t_step)
+        self._height0 = x[3] if self.start_height is None else self.start_height
+
+    def _project(self, context):
+        pc = self.fd.plant.GetMyContextFromRoot(context)
+        return self.from_state(self.fd.plant.GetPositions(pc), self.fd.plant.GetVelocities(pc))
+
+    def _fell(self, context):
+        z = self.fd.plant.GetPositions(self.fd.plant.GetMyContextFromRoot(context))[6]
+        if fell(z, self._height0):
+            return f"the robot fell {context.get_time():.2f} s after the section"
+        return None
+
+    @property
+    def max_time(self) -> float:
+        return self.map.max_time
+
+    def __call__(self, x):
+        return self.map(x)
 
     def to_state(self, x):
         plant = self.fd.plant
@@ -337,24 +347,3 @@ class FerlReturnMap:
         v[:6] = rollout.base_velocity[i]
         v[self.fd.layout.v_joints] = rollout.joint_velocities[i]
         return self.from_state(q, v), float(rollout.t_step[i])
-
-    def __call__(self, x):
-        x = np.asarray(x, dtype=float)
-        self.context.SetTimeStateAndParametersFrom(self.default)
-        q, v = self.to_state(x)
-        self.fd.plant.SetPositions(self.pc, q)
-        self.fd.plant.SetVelocities(self.pc, v)
-        self.fd.feedforward.set_phase(self.context, 0, 0.0, self.t_step)
-        self.sim.Initialize()
-        height0 = x[3] if self.start_height is None else self.start_height
-        k_prev, steps = 0, int(round(self.max_time / self.dt))
-        for k in range(1, steps + 1):
-            self.sim.AdvanceTo(k * self.dt)
-            k_p = self.machine.get_discrete_state_vector().value()[0]
-            q = self.fd.plant.GetPositions(self.pc)
-            if fell(q[6], height0):
-                raise NoCrossing(f"the robot fell {k * self.dt:.2f} s after the section")
-            if k_prev == 3 and k_p == 0:
-                return self.from_state(q, self.fd.plant.GetVelocities(self.pc)), k * self.dt
-            k_prev = k_p
-        raise NoCrossing(f"no section crossing within {self.max_time} s")
