@@ -328,8 +328,9 @@ class FerlReturnMap:
     def from_state(self, q, v):
         return np.r_[_quat_to_rpy(q[:4]), q[6], q[self.fd.layout.q_joints], v]
 
-    def section_state_from_record(self, rollout, after: float = 2.0):
-        """The first section crossing after `after` seconds of a Rollout of the same diagram."""
+    def section_states_from_record(self, rollout, after: float = 2.0):
+        """(states (m, 26), their T_step (m,)) at every section crossing of a Rollout of the
+        same diagram after `after` seconds (and before a fall)."""
         self.start_height = rollout.start_height  # falls are judged against the start
         enter = section_indices(rollout.k_p)
         enter = enter[rollout.t[enter] >= after]
@@ -339,11 +340,18 @@ class FerlReturnMap:
             raise NoCrossing(f"the rollout never entered left lift after {after} s"
                              + (f" before it fell at {rollout.fell_at:.2f} s"
                                 if rollout.fell else ""))
-        i = enter[0]
-        q = np.zeros(self.fd.plant.num_positions())
-        q[:7] = rollout.base_pose[i]
-        q[self.fd.layout.q_joints] = rollout.joint_angles[i]
-        v = np.zeros(self.fd.plant.num_velocities())
-        v[:6] = rollout.base_velocity[i]
-        v[self.fd.layout.v_joints] = rollout.joint_velocities[i]
-        return self.from_state(q, v), float(rollout.t_step[i])
+        states = []
+        for i in enter:
+            q = np.zeros(self.fd.plant.num_positions())
+            q[:7] = rollout.base_pose[i]
+            q[self.fd.layout.q_joints] = rollout.joint_angles[i]
+            v = np.zeros(self.fd.plant.num_velocities())
+            v[:6] = rollout.base_velocity[i]
+            v[self.fd.layout.v_joints] = rollout.joint_velocities[i]
+            states.append(self.from_state(q, v))
+        return np.array(states), rollout.t_step[enter].astype(float)
+
+    def section_state_from_record(self, rollout, after: float = 2.0):
+        """The first section crossing after `after` seconds of a Rollout of the same diagram."""
+        states, t_steps = self.section_states_from_record(rollout, after)
+        return states[0], float(t_steps[0])

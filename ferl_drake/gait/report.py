@@ -216,6 +216,22 @@ def limit_cycle_of(fd, r: Rollout, iterations: int = 8) -> LimitCycle:
                             fd_steps=(1e-3, 1e-4), fd_step=1e-3)
 
 
+def periodic_orbits_of(fd, r: Rollout, ks=(1, 2, 3, 4), max_seconds: float = 60.0) -> list:
+    """Period-1..4 orbits of the closed loop by multiple shooting from the recorded section
+    states (ferl_drake/gait/orbits.py); each search has a wall-clock budget."""
+    from ferl_drake.gait.orbits import PeriodicOrbit, search_orbits
+
+    P = FerlReturnMap(fd)
+    try:
+        states, t_steps = P.section_states_from_record(r, after=min(2.0, r.t[-1] / 4))
+    except NoCrossing as e:
+        return [PeriodicOrbit(k, False, f"no section crossing: {e}", float("nan"),
+                              float("nan")) for k in ks]
+    P.t_step = float(np.median(t_steps))
+    return search_orbits(P, states, ks, newton_steps=3, fd_step=1e-3, tol=1e-6,
+                         max_seconds=max_seconds)
+
+
 def analyze(policy, out, *, case: str | None = None, seconds: float = 10.0, run=None,
             push: bool = True, limit_cycle: bool = True, replay: bool = True) -> dict:
     """Everything about one closed loop; writes figures, rollout.npz, metrics.json and
@@ -248,6 +264,7 @@ def analyze(policy, out, *, case: str | None = None, seconds: float = 10.0, run=
     fd_lc = build_diagram(case, feedback=policy)
     lc = limit_cycle_of(fd_lc, r) if limit_cycle else LimitCycle(False, "not computed")
     plot_floquet(lc, out / "floquet.png")
+    orbits = periodic_orbits_of(fd_lc, r) if limit_cycle else []
     pushes = []
     if push:
         from ferl_drake.gait.push import push_table
@@ -265,6 +282,8 @@ def analyze(policy, out, *, case: str | None = None, seconds: float = 10.0, run=
                         "multipliers_abs": sorted(np.abs(lc.multipliers).tolist(),
                                                   reverse=True)[:6] if lc.found else None,
                         "periodicity_error": lc.periodicity_error, "period_s": lc.period},
+        # Multiple shooting from the recorded strides: an exact periodic orbit or its residual.
+        "periodic_orbits": [o.to_dict() for o in orbits],
         "pushes": pushes,
         # Data-driven stability of the recorded strides (gait/stride.py): a number for
         # gaits whose return map has no fixed point; needs ≥ 20 strides (--seconds 30+).
@@ -304,6 +323,8 @@ def write_report(out: Path, s: dict, reward_curves: bool, replay: bool):
     pushes = "".join(
         f"<tr><td>{p['direction']}</td><td>{p['phase']}</td><td>{p['max_impulse']:.1f}</td>"
         f"<td>{html.escape(p['reason'])}</td></tr>" for p in s["pushes"])
+    orbits = "; ".join(f"period {o['k']}: {html.escape(o['reason'])}"
+                       for o in s.get("periodic_orbits", [])) or "not computed"
     figs = list(FIGURES) + (["reward_curves.png"] if reward_curves else [])
     imgs = "".join(f'<figure><img src="{f}" alt="{f}"><figcaption>{f}</figcaption></figure>'
                    for f in figs)
@@ -317,6 +338,7 @@ table{{border-collapse:collapse}}td,th{{border:1px solid #ccc;padding:2px 8px}}<
 Fell at: {s['fell_at'] if s['fell_at'] is not None else 'did not fall'}.</p>
 <p>Limit cycle: {'found, max |Floquet multiplier| = ' + _fmt(lc['max_multiplier'])
                  if lc['found'] else 'no limit cycle found — ' + html.escape(lc['reason'])}.</p>
+<p>Periodic orbits (multiple shooting from the recorded strides): {orbits}.</p>
 {'<p><a href="replay.html">3D replay (Meshcat)</a></p>' if replay else ''}
 <h2>Gait metrics</h2><table>{rows}</table>
 <h2>Largest push survived (N·s, 0.1 s on the torso)</h2>
