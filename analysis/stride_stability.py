@@ -1,13 +1,14 @@
-"""Stride-to-stride stability of every shipped policy from 60 s rollouts → docs/gait.md, figure.
+"""Stride-to-stride stability and periodic orbits of every shipped policy → docs/gait.md.
 
-    python analysis/stride_stability.py [--seconds 60]
+    python analysis/stride_stability.py [--seconds 60] [--orbit-seconds 40]
 
 Each policy runs 60 s (~100 strides) in the Drake diagram from the nominal crouch (if it falls
 first, from noisy starts, seeds 1–8, keeping the longest). `stride_stability` (gait/stride.py)
 gives the stride-to-stride max |λ| at four phases of the left stride with its bootstrap
-interval and the shuffled-order baseline, the stride-time CV and the divergence exponent.
-Writes the table between the markers of docs/gait.md, docs/figures/stride_stability.png and
-.json.
+interval and the shuffled-order baseline, the stride-time CV and the divergence exponent;
+`periodic_orbits_of` (gait/report.py) searches period-1..4 orbits of the closed loop by
+multiple shooting from the recorded section states (a wall-clock budget per period). Writes
+the table between the markers of docs/gait.md, docs/figures/stride_stability.png and .json.
 """
 
 from __future__ import annotations
@@ -18,8 +19,13 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).parents[1]
-POLICIES = ["rl_3.6M", "rl_8M", "ferl_fixed_2.4M", "ferl_fixed_8M", "ferl_varied_2.4M",
-            "ferl_varied_8M"]
+POLICIES = sorted(p.stem for p in (ROOT / "models" / "policies").glob("*.pt"))
+
+
+def _case(path) -> str:
+    from ferl_drake.control.policy import PolicyFile
+
+    return PolicyFile.load(path).default_case
 
 
 def long_rollout(name: str, seconds: float):
@@ -46,18 +52,31 @@ def long_rollout(name: str, seconds: float):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=60.0)
+    ap.add_argument("--orbit-seconds", type=float, default=40.0,
+                    help="wall-clock budget of each periodic-orbit search")
     args = ap.parse_args()
     from ferl_drake import atomic
+    from ferl_drake.diagram import build_diagram
     from ferl_drake.figures import plt, save_figure
+    from ferl_drake.gait.report import periodic_orbits_of
     from ferl_drake.gait.stride import stride_stability
 
     results, rows = {}, []
-    fig, axes = plt.subplots(1, len(POLICIES), figsize=(2.6 * len(POLICIES), 2.9))
+    cols = min(len(POLICIES), 6)
+    nrows = -(-len(POLICIES) // cols)
+    fig, axes = plt.subplots(nrows, cols, figsize=(2.6 * cols, 2.9 * nrows), squeeze=False)
+    axes = axes.ravel()
+    for ax in axes[len(POLICIES):]:
+        ax.axis("off")
     for ax, name in zip(axes, POLICIES):
         r, start = long_rollout(name, args.seconds)
         s = stride_stability(r)
         s["rollout_seconds"] = float(r.fell_at if r.fell else r.t[-1])
         s["start"] = start
+        pf_path = ROOT / "models" / "policies" / f"{name}.pt"
+        orbits = periodic_orbits_of(build_diagram(_case(pf_path), feedback=pf_path), r,
+                                    max_seconds=args.orbit_seconds)
+        s["periodic_orbits"] = [o.to_dict() for o in orbits]
         results[name] = s
         th = np.linspace(0, 2 * np.pi, 200)
         ax.plot(np.cos(th), np.sin(th), "k-", lw=0.8)
@@ -80,9 +99,13 @@ def main():
         ax.set_ylim(-1.3, 1.3)
         ax.set_title(f"{name}\n{s['strides']} strides", fontsize=8)
         ax.tick_params(labelsize=6)
+        orbit_cell = ", ".join(
+            f"k={o.k}: " + (f"**found** (\\|λ\\| {o.max_multiplier:.2f})" if o.found
+                            else f"{o.residual:.2f}" if np.isfinite(o.residual) else "—")
+            for o in orbits)
         rows.append(f"| {name} | {s['rollout_seconds']:.0f} s ({start}), {s['strides']} | "
                     + " | ".join(cells) + f" | {s['stride_time_cv']:.3f} | "
-                    f"{s['divergence_exponent']:.2f} |")
+                    f"{s['divergence_exponent']:.2f} | {orbit_cell} |")
         print(rows[-1], flush=True)
     axes[0].legend(fontsize=6, loc="lower left")
     fig.suptitle("stride-to-stride multipliers at four phases of the left stride (grey: the "
@@ -90,7 +113,9 @@ def main():
     save_figure(fig, ROOT / "docs" / "figures" / "stride_stability.png", dpi=110)
     table = "\n".join(["| policy | rollout, strides | max \\|λ\\| at φ 0 (95 % CI; baseline; "
                        "halves) | φ 0.25 | φ 0.5 | φ 0.75 | stride-time CV | divergence "
-                       "exponent (1/stride) |", "|---|---|---|---|---|---|---|---|"] + rows)
+                       "exponent (1/stride) | periodic orbit k = 1–4: found, or the "
+                       "relative residual Newton stalled at |",
+                       "|---|---|---|---|---|---|---|---|---|"] + rows)
     doc = ROOT / "docs" / "gait.md"
     text = doc.read_text()
     begin, end = "<!-- stride-stability:begin -->", "<!-- stride-stability:end -->"
