@@ -1,27 +1,37 @@
-"""The shipped policies under the evaluation protocol, the 8 M ones sim-to-sim: docs/evaluation.md.
+"""Every shipped policy under the evaluation protocol, the claims per seed, sim-to-sim.
 
-    python analysis/evaluation_table.py [--episodes 50] [--processes 2]
+    python analysis/evaluation_table.py [--episodes 50] [--processes 2] [--only GLOB]
 
-Every shipped policy: `ferl_drake.training.evaluate.evaluate` (50 deterministic episodes, seeds
-10,000–10,049, Wilson and bootstrap 95 % intervals, the gait class of every episode), each
-claim of the paper judged by the criterion written in docs/evaluation.md before the run; the
-three 8 M policies also under every SIM_TO_SIM variant. Writes docs/evaluation.md and
-docs/figures/evaluation.json.
+Every shipped policy (models/policies/<case>[_v2][_s<seed>]_<N>M.pt):
+`ferl_drake.training.evaluate.evaluate` (50 deterministic episodes, seeds 10,000–10,049,
+Wilson and bootstrap 95 % intervals, the gait class of every episode); each 8 M policy also
+under every SIM_TO_SIM variant. Each of the paper's claims is judged per seed by the criterion
+written in docs/evaluation.md before the runs, and per case over seeds (≥ 2 of 3). Results
+are cached in docs/figures/evaluation.json by policy name and variant: `--only` re-evaluates
+the matching policies and keeps the others. Writes the tables between the markers of
+docs/evaluation.md.
 """
 
 from __future__ import annotations
 
 import argparse
+import fnmatch
+import json
 import multiprocessing as mp
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).parents[1]
 POLICIES = ROOT / "models" / "policies"
-# (policy, the paper's gait, the paper's speed in m/s)
-CLAIMS = [("rl_3.6M", "hop", 2.7), ("rl_8M", "hop", 4.3), ("ferl_fixed_2.4M", "walk", 1.7),
-          ("ferl_fixed_8M", "skip", 3.0), ("ferl_varied_2.4M", "walk", 2.2),
-          ("ferl_varied_8M", "run", 4.3)]
+CACHE = ROOT / "docs" / "figures" / "evaluation.json"
+# (case, milestone) -> (the paper's gait, the paper's speed in m/s)
+CLAIMS = {("rl", "3.6M"): ("hop", 2.7), ("rl", "8M"): ("hop", 4.3),
+          ("ferl_fixed", "2.4M"): ("walk", 1.7), ("ferl_fixed", "8M"): ("skip", 3.0),
+          ("ferl_varied", "2.4M"): ("walk", 2.2), ("ferl_varied", "8M"): ("run", 4.3)}
+MODELS = {"v1": "model v1 (stiff soles, the first runs)",
+          "v2": "model v2 (soles 10× softer, docs/stance_bounce.md)"}
+HOLD_SHARE = 0.5  # a claim holds for a seed when ≥ 50 % of its episodes have the paper's gait
+SEEDS_NEEDED = 2  # ... and for a case when it holds on ≥ 2 of its (3) seeds
 
 
 def _job(args):
@@ -39,68 +49,133 @@ def pct(x):
     return f"{100 * x:.0f} %"
 
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--episodes", type=int, default=50)
-    ap.add_argument("--processes", type=int, default=2)
-    ap.add_argument("--out", default=str(ROOT / "docs" / "evaluation.md"))
-    args = ap.parse_args()
-    from ferl_drake.training.evaluate import SIM_TO_SIM
+def shipped() -> dict[str, dict]:
+    from ferl_drake.resources import parse_policy_name
 
-    jobs = [(name, None, args.episodes) for name, _, _ in CLAIMS]
-    jobs += [(name, v, args.episodes) for name, _, _ in CLAIMS if name.endswith("8M")
-             for v in SIM_TO_SIM if not v.startswith("nominal")]
-    results = {}
-    with mp.get_context("spawn").Pool(args.processes) as pool:
-        for name, variant, ev, secs in pool.imap_unordered(_job, jobs):
-            results[(name, variant)] = ev
-            print(f"{name} {variant or 'nominal'}: falls {ev['fall_rate']:.0%}, "
-                  f"{ev['mean_vx']:.2f} m/s, {secs:.0f} s", flush=True)
-    lines = ["| policy | falls (95 % CI) | speed m/s (95 % CI) | paper m/s | ratio | return "
-             "(95 % CI) | gait classes of the episodes | paper | claim holds | T_step "
-             "median (5–95 %) |", "|---|---|---|---|---|---|---|---|---|---|"]
-    for name, gait, speed in CLAIMS:
-        ev = results[(name, None)]
+    return {p.stem: parse_policy_name(p.stem) for p in sorted(POLICIES.glob("*.pt"))}
+
+
+def policy_table(results: dict, names: dict) -> str:
+    lines = ["| policy | model | seed | falls (95 % CI) | speed m/s (95 % CI) | paper m/s | "
+             "ratio | return (95 % CI) | gait classes of the episodes | paper | claim holds | "
+             "T_step median (5–95 %) |", "|" + "---|" * 12]
+    order = {"rl": 0, "ferl_fixed": 1, "ferl_varied": 2}
+    for name, info in sorted(names.items(), key=lambda kv: (
+            kv[1]["model"], order[kv[1]["case"]], kv[1]["steps"], kv[1]["seed"])):
+        ev = results.get(f"{name}|nominal")
+        if ev is None:
+            continue
+        gait, speed = CLAIMS.get((info["case"], info["milestone"]), ("—", float("nan")))
         share = ev["gait_share"]
-        holds = share.get(gait, 0.0) >= 0.5
+        holds = share.get(gait, 0.0) >= HOLD_SHARE
         lo, hi = ev["fall_ci"]
         vlo, vhi = ev["vx_ci"]
         rlo, rhi = ev["return_ci"]
         p = ev["t_step_percentiles"]
-        t_step = "—" if name.startswith("rl") else \
+        t_step = "—" if info["case"] == "rl" else \
             f"{p[2] * 1e3:.0f} ms ({p[0] * 1e3:.0f}–{p[4] * 1e3:.0f})"
         lines.append(
-            f"| {name} | {pct(ev['fall_rate'])} ({pct(lo)}–{pct(hi)}) | {ev['mean_vx']:.2f} "
-            f"({vlo:.2f}–{vhi:.2f}) | {speed} | {ev['mean_vx'] / speed:.2f} | "
-            f"{ev['mean_return']:,.0f} ({rlo:,.0f}–{rhi:,.0f}) | "
-            f"{', '.join(f'{g} {pct(s)}' for g, s in share.items())} | {gait} | "
+            f"| {name} | {info['model']} | {info['seed']} | {pct(ev['fall_rate'])} "
+            f"({pct(lo)}–{pct(hi)}) | {ev['mean_vx']:.2f} ({vlo:.2f}–{vhi:.2f}) | {speed} | "
+            f"{ev['mean_vx'] / speed:.2f} | {ev['mean_return']:,.0f} ({rlo:,.0f}–{rhi:,.0f}) "
+            f"| {', '.join(f'{g} {pct(s)}' for g, s in share.items())} | {gait} | "
             f"{'**yes**' if holds else 'no'} | {t_step} |")
-    table = "\n".join(lines)
-    sim = ["| policy | " + " | ".join(SIM_TO_SIM) + " |",
-           "|---|" + "---|" * len(SIM_TO_SIM)]
-    for name, _, _ in CLAIMS:
-        if not name.endswith("8M"):
+    return "\n".join(lines)
+
+
+def verdict_table(results: dict, names: dict) -> str:
+    """Claim × seed, per model: the paper's gait's share of episodes, pass or fail; the
+    case's verdict over seeds."""
+    lines = ["| model | claim | paper m/s | seed 0 | seed 1 | seed 2 | over seeds |",
+             "|---|---|---|---|---|---|---|"]
+    for model in MODELS:
+        for (case, milestone), (gait, speed) in CLAIMS.items():
+            cells, passes, seeds = [], 0, 0
+            for seed in (0, 1, 2):
+                name = next((n for n, i in names.items() if (i["case"], i["milestone"],
+                             i["model"], i["seed"]) == (case, milestone, model, seed)), None)
+                ev = results.get(f"{name}|nominal") if name else None
+                if ev is None:
+                    cells.append("—")
+                    continue
+                share = ev["gait_share"].get(gait, 0.0)
+                ok = share >= HOLD_SHARE
+                seeds, passes = seeds + 1, passes + ok
+                cells.append(f"{'**pass**' if ok else 'fail'}: {gait} {pct(share)}, "
+                             f"{ev['mean_vx']:.2f} m/s ({ev['mean_vx'] / speed:.2f}×), falls "
+                             f"{pct(ev['fall_rate'])} (≤ {pct(ev['fall_ci'][1])})")
+            if not seeds:
+                continue
+            if passes >= SEEDS_NEEDED:
+                verdict = f"**holds** ({passes} of {seeds} seeds)"
+            elif seeds - passes > 3 - SEEDS_NEEDED:
+                verdict = f"**fails** ({passes} of {seeds} seeds pass)"
+            else:
+                verdict = f"open: {passes} of {seeds} seeds pass, 3 needed to decide"
+            lines.append(f"| {model} | {case} {milestone}: {gait} | {speed} | "
+                         + " | ".join(cells) + f" | {verdict} |")
+    return "\n".join(lines)
+
+
+def sim_table(results: dict, names: dict) -> str:
+    from ferl_drake.training.evaluate import SIM_TO_SIM
+
+    lines = ["| policy | " + " | ".join(SIM_TO_SIM) + " |", "|---|" + "---|" * len(SIM_TO_SIM)]
+    for name, info in names.items():
+        if info["milestone"] != "8M":
             continue
         cells = []
         for v in SIM_TO_SIM:
-            ev = results[(name, None if v.startswith("nominal") else v)]
-            cells.append(f"{pct(ev['fall_rate'])} (≤ {pct(ev['fall_ci'][1])}), "
-                         f"{ev['mean_vx']:.2f} m/s")
-        sim.append(f"| {name} | " + " | ".join(cells) + " |")
+            ev = results.get(f"{name}|{'nominal' if v.startswith('nominal') else v}")
+            cells.append("—" if ev is None else f"{pct(ev['fall_rate'])} (≤ "
+                         f"{pct(ev['fall_ci'][1])}), {ev['mean_vx']:.2f} m/s")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def replace_block(text: str, key: str, body: str) -> str:
+    begin, end = f"<!-- {key}:begin -->", f"<!-- {key}:end -->"
+    block = f"{begin}\n{body}\n{end}"
+    if begin in text:
+        return text[: text.index(begin)] + block + text[text.index(end) + len(end):]
+    return text.rstrip("\n") + "\n\n" + block + "\n"
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--episodes", type=int, default=50)
+    ap.add_argument("--processes", type=int, default=2)
+    ap.add_argument("--only", default=None, help="glob of policy names to (re)evaluate; "
+                                                 "default: those not in the cache")
+    ap.add_argument("--out", default=str(ROOT / "docs" / "evaluation.md"))
+    args = ap.parse_args()
+    from ferl_drake import atomic
+    from ferl_drake.training.evaluate import SIM_TO_SIM
+
+    names = shipped()
+    cached = json.loads(CACHE.read_text()) if CACHE.is_file() else {}
+    results = {k: v for k, v in cached.items() if k.split("|")[0] in names}
+    wanted = [(n, None if v.startswith("nominal") else v) for n, i in names.items()
+              for v in SIM_TO_SIM if v.startswith("nominal") or i["milestone"] == "8M"]
+    jobs = [(n, v, args.episodes) for n, v in wanted
+            if (fnmatch.fnmatch(n, args.only) if args.only
+                else f"{n}|{v or 'nominal'}" not in results)]
+    print(f"{len(jobs)} evaluations to run, {len(wanted) - len(jobs)} cached", flush=True)
+    if jobs:
+        with mp.get_context("spawn").Pool(args.processes) as pool:
+            for name, variant, ev, secs in pool.imap_unordered(_job, jobs):
+                results[f"{name}|{variant or 'nominal'}"] = ev
+                atomic.write_json(CACHE, results)  # a kill loses at most the running jobs
+                print(f"{name} {variant or 'nominal'}: falls {ev['fall_rate']:.0%}, "
+                      f"{ev['mean_vx']:.2f} m/s, {secs:.0f} s", flush=True)
     doc = Path(args.out)
     text = doc.read_text() if doc.exists() else ""
-    for key, body in (("evaluation-table", table), ("sim-to-sim", "\n".join(sim))):
-        begin, end = f"<!-- {key}:begin -->", f"<!-- {key}:end -->"
-        block = f"{begin}\n{body}\n{end}"
-        text = text[: text.index(begin)] + block + text[text.index(end) + len(end):] \
-            if begin in text else text + "\n" + block + "\n"
-    from ferl_drake import atomic
-
+    for key, body in (("evaluation-table", policy_table(results, names)),
+                      ("verdicts", verdict_table(results, names)),
+                      ("sim-to-sim", sim_table(results, names))):
+        text = replace_block(text, key, body)
+        print(body)
     atomic.write_text(doc, text)
-    atomic.write_json(ROOT / "docs" / "figures" / "evaluation.json",
-                      {f"{n}|{v or 'nominal'}": ev for (n, v), ev in results.items()})
-    print(table)
-    print("\n".join(sim))
 
 
 if __name__ == "__main__":

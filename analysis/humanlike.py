@@ -1,12 +1,14 @@
 """How human each shipped gait is: markers against human ranges, the paper's two statements.
 
-    python analysis/humanlike.py
+    python analysis/humanlike.py [--seconds 30]
 
-From each shipped policy's committed 10 s rollout (docs/figures/results/<policy>/rollout.npz):
+From a 30 s rollout of each shipped policy in the Drake diagram (the longest of up to 9
+starts if it falls, `record_longest`):
 `ferl_drake.gait.human` markers with bootstrap intervals over strides, each against the human
 range of its gait class (walk or run; skip and hop against the nearer of the two by duty
 factor), the paper's "straight stance leg" and "push-off" statements judged, and the left
-leg's joint angles over a normalized stride (mean ± 1 sd). Writes docs/humanlike.md's tables
+leg's joint angles over a normalized stride (mean ± 1 sd) over the human curve shapes of its
+reference gait (`human_curve`). Writes docs/humanlike.md's tables
 and docs/figures/humanlike_joints.png.
 """
 
@@ -17,9 +19,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).parents[1]
-RESULTS = ROOT / "docs" / "figures" / "results"
-POLICIES = ["rl_3.6M", "rl_8M", "ferl_fixed_2.4M", "ferl_fixed_8M", "ferl_varied_2.4M",
-            "ferl_varied_8M"]
+POLICIES = sorted(p.stem for p in (ROOT / "models" / "policies").glob("*.pt"))
 NAMES = {"duty_factor": "duty factor", "double_support": "double support",
          "flight": "flight", "stance_knee_flexion_deg": "stance knee flexion (°)",
          "knee_rom_deg": "knee ROM (°)", "hip_rom_deg": "hip ROM (°)",
@@ -33,11 +33,18 @@ EXTRA = {"step_time_symmetry": "step-time symmetry index", "step_length_symmetry
 
 
 def main():
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=30.0)
+    args = ap.parse_args()
     from ferl_drake import atomic
+    from ferl_drake.control.policy import PolicyFile
+    from ferl_drake.diagram import build_diagram
     from ferl_drake.figures import plt, save_figure
-    from ferl_drake.gait.human import humanlike_markers, judge, paper_statements
+    from ferl_drake.gait.human import human_curve, humanlike_markers, judge, paper_statements
     from ferl_drake.gait.metrics import rollout_metrics
-    from ferl_drake.gait.record import Rollout
+    from ferl_drake.gait.record import record_longest
     from ferl_drake.gait.stride import stride_events
 
     tables, statements = [], ["| policy | gait | mid-stance knee flexion | straight stance "
@@ -46,7 +53,8 @@ def main():
     fig, axes = plt.subplots(3, len(POLICIES), figsize=(2.5 * len(POLICIES), 6.2),
                              sharex=True, sharey="row")
     for col, name in enumerate(POLICIES):
-        r = Rollout.load(RESULTS / name / "rollout.npz")
+        pf = PolicyFile.load(ROOT / "models" / "policies" / f"{name}.pt")
+        r, start = record_longest(build_diagram(pf.default_case, feedback=pf), args.seconds)
         gait = rollout_metrics(r).gait_before_fall
         m = humanlike_markers(r)
         if "error" in m:
@@ -54,7 +62,9 @@ def main():
             continue
         rows = judge(m, gait)
         ref = rows[0]["reference"] if rows else "walk"
-        lines = [f"**{name}** — {gait} ({m['strides']} strides; against human {ref})", "",
+        lasted = r.fell_at if r.fell else r.t[-1]
+        lines = [f"**{name}** — {gait} ({m['strides']} strides of a {lasted:.0f} s rollout "
+                 f"from the {start} start; against human {ref})", "",
                  "| marker | robot (95 % CI) | human | inside |", "|---|---|---|---|"]
         for row in rows:
             lo, hi = row["ci"]
@@ -76,11 +86,18 @@ def main():
             f"{s['push_off']['value_deg']:.0f}° | {'yes' if s['push_off']['holds'] else 'no'} |")
         events = stride_events(r)
         grid = np.linspace(0, 1, 51)
-        for row_i, (joint, label) in enumerate(((1, "hip pitch"), (2, "knee"), (3, "ankle"))):
+        joints = ((1, "hip pitch", "hip_flexion_deg"), (2, "knee", "knee_flexion_deg"),
+                  (3, "ankle", "ankle_dorsiflexion_deg"))
+        for row_i, (joint, label, human_joint) in enumerate(joints):
             curves = [np.interp(grid, np.linspace(0, 1, b - a),
                                 np.degrees(r.joint_angles[a:b, joint]))
                       for a, b in zip(events, events[1:]) if b - a > 3]
             ax = axes[row_i, col]
+            human = human_curve(ref, human_joint, grid * 100)
+            if human is not None:
+                h, band = human
+                ax.plot(grid * 100, h, color="0.4", lw=1, ls="--")
+                ax.fill_between(grid * 100, h - band, h + band, color="0.6", alpha=0.2)
             if curves:
                 c = np.array(curves)
                 ax.plot(grid * 100, c.mean(0), color="tab:red")
@@ -93,8 +110,9 @@ def main():
                 ax.set_title(f"{name} ({gait})", fontsize=8)
             if row_i == 2:
                 ax.set_xlabel("% of the left stride", fontsize=8)
-    fig.suptitle("left-leg joint angles over a normalized stride (mean ± 1 sd; knee: flexion "
-                 "+, ankle: dorsiflexion +)", fontsize=9)
+    fig.suptitle("left-leg joint angles over a normalized stride (red: mean ± 1 sd; grey "
+                 "dashed: the human curve of its reference gait, approximate, ± a typical "
+                 "spread; flexion and dorsiflexion +)", fontsize=9)
     save_figure(fig, ROOT / "docs" / "figures" / "humanlike_joints.png", dpi=100)
     doc = ROOT / "docs" / "humanlike.md"
     text = doc.read_text()

@@ -31,22 +31,10 @@ def _case(path) -> str:
 def long_rollout(name: str, seconds: float):
     from ferl_drake.control.policy import PolicyFile
     from ferl_drake.diagram import build_diagram
-    from ferl_drake.gait.record import record
+    from ferl_drake.gait.record import record_longest
 
     pf = PolicyFile.load(ROOT / "models" / "policies" / f"{name}.pt")
-    fd = build_diagram(pf.default_case, feedback=pf)
-    best, start = record(fd, seconds=seconds, stop_on_fall=True), "nominal"
-    for seed in range(1, 9):
-        if not best.fell:
-            break
-        ctx = fd.create_context()
-        q = fd.start_positions()
-        q[fd.layout.q_joints] += np.random.default_rng(seed).uniform(-0.01, 0.01, 8)
-        fd.plant.SetPositions(fd.plant.GetMyMutableContextFromRoot(ctx), q)
-        r = record(fd, seconds=seconds, context=ctx, stop_on_fall=True)
-        if (not r.fell) or r.fell_at > best.fell_at:
-            best, start = r, f"seed {seed}"
-    return best, start
+    return record_longest(build_diagram(pf.default_case, feedback=pf), seconds)
 
 
 def main():

@@ -3,7 +3,14 @@
 import numpy as np
 import pytest
 
-from ferl_drake.gait.human import humanlike_markers, judge, load_references, paper_statements
+from ferl_drake.gait.human import (
+    CURVE_JOINTS,
+    human_curve,
+    humanlike_markers,
+    judge,
+    load_references,
+    paper_statements,
+)
 from ferl_drake.gait.record import Rollout
 
 
@@ -65,6 +72,32 @@ def test_the_reference_file_loads_and_names_its_sources(tmp_path):
     bad.write_text('{"format": "other"}')
     with pytest.raises(ValueError, match="not a ferl_drake.human_gait_references.v1"):
         load_references(bad)
+
+
+def test_human_curves_pass_through_their_key_points_and_close(tmp_path):
+    import json
+
+    refs = load_references()
+    for gait in ("walk", "run"):
+        for joint in CURVE_JOINTS:
+            pts = refs["curves"][gait][joint]
+            pct = np.array([p[0] for p in pts], float)
+            angle, band = human_curve(gait, joint, pct, refs)
+            np.testing.assert_allclose(angle, [p[1] for p in pts], atol=1e-9)
+            assert band > 0
+            a0, _ = human_curve(gait, joint, np.array([0.0, 100.0]), refs)
+            assert a0[0] == pytest.approx(a0[1])  # periodic
+    # The walking knee's swing peak (~60° near 73 %) is its maximum over the cycle.
+    knee, _ = human_curve("walk", "knee_flexion_deg", np.linspace(0, 100, 201), refs)
+    assert 55 < knee.max() < 70 and 65 < np.linspace(0, 100, 201)[knee.argmax()] < 80
+    assert human_curve("walk", "elbow_deg", [10.0], refs) is None
+    broken = dict(refs, curves={"walk": {"source": "perry2010", "band_deg": 8,
+                                         "knee_flexion_deg": [[0, 5], [50, 20], [40, 5]]}})
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(broken))
+    with pytest.raises(ValueError, match="from 0 to 100 % of the cycle in increasing order"):
+        load_references(bad)
+    assert refs["walk"]["step_time_symmetry"]["source"] == "patterson2010"
 
 
 def test_too_few_strides_are_said_not_guessed():

@@ -29,6 +29,7 @@ R_HIP, R_KNEE, R_ANKLE = 5, 6, 7
 # The paper's two statements, as checks with their criteria (docs/humanlike.md).
 STRAIGHT_STANCE_MAX_DEG = 25.0  # human walking's stance knee stays below ~20–25°
 PUSHOFF_MIN_DEG = 10.0  # human toe-off plantarflexes the ankle by ≥ ~10–20°
+CURVE_JOINTS = ("hip_flexion_deg", "knee_flexion_deg", "ankle_dorsiflexion_deg")
 
 
 def load_references(path=None) -> dict:
@@ -42,7 +43,39 @@ def load_references(path=None) -> dict:
             lo, hi = entry["range"]
             if not lo <= hi or entry["source"] not in data["sources"]:
                 raise ValueError(f"{path}: {gait}.{name} needs lo <= hi and a known source")
+        curves = data.get("curves", {}).get(gait, {})
+        if curves and curves.get("source") not in data["sources"]:
+            raise ValueError(f"{path}: curves.{gait} needs a known source")
+        for joint in CURVE_JOINTS:
+            if joint not in curves:
+                continue
+            pct = [p[0] for p in curves[joint]]
+            if pct[0] != 0 or pct[-1] != 100 or any(b <= a for a, b in zip(pct, pct[1:])):
+                raise ValueError(f"{path}: curves.{gait}.{joint} must run from 0 to 100 % of "
+                                 f"the cycle in increasing order")
     return data
+
+
+def human_curve(gait: str, joint: str, percent, references: dict | None = None):
+    """(angle, band) in degrees of the typical human curve of `joint` (hip_flexion_deg,
+    knee_flexion_deg, ankle_dorsiflexion_deg) for `gait` at `percent` of the cycle: a
+    periodic cubic interpolation of the reference's key points; None if there is none."""
+    refs = references or load_references()
+    curves = refs.get("curves", {}).get(gait, {})
+    if joint not in curves:
+        return None
+    pts = np.array(curves[joint], float)
+    x = np.asarray(percent, float) % 100
+    # Catmull-Rom through the key points, wrapped so the curve closes at 100 % = 0 %.
+    xs = np.r_[pts[-2, 0] - 100, pts[:, 0], pts[1, 0] + 100]
+    ys = np.r_[pts[-2, 1], pts[:, 1], pts[1, 1]]
+    i = np.clip(np.searchsorted(xs, x, side="right") - 1, 1, len(xs) - 3)
+    t = (x - xs[i]) / (xs[i + 1] - xs[i])
+    m0 = (ys[i + 1] - ys[i - 1]) / (xs[i + 1] - xs[i - 1]) * (xs[i + 1] - xs[i])
+    m1 = (ys[i + 2] - ys[i]) / (xs[i + 2] - xs[i]) * (xs[i + 1] - xs[i])
+    h = ((2 * t ** 3 - 3 * t ** 2 + 1) * ys[i] + (t ** 3 - 2 * t ** 2 + t) * m0
+         + (-2 * t ** 3 + 3 * t ** 2) * ys[i + 1] + (t ** 3 - t ** 2) * m1)
+    return h, float(curves["band_deg"])
 
 
 def _ci(values, resamples: int = 1000, seed: int = 0) -> tuple[float, float, float]:

@@ -212,3 +212,21 @@ def record(fd: FerlDiagram | None = None, *, case: str = "ferl_fixed", feedback=
     arrays["t"] = arrays["t"] - t0
     return Rollout(**arrays, case=fd.case.name, dt=dt, start_height=start_height,
                    fell_at=fell_at)
+
+
+def record_longest(fd: FerlDiagram, seconds: float, tries: int = 8) -> tuple[Rollout, str]:
+    """A `seconds`-long rollout of a diagram from the nominal crouch; if it falls, also from
+    noisy starts (±0.01 rad on every joint, seeds 1..tries), keeping the longest. Returns the
+    rollout and where it started ("nominal" or "seed k")."""
+    best, start = record(fd, seconds=seconds, stop_on_fall=True), "nominal"
+    for seed in range(1, tries + 1):
+        if not best.fell:
+            break
+        ctx = fd.create_context()
+        q = fd.start_positions()
+        q[fd.layout.q_joints] += np.random.default_rng(seed).uniform(-0.01, 0.01, 8)
+        fd.plant.SetPositions(fd.plant.GetMyMutableContextFromRoot(ctx), q)
+        r = record(fd, seconds=seconds, context=ctx, stop_on_fall=True)
+        if (not r.fell) or r.fell_at > best.fell_at:
+            best, start = r, f"seed {seed}"
+    return best, start
