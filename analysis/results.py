@@ -17,7 +17,13 @@ import json
 from pathlib import Path
 
 from ferl_drake.gait.record import Rollout
-from ferl_drake.gait.report import analyze, plot_case_velocities, plot_reward_curves
+from ferl_drake.gait.report import (
+    analyze,
+    plot_case_velocities,
+    plot_reward_bands,
+    plot_reward_curves,
+)
+from ferl_drake.resources import parse_policy_name
 from ferl_drake.training.config import load_config
 from ferl_drake.training.evaluate import evaluate
 
@@ -54,7 +60,8 @@ def main():
     rows = []
     for policy in sorted(POLICIES.glob(f"{args.only}.pt" if not args.only.endswith(".pt")
                                        else args.only)):
-        case, steps = policy.stem.rsplit("_", 1)
+        info = parse_policy_name(policy.stem)
+        case, steps = info["case"], info["milestone"]
         ev = evaluate(policy, episodes=args.episodes)
         s = analyze(policy, FIG / policy.stem, seconds=10.0, push=not args.no_push,
                     replay=False)
@@ -62,7 +69,8 @@ def main():
         pushes = [p["max_impulse"] for p in s["pushes"]]
         paper_v, paper_gait = PAPER.get((case, steps), (float("nan"), "—"))
         rows.append({
-            "policy": policy.name, "case": case, "steps": steps,
+            "policy": policy.name, "case": case, "steps": steps, "model": info["model"],
+            "seed": info["seed"],
             "return": ev.mean_return, "vx": ev.mean_vx, "fall_rate": ev.fall_rate,
             "gait": g["gait"], "gait_reason": g["reason"], "before_fall": g["gait_before_fall"],
             "duty": sum(g["duty_factor"]) / 2,
@@ -76,8 +84,9 @@ def main():
         print(json.dumps(rows[-1], default=float), flush=True)
     kept |= {r["policy"]: r for r in rows}
     order = {"rl": 0, "ferl_fixed": 1, "ferl_varied": 2}
-    rows = sorted(kept.values(), key=lambda r: (order.get(r["case"], 3),
-                                                 float(r["steps"].rstrip("M"))))
+    rows = sorted(kept.values(), key=lambda r: (
+        r.get("model", "v1"), order.get(r["case"], 3), float(r["steps"].rstrip("M")),
+        r.get("seed", 0)))
     (FIG / "results.json").write_text(json.dumps(rows, indent=2, default=float) + "\n")
     curves = {}  # shipped runs, then the earlier settings in tried/
     for p in sorted(POLICIES.glob("*_curves.csv")) + sorted(POLICIES.glob("tried/*_curves.csv")):
@@ -87,12 +96,19 @@ def main():
         curves[_label(run.parent.name, run.parent / "config.yaml") + ", in progress"] = run
     if curves:
         plot_reward_curves(curves, FIG / "reward_curves.png")
+    bands = {}  # Fig. 4 over seeds: each case and model, every shipped seed's run
+    for p in sorted(POLICIES.glob("*_curves.csv")):
+        info = parse_policy_name(p.stem.removesuffix("_curves"))
+        bands.setdefault(f"{info['case']}, model {info['model']}", []).append(p)
+    if bands:
+        plot_reward_bands(bands, FIG / "reward_bands.png")
     cases = {}  # the paper's Figs. 5, 8, 11: each case's policies in one panel
     for r in rows:
         npz = FIG / r["policy"].removesuffix(".pt") / "rollout.npz"
         if npz.is_file():
             paper = None if r["paper_vx"] != r["paper_vx"] else r["paper_vx"]  # NaN: no claim
-            cases.setdefault(r["case"], {})[r["steps"]] = (Rollout.load(npz), paper)
+            label = r["policy"].removesuffix(".pt").removeprefix(r["case"] + "_")
+            cases.setdefault(r["case"], {})[label] = (Rollout.load(npz), paper)
     if cases:
         plot_case_velocities(cases, FIG / "velocities.png")
     lines = ["| policy | return (10 ep.) | speed m/s (paper) | falls | gait (paper) | duty "

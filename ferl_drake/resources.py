@@ -43,16 +43,19 @@ def shipped_policy(name: str) -> Path:
     return path
 
 
-POLICY_NAME = re.compile(r"(rl|ferl_fixed|ferl_varied)(?:_(v\d+))?(?:_s(\d+))?_(\d+(?:\.\d+)?M)")
+POLICY_NAME = re.compile(
+    r"(rl|ferl_fixed|ferl_varied)(?:_(v\d+))?(?:_s(\d+))?(?:_(\d+(?:\.\d+)?M))?")
 
 
 def parse_policy_name(stem: str) -> dict:
     """The shipped naming, ``<case>[_v<model>][_s<seed>]_<steps>M``: e.g. ``ferl_varied_8M``
-    (model v1, seed 0), ``ferl_varied_s1_2.4M``, ``ferl_varied_v2_s0_8M``. Returns case,
-    model ("v1", "v2", ...), seed, milestone ("8M") and steps (float)."""
+    (model v1, seed 0), ``ferl_varied_s1_2.4M``, ``ferl_varied_v2_s0_8M``; a run's files
+    (``ferl_varied_v2_s0_curves.csv``) drop the milestone. Returns case, model ("v1",
+    "v2", ...), seed, milestone ("8M", or None) and steps (float, or None)."""
     m = POLICY_NAME.fullmatch(stem)
     if m is None:
         raise ValueError(f"{stem!r} is not a shipped policy name (<case>[_v2][_s<seed>]_<N>M)")
     case, model, seed, milestone = m.groups()
     return {"case": case, "model": model or "v1", "seed": int(seed or 0),
-            "milestone": milestone, "steps": float(milestone[:-1]) * 1e6}
+            "milestone": milestone,
+            "steps": float(milestone[:-1]) * 1e6 if milestone else None}

@@ -167,15 +167,46 @@ def plot_reward_curves(runs: dict, path: Path):
     """runs: label -> a run folder or its curves.csv; the paper's Fig. 4."""
     fig, ax = plt.subplots(figsize=(7, 3.5))
     for label, run in runs.items():
-        csv_path = Path(run) / "curves.csv" if Path(run).is_dir() else Path(run)
-        with open(csv_path) as f:
-            rows = list(csv.DictReader(f))
-        ax.plot([int(r["timesteps"]) / 1e6 for r in rows],
-                [float(r["ep_rew_mean"]) for r in rows], label=label)
+        x, y = read_curve(Path(run) / "curves.csv" if Path(run).is_dir() else Path(run))
+        ax.plot(x / 1e6, y, label=label)
     ax.set_xlabel("training steps (millions)")
     ax.set_ylabel("mean episode return")
     ax.set_title("cumulative reward (paper Fig. 4)")
     ax.legend()
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+def read_curve(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """(timesteps, mean episode return) of a curves.csv."""
+    with open(path) as f:
+        rows = list(csv.DictReader(f))
+    return (np.array([int(r["timesteps"]) for r in rows], float),
+            np.array([float(r["ep_rew_mean"]) for r in rows]))
+
+
+def plot_reward_bands(groups: dict, path: Path, steps: float = 8e6):
+    """groups: label -> list of curves.csv (one per seed). The paper's Fig. 4 over seeds: the
+    mean return across seeds with the band from the lowest to the highest seed, on a common
+    grid up to the shortest run; thin lines: each seed."""
+    fig, ax = plt.subplots(figsize=(7.5, 3.8))
+    for i, (label, files) in enumerate(groups.items()):
+        curves = [read_curve(p) for p in files]
+        end = min(min(c[0][-1] for c in curves), steps)
+        grid = np.linspace(0, end, 200)
+        ys = np.array([np.interp(grid, x, y) for x, y in curves])
+        color = f"C{i}"
+        for x, y in curves:
+            ax.plot(x / 1e6, y, color=color, lw=0.5, alpha=0.5)
+        ax.plot(grid / 1e6, ys.mean(0), color=color, lw=1.8,
+                label=f"{label} ({len(files)} seed{'s' if len(files) > 1 else ''})")
+        if len(files) > 1:
+            ax.fill_between(grid / 1e6, ys.min(0), ys.max(0), color=color, alpha=0.2)
+    ax.set_xlabel("training steps (millions)")
+    ax.set_ylabel("mean episode return")
+    ax.set_title("cumulative reward over seeds (paper Fig. 4): mean, band = lowest to highest "
+                 "seed", fontsize=9)
+    ax.legend(fontsize=8)
     fig.tight_layout()
     save_figure(fig, path)
 
