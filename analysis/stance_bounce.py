@@ -281,10 +281,50 @@ def main(argv=None):
             "v2_policies", name, PolicyFile.load(shipped_policy(name)))
     out["wall_s"] = time.perf_counter() - t0
     atomic.write_text(JSON, json.dumps(out, indent=1))
+    write_tables(out)
     figure({k: v for k, v in traces.items()
             if k.endswith(("nominal (lagged, 0.01 s, k 2e5, d 20, r 0.01)", "×0.1 (model v2)",
                            "8M (trained on model v2)"))})
     print(f"wrote {JSON} and {FIG} in {out['wall_s']:.0f} s")
+
+
+ROW = ("| {name} | {falls}/{episodes} | **{bounces_per_stance:.2f}** | "
+       "{touchdowns_per_stride:.2f} | {flight:.2f} | {speed:.2f} | {gait} | "
+       "{bounce_gap_ms:.0f} ms, {bounce_clearance_mm:.1f} mm, {bounce_in_flight:.0%} | "
+       "{landing_depth_mm:.1f} / {stance_depth_mm:.1f} |")
+HEAD = ("| {what} | falls | bounces per stance | touchdowns per foot per stride | flight | "
+        "speed m/s | gait classes | a bounce: air time, ankle rise, share with the other foot up "
+        "| sole depth mm: landing / stance (median) |\n|" + "---|" * 9)
+
+
+def _rows(section: dict, what: str) -> str:
+    lines = [HEAD.format(what=what)]
+    for name, c in section.items():
+        gait = ", ".join(f"{g} {v:.0%}" for g, v in c["gait"].items())
+        lines.append(ROW.format(name=name, **{**c, "gait": gait}))
+    return "\n".join(lines)
+
+
+def write_tables(out: dict) -> None:
+    """The tables between the markers of docs/stance_bounce.md."""
+    drop = ["| setting | lift-offs after landing | debounced | torso rebound mm |",
+            "|---|---|---|---|"] + [
+        f"| {k} | {d['lift_offs_after_landing']} | {d['debounced_lift_offs']} | "
+        f"{d['rebound_mm']:.1f} |" for k, d in out["drop"].items()]
+    blocks = {"bounce-policies": _rows(out["policies"], "policy (its own model)"),
+              "bounce-settings": _rows(out["settings"], f"{SUBJECT} under"),
+              "bounce-drop": "\n".join(drop),
+              "bounce-stiffness": _rows(out["stiffness"], "policy × sole stiffness"),
+              "bounce-hold": _rows(out["hold_stance_feedback"], "stance feedback held"),
+              "bounce-v2": _rows(out["v2_policies"], "trained on model v2")
+              if out["v2_policies"] else "(none shipped yet)"}
+    text = DOC.read_text() if DOC.is_file() else "# Stance-foot bounce\n"
+    for key, body in blocks.items():
+        begin, end = f"<!-- {key}:begin -->", f"<!-- {key}:end -->"
+        block = f"{begin}\n{body}\n{end}"
+        text = text[: text.index(begin)] + block + text[text.index(end) + len(end):] \
+            if begin in text else text.rstrip("\n") + "\n\n" + block + "\n"
+    atomic.write_text(DOC, text)
 
 
 def figure(traces):
