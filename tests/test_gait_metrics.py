@@ -163,5 +163,10 @@ def test_stance_bounces_counts_relandings_within_a_stance():
     for foot, off, on in left_bounces:
         assert (on - off) * DT == pytest.approx(0.05, abs=1e-9)
         assert phase[on] == pytest.approx(0.35, abs=1e-9)
+    # A record that starts in the air: the first landing, before any lift, is a stance.
+    airborne = np.stack([left, right], axis=1)
+    airborne[:5] = False
+    b2, s2 = stance_bounces(airborne, lifting, DT)
+    assert s2 == stances + 1 and len(b2) == len(bounces)  # the right foot's extra landing
     with pytest.raises(ValueError, match="lifting must have the contact's shape"):
         stance_bounces(np.stack([left, right], axis=1), lifting[:10], DT)

@@ -109,7 +109,7 @@ def stance_bounces(contact: np.ndarray, lifting: np.ndarray, dt: float
     bounces, stances = [], 0
     for foot, starts in enumerate(touchdowns(c)):
         lift_starts = np.flatnonzero(np.diff(lifting[:, foot].astype(int), prepend=0) == 1)
-        landed_since = -1  # the lift start after which this foot has landed
+        landed_since = None  # the lift start (-1: the record's start) since which it landed
         for i in starts:
             last_lift = lift_starts[lift_starts <= i]
             since = int(last_lift[-1]) if len(last_lift) else -1
