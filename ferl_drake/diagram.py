@@ -158,7 +158,7 @@ def build_diagram(
     *,
     feedback: LeafSystem | PolicyFile | str | Path | None = None,
     plant_options: PlantOptions = PlantOptions(),
-    feedforward: FeedforwardParams = FeedforwardParams(),
+    feedforward: FeedforwardParams | None = None,
     action_scale: ActionScale | None = None,
     model_path: str | Path | None = None,
     hang_height: float | None = None,
@@ -178,8 +178,8 @@ def build_diagram(
     plant's ``applied_spatial_force`` input (pushes; left without a value it applies nothing).
     `action_scale` maps actions to joint offsets and T_step; None: the one a policy file was
     trained with, else the case's (``ActionScale.for_case``).
-    `model_path`: the robot's SDF; None: the one a policy file was trained on, else
-    models/ranger_max.sdf.
+    `model_path`: the robot's SDF and `feedforward` the stepping parameters; None: those a
+    policy file was trained with, else models/ranger_max.sdf and the default FeedforwardParams.
     `hang_height` welds the torso at that height (the paper's robot hung in the air).
     The feedforward ticks every `control_period` (the paper's 0.01 s); a NeuralPolicy acts
     at every plant step, so it matches the env exactly when the plant step equals it (default).
@@ -193,6 +193,9 @@ def build_diagram(
         feedback = PolicyFile.load(feedback)
     if model_path is None:
         model_path = feedback.model_path if isinstance(feedback, PolicyFile) else MODEL_PATH
+    if feedforward is None:
+        feedforward = feedback.feedforward_params if isinstance(feedback, PolicyFile) \
+            else FeedforwardParams()
     feedback = _feedback_system(feedback, case_)
     action_scale = _resolve_action_scale(action_scale, feedback, case_)
     builder = DiagramBuilder()

@@ -52,7 +52,7 @@ class RangerMaxEnv(gym.Env):
     None: the case's default, ``ActionScale.for_case``) and added to the feedforward angles.
 
     ``policy``: a policy file (or PolicyFile): the env is then the one it was trained in — its
-    case, action scale and robot model come from the file (a different ``case`` or
+    case, action scale, robot model and feedforward come from the file (a different ``case`` or
     ``action_scale`` given too is a ValueError; a ``model_path`` given is used instead of the
     file's model: a sim-to-sim change), and ``policy_action(obs)`` is its deterministic action.
 
@@ -73,7 +73,7 @@ class RangerMaxEnv(gym.Env):
         *,
         policy=None,
         plant_options: PlantOptions = PlantOptions(),
-        feedforward: FeedforwardParams = FeedforwardParams(),
+        feedforward: FeedforwardParams | None = None,
         action_scale: ActionScale | dict | None = None,
         max_episode_steps: int = 1000,
         init_noise: float = 0.01,
@@ -87,6 +87,9 @@ class RangerMaxEnv(gym.Env):
             case, action_scale = self._fit_policy(policy, case, action_scale)
         if model_path is None:  # the robot the policy was trained on, else the current one
             model_path = self.policy.model_path if self.policy is not None else MODEL_PATH
+        if feedforward is None:  # likewise its feedforward, else the default
+            feedforward = self.policy.feedforward_params if self.policy is not None \
+                else FeedforwardParams()
         case = case or "ferl_fixed"
         if action_scale is None:
             action_scale = ActionScale.for_case(get_case(case))

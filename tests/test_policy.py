@@ -203,3 +203,34 @@ def test_policy_runs_on_the_robot_model_it_was_trained_on(tmp_path):
     pf.model = "../../etc/passwd"
     with pytest.raises(PolicyFileError, match="letters, digits and _"):
         pf.validate()
+
+
+def test_policy_steps_with_the_feedforward_it_was_trained_with(tmp_path):
+    from ferl_drake.control.feedforward import FeedforwardParams, state_duration
+
+    pf = random_policy(seed=5)
+    assert pf.feedforward == {} and pf.feedforward_params == FeedforwardParams()
+    pf.feedforward = {"double_stance_fraction": 0.1, "theta_up": [0.6, 1.2, 0.5]}
+    pf.save(tmp_path / "ff.pt")
+    loaded = PolicyFile.load(tmp_path / "ff.pt")
+    params = loaded.feedforward_params
+    assert params.double_stance_fraction == 0.1 and params.theta_up == (0.6, 1.2, 0.5)
+    env = gym.make(ferl_drake.ENV_ID, policy=loaded).unwrapped
+    assert env.fd.feedforward.params == params
+    assert build_diagram("ferl_varied", feedback=loaded).feedforward.params == params
+    # The machine really holds double stance for 0.1 T_step: k_p 0 → 1 → 2 in T_step·1.1.
+    env.reset(seed=0)
+    ks = []
+    for _ in range(80):
+        _, _, term, _, info = env.step(np.zeros(9, np.float32))  # T_step mid-range: 0.35 s
+        ks.append(info["k_p"])
+    t_step = env.fd.action_scale.t_step_range
+    T = 0.5 * (t_step[0] + t_step[1])
+    first_2 = ks.index(2)
+    assert first_2 * 0.01 == pytest.approx(T + state_duration(1, T, params) - 0.01, abs=0.011)
+    loaded.feedforward = {"double_stance_fraction": -1.0}
+    with pytest.raises(PolicyFileError, match="feedforward: double_stance_fraction must be"):
+        loaded.validate()
+    loaded.feedforward = {"bogus": 1}
+    with pytest.raises(PolicyFileError, match="the policy's feedforward"):
+        loaded.validate()

@@ -76,6 +76,16 @@ def test_config_rejects_unknown_keys_and_bad_values(tmp_path):
         from_dict({"env": {"joint_scale": [0.3, "big", 0.3, 0.3]}})
     with pytest.raises(ConfigError, match="env.joint_scale must be 4 positive numbers"):
         from_dict({"env": {"joint_scale": [0.3, 0.0, 0.3, 0.3]}})
+    with pytest.raises(ConfigError, match="feedforward: double_stance_fraction must be >= 0"):
+        from_dict({"feedforward": {"double_stance_fraction": -0.1}})
+    with pytest.raises(ConfigError, match="feedforward.theta_up must be a list of 3 numbers"):
+        from_dict({"feedforward": {"theta_up": [0.5]}})
+    with pytest.raises(ConfigError, match="env.model: no shipped robot model 'ranger_max_v9'"):
+        from_dict({"env": {"model": "ranger_max_v9"}})
+    c = from_dict({"feedforward": {"double_stance_fraction": 0.1}})
+    assert c.feedforward.params().double_stance_fraction == 0.1
+    assert from_dict(c.to_dict()) == c and TrainConfig().feedforward.params().theta_up == \
+        (0.55, 1.10, 0.55)
 
 
 def test_config_save_load_round_trip(tmp_path):
@@ -199,10 +209,13 @@ def test_export_round_trip_matches_sb3_in_the_drake_diagram(tmp_path):
     from ferl_drake.diagram import build_diagram
 
     scale = [0.2, 0.3, 0.4, 0.5]
-    run = train(tiny("ferl_varied", steps=256, **{"env.joint_scale": scale}), tmp_path / "run",
-                progress=False)
+    run = train(tiny("ferl_varied", steps=256, **{"env.joint_scale": scale,
+                                                  "feedforward.double_stance_fraction": 0.1}),
+                tmp_path / "run", progress=False)
     ckpt = latest_checkpoint(run)
-    assert export_checkpoint(ckpt, tmp_path / "p.pt").action_scale["joint"] == scale
+    pf = export_checkpoint(ckpt, tmp_path / "p.pt")
+    assert pf.action_scale["joint"] == scale and pf.model == "ranger_max"
+    assert pf.feedforward_params.double_stance_fraction == 0.1  # what the envs stepped with
     config = load_config(run / "config.yaml").replace(**{"runtime.fast_path": False,
                                                          "runtime.env_processes": 1})
     norm = build_venv(config, 0)
@@ -213,6 +226,7 @@ def test_export_round_trip_matches_sb3_in_the_drake_diagram(tmp_path):
 
     fd = build_diagram("ferl_varied", feedback=tmp_path / "p.pt")
     assert fd.action_scale.joint == tuple(scale)  # the scale it was trained with
+    assert fd.feedforward.params.double_stance_fraction == 0.1
     ctx = fd.create_context()
     sim = Simulator(fd.diagram, ctx)
     sim.Initialize()

@@ -12,6 +12,7 @@ import torch
 from pydrake.systems.framework import LeafSystem
 
 from ferl_drake import atomic
+from ferl_drake.control.feedforward import FeedforwardParams
 from ferl_drake.control.observation import OBS_DIM
 from ferl_drake.resources import model_file
 
@@ -72,6 +73,8 @@ class PolicyFile:
     # The shipped robot model it was trained on (resources.model_file). Files from before the
     # field load as ranger_max_v1: they were all trained on its stiff soles.
     model: str = "ranger_max"
+    # FeedforwardParams fields it was trained with; {}: the defaults (every file before it).
+    feedforward: dict = dataclasses.field(default_factory=dict)
 
     def build_mlp(self) -> torch.nn.Sequential:
         if self.activation not in ACTIVATIONS:
@@ -97,6 +100,16 @@ class PolicyFile:
             raise PolicyFileError(f"the policy's robot model: {e}") from None
 
     @property
+    def feedforward_params(self) -> FeedforwardParams:
+        """The stepping feedforward it was trained with (the env and diagrams use it)."""
+        ff = {k: tuple(v) if isinstance(v, (list, tuple)) else v
+              for k, v in dict(self.feedforward).items()}
+        try:
+            return FeedforwardParams(**ff)
+        except (TypeError, ValueError) as e:
+            raise PolicyFileError(f"the policy's feedforward: {e}") from None
+
+    @property
     def default_case(self) -> str:
         """The case it was trained for, else the one its action size implies."""
         return self.case or {8: "ferl_fixed", 9: "ferl_varied"}[self.act_dim]
@@ -114,6 +127,7 @@ class PolicyFile:
             "epsilon": float(self.epsilon), "activation": str(self.activation),
             "case": str(self.case), "action_scale": _plain(self.action_scale),
             "meta": _plain(self.meta), "model": str(self.model),
+            "feedforward": _plain(self.feedforward),
         }
         with atomic.atomic_path(path) as tmp:
             torch.save(payload, tmp)
@@ -180,6 +194,10 @@ class PolicyFile:
                                   f"{self.clip_obs} and {self.epsilon}")
         if not isinstance(self.model, str) or not self.model_path.is_file():
             raise PolicyFileError(f"{where}: model must name a shipped robot model")
+        if not isinstance(self.feedforward, dict):
+            raise PolicyFileError(f"{where}: feedforward must be a mapping of "
+                                  f"FeedforwardParams fields")
+        _ = self.feedforward_params  # raises a PolicyFileError naming the problem
         if self.case and self.case not in ("rl", "ferl_fixed", "ferl_varied"):
             raise PolicyFileError(f"{where}: unknown case {self.case!r}")
         if self.case and (self.act_dim == 9) != (self.case == "ferl_varied"):

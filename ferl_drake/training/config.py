@@ -9,6 +9,7 @@ from pathlib import Path
 
 import yaml
 
+from ferl_drake.control.feedforward import FeedforwardParams
 from ferl_drake.diagram import CASES
 from ferl_drake.resources import model_file
 
@@ -61,6 +62,25 @@ class EnvSettings:
     model: str = "ranger_max"
 
 
+_FF = FeedforwardParams()
+
+
+@dataclasses.dataclass(frozen=True)
+class FeedforwardSettings:
+    """The stepping feedforward (control.feedforward.FeedforwardParams, whose defaults these
+    are): θ1 and θ2 of hip pitch, knee and ankle (rad), and each double stance as a fraction of
+    T_step. Saved in the exported policy file, so diagrams step the policy's feedforward."""
+
+    theta_down: tuple[float, float, float] = _FF.theta_down
+    theta_up: tuple[float, float, float] = _FF.theta_up
+    double_stance_fraction: float = _FF.double_stance_fraction
+
+    def params(self) -> FeedforwardParams:
+        return FeedforwardParams(theta_down=tuple(self.theta_down),
+                                 theta_up=tuple(self.theta_up),
+                                 double_stance_fraction=self.double_stance_fraction)
+
+
 @dataclasses.dataclass(frozen=True)
 class Runtime:
     n_envs: int = 16
@@ -88,6 +108,7 @@ class TrainConfig:
     hyperparameters: Hyperparameters = Hyperparameters()
     network_settings: NetworkSettings = NetworkSettings()
     env: EnvSettings = EnvSettings()
+    feedforward: FeedforwardSettings = FeedforwardSettings()
     runtime: Runtime = Runtime()
 
     def __post_init__(self):
@@ -151,6 +172,10 @@ class TrainConfig:
             model_file(e.model)
         except (ValueError, FileNotFoundError) as err:
             raise ConfigError(f"env.model: {err}") from None
+        try:
+            self.feedforward.params()
+        except ValueError as err:
+            raise ConfigError(f"feedforward: {err}") from None
 
     @property
     def joint_scale(self) -> tuple[float, float, float, float]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -66,6 +67,7 @@ def export_checkpoint(checkpoint: str | Path, out: str | Path) -> PolicyFile:
         act_dim=int(last.shape[0]), obs_mean=np.asarray(mean, float),
         obs_var=np.asarray(var, float), clip_obs=float(clip), epsilon=VEC_NORMALIZE_EPSILON,
         activation=n.activation, case=config.case, model=config.env.model,
+        feedforward=dataclasses.asdict(config.feedforward.params()),
         action_scale=ActionScale(joint=config.joint_scale).to_dict(), meta=meta)
     pf.save(out)  # validates before writing
     return pf

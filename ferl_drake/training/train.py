@@ -93,6 +93,7 @@ def build_venv(config: TrainConfig, seed: int) -> VecNormalize:
     env_kwargs = dataclasses.asdict(config.env)
     del env_kwargs["joint_scale"]
     env_kwargs["model_path"] = model_file(env_kwargs.pop("model"))
+    env_kwargs["feedforward"] = config.feedforward.params()
     env_kwargs["action_scale"] = ActionScale(joint=config.joint_scale)
     fns = [functools.partial(make_env, config.case, env_kwargs)
            for _ in range(config.runtime.n_envs)]
