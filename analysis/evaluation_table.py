@@ -111,7 +111,8 @@ def verdict_table(results: dict, names: dict) -> str:
             elif seeds - passes > 3 - SEEDS_NEEDED:
                 verdict = f"**fails** ({passes} of {seeds} seeds pass)"
             else:
-                verdict = f"open: {passes} of {seeds} seeds pass, 3 needed to decide"
+                verdict = (f"open: {passes} of {seeds} pass; decided by 2 passes or 2 fails "
+                           "of 3 seeds")
             lines.append(f"| {model} | {case} {milestone}: {gait} | {speed} | "
                          + " | ".join(cells) + f" | {verdict} |")
     return "\n".join(lines)
