@@ -22,6 +22,14 @@ ROOT = Path(__file__).parents[1]
 POLICIES = sorted(p.stem for p in (ROOT / "models" / "policies").glob("*.pt"))
 
 
+def _orbit_cell(found, residual, max_multiplier, reason) -> str:
+    if found:
+        return f"**found** (\\|λ\\| {max_multiplier:.2f})"
+    if np.isfinite(residual):
+        return f"{residual:.2f}"
+    return "budget out" if "budget" in reason else "fell"
+
+
 def _case(path) -> str:
     from ferl_drake.control.policy import PolicyFile
 
@@ -88,8 +96,7 @@ def main():
         ax.set_title(f"{name}\n{s['strides']} strides", fontsize=8)
         ax.tick_params(labelsize=6)
         orbit_cell = ", ".join(
-            f"k={o.k}: " + (f"**found** (\\|λ\\| {o.max_multiplier:.2f})" if o.found
-                            else f"{o.residual:.2f}" if np.isfinite(o.residual) else "—")
+            f"k={o.k}: " + _orbit_cell(o.found, o.residual, o.max_multiplier, o.reason)
             for o in orbits)
         rows.append(f"| {name} | {s['rollout_seconds']:.0f} s ({start}), {s['strides']} | "
                     + " | ".join(cells) + f" | {s['stride_time_cv']:.3f} | "

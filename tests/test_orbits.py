@@ -50,3 +50,15 @@ def test_no_orbit_is_reported_with_its_residual():
     with pytest.raises(ValueError, match="need more than 2 recorded section states"):
         best_start(np.zeros((2, 3)), 2)
     assert not search_orbits(P, np.zeros((2, 1)), ks=(3,))[0].found
+
+
+def test_a_budget_keeps_the_residual_reached():
+    import time
+
+    def slow(x):
+        time.sleep(0.02)
+        return x + 0.1, 1.0
+
+    o = find_periodic_orbit(slow, [[0.0]], max_seconds=0.05)
+    assert not o.found and "budget exhausted" in o.reason
+    assert o.residual == pytest.approx(0.1, rel=1e-3)  # the first residual was computed

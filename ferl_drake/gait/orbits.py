@@ -76,7 +76,7 @@ def find_periodic_orbit(P, starts, *, newton_steps: int = 6, fd_step: float = 1e
         return F, sum(o[1] for o in out)
 
     scale = max(1.0, float(np.max(np.abs(X))))
-    it = 0
+    it, start, res = 0, float("nan"), float("nan")
     try:
         F, period = residual(X)
         start = res = float(np.max(np.abs(F))) / scale
@@ -106,9 +106,10 @@ def find_periodic_orbit(P, starts, *, newton_steps: int = 6, fd_step: float = 1e
     except NoCrossing as e:
         return PeriodicOrbit(k, False, f"no section crossing: {e}", float("nan"),
                              float("nan"), iterations=it, evaluations=evaluations[0])
-    except BudgetExhausted as e:
-        return PeriodicOrbit(k, False, f"budget exhausted after {e}", float("nan"),
-                             float("nan"), iterations=it, evaluations=evaluations[0])
+    except BudgetExhausted as e:  # the residual reached so far, if any
+        return PeriodicOrbit(k, False, f"budget exhausted after {e} at a residual of "
+                             f"{res:.2e}", res, start, iterations=it,
+                             evaluations=evaluations[0])
     if res >= tol:
         return PeriodicOrbit(k, False, f"Newton stalled at a residual of {res:.2e} (from "
                              f"{start:.2e}): no period-{k} orbit near the recorded gait",
