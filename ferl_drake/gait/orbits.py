@@ -18,6 +18,7 @@ import time
 
 import numpy as np
 
+from ferl_drake.gait.limit_cycle import jacobian
 from ferl_drake.gait.return_map import BudgetExhausted, NoCrossing
 
 
@@ -83,8 +84,7 @@ def find_periodic_orbit(P, starts, *, newton_steps: int = 6, fd_step: float = 1e
         for it in range(1, newton_steps + 1):
             if res < tol:
                 break
-            blocks = [np.column_stack([(step(X[i] + fd_step * e)[0] - step(X[i] - fd_step * e)[0])
-                                       / (2 * fd_step) for e in np.eye(n)]) for i in range(k)]
+            blocks = [jacobian(step, X[i], fd_step) for i in range(k)]
             J = np.zeros((k * n, k * n))
             for i in range(k):
                 J[i * n:(i + 1) * n, i * n:(i + 1) * n] = blocks[i]
@@ -115,8 +115,7 @@ def find_periodic_orbit(P, starts, *, newton_steps: int = 6, fd_step: float = 1e
                              f"{start:.2e}): no period-{k} orbit near the recorded gait",
                              res, start, X, period, iterations=it,
                              evaluations=evaluations[0])
-    blocks = [np.column_stack([(P(X[i] + fd_step * e)[0] - P(X[i] - fd_step * e)[0])
-                               / (2 * fd_step) for e in np.eye(n)]) for i in range(k)]
+    blocks = [jacobian(P, X[i], fd_step) for i in range(k)]
     monodromy = np.eye(n)
     for B in blocks:
         monodromy = B @ monodromy
