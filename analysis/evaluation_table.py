@@ -134,14 +134,6 @@ def sim_table(results: dict, names: dict) -> str:
     return "\n".join(lines)
 
 
-def replace_block(text: str, key: str, body: str) -> str:
-    begin, end = f"<!-- {key}:begin -->", f"<!-- {key}:end -->"
-    block = f"{begin}\n{body}\n{end}"
-    if begin in text:
-        return text[: text.index(begin)] + block + text[text.index(end) + len(end):]
-    return text.rstrip("\n") + "\n\n" + block + "\n"
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=50)
@@ -169,14 +161,12 @@ def main():
                 atomic.write_json(CACHE, results)  # a kill loses at most the running jobs
                 print(f"{name} {variant or 'nominal'}: falls {ev['fall_rate']:.0%}, "
                       f"{ev['mean_vx']:.2f} m/s, {secs:.0f} s", flush=True)
-    doc = Path(args.out)
-    text = doc.read_text() if doc.exists() else ""
-    for key, body in (("evaluation-table", policy_table(results, names)),
-                      ("verdicts", verdict_table(results, names)),
-                      ("sim-to-sim", sim_table(results, names))):
-        text = replace_block(text, key, body)
-        print(body)
-    atomic.write_text(doc, text)
+    from ferl_drake.figures import write_doc_blocks
+
+    blocks = {"evaluation-table": policy_table(results, names),
+              "verdicts": verdict_table(results, names), "sim-to-sim": sim_table(results, names)}
+    write_doc_blocks(args.out, blocks)
+    print("\n\n".join(blocks.values()))
 
 
 if __name__ == "__main__":

@@ -38,10 +38,9 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=30.0)
     args = ap.parse_args()
-    from ferl_drake import atomic
     from ferl_drake.control.policy import PolicyFile
     from ferl_drake.diagram import build_diagram
-    from ferl_drake.figures import plt, save_figure
+    from ferl_drake.figures import plt, save_figure, write_doc_blocks
     from ferl_drake.gait.human import human_curve, humanlike_markers, judge, paper_statements
     from ferl_drake.gait.metrics import rollout_metrics
     from ferl_drake.gait.record import record_longest
@@ -114,14 +113,9 @@ def main():
                  "dashed: the human curve of its reference gait, approximate, ± a typical "
                  "spread; flexion and dorsiflexion +)", fontsize=9)
     save_figure(fig, ROOT / "docs" / "figures" / "humanlike_joints.png", dpi=100)
-    doc = ROOT / "docs" / "humanlike.md"
-    text = doc.read_text()
-    for key, body in (("humanlike-statements", "\n".join(statements)),
-                      ("humanlike-markers", "\n".join(tables))):
-        begin, end = f"<!-- {key}:begin -->", f"<!-- {key}:end -->"
-        text = text[: text.index(begin)] + f"{begin}\n{body}\n{end}" + \
-            text[text.index(end) + len(end):]
-    atomic.write_text(doc, text)
+    write_doc_blocks(ROOT / "docs" / "humanlike.md",
+                     {"humanlike-statements": "\n".join(statements),
+                      "humanlike-markers": "\n".join(tables)})
     print("\n".join(statements))
 
 

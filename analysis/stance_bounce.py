@@ -37,6 +37,7 @@ from ferl_drake.control.feedforward import LEFT_LIFT, RIGHT_LIFT  # noqa: E402
 from ferl_drake.control.observation import OBS  # noqa: E402
 from ferl_drake.control.policy import PolicyFile  # noqa: E402
 from ferl_drake.env import CONTROL_PERIOD  # noqa: E402
+from ferl_drake.figures import write_doc_blocks  # noqa: E402
 from ferl_drake.gait.metrics import debounce, gait_metrics, stance_bounces, touchdowns  # noqa: E402
 from ferl_drake.model import FOOT_BODIES, MODEL_PATH, PlantOptions  # noqa: E402
 from ferl_drake.resources import shipped_policy  # noqa: E402
@@ -318,13 +319,7 @@ def write_tables(out: dict) -> None:
               "bounce-hold": _rows(out["hold_stance_feedback"], "stance feedback held"),
               "bounce-v2": _rows(out["v2_policies"], "trained on model v2")
               if out["v2_policies"] else "(none shipped yet)"}
-    text = DOC.read_text() if DOC.is_file() else "# Stance-foot bounce\n"
-    for key, body in blocks.items():
-        begin, end = f"<!-- {key}:begin -->", f"<!-- {key}:end -->"
-        block = f"{begin}\n{body}\n{end}"
-        text = text[: text.index(begin)] + block + text[text.index(end) + len(end):] \
-            if begin in text else text.rstrip("\n") + "\n\n" + block + "\n"
-    atomic.write_text(DOC, text)
+    write_doc_blocks(DOC, blocks, title="# Stance-foot bounce\n")
 
 
 def figure(traces):

@@ -53,7 +53,7 @@ def main():
     args = ap.parse_args()
     from ferl_drake import atomic
     from ferl_drake.diagram import build_diagram
-    from ferl_drake.figures import plt, save_figure
+    from ferl_drake.figures import plt, save_figure, write_doc_blocks
     from ferl_drake.gait.report import periodic_orbits_of
     from ferl_drake.gait.stride import stride_stability
 
@@ -111,13 +111,7 @@ def main():
                        "exponent (1/stride) | periodic orbit k = 1–4: found, or the "
                        "relative residual Newton stalled at |",
                        "|---|---|---|---|---|---|---|---|---|"] + rows)
-    doc = ROOT / "docs" / "gait.md"
-    text = doc.read_text()
-    begin, end = "<!-- stride-stability:begin -->", "<!-- stride-stability:end -->"
-    block = f"{begin}\n{table}\n{end}"
-    text = text[: text.index(begin)] + block + text[text.index(end) + len(end):] \
-        if begin in text else text.rstrip("\n") + "\n\n" + block + "\n"
-    atomic.write_text(doc, text)
+    write_doc_blocks(ROOT / "docs" / "gait.md", {"stride-stability": table})
     atomic.write_json(ROOT / "docs" / "figures" / "stride_stability.json", results)
     print(table)
 

@@ -46,3 +46,17 @@ print("ok", fd.case.name)
                        cwd=tmp_path, env=env, timeout=300)
     assert r.returncode == 0, r.stderr[-3000:]
     assert "ok ferl_fixed" in r.stdout
+
+
+def test_doc_blocks_replace_only_between_their_markers(tmp_path):
+    from ferl_drake.figures import write_doc_blocks
+
+    doc = tmp_path / "d.md"
+    write_doc_blocks(doc, {"a": "one"}, title="# T\n")
+    assert doc.read_text() == "# T\n\n<!-- a:begin -->\none\n<!-- a:end -->\n"
+    doc.write_text(doc.read_text().replace("# T", "# T\n\nprose") + "\nafter\n")
+    write_doc_blocks(doc, {"a": "two", "b": "new"})
+    text = doc.read_text()
+    assert "prose" in text and "after" in text and "one" not in text
+    assert text.index("<!-- a:begin -->\ntwo\n<!-- a:end -->") < text.index("after")
+    assert text.rstrip().endswith("<!-- b:begin -->\nnew\n<!-- b:end -->")
