@@ -191,11 +191,8 @@ def build_diagram(
                          f"plant step {plant_options.time_step}")
     if isinstance(feedback, (str, Path)):
         feedback = PolicyFile.load(feedback)
-    if model_path is None:
-        model_path = feedback.model_path if isinstance(feedback, PolicyFile) else MODEL_PATH
-    if feedforward is None:
-        feedforward = feedback.feedforward_params if isinstance(feedback, PolicyFile) \
-            else FeedforwardParams()
+    model_path, feedforward = trained_setting(
+        feedback if isinstance(feedback, PolicyFile) else None, model_path, feedforward)
     feedback = _feedback_system(feedback, case_)
     action_scale = _resolve_action_scale(action_scale, feedback, case_)
     builder = DiagramBuilder()
@@ -230,10 +227,18 @@ def build_diagram(
                        action_scale)
 
 
+def trained_setting(policy: PolicyFile | None, model_path, feedforward):
+    """(model_path, feedforward): those given, else the ones the policy was trained with,
+    else models/ranger_max.sdf and the default FeedforwardParams."""
+    if model_path is None:
+        model_path = policy.model_path if policy is not None else MODEL_PATH
+    if feedforward is None:
+        feedforward = policy.feedforward_params if policy is not None else FeedforwardParams()
+    return model_path, feedforward
+
+
 def _feedback_system(feedback, case: Case):
-    """A policy file or PolicyFile as a NeuralPolicy system, checked against the case."""
-    if isinstance(feedback, (str, Path)):
-        feedback = PolicyFile.load(feedback)
+    """A PolicyFile as a NeuralPolicy system, checked against the case."""
     if isinstance(feedback, PolicyFile):
         if feedback.case and feedback.case != case.name:
             raise ValueError(f"the policy was trained for case {feedback.case!r}, not "

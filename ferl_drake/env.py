@@ -13,9 +13,9 @@ from pydrake.systems.analysis import Simulator
 from ferl_drake.contacts import FootContacts
 from ferl_drake.control.feedforward import FeedforwardParams
 from ferl_drake.control.observation import OBS, OBS_DIM, fell, upright_reward
-from ferl_drake.diagram import ActionScale, build_diagram, get_case
+from ferl_drake.diagram import ActionScale, build_diagram, get_case, trained_setting
 from ferl_drake.domain import DomainApplier, DomainOptions
-from ferl_drake.model import MODEL_PATH, PlantOptions, standing_positions
+from ferl_drake.model import PlantOptions, standing_positions
 
 CONTROL_PERIOD = 0.01  # s, the paper's fixed time step
 _VX, _KP = OBS["v_x"], OBS["k_p"]  # read on the hot path
@@ -85,11 +85,7 @@ class RangerMaxEnv(gym.Env):
         self.policy = None
         if policy is not None:
             case, action_scale = self._fit_policy(policy, case, action_scale)
-        if model_path is None:  # the robot the policy was trained on, else the current one
-            model_path = self.policy.model_path if self.policy is not None else MODEL_PATH
-        if feedforward is None:  # likewise its feedforward, else the default
-            feedforward = self.policy.feedforward_params if self.policy is not None \
-                else FeedforwardParams()
+        model_path, feedforward = trained_setting(self.policy, model_path, feedforward)
         case = case or "ferl_fixed"
         if action_scale is None:
             action_scale = ActionScale.for_case(get_case(case))

@@ -192,8 +192,7 @@ class PolicyFile:
         if not (self.clip_obs > 0 and self.epsilon >= 0 and not math.isnan(self.clip_obs)):
             raise PolicyFileError(f"{where}: clip_obs must be > 0 and epsilon >= 0, got "
                                   f"{self.clip_obs} and {self.epsilon}")
-        if not isinstance(self.model, str) or not self.model_path.is_file():
-            raise PolicyFileError(f"{where}: model must name a shipped robot model")
+        _ = self.model_path  # a shipped robot model, else a PolicyFileError naming it
         if not isinstance(self.feedforward, dict):
             raise PolicyFileError(f"{where}: feedforward must be a mapping of "
                                   f"FeedforwardParams fields")

@@ -27,7 +27,7 @@ __all__ = ["BudgetExhausted", "FerlReturnMap", "LimitCycle", "NoCrossing", "Retu
            "find_limit_cycle", "rimless_wheel_answer", "rimless_wheel_map"]
 
 
-class _Budget:
+class Budget:
     """Counts map evaluations and wall time; raises BudgetExhausted past either limit."""
 
     def __init__(self, P, max_evaluations: int | None, max_seconds: float | None):
@@ -111,7 +111,7 @@ def find_limit_cycle(P: Callable, x0, *, iterations: int = 30, tol: float = 1e-6
     agree within `smooth_tol` (relative): else `unsure` says which failed. `max_evaluations`
     and `max_seconds` bound one call (None: unbounded); past them found=False, with the reason.
     """
-    P = _Budget(P, max_evaluations, max_seconds)
+    P = Budget(P, max_evaluations, max_seconds)
     x = np.asarray(x0, dtype=float)
     k = 0
     try:
@@ -281,12 +281,10 @@ class FerlReturnMap:
             raise ValueError("the return map needs the floating robot (no hang_height)")
         self.fd, self.t_step = fd, t_step
         self.start_height = None
-        context = fd.diagram.CreateDefaultContext()
         self._height0 = float("nan")
         self.map = ReturnMap(fd.diagram, self._guard, self._embed, self._project,
-                             context=context, step=fd.feedforward.period, max_time=max_time,
+                             step=fd.feedforward.period, max_time=max_time,
                              max_seconds=max_seconds, abort=self._fell, crossing=crossing)
-        self.pc = fd.plant.GetMyMutableContextFromRoot(self.map.context)
 
     def _guard(self, context):
         machine = self.fd.feedforward.machine.GetMyContextFromRoot(context)
@@ -309,10 +307,6 @@ class FerlReturnMap:
         if fell(z, self._height0):
             return f"the robot fell {context.get_time():.2f} s after the section"
         return None
-
-    @property
-    def max_time(self) -> float:
-        return self.map.max_time
 
     def __call__(self, x):
         return self.map(x)

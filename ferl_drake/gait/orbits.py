@@ -14,11 +14,10 @@ reached, which is itself a measure of how far the gait is from periodic.
 from __future__ import annotations
 
 import dataclasses
-import time
 
 import numpy as np
 
-from ferl_drake.gait.limit_cycle import jacobian
+from ferl_drake.gait.limit_cycle import Budget, jacobian
 from ferl_drake.gait.return_map import BudgetExhausted, NoCrossing
 
 
@@ -63,13 +62,7 @@ def find_periodic_orbit(P, starts, *, newton_steps: int = 6, fd_step: float = 1e
     """Multiple-shooting Newton from the k states `starts` (k, n); P(x) -> (x_next, time)."""
     X = np.array(starts, dtype=float)
     k, n = X.shape
-    t0, evaluations = time.perf_counter(), [0]
-
-    def step(x):
-        if max_seconds is not None and time.perf_counter() - t0 > max_seconds:
-            raise BudgetExhausted(f"{max_seconds} s (max_seconds)")
-        evaluations[0] += 1
-        return P(x)
+    step = Budget(P, None, max_seconds)
 
     def residual(X):
         out = [step(X[i]) for i in range(k)]
@@ -105,16 +98,16 @@ def find_periodic_orbit(P, starts, *, newton_steps: int = 6, fd_step: float = 1e
                 break  # no step lowers the residual: Newton has stalled
     except NoCrossing as e:
         return PeriodicOrbit(k, False, f"no section crossing: {e}", float("nan"),
-                             float("nan"), iterations=it, evaluations=evaluations[0])
+                             float("nan"), iterations=it, evaluations=step.evaluations)
     except BudgetExhausted as e:  # the residual reached so far, if any
         return PeriodicOrbit(k, False, f"budget exhausted after {e} at a residual of "
                              f"{res:.2e}", res, start, iterations=it,
-                             evaluations=evaluations[0])
+                             evaluations=step.evaluations)
     if res >= tol:
         return PeriodicOrbit(k, False, f"Newton stalled at a residual of {res:.2e} (from "
                              f"{start:.2e}): no period-{k} orbit near the recorded gait",
                              res, start, X, period, iterations=it,
-                             evaluations=evaluations[0])
+                             evaluations=step.evaluations)
     blocks = [jacobian(P, X[i], fd_step) for i in range(k)]
     monodromy = np.eye(n)
     for B in blocks:
@@ -127,7 +120,7 @@ def find_periodic_orbit(P, starts, *, newton_steps: int = 6, fd_step: float = 1e
     what = f"period-{k} orbit" if minimal == k else \
         f"period-{minimal} orbit (run {k // minimal} times)"
     return PeriodicOrbit(k, True, f"{what}, residual {res:.1e}", res, start, X, period,
-                         mults[np.argsort(-np.abs(mults))], it, evaluations[0] + 2 * n * k,
+                         mults[np.argsort(-np.abs(mults))], it, step.evaluations + 2 * n * k,
                          minimal)
 
 

@@ -9,9 +9,8 @@ Each trial is an ordinary run folder (OUT/<case>_s<seed>) made by `train` and co
 Ray's own state, say what is done: a resumed sweep never reads Ray's experiment state (its
 tuner.pkl is a pickle, and no file this project reads may run code). A trial asks Ray for as
 many CPUs as its env processes, so local Ray on 2 cores runs one Table-1 trial at a time and
-never oversubscribes them. Only
-plain data (the config as a dict, paths) crosses to the trial; every pydrake object is built
-inside it.
+never oversubscribes them. Only plain data (the config as a dict, paths) crosses to the trial;
+every pydrake object is built inside it.
 """
 
 from __future__ import annotations
