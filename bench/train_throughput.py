@@ -52,8 +52,9 @@ class Phases(BaseCallback):
         return True
 
 
-def bench_case(case: str, fast: bool, iterations: int) -> dict:
-    config = load_config(CONFIGS / f"{case}.yaml").replace(**{"runtime.fast_path": fast})
+def bench_case(case: str, fast: bool, iterations: int, changes: dict | None = None) -> dict:
+    config = load_config(CONFIGS / f"{case}.yaml").replace(
+        **{"runtime.fast_path": fast, **(changes or {})})
     venv = build_venv(config, 0)
     model = build_model(config, venv)
     cb = Phases(config.runtime.torch_threads)
@@ -118,42 +119,68 @@ def bare_rate(case: str) -> float:
     return float(out.strip().splitlines()[-1])
 
 
+def _changes(text: str) -> dict:
+    """'runtime.precision=bf16,runtime.n_envs=32' → config changes (YAML scalars)."""
+    import yaml
+
+    out = {}
+    for item in text.split(","):
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise SystemExit(f"--variant wants K=V items, got {item!r}")
+        out[key.strip()] = yaml.safe_load(value)
+    return out
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--iterations", type=int, default=4)
     ap.add_argument("--cases", default="rl,ferl_fixed,ferl_varied")
     ap.add_argument("--out", default="docs/PERFORMANCE.md")
     ap.add_argument("--no-write", action="store_true")
+    ap.add_argument("--variant", action="append", default=[], metavar="K=V[,K=V]",
+                    help="an extra fast-path row with these config changes, e.g. "
+                         "runtime.precision=bf16 (repeatable)")
     args = ap.parse_args()
-    rows = ["| case | path | end-to-end env steps/s | ÷ one bare env | trainer: collection "
-            "(s / 20480) | trainer: batched values (s) | trainer: PPO update (s) | each worker: "
-            "in env steps (s) | each worker: inference etc. (s) | 8 M steps |",
-            "|---|---|---|---|---|---|---|---|---|---|"]
+    variants = [(None, {})] + [(v, _changes(v)) for v in args.variant]
+    rows = ["| case | path | end-to-end env steps/s | one bare env, one core, just before and "
+            "after (steps/s) | ÷ that bare env | trainer: collection (s / 20480) | trainer: "
+            "batched values (s) | trainer: PPO update (s) | each worker: in env steps (s) | each "
+            "worker: inference etc. (s) | 8 M steps |",
+            "|---|---|---|---|---|---|---|---|---|---|---|"]
     for case in args.cases.split(","):
         bare = []
-        for fast in (True, False):  # bare env measured around each, interleaved
+        runs = [(True, v, c) for v, c in variants] + [(False, None, {})]
+        for fast, label, changes in runs:  # bare env measured around each, interleaved
             bare.append(bare_rate(case))
-            r = bench_case(case, fast, args.iterations)
-            r["path"] = f"fast ({r['precision']})" if fast else "SB3 loop (fp32)"
+            r = bench_case(case, fast, args.iterations, changes)
+            r["path"] = (f"fast ({r['precision']})" if fast else "SB3 loop (fp32)") + (
+                f", {label}" if label else "")
             bare.append(bare_rate(case))
-            b = float(np.median(bare))
+            # The peer is the bare env measured just before and after this path: the shared
+            # VM's speed drifts by up to 30 % within minutes, a case's median would mix them.
+            b = float(np.mean(bare[-2:]))
             rows.append(
-                f"| {case} | {r['path']} | {r['end_to_end']:,.0f} | {r['end_to_end'] / b:.2f} "
+                f"| {case} | {r['path']} | {r['end_to_end']:,.0f} | {b:,.0f} | "
+                f"{r['end_to_end'] / b:.2f} "
                 f"| {r['collect_s']:.2f} | {r['batched_s']:.2f} | {r['update_s']:.2f} | "
                 f"{r['worker_env_s']:.2f} | {r['worker_other_s']:.2f} | "
                 f"{8e6 / r['end_to_end'] / 60:.0f} min |")
             print(rows[-1], flush=True)
-        rows.append(f"| {case} | one bare env, one core | {np.median(bare):,.0f} | 1.00 | | | | | "
-                    f"| {8e6 / np.median(bare) / 60:.0f} min |")
+        rows.append(f"| {case} | one bare env, one core (median of the {len(bare)}) | "
+                    f"{np.median(bare):,.0f} | | 1.00 | | | | | | "
+                    f"{8e6 / np.median(bare) / 60:.0f} min |")
         print(rows[-1], flush=True)
     text = "\n".join(rows)
     print(text)
     if not args.no_write:
         write_section(Path(args.out), "train-throughput", text, args,
-                      command=f"python bench/train_throughput.py --iterations {args.iterations}",
+                      command="python bench/train_throughput.py --iterations "
+                              f"{args.iterations}" + "".join(f" --variant {v}"
+                                                             for v in args.variant),
                       cores="both used; the bare env on one",
-                      method="means of the timed iterations; the bare env the median of 4 runs "
-                             "around the two paths")
+                      method="means of the timed iterations; each path's ratio against the mean "
+                             "of the bare-env runs just before and after it")
 
 
 if __name__ == "__main__":

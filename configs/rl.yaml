@@ -30,9 +30,10 @@ runtime:
   env_processes: 2
   torch_threads: 2
   # The fast path (ferl_drake/training/fast.py, docs/PERFORMANCE.md#training-throughput):
-  # env workers infer the actor and sync with the trainer every 64 steps. fp32: bf16 (twice
-  # as fast an update) learned 20-33 % less by 2.46 M steps in three runs. fast_path: false
-  # is SB3's own PPO loop.
+  # env workers infer the actor and sync with the trainer every 64 steps. fp32: bf16 (a 2.4x
+  # faster update) learned less, in three v1 runs and over three v2 seeds (its 2.46 M
+  # policies fall in 94-100 % of episodes, fp32's in 20-74 %). fast_path: false is SB3's own
+  # PPO loop.
   fast_path: true
   precision: fp32
   sync_steps: 64

@@ -69,6 +69,9 @@ def test_config_rejects_unknown_keys_and_bad_values(tmp_path):
     bad.write_text("case: [unclosed")
     with pytest.raises(ConfigError, match="not valid YAML"):
         load_config(bad)
+    bad.write_text("env:\n  model: ranger_max\n  init_noise: 0.01\n  model: ranger_max_v1\n")
+    with pytest.raises(ConfigError, match="duplicate key 'model'"):
+        load_config(bad)
     assert from_dict({"max_steps": "8e6"}).max_steps == 8_000_000
     with pytest.raises(ConfigError, match="env.joint_scale must be a list of 4 numbers \\(or"):
         from_dict({"env": {"joint_scale": [0.3, 0.3]}})

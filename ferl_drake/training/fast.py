@@ -13,8 +13,10 @@ Same algorithm, same semantics as stable-baselines3's PPO (docs/PERFORMANCE.md#t
 - **bf16, opt-in** (``precision: bf16``, ``bf16-actor``; ``auto`` only where the CPU has it
   natively, AVX512-BF16 or AMX): the hidden layers run under ``torch.autocast`` in the update
   and in inference; the heads (action mean, value), log-std, losses and the optimizer stay
-  fp32. Twice as fast an update, but it learned 20–33 % less by 2.46 M steps in three runs
-  (docs/PERFORMANCE.md), so fp32 is the default.
+  fp32. A 2.4× faster update (AMX), but less learning: 20–33 % lower returns by 2.46 M steps
+  in three model-v1 runs, and on model v2 (three seeds, with 32 envs) returns 11 % under the
+  fp32 seeds' and deterministic 2.46 M policies that fall in 94–100 % of episodes against
+  20–74 % (docs/PERFORMANCE.md#learning-with-the-fast-path), so fp32 is the default.
 """
 
 from __future__ import annotations

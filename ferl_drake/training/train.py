@@ -42,6 +42,10 @@ from ferl_drake.training.checkpoint import (
     save_checkpoint,
 )
 from ferl_drake.training.config import TrainConfig, load_config, save_config
+
+# Imported with the trainer, not at the run's end: a run that outlives a code change exports
+# with the code it trained with.
+from ferl_drake.training.export import export_checkpoint
 from ferl_drake.training.fast import (
     FastPPO,
     FerlPolicy,
@@ -394,8 +398,6 @@ def _learn(run, config, model, venv, progress, wall_offset=0.0):
         if callback.stop_requested:
             raise Interrupted(f"stopped at {model.num_timesteps} steps with a checkpoint; "
                               f"continue with `ferl train --resume {run}`")
-        from ferl_drake.training.export import export_checkpoint
-
         export_checkpoint(latest_checkpoint(run), run / "policy.pt")
     finally:
         if previous is not None:

@@ -19,7 +19,6 @@ network_settings:
   clip_obs: 5.0
   init_action_std: 0.333
 env:
-  model: ranger_max
   init_noise: 0.01
   max_episode_steps: 1000
   contact_info: false
