@@ -177,12 +177,14 @@ def sweep(spec: SweepSpec, out: str | Path, *, address: str | None = None,
         try:
             grid = [{"case": c, "seed": s, "run": str(out / trial_name(c, s)),
                      "config": configs[(c, s)].to_dict()} for c, s in pending]
+            def name(t):  # the run folder's name, also in Ray's status table
+                return trial_name(t.config["trial"]["case"], t.config["trial"]["seed"])
+
             tuner = tune.Tuner(
                 tune.with_resources(_tune_trial, {"cpu": cpus}),
                 param_space={"trial": tune.grid_search(grid)},
-                tune_config=tune.TuneConfig(
-                    trial_dirname_creator=lambda t: trial_name(t.config["trial"]["case"],
-                                                               t.config["trial"]["seed"])),
+                tune_config=tune.TuneConfig(trial_name_creator=name,
+                                            trial_dirname_creator=name),
                 run_config=tune.RunConfig(name="tune", storage_path=str(out), verbose=1,
                                           failure_config=tune.FailureConfig(max_failures=1)),
             )
