@@ -13,13 +13,16 @@ import gymnasium as _gym
 
 
 class _HarmlessDrakeWarnings(_logging.Filter):
-    """Drops the one Drake warning every plant here triggers and that does not apply: the
-    ground is a rigid half space, and nothing here is deformable. Other warnings pass."""
+    """Drops the Drake warnings every plant here triggers and that do not apply: the ground is
+    a rigid half space (nothing here is deformable), and Meshcat's collision layer cannot draw
+    it (a thin box is registered as its visual instead, ferl_drake/model.py). Others pass."""
 
-    MESSAGE = "half spaces are not currently supported for deformable contact"
+    MESSAGES = ("half spaces are not currently supported for deformable contact",
+                "Meshcat does not display HalfSpace geometry")
 
     def filter(self, record: _logging.LogRecord) -> bool:
-        return self.MESSAGE not in record.getMessage()
+        message = record.getMessage()
+        return not any(m in message for m in self.MESSAGES)
 
 
 _logging.getLogger("drake").addFilter(_HarmlessDrakeWarnings())

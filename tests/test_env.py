@@ -156,17 +156,23 @@ def test_contact_info_can_be_left_out():
     assert "left_contact" not in info and "vx" in info
 
 
-def test_drakes_harmless_half_space_warning_is_filtered_and_others_pass(caplog):
+def test_drakes_harmless_half_space_warnings_are_filtered_and_others_pass(caplog):
     import logging
+
+    from pydrake.geometry import Meshcat
+
+    from ferl_drake.diagram import build_diagram
 
     with caplog.at_level(logging.WARNING, logger="drake"):
         env = gym.make(ferl_drake.ENV_ID, case="ferl_fixed", plant_options=PlantOptions(
             ground_friction=0.9))  # settings not built before in this process: a new plant
         env.close()
+        d = build_diagram("ferl_fixed", meshcat=Meshcat())
+        d.diagram.ForcedPublish(d.diagram.CreateDefaultContext())  # Meshcat meets the ground
         logging.getLogger("drake").warning("some other drake warning")
     messages = [r.getMessage() for r in caplog.records]
     assert "some other drake warning" in messages
-    assert not any("half spaces" in m for m in messages)
+    assert not any("half spaces" in m or "HalfSpace" in m for m in messages)
 
 
 def test_an_env_made_with_a_policy_file_runs_it_as_trained(tmp_path):
