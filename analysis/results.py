@@ -16,6 +16,7 @@ import argparse
 import json
 from pathlib import Path
 
+from ferl_drake.figures import write_doc_blocks
 from ferl_drake.gait.record import Rollout
 from ferl_drake.gait.report import (
     analyze,
@@ -127,6 +128,7 @@ def main():
             f"{push} |")
     table = "\n".join(lines)
     (FIG / "table.md").write_text(table + "\n")
+    write_doc_blocks(ROOT / "docs" / "results.md", {"results": table})
     print(table)
 
 
