@@ -44,6 +44,15 @@ def final_return(path: Path, last: int = 5) -> float:
     return float(read(path)[1][-last:].mean())
 
 
+def _finish(fig, ax, out: Path, title: str, fontsize: int) -> None:
+    ax.set_xlabel("env steps (M)")
+    ax.set_ylabel("mean episode return (stochastic, last 100)")
+    ax.set_title(title)
+    ax.legend(fontsize=fontsize, loc="upper left")
+    ax.grid(alpha=0.3)
+    save_figure(fig, out, dpi=110)
+
+
 def v1_check(out: Path) -> None:
     curves = {"shipped: SB3 loop, fp32 (AMD EPYC)": SHIPPED}
     curves |= {p.stem.replace("_", " "): p for p in sorted(CHECKS.glob("fast_*.csv"))}
@@ -57,12 +66,8 @@ def v1_check(out: Path) -> None:
         print(f"| {name} | {r[-1]:,.0f} | {r[-1] / ref - 1:+.0%} | {sps[-1]:,.0f} |")
     ax.axhspan(0.85 * ref, 1.15 * ref, xmin=0.9, color="0.85", zorder=0,
                label="±15 % of the shipped return at 2.46 M")
-    ax.set_xlabel("env steps (M)")
-    ax.set_ylabel("mean episode return (stochastic, last 100)")
-    ax.set_title("model v1, ferl_varied seed 0: the fast path against the shipped run")
-    ax.legend(fontsize=7, loc="upper left")
-    ax.grid(alpha=0.3)
-    save_figure(fig, out, dpi=110)
+    _finish(fig, ax, out, "model v1, ferl_varied seed 0: the fast path against the shipped run",
+            fontsize=7)
 
 
 def v2_groups() -> dict[str, dict[int, Path]]:
@@ -118,12 +123,7 @@ def v2_check(out: Path) -> None:
     for name, m in means.items():
         if name != ref_name:
             print(f"\n{name} vs {ref_name}: {m / means[ref_name] - 1:+.1%} (seed means)")
-    ax.set_xlabel("env steps (M)")
-    ax.set_ylabel("mean episode return (stochastic, last 100)")
-    ax.set_title("model v2, ferl_varied: bf16 against fp32, every seed")
-    ax.legend(fontsize=8, loc="upper left")
-    ax.grid(alpha=0.3)
-    save_figure(fig, out, dpi=110)
+    _finish(fig, ax, out, "model v2, ferl_varied: bf16 against fp32, every seed", fontsize=8)
 
 
 def main():
