@@ -3,6 +3,7 @@
 import csv
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -12,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from ferl_drake.training.config import ConfigError
-from ferl_drake.training.sweep import SweepError, SweepSpec, sweep
+from ferl_drake.training.sweep import SweepError, SweepSpec, sweep, trial_status
 
 FERL = [sys.executable, "-m", "ferl_drake.cli"]
 TINY = ["runtime.n_envs=2", "runtime.env_processes=1", "runtime.torch_threads=1",
@@ -85,3 +86,10 @@ def test_two_trials_on_local_ray_resume_after_the_sweep_is_killed(tmp_path):
     assert again.returncode == 0, again.stderr[-3000:]
     assert sorted((out / "tune").glob("experiment_state-*.json")) == experiments  # no trial ran
     assert json.loads((out / "summary.json").read_text()) == rows
+    # The run record names the sweep, not the Ray worker that ran the trial.
+    command = json.loads((out / "rl_s0" / "run.json").read_text())["command"]
+    assert "sweep" in command and str(out) in command
+    # A finished run carried without its checkpoints (their MBs) is still done.
+    shutil.rmtree(out / "rl_s0" / "checkpoints")
+    assert trial_status(out / "rl_s0", 4096) == ("done", 4096)
+    assert trial_status(out / "rl_s0", 8192)[0] == "new"  # its policy is short of more steps

@@ -19,10 +19,12 @@ import dataclasses
 import json
 import math
 import os
+import sys
 import time
 from pathlib import Path
 
 from ferl_drake import atomic
+from ferl_drake.control.policy import PolicyFile, PolicyFileError
 from ferl_drake.diagram import CASES
 from ferl_drake.training.checkpoint import CheckpointError, find_checkpoint
 from ferl_drake.training.config import TrainConfig, from_dict, load_config
@@ -78,9 +80,20 @@ def trial_name(case: str, seed: int) -> str:
 
 
 def trial_status(run: Path, max_steps: int) -> tuple[str, int]:
-    """('done' | 'resumable' | 'new', steps of the newest intact checkpoint)."""
+    """('done' | 'resumable' | 'new', steps of the newest intact checkpoint).
+
+    A run whose exported policy.pt records ≥ max_steps is done without its checkpoints, so a
+    sweep carried to another machine needs only the finished runs' small files."""
     if not (run / "config.yaml").is_file():
         return "new", 0
+    policy = run / "policy.pt"
+    if policy.is_file():
+        try:
+            steps = int(PolicyFile.load(policy).meta.get("timesteps", 0))
+        except (PolicyFileError, TypeError, ValueError):
+            steps = 0
+        if steps >= max_steps:
+            return "done", steps
     try:
         _, state, _ = find_checkpoint(run)
     except CheckpointError:
@@ -103,7 +116,7 @@ def run_trial(params: dict) -> dict:
     elif status == "new":
         if run.exists():
             run.rename(run.with_name(f"{run.name}.aborted-{time.strftime('%Y%m%d-%H%M%S')}"))
-        train(config, run, progress=False)
+        train(config, run, progress=False, command=params.get("command"))
     return summary_row(run, config)
 
 
@@ -176,6 +189,7 @@ def sweep(spec: SweepSpec, out: str | Path, *, address: str | None = None,
                  **({} if address else {"num_cpus": os.cpu_count()}))
         try:
             grid = [{"case": c, "seed": s, "run": str(out / trial_name(c, s)),
+                     "command": list(sys.argv),
                      "config": configs[(c, s)].to_dict()} for c, s in pending]
             def name(t):  # the run folder's name, also in Ray's status table
                 return trial_name(t.config["trial"]["case"], t.config["trial"]["seed"])

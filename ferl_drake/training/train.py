@@ -261,10 +261,11 @@ def _git_commit() -> str:
         return "unknown"
 
 
-def _run_info(config: TrainConfig) -> dict:
+def _run_info(config: TrainConfig, command: list[str] | None = None) -> dict:
     return {
         "case": config.case, "seed": config.seed, "max_steps": config.max_steps,
-        "git_commit": _git_commit(), "command": sys.argv, "python": platform.python_version(),
+        "git_commit": _git_commit(), "command": command or sys.argv,
+        "python": platform.python_version(),
         "versions": {p: version(p) for p in ("drake", "torch", "stable_baselines3",
                                               "gymnasium", "numpy")},
         "started": time.strftime("%Y-%m-%d %H:%M:%S"),
@@ -283,8 +284,12 @@ def _check_writable(folder: Path) -> None:
         raise TrainError(f"cannot create {folder}: {parent} is not a writable folder")
 
 
-def train(config: TrainConfig, out: str | Path, progress: bool = True) -> Path:
+def train(config: TrainConfig, out: str | Path, progress: bool = True,
+          command: list[str] | None = None) -> Path:
     """Starts a new run in `out` (which must not exist); returns the run folder.
+
+    `command`: what the run record names as its command (default: this process's argv; a
+    sweep passes its own, since a Ray worker's argv says nothing about the run).
 
     Everything is checked before the folder is made: the config (typed and range-checked when
     it was built), the output path, and the envs and model themselves (built first).
@@ -306,7 +311,7 @@ def train(config: TrainConfig, out: str | Path, progress: bool = True) -> Path:
         raise
     with run_lock(run):
         save_config(config, run / "config.yaml")
-        atomic.write_json(run / "run.json", _run_info(config))
+        atomic.write_json(run / "run.json", _run_info(config, command))
         print(yaml_dump(config), flush=True)
         return _learn(run, config, model, venv, progress)
 
