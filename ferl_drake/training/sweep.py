@@ -144,6 +144,11 @@ def summary_row(run: Path, config: TrainConfig) -> dict:
     return row
 
 
+def _ray_trial_name(trial) -> str:
+    """A Tune trial's name and folder: its run folder's (rl_s0, …), also in Ray's table."""
+    return trial_name(trial.config["trial"]["case"], trial.config["trial"]["seed"])
+
+
 def _tune_trial(space: dict) -> None:
     from ray import tune
 
@@ -191,14 +196,11 @@ def sweep(spec: SweepSpec, out: str | Path, *, address: str | None = None,
             grid = [{"case": c, "seed": s, "run": str(out / trial_name(c, s)),
                      "command": list(sys.argv),
                      "config": configs[(c, s)].to_dict()} for c, s in pending]
-            def name(t):  # the run folder's name, also in Ray's status table
-                return trial_name(t.config["trial"]["case"], t.config["trial"]["seed"])
-
             tuner = tune.Tuner(
                 tune.with_resources(_tune_trial, {"cpu": cpus}),
                 param_space={"trial": tune.grid_search(grid)},
-                tune_config=tune.TuneConfig(trial_name_creator=name,
-                                            trial_dirname_creator=name),
+                tune_config=tune.TuneConfig(trial_name_creator=_ray_trial_name,
+                                            trial_dirname_creator=_ray_trial_name),
                 run_config=tune.RunConfig(name="tune", storage_path=str(out), verbose=1,
                                           failure_config=tune.FailureConfig(max_failures=1)),
             )
