@@ -22,6 +22,7 @@ import torch
 from stable_baselines3.common.callbacks import BaseCallback
 
 import ferl_drake
+from ferl_drake.cli import set_changes
 from ferl_drake.training.config import load_config
 from ferl_drake.training.fast import FastPPO, resolve_precision
 from ferl_drake.training.train import build_model, build_venv
@@ -119,19 +120,6 @@ def bare_rate(case: str) -> float:
     return float(out.strip().splitlines()[-1])
 
 
-def _changes(text: str) -> dict:
-    """'runtime.precision=bf16,runtime.n_envs=32' → config changes (YAML scalars)."""
-    import yaml
-
-    out = {}
-    for item in text.split(","):
-        key, sep, value = item.partition("=")
-        if not sep:
-            raise SystemExit(f"--variant wants K=V items, got {item!r}")
-        out[key.strip()] = yaml.safe_load(value)
-    return out
-
-
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--iterations", type=int, default=4)
@@ -142,7 +130,8 @@ def main():
                     help="an extra fast-path row with these config changes, e.g. "
                          "runtime.precision=bf16 (repeatable)")
     args = ap.parse_args()
-    variants = [(None, {})] + [(v, _changes(v)) for v in args.variant]
+    variants = [(None, {})] + [(v, set_changes(v.split(","), "--variant"))
+                                for v in args.variant]
     rows = ["| case | path | end-to-end env steps/s | one bare env, one core, just before and "
             "after (steps/s) | ÷ that bare env | trainer: collection (s / 20480) | trainer: "
             "batched values (s) | trainer: PPO update (s) | each worker: in env steps (s) | each "

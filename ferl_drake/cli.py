@@ -99,18 +99,20 @@ def _train(args) -> None:
         changes["max_steps"] = args.steps
     if args.seed is not None:
         changes["seed"] = args.seed
-    changes.update(_set_changes(args.set, "train"))
+    changes.update(set_changes(args.set, "ferl train: --set"))
     train(config.replace(**changes), args.out, progress=not args.no_progress)
 
 
-def _set_changes(items: list[str], command: str) -> dict:
+def set_changes(items: list[str], option: str) -> dict:
+    """['runtime.n_envs=32', …] → config changes, each value a YAML scalar; `option` names
+    the flag in the error."""
     import yaml
 
     changes = {}
     for item in items:
         key, sep, value = item.partition("=")
         if not sep:
-            raise SystemExit(f"ferl {command}: --set needs KEY=VALUE, got {item!r}")
+            raise SystemExit(f"{option} needs KEY=VALUE, got {item!r}")
         changes[key] = yaml.safe_load(value)
     return changes
 
@@ -130,7 +132,7 @@ def _sweep(args) -> None:
         return
     if not args.out:
         raise SystemExit("ferl sweep: --out SWEEP_FOLDER is required for a new sweep")
-    changes = _set_changes(args.set, "sweep")
+    changes = set_changes(args.set, "ferl sweep: --set")
     if args.steps:
         changes["max_steps"] = args.steps
     spec = SweepSpec(tuple(args.cases or CASES), tuple(args.seeds or (0, 1, 2)), changes,
