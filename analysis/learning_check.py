@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import functools
 import json
 import re
 from pathlib import Path
@@ -38,10 +39,8 @@ def read(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
                  for k in ("timesteps", "ep_rew_mean", "steps_per_s"))
 
 
-def final_return(path: Path, last: int = 5) -> float:
-    """Mean of the last `last` logged returns up to 2.46 M (each a 100-episode mean already);
-    a single row swings ±5 % between neighbouring updates."""
-    return float(read(path)[1][-last:].mean())
+LAST = 5  # the 2.46 M return is the mean of the last 5 logged updates (each a 100-episode
+# mean already); a single row swings ±5 % between neighbouring updates
 
 
 def _finish(fig, ax, out: Path, title: str, fontsize: int) -> None:
@@ -80,12 +79,16 @@ def v2_groups() -> dict[str, dict[int, Path]]:
     return groups
 
 
+@functools.cache
+def _shipped_evaluations() -> dict:
+    return json.loads((ROOT / "docs" / "figures" / "evaluation.json").read_text())
+
+
 def deterministic(group: str, seed: int) -> dict | None:
     """The 2.46 M policy's 50-episode evaluation (`ferl evaluate --json`, seeds 10,000+):
     the shipped ones from docs/figures/evaluation.json, the checks' beside their curves."""
     if group.startswith("fp32"):
-        table = json.loads((ROOT / "docs" / "figures" / "evaluation.json").read_text())
-        return table.get(f"ferl_varied_v2_s{seed}_2.4M|nominal")
+        return _shipped_evaluations().get(f"ferl_varied_v2_s{seed}_2.4M|nominal")
     path = CHECKS / f"v2_{group.replace(' ', '_')}_s{seed}.eval.json"
     return json.loads(path.read_text()) if path.is_file() else None
 
@@ -113,7 +116,7 @@ def v2_check(out: Path) -> None:
             t, r, sps = read(path)
             ax.plot(t / 1e6, r, color=color, lw=1.3, alpha=0.85,
                     label=f"{name}" if not finals else None)
-            finals.append(final_return(path))
+            finals.append(float(r[-LAST:].mean()))
             print(f"| {name} | {seed} | {finals[-1]:,.0f} | {sps[-1]:,.0f} | "
                   f"{_evaluation_cells(deterministic(name, seed))} |")
         means[name] = np.mean(finals)
