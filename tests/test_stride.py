@@ -96,3 +96,14 @@ def test_a_shipped_gait_has_a_stride_to_stride_estimate():
     s = stride_stability(r, phases=(0.0,))
     assert 0 < s["max_multiplier"] < 5 and s["strides"] == len(states)
     assert np.isfinite(s["stride_time_cv"])
+
+
+def test_the_interval_covers_the_true_multiplier_though_the_estimate_is_biased_low():
+    """Few strides bias the estimate low; the percentile bootstrap is shifted up from it and so
+    still covers the true 0.8 (a bias-corrected interval, centred on the low estimate, covers
+    it in only 69–86 % at 40–100 strides: docs/gait.md)."""
+    fits = [floquet_from_strides(noisy_linear_strides(40, seed=100 + s), dims=5,
+                                 resamples=300, shuffles=10, seed=s) for s in range(20)]
+    assert np.mean([f.max_multiplier for f in fits]) < 0.76  # biased low (true 0.8)
+    covered = [f.interval[0] <= 0.8 <= f.interval[1] for f in fits]
+    assert np.mean(covered) >= 0.9
