@@ -273,5 +273,6 @@ def test_evaluation_of_the_feedforward_alone_counts_its_fall_and_steps():
     assert 140 <= ev.mean_length <= 180
     assert ev.mean_t_step == pytest.approx(0.4)
     assert ev.alternation == 1.0 and min(ev.touchdowns_per_s) > 0
+    assert 0 < ev.touchdowns_per_stride < 2  # lifts alternate: no foot lands twice a stride
     assert ev.mean_return == pytest.approx(ev.mean_length, rel=0.5)  # ~1 per step upright
     assert evaluate(pf, episodes=2) == ev  # deterministic

@@ -68,6 +68,9 @@ class Evaluation:
     gait_share: dict  # class → fraction of episodes (the class before the fall, if any)
     touchdowns_per_s: tuple[float, float]  # left, right foot touchdowns per second
     alternation: float  # fraction of touchdowns whose previous touchdown was the other foot
+    # mean over episodes of gait_metrics' touchdowns per foot per stride (1: walk or run; 2 or
+    # more: the stance foot lands again within its stance); NaN where no stride was found
+    touchdowns_per_stride: float
     mean_t_step: float
     t_step_percentiles: tuple[float, ...]  # 5, 25, 50, 75, 95 % of every step's T_step
     variant: dict = dataclasses.field(default_factory=dict)  # sim-to-sim changes, if any
@@ -94,7 +97,7 @@ def evaluate(policy: str | Path | PolicyFile, episodes: int = 50, seed: int = EV
     feet = [plant.GetBodyByName(n) for n in FOOT_BODIES]
     returns, lengths, falls, mean_vx, t_steps = [], [], 0, [], []
     touch, alternations, duration = np.zeros(2), [], 0.0
-    gaits = collections.Counter()
+    gaits, per_stride = collections.Counter(), []
     for ep in range(episodes):
         obs, info = env.reset(seed=seed + ep)
         contact, vx, foot_x, body_x = [], [], [], []
@@ -121,6 +124,7 @@ def evaluate(policy: str | Path | PolicyFile, episodes: int = 50, seed: int = EV
         m = gait_metrics(contact[k:], CONTROL_PERIOD, np.array(vx[k:]),
                          np.array(foot_x[k:]), fell=bool(term), body_x=np.array(body_x[k:]))
         gaits[m.gait_before_fall] += 1
+        per_stride.append(m.touchdowns_per_stride)
         returns.append(total)
         lengths.append(n)
         mean_vx.append(float(np.mean(vx)))
@@ -135,6 +139,8 @@ def evaluate(policy: str | Path | PolicyFile, episodes: int = 50, seed: int = EV
         gait_share={g: c / episodes for g, c in gaits.most_common()},
         touchdowns_per_s=tuple(float(x) for x in touch / duration),
         alternation=float(np.mean(alternations)) if alternations else float("nan"),
+        touchdowns_per_stride=float(np.nanmean(per_stride))
+        if np.any(np.isfinite(per_stride)) else float("nan"),
         mean_t_step=float(np.mean(t_steps)),
         t_step_percentiles=tuple(float(x) for x in np.percentile(t_steps, [5, 25, 50, 75, 95])),
         variant=dict(variant or {}))
@@ -168,7 +174,8 @@ def summary_line(ev: Evaluation) -> str:
     gaits = ", ".join(f"{g} {s:.0%}" for g, s in ev.gait_share.items())
     return (f"{ev.episodes} episodes: falls {ev.fall_rate:.0%} [{lo:.0%}, {hi:.0%}], speed "
             f"{ev.mean_vx:.2f} m/s [{vlo:.2f}, {vhi:.2f}], return {ev.mean_return:.0f}, "
-            f"gait {gaits}, T_step median {ev.t_step_percentiles[2] * 1e3:.0f} ms")
+            f"gait {gaits}, {ev.touchdowns_per_stride:.2f} touchdowns per foot per stride, "
+            f"T_step median {ev.t_step_percentiles[2] * 1e3:.0f} ms")
 
 
 def main(argv=None):
