@@ -148,6 +148,8 @@ def test_short_run_checkpoints_and_resumes(tmp_path, case):
     assert [r[0] for r in rows] == ["256", "512", "768"]
     assert wall_512 < float(rows[-1][1]) < 9999.0
     assert PolicyFile.load(run / "policy.pt").meta["timesteps"] == 768
+    (resumed,) = json.loads((run / "run.json").read_text())["resumes"]
+    assert resumed["timesteps"] == 512 and resumed["git_commit"] and resumed["command"]
 
 
 def test_kill_and_resume_loses_at_most_one_checkpoint_interval(tmp_path):

@@ -112,7 +112,7 @@ def run_trial(params: dict) -> dict:
     config = from_dict(params["config"])
     status, _ = trial_status(run, config.max_steps)
     if status == "resumable":
-        resume(run, progress=False)
+        resume(run, progress=False, command=params.get("command"))
     elif status == "new":
         if run.exists():
             run.rename(run.with_name(f"{run.name}.aborted-{time.strftime('%Y%m%d-%H%M%S')}"))

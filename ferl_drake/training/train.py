@@ -12,6 +12,7 @@ import dataclasses
 import fcntl
 import functools
 import io
+import json
 import os
 import platform
 import signal
@@ -324,8 +325,11 @@ def _build_checked(build):
         raise TrainError(f"the envs do not build: {e}") from None
 
 
-def resume(run: str | Path, progress: bool = True) -> Path:
-    """Continues a run from its newest intact checkpoint (the pointer is repaired if stale)."""
+def resume(run: str | Path, progress: bool = True, command: list[str] | None = None) -> Path:
+    """Continues a run from its newest intact checkpoint (the pointer is repaired if stale).
+
+    Each resume is appended to the run record's ``resumes`` (step, time, git commit, command):
+    a run that outlives a session may finish on other code or another machine."""
     run = Path(run)
     if not (run / "config.yaml").is_file():
         raise TrainError(f"{run} is not a run folder (no config.yaml)")
@@ -350,8 +354,25 @@ def resume(run: str | Path, progress: bool = True) -> Path:
             venv.close()
             raise
         print(f"resuming {run} from {ckpt.name} ({model.num_timesteps} steps)", flush=True)
+        _record_resume(run, model.num_timesteps, command)
         wall = trim_curves(run, model.num_timesteps)
         return _learn(run, config, model, venv, progress, wall)
+
+
+def _record_resume(run: Path, timesteps: int, command: list[str] | None) -> None:
+    path = run / "run.json"
+    try:
+        info = json.loads(path.read_text())
+    except (OSError, ValueError):
+        info = None
+    if not isinstance(info, dict):  # no record to extend: say so, the resume still goes on
+        print(f"{path} is missing or unreadable: this resume is not recorded", file=sys.stderr,
+              flush=True)
+        return
+    info.setdefault("resumes", []).append({
+        "timesteps": int(timesteps), "started": time.strftime("%Y-%m-%d %H:%M:%S"),
+        "git_commit": _git_commit(), "command": command or sys.argv})
+    atomic.write_json(path, info)
 
 
 def trim_curves(run: Path, timesteps: int) -> float:
