@@ -25,9 +25,9 @@ def eq1(t_p, t_step):
     return th1 + (th2 - th1) * (1 - math.cos(2 * math.pi * t_p / t_step)) / 2
 
 
-def run_machine(seconds, t_step=0.4, varied_input=None):
+def run_machine(seconds, t_step=0.4, varied_input=None, params=P):
     builder = DiagramBuilder()
-    ff = FeedforwardStateMachine(P, 0.01, t_step=None if varied_input else t_step)
+    ff = FeedforwardStateMachine(params, 0.01, t_step=None if varied_input else t_step)
     builder.AddSystem(ff.system)
     if varied_input is not None:
         src = builder.AddSystem(ConstantVectorSource([varied_input]))
@@ -77,6 +77,21 @@ def test_states_switch_in_order_with_the_documented_durations():
     durations = np.diff(changes) * 0.01
     # lift = T_step = 0.4 s, double stance = 0.25 T_step = 0.1 s
     np.testing.assert_allclose(durations[:6], [0.1, 0.4, 0.1, 0.4, 0.1, 0.4], atol=1e-9)
+
+
+def test_a_zero_double_stance_lasts_one_tick():
+    """double_stance_fraction = 0 (the double-stance experiment, docs/stance_bounce.md): the
+    machine keeps its four states, each double stance for one control tick."""
+    zero = FeedforwardParams(double_stance_fraction=0.0)
+    log = run_machine(2.0, params=zero)
+    ks = np.array([int(p[0]) for p, _ in log])
+    changes = np.flatnonzero(np.diff(ks)) + 1
+    assert list(ks[changes][:4]) == [DOUBLE_STANCE_1, RIGHT_LIFT, DOUBLE_STANCE_2, LEFT_LIFT]
+    np.testing.assert_allclose(np.diff(changes)[:4] * 0.01, [0.01, 0.4, 0.01, 0.4], atol=1e-9)
+    k, t = LEFT_LIFT, 0.0
+    for (k_p, t_p), _ in log[1:]:
+        k, t = advance_phase(k, t, 0.4, 0.01, zero)
+        assert (int(k_p), t_p) == (k, pytest.approx(t, abs=1e-9))
 
 
 def test_system_matches_the_python_reference_rules():
