@@ -12,6 +12,8 @@ policy's stance-leg feedback held at its touchdown value (does the bounce go?).
 
     python analysis/stance_bounce.py            # ~15 min on one core
     python analysis/stance_bounce.py --quick    # 3 episodes a setting
+    python analysis/stance_bounce.py --experiment models/policies/tried/X_8M.pt ...
+        # only these policy files, added to the experiments table (the rest kept)
 """
 
 from __future__ import annotations
@@ -247,11 +249,18 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=10)
     ap.add_argument("--quick", action="store_true", help="3 episodes a setting")
+    ap.add_argument("--experiment", nargs="+", type=Path, metavar="POLICY",
+                    help="census only these policy files into the experiments table")
     args = ap.parse_args(argv)
     n = 3 if args.quick else args.episodes
+    if args.experiment:
+        return experiments(args.experiment, n)
     t0 = time.perf_counter()
     out = {"episodes": n, "seconds": 10.0, "policies": {}, "settings": {}, "drop": {},
-           "stiffness": {}, "hold_stance_feedback": {}, "v2_policies": {}}
+           "stiffness": {}, "hold_stance_feedback": {}, "v2_policies": {},
+           # --experiment rows are kept: the whole study does not know their files
+           "experiments": json.loads(JSON.read_text()).get("experiments", {})
+           if JSON.is_file() else {}}
     traces = {}
 
     def run(section, key, policy, **kw):
@@ -289,6 +298,21 @@ def main(argv=None):
     print(f"wrote {JSON} and {FIG} in {out['wall_s']:.0f} s")
 
 
+def experiments(paths: list[Path], episodes: int) -> None:
+    """Adds the census of each policy file to the study's JSON and tables, keeping the rest."""
+    pfs = {p.stem: PolicyFile.load(p) for p in paths}  # all checked before any is run
+    if not JSON.is_file():
+        raise SystemExit(f"{JSON} is missing: run the whole study first")
+    out = json.loads(JSON.read_text())
+    section = out.setdefault("experiments", {})
+    for name, pf in pfs.items():
+        res, _ = census(pf, episodes)
+        section[name] = dataclasses.asdict(res)
+        print(f"experiments {name}: {section[name]}", flush=True)
+    atomic.write_text(JSON, json.dumps(out, indent=1))
+    write_tables(out)
+
+
 ROW = ("| {name} | {falls}/{episodes} | **{bounces_per_stance:.2f}** | "
        "{touchdowns_per_stride:.2f} | {flight:.2f} | {speed:.2f} | {gait} | "
        "{bounce_gap_ms:.0f} ms, {bounce_clearance_mm:.1f} mm, {bounce_in_flight:.0%} | "
@@ -318,7 +342,9 @@ def write_tables(out: dict) -> None:
               "bounce-stiffness": _rows(out["stiffness"], "policy × sole stiffness"),
               "bounce-hold": _rows(out["hold_stance_feedback"], "stance feedback held"),
               "bounce-v2": _rows(out["v2_policies"], "trained on model v2")
-              if out["v2_policies"] else "(none shipped yet)"}
+              if out["v2_policies"] else "(none shipped yet)",
+              "bounce-experiments": _rows(out["experiments"], "experiment (model v2)")
+              if out.get("experiments") else "(none yet)"}
     write_doc_blocks(DOC, blocks, title="# Stance-foot bounce\n")
 
 
