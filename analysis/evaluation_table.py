@@ -28,8 +28,6 @@ CACHE = ROOT / "docs" / "figures" / "evaluation.json"
 CLAIMS = {("rl", "3.6M"): ("hop", 2.7), ("rl", "8M"): ("hop", 4.3),
           ("ferl_fixed", "2.4M"): ("walk", 1.7), ("ferl_fixed", "8M"): ("skip", 3.0),
           ("ferl_varied", "2.4M"): ("walk", 2.2), ("ferl_varied", "8M"): ("run", 4.3)}
-MODELS = {"v1": "model v1 (stiff soles, the first runs)",
-          "v2": "model v2 (soles 10× softer, docs/stance_bounce.md)"}
 HOLD_SHARE = 0.5  # a claim holds for a seed when ≥ 50 % of its episodes have the paper's gait
 SEEDS_NEEDED = 2  # ... and for a case when it holds on ≥ 2 of its (3) seeds
 
@@ -56,12 +54,12 @@ def shipped() -> dict[str, dict]:
 
 
 def policy_table(results: dict, names: dict) -> str:
-    lines = ["| policy | model | seed | falls (95 % CI) | speed m/s (95 % CI) | paper m/s | "
-             "ratio | return (95 % CI) | gait classes of the episodes | paper | claim holds | "
-             "T_step median (5–95 %) |", "|" + "---|" * 12]
+    lines = ["| policy | model (setting) | seed | falls (95 % CI) | speed m/s (95 % CI) | "
+             "paper m/s | ratio | return (95 % CI) | gait classes of the episodes | paper | "
+             "claim holds | T_step median (5–95 %) |", "|" + "---|" * 12]
     order = {"rl": 0, "ferl_fixed": 1, "ferl_varied": 2}
     for name, info in sorted(names.items(), key=lambda kv: (
-            kv[1]["model"], order[kv[1]["case"]], kv[1]["steps"], kv[1]["seed"])):
+            kv[1]["group"], order[kv[1]["case"]], kv[1]["steps"], kv[1]["seed"])):
         ev = results.get(f"{name}|nominal")
         if ev is None:
             continue
@@ -75,7 +73,7 @@ def policy_table(results: dict, names: dict) -> str:
         t_step = "—" if info["case"] == "rl" else \
             f"{p[2] * 1e3:.0f} ms ({p[0] * 1e3:.0f}–{p[4] * 1e3:.0f})"
         lines.append(
-            f"| {name} | {info['model']} | {info['seed']} | {pct(ev['fall_rate'])} "
+            f"| {name} | {info['group']} | {info['seed']} | {pct(ev['fall_rate'])} "
             f"({pct(lo)}–{pct(hi)}) | {ev['mean_vx']:.2f} ({vlo:.2f}–{vhi:.2f}) | {speed} | "
             f"{ev['mean_vx'] / speed:.2f} | {ev['mean_return']:,.0f} ({rlo:,.0f}–{rhi:,.0f}) "
             f"| {', '.join(f'{g} {pct(s)}' for g, s in share.items())} | {gait} | "
@@ -84,16 +82,16 @@ def policy_table(results: dict, names: dict) -> str:
 
 
 def verdict_table(results: dict, names: dict) -> str:
-    """Claim × seed, per model: the paper's gait's share of episodes, pass or fail; the
-    case's verdict over seeds."""
-    lines = ["| model | claim | paper m/s | seed 0 | seed 1 | seed 2 | over seeds |",
+    """Claim × seed, per group (model and setting): the paper's gait's share of episodes,
+    pass or fail; the case's verdict over seeds."""
+    lines = ["| model (setting) | claim | paper m/s | seed 0 | seed 1 | seed 2 | over seeds |",
              "|---|---|---|---|---|---|---|"]
-    for model in MODELS:
+    for group in sorted({i["group"] for i in names.values()}):
         for (case, milestone), (gait, speed) in CLAIMS.items():
             cells, passes, seeds = [], 0, 0
             for seed in (0, 1, 2):
                 name = next((n for n, i in names.items() if (i["case"], i["milestone"],
-                             i["model"], i["seed"]) == (case, milestone, model, seed)), None)
+                             i["group"], i["seed"]) == (case, milestone, group, seed)), None)
                 ev = results.get(f"{name}|nominal") if name else None
                 if ev is None:
                     cells.append("—")
@@ -113,7 +111,7 @@ def verdict_table(results: dict, names: dict) -> str:
             else:
                 verdict = (f"open: {passes} of {seeds} pass; decided by 2 passes or 2 fails "
                            "of 3 seeds")
-            lines.append(f"| {model} | {case} {milestone}: {gait} | {speed} | "
+            lines.append(f"| {group} | {case} {milestone}: {gait} | {speed} | "
                          + " | ".join(cells) + f" | {verdict} |")
     return "\n".join(lines)
 

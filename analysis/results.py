@@ -70,7 +70,7 @@ def main():
         pushes = [p["max_impulse"] for p in s["pushes"]]
         paper_v, paper_gait = PAPER.get((case, steps), (float("nan"), "—"))
         rows.append({
-            "policy": policy.name, "case": case, "steps": steps, "model": info["model"],
+            "policy": policy.name, "case": case, "steps": steps, "model": info["group"],
             "seed": info["seed"],
             "return": ev.mean_return, "vx": ev.mean_vx, "fall_rate": ev.fall_rate,
             "gait": g["gait"], "gait_reason": g["reason"], "before_fall": g["gait_before_fall"],
@@ -100,7 +100,7 @@ def main():
     bands = {}  # Fig. 4 over seeds: each case and model, every shipped seed's run
     for p in sorted(POLICIES.glob("*_curves.csv")):
         info = parse_policy_name(p.stem.removesuffix("_curves"))
-        bands.setdefault(f"{info['case']}, model {info['model']}", []).append(p)
+        bands.setdefault(f"{info['case']}, model {info['group']}", []).append(p)
     if bands:
         plot_reward_bands(bands, FIG / "reward_bands.png")
     cases = {}  # the paper's Figs. 5, 8, 11: each case's policies in one panel

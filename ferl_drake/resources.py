@@ -43,19 +43,32 @@ def shipped_policy(name: str) -> Path:
     return path
 
 
+# Settings a shipped policy's name may carry after its model: each the config changes
+# (`ferl train --set`) its runs were trained with beyond the shipped config of its case.
+POLICY_SETTINGS = {
+    # each double stance one control tick (docs/stance_bounce.md, the double-stance experiment)
+    "ds0": {"feedforward.double_stance_fraction": 0.0},
+}
 POLICY_NAME = re.compile(
-    r"(rl|ferl_fixed|ferl_varied)(?:_(v\d+))?(?:_s(\d+))?(?:_(\d+(?:\.\d+)?M))?")
+    r"(rl|ferl_fixed|ferl_varied)(?:_(v\d+))?(?:_(" + "|".join(POLICY_SETTINGS) + r"))?"
+    r"(?:_s(\d+))?(?:_(\d+(?:\.\d+)?M))?")
 
 
 def parse_policy_name(stem: str) -> dict:
-    """The shipped naming, ``<case>[_v<model>][_s<seed>]_<steps>M``: e.g. ``ferl_varied_8M``
-    (model v1, seed 0), ``ferl_varied_s1_2.4M``, ``ferl_varied_v2_s0_8M``; a run's files
+    """The shipped naming, ``<case>[_v<model>][_<setting>][_s<seed>]_<steps>M``: e.g.
+    ``ferl_varied_8M`` (model v1, seed 0), ``ferl_varied_s1_2.4M``, ``ferl_varied_v2_s0_8M``,
+    ``ferl_varied_v2_ds0_s1_8M`` (a POLICY_SETTINGS setting); a run's files
     (``ferl_varied_v2_s0_curves.csv``) drop the milestone. Returns case, model ("v1",
-    "v2", ...), seed, milestone ("8M", or None) and steps (float, or None)."""
+    "v2", ...), setting (None or a POLICY_SETTINGS key), group (model and setting: the
+    policies judged together over seeds, e.g. "v2 ds0"), seed, milestone ("8M", or None) and
+    steps (float, or None)."""
     m = POLICY_NAME.fullmatch(stem)
     if m is None:
-        raise ValueError(f"{stem!r} is not a shipped policy name (<case>[_v2][_s<seed>]_<N>M)")
-    case, model, seed, milestone = m.groups()
-    return {"case": case, "model": model or "v1", "seed": int(seed or 0),
+        raise ValueError(f"{stem!r} is not a shipped policy name "
+                         "(<case>[_v2][_<setting>][_s<seed>]_<N>M)")
+    case, model, setting, seed, milestone = m.groups()
+    model = model or "v1"
+    return {"case": case, "model": model, "setting": setting,
+            "group": f"{model} {setting}" if setting else model, "seed": int(seed or 0),
             "milestone": milestone,
             "steps": float(milestone[:-1]) * 1e6 if milestone else None}

@@ -8,6 +8,7 @@ from conftest import random_policy
 from pydrake.systems.analysis import Simulator
 
 import ferl_drake
+from ferl_drake.control.feedforward import FeedforwardParams
 from ferl_drake.control.policy import NeuralPolicy, PolicyFile, PolicyFileError
 from ferl_drake.diagram import ActionScale, build_diagram
 
@@ -234,3 +235,29 @@ def test_policy_steps_with_the_feedforward_it_was_trained_with(tmp_path):
     loaded.feedforward = {"bogus": 1}
     with pytest.raises(PolicyFileError, match="the policy's feedforward"):
         loaded.validate()
+
+
+def test_policy_names_parse_and_every_shipped_name_tells_its_file_truly():
+    """The shipped naming (resources.parse_policy_name), and for each shipped policy file:
+    its model and its setting tag are what the file steps, and untagged files step the
+    shipped feedforward."""
+    from ferl_drake.resources import POLICY_SETTINGS, data_dir, parse_policy_name
+
+    assert parse_policy_name("ferl_varied_8M") == {
+        "case": "ferl_varied", "model": "v1", "setting": None, "group": "v1", "seed": 0,
+        "milestone": "8M", "steps": 8e6}
+    info = parse_policy_name("ferl_varied_v2_ds0_s1_2.4M")
+    assert (info["group"], info["seed"], info["steps"]) == ("v2 ds0", 1, 2.4e6)
+    assert parse_policy_name("rl_v2_s1_curves".removesuffix("_curves"))["milestone"] is None
+    with pytest.raises(ValueError, match="not a shipped policy name"):
+        parse_policy_name("ferl_varied_v2_dsx_s1_8M")
+    default = FeedforwardParams()
+    shipped = sorted((data_dir() / "policies").glob("*.pt"))
+    assert shipped
+    for path in shipped:
+        info, pf = parse_policy_name(path.stem), PolicyFile.load(path)
+        assert pf.model == {"v1": "ranger_max_v1", "v2": "ranger_max"}[info["model"]], path
+        changes = POLICY_SETTINGS.get(info["setting"], {})
+        for field in ("double_stance_fraction", "theta_down", "theta_up"):
+            want = changes.get(f"feedforward.{field}", getattr(default, field))
+            assert getattr(pf.feedforward_params, field) == pytest.approx(want), (path, field)
