@@ -306,7 +306,7 @@ def experiments(paths: list[Path], episodes: int) -> None:
     out = json.loads(JSON.read_text())
     section = out.setdefault("experiments", {})
     for name, pf in pfs.items():
-        res, _ = census(pf, episodes)
+        res = census(pf, episodes)
         section[name] = dataclasses.asdict(res)
         print(f"experiments {name}: {section[name]}", flush=True)
     atomic.write_text(JSON, json.dumps(out, indent=1))
