@@ -55,8 +55,9 @@ def shipped() -> dict[str, dict]:
 
 def policy_table(results: dict, names: dict) -> str:
     lines = ["| policy | model (setting) | seed | falls (95 % CI) | speed m/s (95 % CI) | "
-             "paper m/s | ratio | return (95 % CI) | gait classes of the episodes | paper | "
-             "claim holds | T_step median (5–95 %) |", "|" + "---|" * 12]
+             "steady speed after 2 s | paper m/s | ratio: episode, steady | return (95 % CI) "
+             "| gait classes of the episodes | paper | claim holds | T_step median (5–95 %) |",
+             "|" + "---|" * 13]
     order = {"rl": 0, "ferl_fixed": 1, "ferl_varied": 2}
     for name, info in sorted(names.items(), key=lambda kv: (
             kv[1]["group"], order[kv[1]["case"]], kv[1]["steps"], kv[1]["seed"])):
@@ -69,13 +70,16 @@ def policy_table(results: dict, names: dict) -> str:
         lo, hi = ev["fall_ci"]
         vlo, vhi = ev["vx_ci"]
         rlo, rhi = ev["return_ci"]
+        slo, shi = ev["steady_vx_ci"]
         p = ev["t_step_percentiles"]
         t_step = "—" if info["case"] == "rl" else \
             f"{p[2] * 1e3:.0f} ms ({p[0] * 1e3:.0f}–{p[4] * 1e3:.0f})"
         lines.append(
             f"| {name} | {info['group']} | {info['seed']} | {pct(ev['fall_rate'])} "
-            f"({pct(lo)}–{pct(hi)}) | {ev['mean_vx']:.2f} ({vlo:.2f}–{vhi:.2f}) | {speed} | "
-            f"{ev['mean_vx'] / speed:.2f} | {ev['mean_return']:,.0f} ({rlo:,.0f}–{rhi:,.0f}) "
+            f"({pct(lo)}–{pct(hi)}) | {ev['mean_vx']:.2f} ({vlo:.2f}–{vhi:.2f}) | "
+            f"{ev['steady_vx']:.2f} ({slo:.2f}–{shi:.2f}) | {speed} | "
+            f"{ev['mean_vx'] / speed:.2f}, {ev['steady_vx'] / speed:.2f} | "
+            f"{ev['mean_return']:,.0f} ({rlo:,.0f}–{rhi:,.0f}) "
             f"| {', '.join(f'{g} {pct(s)}' for g, s in share.items())} | {gait} | "
             f"{'**yes**' if holds else 'no'} | {t_step} |")
     return "\n".join(lines)
@@ -100,7 +104,8 @@ def verdict_table(results: dict, names: dict) -> str:
                 ok = share >= HOLD_SHARE
                 seeds, passes = seeds + 1, passes + ok
                 cells.append(f"{'**pass**' if ok else 'fail'}: {gait} {pct(share)}, "
-                             f"{ev['mean_vx']:.2f} m/s ({ev['mean_vx'] / speed:.2f}×), falls "
+                             f"{ev['mean_vx']:.2f} m/s ({ev['mean_vx'] / speed:.2f}×; steady "
+                             f"{ev['steady_vx']:.2f}, {ev['steady_vx'] / speed:.2f}×), falls "
                              f"{pct(ev['fall_rate'])} (≤ {pct(ev['fall_ci'][1])})")
             if not seeds:
                 continue
@@ -145,7 +150,9 @@ def main():
 
     names = shipped()
     cached = json.loads(CACHE.read_text()) if CACHE.is_file() else {}
-    results = {k: v for k, v in cached.items() if k.split("|")[0] in names}
+    # Kept: entries of shipped policies; nominal ones from before the steady speed are re-run.
+    results = {k: v for k, v in cached.items() if k.split("|")[0] in names
+               and ("steady_vx" in v or not k.endswith("|nominal"))}
     wanted = [(n, None if v.startswith("nominal") else v) for n, i in names.items()
               for v in SIM_TO_SIM if v.startswith("nominal") or i["milestone"] == "8M"]
     jobs = [(n, v, args.episodes) for n, v in wanted

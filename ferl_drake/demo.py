@@ -1,5 +1,5 @@
 """`make demo`: the feedforward alone, hung and on the ground (paper Sec. 2.2), then the shipped
-FERL-varied policy walking for 10 s in the Drake diagram, with a 3D replay."""
+FERL-varied policy running for 10 s in the Drake diagram, with a 3D replay."""
 
 from __future__ import annotations
 
@@ -17,7 +17,8 @@ from ferl_drake.gait.record import Rollout, record, replay_meshcat, write_replay
 from ferl_drake.resources import shipped_policy
 
 HANG_HEIGHT = 1.5  # m, torso welded here: the soles hang ~0.55 m above the ground
-POLICY = shipped_policy("ferl_varied_8M")
+# The paper's run: model v2, one-tick double stance, seed 0 at 8 M (docs/stance_bounce.md)
+POLICY = shipped_policy("ferl_varied_v2_ds0_s0_8M")
 
 
 def feedforward_only_run(hang: bool, seconds: float) -> Rollout:

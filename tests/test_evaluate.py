@@ -43,8 +43,19 @@ def test_evaluation_classifies_every_episode_on_disjoint_seeds():
     assert sum(ev.gait_share.values()) == pytest.approx(1.0)
     assert ev.vx_ci[0] <= ev.mean_vx <= ev.vx_ci[1]
     assert ev.t_step_percentiles[2] == pytest.approx(0.4)  # the fixed period
+    # Every episode falls before 2.5 s: none has a steady part, and the speed says so.
+    assert ev.steady_episodes == 0 and np.isnan(ev.steady_vx)
     heavy = evaluate_variant(pf, "torso mass +10 %", episodes=2)
     assert heavy.variant["domain"] == {"torso_mass_scale": 1.1}
     with pytest.raises(ValueError, match="unknown variant"):
         evaluate_variant(pf, "moon gravity")
     assert "sap" in SIM_TO_SIM and "0.005 s plant step" in SIM_TO_SIM
+
+
+def test_the_steady_speed_leaves_out_the_start_from_rest():
+    """A shipped runner starts from standing: its speed after 2 s is above its episode mean."""
+    from ferl_drake.resources import shipped_policy
+
+    ev = evaluate(shipped_policy("ferl_varied_v2_ds0_s0_8M"), episodes=2)
+    assert 1 <= ev.steady_episodes <= 2  # those that last 2.5 s
+    assert ev.steady_vx > ev.mean_vx + 0.2

@@ -3,13 +3,15 @@
     ferl evaluate models/policies/ferl_varied_8M.pt --episodes 50
     ferl evaluate models/policies/ferl_varied_8M.pt --approximation sap --plant-step 0.005
 
-The protocol (docs/results.md#evaluation-protocol): ≥ 50 deterministic episodes from the env's
-noisy starts on seeds disjoint from training (training seeds its 16 envs 0–15, resumes
-offset them by the step count ≥ 409,600; evaluation starts at 10,000); the fall rate with its
-Wilson 95 % interval; the mean speed and return with bootstrap 95 % intervals; the gait class
-of every episode (before its fall, if it fell) by the gait analysis' own classifier; the
-T_step distribution. Sim-to-sim variants (another contact approximation, plant step, friction,
-torso mass) evaluate the same policy in a changed plant.
+The protocol (docs/evaluation.md#protocol-written-before-the-run): ≥ 50 deterministic
+episodes from the env's noisy starts on seeds disjoint from training (training seeds its 16
+envs 0–15, resumes offset them by the step count ≥ 409,600; evaluation starts at 10,000); the
+fall rate with its Wilson 95 % interval; the mean speed (over whole episodes, and steady:
+after the first 2 s of the start from rest, the speed the paper's velocity plots reach) and
+return with bootstrap 95 % intervals; the gait class of every episode (before its fall, if it
+fell) by the gait analysis' own classifier; the T_step distribution. Sim-to-sim variants
+(another contact approximation, plant step, friction, torso mass) evaluate the same policy in
+a changed plant.
 """
 
 from __future__ import annotations
@@ -31,6 +33,8 @@ from ferl_drake.model import FOOT_BODIES, PlantOptions
 
 EVAL_SEED = 10_000  # far from the training seeds (0–15, and ≥ 409,600 after resumes)
 SKIP = 0.5  # s of start transient left out of the gait class
+STEADY_AFTER = 2.0  # s: the acceleration from rest is over (as `make demo`'s "after 2 s")
+STEADY_MIN = 0.5  # s: an episode counts for the steady speed when it lasts this long past it
 
 
 def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -63,6 +67,11 @@ class Evaluation:
     mean_length: float
     mean_vx: float  # mean of the episodes' mean forward speeds, m/s
     vx_ci: tuple[float, float]
+    # mean of the episodes' mean forward speeds after STEADY_AFTER (those that last ≥
+    # STEADY_AFTER + STEADY_MIN s; NaN if none), its bootstrap 95 %, and how many counted
+    steady_vx: float
+    steady_vx_ci: tuple[float, float]
+    steady_episodes: int
     fall_rate: float  # fraction of episodes that terminated (fell)
     fall_ci: tuple[float, float]  # Wilson 95 %
     gait_share: dict  # class → fraction of episodes (the class before the fall, if any)
@@ -97,7 +106,8 @@ def evaluate(policy: str | Path | PolicyFile, episodes: int = 50, seed: int = EV
     feet = [plant.GetBodyByName(n) for n in FOOT_BODIES]
     returns, lengths, falls, mean_vx, t_steps = [], [], 0, [], []
     touch, alternations, duration = np.zeros(2), [], 0.0
-    gaits, per_stride = collections.Counter(), []
+    gaits, per_stride, steady_vx = collections.Counter(), [], []
+    k_steady = int(round(STEADY_AFTER / CONTROL_PERIOD))
     for ep in range(episodes):
         obs, info = env.reset(seed=seed + ep)
         contact, vx, foot_x, body_x = [], [], [], []
@@ -128,6 +138,8 @@ def evaluate(policy: str | Path | PolicyFile, episodes: int = 50, seed: int = EV
         returns.append(total)
         lengths.append(n)
         mean_vx.append(float(np.mean(vx)))
+        if n * CONTROL_PERIOD >= STEADY_AFTER + STEADY_MIN - 1e-9:
+            steady_vx.append(float(np.mean(vx[k_steady:])))
         duration += n * CONTROL_PERIOD
     env.close()
     return Evaluation(
@@ -135,6 +147,9 @@ def evaluate(policy: str | Path | PolicyFile, episodes: int = 50, seed: int = EV
         return_ci=bootstrap_mean(returns), std_return=float(np.std(returns)),
         mean_length=float(np.mean(lengths)), mean_vx=float(np.mean(mean_vx)),
         vx_ci=bootstrap_mean(mean_vx), fall_rate=falls / episodes,
+        steady_vx=float(np.mean(steady_vx)) if steady_vx else float("nan"),
+        steady_vx_ci=bootstrap_mean(steady_vx),
+        steady_episodes=len(steady_vx),
         fall_ci=wilson(falls, episodes),
         gait_share={g: c / episodes for g, c in gaits.most_common()},
         touchdowns_per_s=tuple(float(x) for x in touch / duration),
@@ -172,8 +187,11 @@ def summary_line(ev: Evaluation) -> str:
     lo, hi = ev.fall_ci
     vlo, vhi = ev.vx_ci
     gaits = ", ".join(f"{g} {s:.0%}" for g, s in ev.gait_share.items())
+    slo, shi = ev.steady_vx_ci
     return (f"{ev.episodes} episodes: falls {ev.fall_rate:.0%} [{lo:.0%}, {hi:.0%}], speed "
-            f"{ev.mean_vx:.2f} m/s [{vlo:.2f}, {vhi:.2f}], return {ev.mean_return:.0f}, "
+            f"{ev.mean_vx:.2f} m/s [{vlo:.2f}, {vhi:.2f}], after {STEADY_AFTER:.0f} s "
+            f"{ev.steady_vx:.2f} m/s [{slo:.2f}, {shi:.2f}] ({ev.steady_episodes} episodes), "
+            f"return {ev.mean_return:.0f}, "
             f"gait {gaits}, {ev.touchdowns_per_stride:.2f} touchdowns per foot per stride, "
             f"T_step median {ev.t_step_percentiles[2] * 1e3:.0f} ms")
 
