@@ -26,6 +26,12 @@ env:
   # ±0.3 rad feedback on every joint: smaller than the feedforward's swing (0.4 hip, 0.8 knee),
   # so the policy corrects the stepping instead of cancelling it (docs/results.md)
   joint_scale: [0.3, 0.3, 0.3, 0.3]
+feedforward:
+  # Each double stance one control tick ("ds0", ferl_drake.resources.POLICY_SETTINGS): the
+  # feedforward's stance as long as its swing (duty factor 0.5, not a walk's 0.6). With the
+  # default 0.25 the 8 M policies landed twice a stance and skipped; with 0 they run, on
+  # seeds 0 and 1 (docs/stance_bounce.md). Runs from this config ship as ferl_varied_v2_ds0_s<N>.
+  double_stance_fraction: 0.0
 runtime:
   n_envs: 16
   env_processes: 2

@@ -52,6 +52,18 @@ def test_shipped_configs_are_table_1(case):
     assert c.n_steps * c.runtime.n_envs == 20480
 
 
+def test_the_ferl_varied_config_is_the_ds0_setting_and_ferl_fixed_the_default():
+    """Runs from the shipped ferl_varied config are the "ds0" setting of the policy names."""
+    from ferl_drake.control.feedforward import FeedforwardParams
+    from ferl_drake.resources import POLICY_SETTINGS
+
+    varied = load_config(CONFIGS / "ferl_varied.yaml").feedforward
+    assert {"feedforward.double_stance_fraction": varied.double_stance_fraction} == \
+        POLICY_SETTINGS["ds0"]
+    fixed = load_config(CONFIGS / "ferl_fixed.yaml").feedforward
+    assert fixed.params() == FeedforwardParams()
+
+
 def test_config_rejects_unknown_keys_and_bad_values(tmp_path):
     with pytest.raises(ConfigError, match="unknown config key hyperparameters.'bacth_size'"):
         from_dict({"hyperparameters": {"bacth_size": 64}})
