@@ -289,4 +289,5 @@ def test_evaluation_of_the_feedforward_alone_counts_its_fall_and_steps():
     assert ev.alternation == 1.0 and min(ev.touchdowns_per_s) > 0
     assert 0 < ev.touchdowns_per_stride < 2  # lifts alternate: no foot lands twice a stride
     assert ev.mean_return == pytest.approx(ev.mean_length, rel=0.5)  # ~1 per step upright
-    assert evaluate(pf, episodes=2) == ev  # deterministic
+    # deterministic (assert_equal: NaN equals NaN, as the steady speed of falls is)
+    np.testing.assert_equal(evaluate(pf, episodes=2).to_dict(), ev.to_dict())
