@@ -12,7 +12,7 @@ policy's stance-leg feedback held at its touchdown value (does the bounce go?).
 
     python analysis/stance_bounce.py            # ~15 min on one core
     python analysis/stance_bounce.py --quick    # 3 episodes a setting
-    python analysis/stance_bounce.py --experiment models/policies/tried/X_8M.pt ...
+    python analysis/stance_bounce.py --experiment models/policies/X_8M.pt ...
         # only these policy files, added to the experiments table (the rest kept)
 """
 
@@ -343,7 +343,7 @@ def write_tables(out: dict) -> None:
               "bounce-hold": _rows(out["hold_stance_feedback"], "stance feedback held"),
               "bounce-v2": _rows(out["v2_policies"], "trained on model v2")
               if out["v2_policies"] else "(none shipped yet)",
-              "bounce-experiments": _rows(out["experiments"], "experiment (model v2)")
+              "bounce-experiments": _rows(out["experiments"], "experiment (its own model)")
               if out.get("experiments") else "(none yet)"}
     write_doc_blocks(DOC, blocks, title="# Stance-foot bounce\n")
 
