@@ -59,6 +59,9 @@ def test_markers_of_synthetic_strides_are_the_known_answers():
     rows = {r["marker"]: r for r in judge(m, "walk")}
     assert rows["duty_factor"]["inside"] and rows["stance_knee_flexion_deg"]["inside"]
     assert not rows["knee_rom_deg"]["inside"]  # 40° is below a human's 55–70°
+    # synthetic feet never move: no step lengths, so "not measured", neither in nor out
+    assert np.isnan(m["step_length_symmetry"][0])
+    assert rows["step_length_symmetry"]["inside"] is None
 
 
 def test_the_reference_file_loads_and_names_its_sources(tmp_path):
@@ -110,3 +113,23 @@ def test_markers_of_a_shipped_gait_are_finite_and_in_range():
     for name in ("step_length_symmetry", "step_time_symmetry"):
         assert 0 <= m[name][0] <= 2
     assert 0 < m["pushoff_impulse"][0] < 2 and 0 < m["swing_clearance_per_leg"][0] < 0.5
+
+
+def test_step_length_symmetry_needs_two_forward_steps():
+    from types import SimpleNamespace
+
+    from ferl_drake.gait.human import _step_length_symmetry
+
+    def stride(left_land, right_land, left_next):
+        x = np.zeros((11, 2, 3))
+        x[:, 0, 0], x[:, 1, 0] = left_land, right_land
+        x[10, 0, 0] = left_next
+        return SimpleNamespace(foot_position=x)
+
+    right_td = np.array([4])  # the right foot lands at sample 5 of the stride 0..10
+    assert _step_length_symmetry(stride(0.0, 0.5, 1.0), 0, 10, right_td) == pytest.approx(0.0)
+    # steps 0.6 and 0.2: 2·0.4/0.8
+    assert _step_length_symmetry(stride(0.0, 0.6, 0.8), 0, 10, right_td) == pytest.approx(1.0)
+    # the right foot lands behind the left (a skip): no index, not 2|L−R|/(L+R) = 402
+    assert np.isnan(_step_length_symmetry(stride(0.0, -0.1, 0.001), 0, 10, right_td))
+    assert np.isnan(_step_length_symmetry(stride(0.0, 0.5, 1.0), 0, 10, np.array([], int)))

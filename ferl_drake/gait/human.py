@@ -144,15 +144,21 @@ ROBOT_MASS = 49.0  # kg (docs/model.md)
 
 
 def _step_length_symmetry(rollout, a: int, b: int, right_td) -> float:
-    """2 |L − R| / (L + R) of the two step lengths of a stride (foot travel between the
-    touchdowns), NaN without a right touchdown inside it."""
+    """2 |L − R| / (L + R) of the two step lengths of a stride (how far each touchdown lands
+    ahead of the other foot), NaN without a right touchdown inside it or unless both steps go
+    forward: the index is defined for two forward steps, and a skip's foot that lands level
+    with or behind the other would divide by a stride length near zero (indices of −300)."""
     if not len(right_td):
         return float("nan")
     r = a + int(right_td[0]) + 1
     x = rollout.foot_position[:, :, 0]
     step_r, step_l = x[r, 1] - x[a, 0], x[b, 0] - x[r, 1]
-    total = step_l + step_r
-    return float(2 * abs(step_l - step_r) / total) if abs(total) > 1e-6 else float("nan")
+    if min(step_l, step_r) < MIN_STEP:
+        return float("nan")
+    return float(2 * abs(step_l - step_r) / (step_l + step_r))
+
+
+MIN_STEP = 0.01  # m: a shorter step (or one backwards) counts as no step
 
 
 def humanlike_markers(rollout, skip: float = 1.0) -> dict:
@@ -173,7 +179,8 @@ def humanlike_markers(rollout, skip: float = 1.0) -> dict:
 
 def judge(markers: dict, gait: str, references: dict | None = None) -> list[dict]:
     """Each marker against the human range for `gait` ('walk' or 'run'; others: the nearer of
-    the two by duty factor). Rows: marker, value, interval, range, inside, source."""
+    the two by duty factor). Rows: marker, value, interval, range, inside (None where the
+    value is NaN), source."""
     refs = references or load_references()
     if gait not in ("walk", "run"):
         gait = "walk" if markers["duty_factor"][0] >= 0.5 else "run"
@@ -184,7 +191,8 @@ def judge(markers: dict, gait: str, references: dict | None = None) -> list[dict
         value, lo, hi = markers[name]
         r_lo, r_hi = entry["range"]
         rows.append({"marker": name, "value": value, "ci": (lo, hi), "reference": gait,
-                     "range": (r_lo, r_hi), "inside": bool(r_lo <= value <= r_hi),
+                     "range": (r_lo, r_hi),  # None: not measurable on these strides
+                     "inside": bool(r_lo <= value <= r_hi) if math.isfinite(value) else None,
                      "source": entry["source"]})
     return rows
 
