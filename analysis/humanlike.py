@@ -125,9 +125,9 @@ def figure(results: dict, path: Path):
                 ax.set_title(f"{name} ({res['gait']})", fontsize=8)
             if row_i == 2:
                 ax.set_xlabel("% of the left stride", fontsize=8)
-    fig.suptitle("left-leg joint angles over a normalized stride (red: mean ± 1 sd; grey "
+    fig.suptitle("left-leg joint angles over a normalized stride (red: mean ± 1 sd)\ngrey "
                  "dashed: the human curve of its reference gait, approximate, ± a typical "
-                 "spread; flexion and dorsiflexion +)", fontsize=9)
+                 "spread; flexion and dorsiflexion +", fontsize=9)
     save_figure(fig, path, dpi=100)
 
 
