@@ -21,6 +21,8 @@ import multiprocessing as mp
 import time
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).parents[1]
 POLICIES = ROOT / "models" / "policies"
 CACHE = ROOT / "docs" / "figures" / "evaluation.json"
@@ -54,7 +56,7 @@ def shipped() -> dict[str, dict]:
 
 
 def policy_table(results: dict, names: dict) -> str:
-    lines = ["| policy | model (setting) | seed | falls (95 % CI) | speed m/s (95 % CI) | "
+    lines = ["| policy | model (setting) | seed | falls (95 % CI; when) | speed m/s (95 % CI) | "
              "steady speed after 2 s | paper m/s | ratio: episode, steady | return (95 % CI) "
              "| gait classes of the episodes | paper | claim holds | T_step median (5–95 %) |",
              "|" + "---|" * 13]
@@ -74,9 +76,12 @@ def policy_table(results: dict, names: dict) -> str:
         p = ev["t_step_percentiles"]
         t_step = "—" if info["case"] == "rl" else \
             f"{p[2] * 1e3:.0f} ms ({p[0] * 1e3:.0f}–{p[4] * 1e3:.0f})"
+        when = ev.get("fall_times") or ()  # absent from evaluations before it was recorded
+        when = f"; at {min(when):.1f}–{max(when):.1f} s, median {np.median(when):.1f}" \
+            if when else ""
         lines.append(
             f"| {name} | {info['group']} | {info['seed']} | {pct(ev['fall_rate'])} "
-            f"({pct(lo)}–{pct(hi)}) | {ev['mean_vx']:.2f} ({vlo:.2f}–{vhi:.2f}) | "
+            f"({pct(lo)}–{pct(hi)}{when}) | {ev['mean_vx']:.2f} ({vlo:.2f}–{vhi:.2f}) | "
             f"{ev['steady_vx']:.2f} ({slo:.2f}–{shi:.2f}) | {speed} | "
             f"{ev['mean_vx'] / speed:.2f}, {ev['steady_vx'] / speed:.2f} | "
             f"{ev['mean_return']:,.0f} ({rlo:,.0f}–{rhi:,.0f}) "

@@ -45,6 +45,9 @@ def test_evaluation_classifies_every_episode_on_disjoint_seeds():
     assert ev.t_step_percentiles[2] == pytest.approx(0.4)  # the fixed period
     # Every episode falls before 2.5 s: none has a steady part, and the speed says so.
     assert ev.steady_episodes == 0 and np.isnan(ev.steady_vx)
+    # one fall time per fall, each the episode's length (the feedforward alone: ~1.6 s)
+    assert len(ev.fall_times) == 3 and all(0.5 < t < 2.5 for t in ev.fall_times)
+    assert np.mean(ev.fall_times) == pytest.approx(ev.mean_length * 0.01)
     heavy = evaluate_variant(pf, "torso mass +10 %", episodes=2)
     assert heavy.variant["domain"] == {"torso_mass_scale": 1.1}
     with pytest.raises(ValueError, match="unknown variant"):

@@ -83,6 +83,7 @@ class Evaluation:
     mean_t_step: float
     t_step_percentiles: tuple[float, ...]  # 5, 25, 50, 75, 95 % of every step's T_step
     variant: dict = dataclasses.field(default_factory=dict)  # sim-to-sim changes, if any
+    fall_times: tuple[float, ...] = ()  # s into the episode of each fall, in episode order
 
     def to_dict(self):
         return dataclasses.asdict(self)
@@ -106,7 +107,7 @@ def evaluate(policy: str | Path | PolicyFile, episodes: int = 50, seed: int = EV
     feet = [plant.GetBodyByName(n) for n in FOOT_BODIES]
     returns, lengths, falls, mean_vx, t_steps = [], [], 0, [], []
     touch, alternations, duration = np.zeros(2), [], 0.0
-    gaits, per_stride, steady_vx = collections.Counter(), [], []
+    gaits, per_stride, steady_vx, fall_times = collections.Counter(), [], [], []
     k_steady = int(round(STEADY_AFTER / CONTROL_PERIOD))
     for ep in range(episodes):
         obs, info = env.reset(seed=seed + ep)
@@ -123,6 +124,8 @@ def evaluate(policy: str | Path | PolicyFile, episodes: int = 50, seed: int = EV
             body_x.append(plant.GetPositions(pc)[4])
             if term or trunc:
                 falls += int(term)
+                if term:
+                    fall_times.append(round(n * CONTROL_PERIOD, 6))
                 break
         contact = np.array(contact, dtype=bool)
         # The gait analysis' touchdowns: contact chatter (≤ 20 ms) is not a step.
@@ -158,7 +161,7 @@ def evaluate(policy: str | Path | PolicyFile, episodes: int = 50, seed: int = EV
         if np.any(np.isfinite(per_stride)) else float("nan"),
         mean_t_step=float(np.mean(t_steps)),
         t_step_percentiles=tuple(float(x) for x in np.percentile(t_steps, [5, 25, 50, 75, 95])),
-        variant=dict(variant or {}))
+        variant=dict(variant or {}), fall_times=tuple(fall_times))
 
 
 # -- sim-to-sim variants ---------------------------------------------------------------------
@@ -188,7 +191,9 @@ def summary_line(ev: Evaluation) -> str:
     vlo, vhi = ev.vx_ci
     gaits = ", ".join(f"{g} {s:.0%}" for g, s in ev.gait_share.items())
     slo, shi = ev.steady_vx_ci
-    return (f"{ev.episodes} episodes: falls {ev.fall_rate:.0%} [{lo:.0%}, {hi:.0%}], speed "
+    when = f" (at {', '.join(f'{t:.1f}' for t in sorted(ev.fall_times))} s)" \
+        if 0 < len(ev.fall_times) <= 10 else ""
+    return (f"{ev.episodes} episodes: falls {ev.fall_rate:.0%} [{lo:.0%}, {hi:.0%}]{when}, speed "
             f"{ev.mean_vx:.2f} m/s [{vlo:.2f}, {vhi:.2f}], after {STEADY_AFTER:.0f} s "
             f"{ev.steady_vx:.2f} m/s [{slo:.2f}, {shi:.2f}] ({ev.steady_episodes} episodes), "
             f"return {ev.mean_return:.0f}, "
