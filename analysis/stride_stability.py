@@ -1,8 +1,8 @@
 """Stride-to-stride stability and periodic orbits of every shipped policy → docs/gait.md.
 
-    python analysis/stride_stability.py [--seconds 60] [--orbit-seconds 40] [--only GLOB]
+    python analysis/stride_stability.py [--seconds 30] [--orbit-seconds 10] [--only GLOB]
 
-Each policy runs 60 s (~100 strides) in the Drake diagram from the nominal crouch (if it falls
+Each policy runs 30 s (50–250 strides) in the Drake diagram from the nominal crouch (if it falls
 first, from noisy starts, seeds 1–8, keeping the longest). `stride_stability` (gait/stride.py)
 gives the stride-to-stride max |λ| at four phases of the left stride with its bootstrap
 interval and the shuffled-order baseline, the stride-time CV and the divergence exponent;
@@ -51,6 +51,7 @@ def measure(name: str, seconds: float, orbit_seconds: float) -> dict:
     s["start"] = start
     orbits = periodic_orbits_of(build_diagram(case, feedback=path), r, max_seconds=orbit_seconds)
     s["periodic_orbits"] = [o.to_dict() for o in orbits]
+    s["settings"] = {"seconds": seconds, "orbit_seconds": orbit_seconds}
     return s
 
 
@@ -103,8 +104,8 @@ def figure(results: dict, path: Path):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=60.0)
-    ap.add_argument("--orbit-seconds", type=float, default=40.0,
+    ap.add_argument("--seconds", type=float, default=30.0)
+    ap.add_argument("--orbit-seconds", type=float, default=10.0,
                     help="wall-clock budget of each periodic-orbit search")
     ap.add_argument("--only", default=None,
                     help="glob of policy names to (re)run; default: those not in the cache")
