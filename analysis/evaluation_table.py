@@ -9,7 +9,7 @@ under every SIM_TO_SIM variant. Each of the paper's claims is judged per seed by
 written in docs/evaluation.md before the runs, and per case over seeds (≥ 2 of 3). Results
 are cached in docs/figures/evaluation.json by policy name and variant: `--only` re-evaluates
 the matching policies and keeps the others. Writes the tables between the markers of
-docs/evaluation.md.
+docs/evaluation.md, and the verdicts and the sim-to-sim table into docs/results.md too.
 """
 
 from __future__ import annotations
@@ -149,6 +149,7 @@ def main():
     ap.add_argument("--only", default=None, help="glob of policy names to (re)evaluate; "
                                                  "default: those not in the cache")
     ap.add_argument("--out", default=str(ROOT / "docs" / "evaluation.md"))
+    ap.add_argument("--results", default=str(ROOT / "docs" / "results.md"))
     args = ap.parse_args()
     from ferl_drake import atomic
     from ferl_drake.training.evaluate import SIM_TO_SIM
@@ -176,6 +177,8 @@ def main():
     blocks = {"evaluation-table": policy_table(results, names),
               "verdicts": verdict_table(results, names), "sim-to-sim": sim_table(results, names)}
     write_doc_blocks(args.out, blocks)
+    # docs/results.md carries the verdicts and the sim-to-sim table too, its summary's evidence
+    write_doc_blocks(args.results, {k: blocks[k] for k in ("verdicts", "sim-to-sim")})
     print("\n\n".join(blocks.values()))
 
 

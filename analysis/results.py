@@ -16,6 +16,7 @@ import argparse
 import json
 from pathlib import Path
 
+from ferl_drake import atomic
 from ferl_drake.figures import write_doc_blocks
 from ferl_drake.gait.record import Rollout
 from ferl_drake.gait.report import (
@@ -88,7 +89,7 @@ def main():
     rows = sorted(kept.values(), key=lambda r: (
         r.get("model", "v1"), order.get(r["case"], 3), float(r["steps"].rstrip("M")),
         r.get("seed", 0)))
-    (FIG / "results.json").write_text(json.dumps(rows, indent=2, default=float) + "\n")
+    atomic.write_text(FIG / "results.json", json.dumps(rows, indent=2, default=float) + "\n")
     curves = {}  # shipped runs, then the earlier settings in tried/
     for p in sorted(POLICIES.glob("*_curves.csv")) + sorted(POLICIES.glob("tried/*_curves.csv")):
         name = p.stem.removesuffix("_curves")
@@ -127,7 +128,7 @@ def main():
             f"{r['stride_s']:.2f} | {t_step} | {fl} | "
             f"{push} |")
     table = "\n".join(lines)
-    (FIG / "table.md").write_text(table + "\n")
+    atomic.write_text(FIG / "table.md", table + "\n")
     write_doc_blocks(ROOT / "docs" / "results.md", {"results": table})
     print(table)
 

@@ -10,6 +10,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
+from ferl_drake import atomic
 from ferl_drake.control.observation import FALL_DROP
 from ferl_drake.diagram import build_diagram, hold_still_feedback
 from ferl_drake.figures import save_figure
@@ -123,7 +124,7 @@ def main(argv=None) -> dict:
               f"{out / 'ferl_varied_velocity.png'} and {out / 'ferl_varied_replay.html'}")
     else:
         print(f"no policy at {args.policy}: skipped the closed-loop part")
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    atomic.write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     return summary
 
 

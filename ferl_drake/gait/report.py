@@ -348,6 +348,8 @@ def _fmt(v):
 
 
 def write_report(out: Path, s: dict, reward_curves: bool, replay: bool):
+    from ferl_drake import atomic
+
     g = s["gait"]
     rows = "".join(f"<tr><td>{html.escape(k)}</td><td>{_fmt(v)}</td></tr>" for k, v in g.items())
     lc = s["limit_cycle"]
@@ -378,4 +380,4 @@ Fell at: {s['fell_at'] if s['fell_at'] is not None else 'did not fall'}.</p>
 <h2>Figures</h2>{imgs}
 </body></html>
 """
-    (out / "report.html").write_text(text)
+    atomic.write_text(out / "report.html", text)
