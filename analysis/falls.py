@@ -1,0 +1,161 @@
+"""How and when the shipped policies fall: each fall of the evaluation episodes, its direction
+and onset → docs/falls.md.
+
+    python analysis/falls.py [POLICY ...] [--episodes 50] [--only GLOB]
+
+Each policy (default: the 8 M policies of the current model and settings) runs the evaluation's
+50 deterministic episodes (`ferl_drake.training.evaluate`'s seeds 10,000+, the same episodes its
+fall rate counts), read by `ferl_drake.gait.falls.fall_anatomy`. For each fall: when (s into
+the episode); the direction its torso tips, where its tilt first passes 25° (one of eight 45°
+sectors), or "sinks" if it never does (the legs fold under an upright torso); the onset, the
+last time the torso's height and leans were all inside the band the episodes that did not fall
+keep (their 0.5–99.5 % after the first second); the feedforward state at the onset and whether
+the foot it lifts was still on the ground. Cached per policy in docs/figures/falls.json
+(`--only` re-runs the matching ones); writes the tables between the markers of docs/falls.md
+and docs/figures/falls.png (height and leans of every fall against time to the fall, over the
+non-falling band).
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import fnmatch
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).parents[1]
+POLICIES = ROOT / "models" / "policies"
+CACHE = ROOT / "docs" / "figures" / "falls.json"
+DEFAULT = ("rl_v2_s?_8M", "ferl_fixed_v2_s?_8M", "ferl_varied_v2_ds0_s?_8M")
+
+
+def rollouts(name: str, episodes: int):
+    """The evaluation's episodes of a shipped policy as `ferl_drake.gait.falls` series."""
+    import gymnasium as gym
+
+    import ferl_drake
+    from ferl_drake.control.policy import PolicyFile
+    from ferl_drake.gait.falls import lean
+    from ferl_drake.training.evaluate import EVAL_SEED
+
+    env = gym.make(ferl_drake.ENV_ID, policy=PolicyFile.load(POLICIES / f"{name}.pt"),
+                   contact_info=True).unwrapped
+    out = []
+    for ep in range(episodes):
+        obs, info = env.reset(seed=EVAL_SEED + ep)
+        rows = []
+        while True:
+            obs, _, term, trunc, info = env.step(env.policy_action(obs))
+            rows.append((info["base_height"] - env.start_height,
+                         *lean(*(float(v) for v in obs[:4]))[:2], info["vx"], info["k_p"],
+                         info["left_contact"], info["right_contact"],
+                         *lean(*(float(v) for v in obs[:4]))[2:]))
+            if term or trunc:
+                break
+        out.append((np.array(rows, float), bool(term)))
+    env.close()
+    return out
+
+
+def analyse(name: str, episodes: int) -> dict:
+    from ferl_drake.env import CONTROL_PERIOD
+    from ferl_drake.gait.falls import fall_anatomy
+
+    return fall_anatomy(rollouts(name, episodes), CONTROL_PERIOD)
+
+
+def table(results: dict) -> str:
+    lines = ["| policy | falls | when (s into the episode) | direction | onset before the fall "
+             "(median, range) | feedforward state at the onset | lifting foot still down |",
+             "|---|---|---|---|---|---|---|"]
+    for name, res in results.items():
+        f = res["falls"]
+        if not f:
+            lines.append(f"| {name} | 0 of {res['episodes']} | — | — | — | — | — |")
+            continue
+        times = [x["time"] for x in f]
+        onset = [x["onset_before"] for x in f]
+        dirs = collections.Counter(x["direction"] for x in f)
+        states = collections.Counter(x["onset_state"] for x in f)
+        down = [x["lifting_foot_down"] for x in f if x["lifting_foot_down"] is not None]
+        lines.append(
+            f"| {name} | {len(f)} of {res['episodes']} | {np.median(times):.1f} median "
+            f"({min(times):.1f}–{max(times):.1f}) | "
+            + ", ".join(f"{d} {c}" for d, c in dirs.most_common())
+            + f" | {np.median(onset):.2f} s ({min(onset):.2f}–{max(onset):.2f}) | "
+            + ", ".join(f"{s} {c}" for s, c in states.most_common())
+            + f" | {sum(down)} of {len(down)} |")
+    return "\n".join(lines)
+
+
+def figure(results: dict, path: Path):
+    from ferl_drake.env import CONTROL_PERIOD
+    from ferl_drake.figures import plt, save_figure
+
+    names = list(results)
+    fig, axes = plt.subplots(3, len(names), figsize=(2.8 * len(names), 6.5), sharex=True,
+                             sharey="row", squeeze=False)
+    labels = (("height", "height − start (m)", 1.0), ("forward", "lean forward (°)",
+              180 / math.pi), ("left", "lean to the left (°)", 180 / math.pi))
+    for col, name in enumerate(names):
+        res = results[name]
+        for row, (key, label, scale) in enumerate(labels):
+            ax = axes[row, col]
+            if res["band"] is not None:
+                lo, hi = res["band"][key]
+                ax.axhspan(lo * scale, hi * scale, color="0.85", zorder=0)
+            for tr in res["traces"]:
+                y = np.array(tr)[:, row] * scale
+                t = (np.arange(len(y)) - len(y) + 1) * CONTROL_PERIOD
+                ax.plot(t, y, lw=0.8, alpha=0.7)
+            ax.grid(alpha=0.3)
+            if col == 0:
+                ax.set_ylabel(label, fontsize=8)
+            if row == 0:
+                ax.set_title(f"{name}\n{len(res['falls'])} falls of {res['episodes']}",
+                             fontsize=8)
+            if row == 2:
+                ax.set_xlabel("s before the fall", fontsize=8)
+    fig.suptitle("every fall of the 50 evaluation episodes, aligned at the fall line (grey: the "
+                 "band the episodes that did not fall keep)", fontsize=9)
+    save_figure(fig, path, dpi=100)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("policies", nargs="*", help="policy names (default: the current 8 M ones)")
+    ap.add_argument("--episodes", type=int, default=50)
+    ap.add_argument("--only", default=None,
+                    help="glob of policy names to (re)run; default: those not in the cache")
+    args = ap.parse_args()
+    from ferl_drake import atomic
+    from ferl_drake.figures import write_doc_blocks
+
+    shipped = sorted(p.stem for p in POLICIES.glob("*.pt"))
+    wanted = args.policies or [n for n in shipped if any(fnmatch.fnmatch(n, g) for g in DEFAULT)]
+    unknown = sorted(set(wanted) - set(shipped))
+    if unknown:
+        raise SystemExit(f"no shipped policy named {unknown} (models/policies/)")
+    cached = json.loads(CACHE.read_text()) if CACHE.is_file() else {}
+    results = {n: cached[n] for n in shipped if n in cached and cached[n]["episodes"] ==
+               args.episodes}
+    todo = [n for n in wanted if (fnmatch.fnmatch(n, args.only) if args.only
+                                  else n not in results)]
+    for name in todo:
+        results[name] = analyse(name, args.episodes)
+        atomic.write_json(CACHE, dict(sorted(results.items())))
+        print(table({name: results[name]}).splitlines()[-1], flush=True)
+    results = dict(sorted(results.items()))
+    shown = {n: r for n, r in results.items() if n in wanted}
+    figure(shown, ROOT / "docs" / "figures" / "falls.png")
+    write_doc_blocks(ROOT / "docs" / "falls.md", {"falls": table(results)},
+                     title="# How the policies fall\n")
+    print(table(results))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,77 @@
+"""Fall anatomy on synthetic episodes with known leans, onsets and directions."""
+
+import math
+
+import numpy as np
+import pytest
+
+from ferl_drake.gait.falls import COLUMNS, direction_name, fall_anatomy, lean
+
+DT = 0.01
+
+
+def quat_about(axis, angle):
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    return (math.cos(angle / 2), *(math.sin(angle / 2) * axis))
+
+
+def test_lean_is_pitch_and_minus_roll_and_has_no_gimbal_lock():
+    fwd, left, tilt, az = lean(*quat_about([0, 1, 0], 0.3))  # +pitch: nose down, forward
+    assert fwd == pytest.approx(0.3) and left == pytest.approx(0.0, abs=1e-12)
+    assert tilt == pytest.approx(0.3) and direction_name(az) == "forward"
+    fwd, left, tilt, az = lean(*quat_about([1, 0, 0], 0.4))  # +roll: up axis toward −y
+    assert left == pytest.approx(-0.4) and direction_name(az) == "right"
+    # tipped past horizontal, diagonally forward-left: the tilt keeps growing past 90°
+    fwd, left, tilt, az = lean(*quat_about([-1, 1, 0], 2.0))
+    assert tilt == pytest.approx(2.0) and direction_name(az) == "forward-left"
+    assert direction_name(math.pi) == direction_name(-math.pi) == "backward"
+
+
+def episode(n, fall_from=None, axis=(0, 1, 0), k_p=2, lifting_down=False):
+    """Walking in place: height and leans wobble inside ±1 cm / ±0.05 rad; from `fall_from`
+    the torso tips about `axis` at 2 rad/s and drops."""
+    t = np.arange(n) * DT
+    r = np.zeros((n, len(COLUMNS)))
+    wobble = 0.05 * np.sin(2 * np.pi * 2 * t)
+    q = [quat_about([0, 1, 0], w) for w in wobble]
+    r[:, 0] = 0.01 * np.sin(2 * np.pi * 2 * t)
+    if fall_from is not None:
+        for i in range(fall_from, n):
+            q[i] = quat_about(axis, 0.05 * math.sin(2 * math.pi * 2 * t[fall_from])
+                              + 2.0 * (t[i] - t[fall_from]) + 1e-3)
+            r[i, 0] = -0.4 * ((i - fall_from + 1) / (n - fall_from)) ** 2
+    for i, qi in enumerate(q):
+        fwd, left, tilt, az = lean(*qi)
+        r[i, [1, 2, 7, 8]] = fwd, left, tilt, az
+    r[:, 4] = k_p
+    r[:, 5] = lifting_down
+    return r
+
+
+def test_falls_are_timed_directed_and_their_onset_found():
+    steady = [(episode(500), False) for _ in range(3)]
+    falls = [(episode(300, fall_from=250), True),
+             (episode(200, fall_from=120, axis=(-1, 0, 0), k_p=0, lifting_down=True), True)]
+    a = fall_anatomy(steady + falls, DT)
+    assert a["episodes"] == 5 and len(a["falls"]) == 2 and len(a["traces"]) == 2
+    first, second = a["falls"]
+    assert first["episode"] == 3 and first["time"] == pytest.approx(3.0)
+    assert first["direction"] == "forward" and second["direction"] == "left"
+    # The onset: where the series leaves the steady band, within a few ticks of the start
+    assert first["onset_before"] == pytest.approx(0.5, abs=0.04)
+    assert second["onset_before"] == pytest.approx(0.8, abs=0.04)
+    assert first["onset_state"] == "right lift" and first["lifting_foot_down"] is False
+    assert second["onset_state"] == "left lift" and second["lifting_foot_down"] is True
+    assert len(a["traces"][0]) == 150  # the last 1.5 s
+
+
+def test_a_fall_without_tipping_sinks_and_all_falls_have_no_band():
+    r = episode(200)
+    r[100:, 0] = np.linspace(0, -0.45, 100)  # the torso drops upright
+    a = fall_anatomy([(r, True)], DT)
+    assert a["band"] is None and a["falls"][0]["direction"] == "sinks (upright torso)"
+    assert a["falls"][0]["onset_before"] == pytest.approx(1.99)  # no band: the first tick
+    with pytest.raises(ValueError, match="columns"):
+        fall_anatomy([(np.zeros((10, 3)), True)], DT)
+    with pytest.raises(ValueError, match="at least one"):
+        fall_anatomy([], DT)
