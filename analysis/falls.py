@@ -68,6 +68,9 @@ def analyse(name: str, episodes: int) -> dict:
     return fall_anatomy(rollouts(name, episodes), CONTROL_PERIOD)
 
 
+START = 2.5  # s: the start from rest (the evaluation's steady speed counts from 2 s, ≥ 2.5 s)
+
+
 def table(results: dict) -> str:
     lines = ["| policy | falls | when (s into the episode) | direction | onset before the fall "
              "(median, range) | feedforward state at the onset | lifting foot still down |",
@@ -84,7 +87,8 @@ def table(results: dict) -> str:
         down = [x["lifting_foot_down"] for x in f if x["lifting_foot_down"] is not None]
         lines.append(
             f"| {name} | {len(f)} of {res['episodes']} | {np.median(times):.1f} median "
-            f"({min(times):.1f}–{max(times):.1f}) | "
+            f"({min(times):.1f}–{max(times):.1f}); {sum(t <= START for t in times)} in the "
+            f"first {START:.1f} s | "
             + ", ".join(f"{d} {c}" for d, c in dirs.most_common())
             + f" | {np.median(onset):.2f} s ({min(onset):.2f}–{max(onset):.2f}) | "
             + ", ".join(f"{s} {c}" for s, c in states.most_common())
@@ -109,7 +113,8 @@ def figure(results: dict, path: Path):
                 lo, hi = res["band"][key]
                 ax.axhspan(lo * scale, hi * scale, color="0.85", zorder=0)
             for tr in res["traces"]:
-                y = np.array(tr)[:, row] * scale
+                y = np.array(tr)[:, row]
+                y = (np.unwrap(y) if row else y) * scale  # leans past ±180° stay continuous
                 t = (np.arange(len(y)) - len(y) + 1) * CONTROL_PERIOD
                 ax.plot(t, y, lw=0.8, alpha=0.7)
             ax.grid(alpha=0.3)
