@@ -71,6 +71,12 @@ def _parser() -> argparse.ArgumentParser:
     w.add_argument("--address", help="an existing Ray cluster (default: local Ray)")
     w.add_argument("--cpus-per-trial", type=_whole("--cpus-per-trial", 1),
                    help="default: the config's runtime.env_processes")
+    w.add_argument("--carry", metavar="DEST", help="with --resume SWEEP: copy what resuming "
+                   "it on another machine needs into DEST (finished trials' policies, the "
+                   "others' newest checkpoints) instead of training")
+    w.add_argument("--keep-steps", nargs="+", type=_whole("--keep-steps", 1), default=[],
+                   help="with --carry: also carry the checkpoints at these steps (e.g. "
+                        "2457600, an early policy's)")
     m = sub.add_parser("migrate", help="rewrite v1 policy files in the safe v2 format")
     m.add_argument("files", nargs="+", help="policy files (.pt), rewritten in place")
     return ap
@@ -121,6 +127,18 @@ def _sweep(args) -> None:
     from ferl_drake.diagram import CASES
     from ferl_drake.training.sweep import SweepSpec, sweep
 
+    if args.carry or args.keep_steps:
+        if not (args.carry and args.resume):
+            raise SystemExit("ferl sweep: --carry DEST needs --resume SWEEP (the sweep to "
+                             "carry); --keep-steps goes with --carry")
+        from ferl_drake.training.sweep import carry
+
+        for r in carry(args.resume, args.carry, tuple(args.keep_steps)):
+            print(f"{r['trial']}: {r['status']} at {r['steps']:,} steps"
+                  + (f", carried {', '.join(r['checkpoints'])}" if r["checkpoints"] else ""))
+        print(f"carried to {args.carry}: `cp -r {args.carry} {args.resume}` and "
+              f"`ferl sweep --resume {args.resume}` on the other machine")
+        return
     if args.resume:
         extra = [k for k in ("cases", "seeds", "out", "steps") if getattr(args, k)]
         if extra or args.set:

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from ferl_drake.training.config import ConfigError
-from ferl_drake.training.sweep import SweepError, SweepSpec, sweep, trial_status
+from ferl_drake.training.sweep import SweepError, SweepSpec, carry, sweep, trial_status
 
 FERL = [sys.executable, "-m", "ferl_drake.cli"]
 TINY = ["runtime.n_envs=2", "runtime.env_processes=1", "runtime.torch_threads=1",
@@ -69,6 +69,27 @@ def test_two_trials_on_local_ray_resume_after_the_sweep_is_killed(tmp_path):
               for r in out.iterdir() if r.is_dir() and r.name != "tune"}
     assert min(killed.values()) < 4096, killed  # the kill came mid-run
 
+    # Carried to another machine mid-sweep: the newest checkpoint of each started trial (and
+    # the kept early one), resumable there at the same step; nothing else of its folders.
+    carried = tmp_path / "carried"
+    rows = carry(out, carried, keep_steps=(256,))
+    assert [r["trial"] for r in rows] == ["rl_s0", "ferl_fixed_s0"]
+    for r in rows:
+        if r["status"] == "new":
+            assert not (carried / r["trial"]).exists()
+            continue
+        assert r["status"] == "resumable"
+        assert trial_status(carried / r["trial"], 4096) == trial_status(out / r["trial"], 4096)
+        names = sorted(p.name for p in (carried / r["trial"] / "checkpoints").iterdir())
+        newest = f"step_{r['steps']:09d}"
+        assert names == sorted({newest, "step_000000256", "latest.json"}), names
+        assert not (carried / r["trial"] / "tb").exists()
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "notes.txt").write_text("not a carry")
+    with pytest.raises(SweepError, match="not empty and not a carry"):
+        carry(out, other)
+
     r = subprocess.run(FERL + ["sweep", "--resume", str(out)], capture_output=True, text=True,
                        timeout=400)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
@@ -89,6 +110,12 @@ def test_two_trials_on_local_ray_resume_after_the_sweep_is_killed(tmp_path):
     # The run record names the sweep, not the Ray worker that ran the trial.
     command = json.loads((out / "rl_s0" / "run.json").read_text())["command"]
     assert "sweep" in command and str(out) in command
+    # Carried again when finished: the policies replace the checkpoints, and on the other
+    # machine the carry is a finished sweep.
+    assert [r["status"] for r in carry(out, carried)] == ["done", "done"]
+    assert sorted(p.name for p in (carried / "rl_s0").iterdir()) == [
+        "config.yaml", "curves.csv", "policy.pt", "run.json"]
+    assert trial_status(carried / "ferl_fixed_s0", 4096) == ("done", 4096)
     # A finished run carried without its checkpoints (their MBs) is still done.
     shutil.rmtree(out / "rl_s0" / "checkpoints")
     assert trial_status(out / "rl_s0", 4096) == ("done", 4096)

@@ -3,6 +3,7 @@
     ferl sweep --cases rl ferl_fixed ferl_varied --seeds 0 1 2 --out runs/sweep
     ferl sweep --resume runs/sweep             # after a kill: finished trials stay finished
     ferl sweep ... --address ray://head:10001  # an existing Ray cluster instead of local Ray
+    ferl sweep --carry models/resume/sweep --resume runs/sweep   # what another machine needs
 
 Each trial is an ordinary run folder (OUT/<case>_s<seed>) made by `train` and continued by
 `resume`, so `ferl train --resume OUT/<case>_s<seed>` works on it too; the run folders, not
@@ -159,18 +160,75 @@ def _cpus(config: TrainConfig, cpus_per_trial: int | None) -> int:
     return int(cpus_per_trial or max(config.runtime.env_processes, 1))
 
 
+def load_spec(out: Path) -> SweepSpec:
+    """The spec a sweep folder was started with (its sweep.json, checked)."""
+    spec_path = Path(out) / SPEC
+    if not spec_path.is_file():
+        raise SweepError(f"{out} is not a sweep folder (no {SPEC})")
+    try:
+        return SweepSpec.from_dict(json.loads(spec_path.read_text()))
+    except (ValueError, KeyError, TypeError) as e:
+        raise SweepError(f"{spec_path} is not a valid sweep spec: {e}") from None
+
+
+SMALL_FILES = ("config.yaml", "run.json", "curves.csv")
+
+
+def carry(out: str | Path, dest: str | Path, keep_steps: tuple[int, ...] = ()) -> list[dict]:
+    """Copies what resuming sweep OUT on another machine needs into DEST (a folder to commit):
+    the spec; every started trial's config, run record and curves; a finished trial's
+    policy.pt instead of its checkpoints; an unfinished trial's newest intact checkpoint (with
+    the pointer to it) and those of `keep_steps` it has (e.g. the step an early policy is
+    exported from). DEST may hold an earlier carry of the same sweep: each trial is replaced.
+    Returns a row per trial: trial, status, steps, checkpoints carried."""
+    import shutil
+
+    out, dest = Path(out), Path(dest)
+    spec = load_spec(out)
+    if (dest / SPEC).is_file() and load_spec(dest) != spec:
+        raise SweepError(f"{dest} holds another sweep's carry; choose an empty folder")
+    if dest.exists() and not (dest / SPEC).is_file() and any(dest.iterdir()):
+        raise SweepError(f"{dest} is not empty and not a carry of {out}")
+    rows = []
+    staged = []
+    for case, seed in spec.trials():
+        name = trial_name(case, seed)
+        run = out / name
+        status, steps = trial_status(run, spec.config(case, seed).max_steps)
+        row = {"trial": name, "status": status, "steps": steps, "checkpoints": []}
+        rows.append(row)
+        if status == "new":
+            continue  # a resume starts it from nothing anyway
+        tmp = dest / f".{name}.carry"
+        shutil.rmtree(tmp, ignore_errors=True)
+        tmp.mkdir(parents=True)
+        for f in SMALL_FILES + (("policy.pt",) if status == "done" else ()):
+            if (run / f).is_file():
+                shutil.copy2(run / f, tmp / f)
+        if status == "resumable":
+            folder, state, _ = find_checkpoint(run, repair=False)
+            keep = {folder} | {run / "checkpoints" / f"step_{k:09d}" for k in keep_steps}
+            for k in sorted(keep):
+                if k.is_dir():
+                    shutil.copytree(k, tmp / "checkpoints" / k.name)
+                    row["checkpoints"].append(k.name)
+            atomic.write_json(tmp / "checkpoints" / "latest.json",
+                              {"dir": folder.name, "timesteps": state["timesteps"]})
+        staged.append((tmp, dest / name))
+    for tmp, final in staged:  # every copy made before any carried trial is replaced
+        shutil.rmtree(final, ignore_errors=True)
+        tmp.rename(final)
+    atomic.write_json(dest / SPEC, spec.to_dict())
+    return rows
+
+
 def sweep(spec: SweepSpec, out: str | Path, *, address: str | None = None,
           cpus_per_trial: int | None = None, resume_sweep: bool = False) -> list[dict]:
     """Runs (or resumes) every trial of `spec` under OUT; writes OUT/summary.{json,md}."""
     out = Path(out).resolve()
     spec_path = out / SPEC
     if resume_sweep:
-        if not spec_path.is_file():
-            raise SweepError(f"{out} is not a sweep folder (no {SPEC})")
-        try:
-            spec = SweepSpec.from_dict(json.loads(spec_path.read_text()))
-        except (ValueError, KeyError, TypeError) as e:
-            raise SweepError(f"{spec_path} is not a valid sweep spec: {e}") from None
+        spec = load_spec(out)
     elif out.exists():
         raise SweepError(f"sweep folder {out} exists; continue it with `ferl sweep --resume "
                          f"{out}` or choose another --out")
