@@ -152,7 +152,7 @@ def main():
                                   else n not in results)]
     for name in todo:
         results[name] = analyse(name, args.episodes)
-        atomic.write_json(CACHE, dict(sorted(results.items())))
+        atomic.write_text(CACHE, json.dumps(dict(sorted(results.items()))))  # compact: traces
         print(table({name: results[name]}).splitlines()[-1], flush=True)
     results = dict(sorted(results.items()))
     shown = {n: r for n, r in results.items() if n in wanted}

@@ -80,5 +80,5 @@ def fall_anatomy(episodes: list[tuple[np.ndarray, bool]], dt: float, settle: flo
                       "onset_state": STATE_NAMES[k_p],
                       "lifting_foot_down": None if lifting is None else bool(r[onset, lifting]),
                       "vx_at_onset": float(r[onset, COLUMNS.index("vx")])})
-        traces.append(r[-int(round(window / dt)):, idx].tolist())
+        traces.append(np.round(r[-int(round(window / dt)):, idx], 4).tolist())  # for figures
     return {"episodes": len(episodes), "falls": falls, "band": band, "traces": traces}
