@@ -138,18 +138,15 @@ def main():
                     help="glob of policy names to (re)run; default: those not in the cache")
     args = ap.parse_args()
     from ferl_drake import atomic
-    from ferl_drake.figures import write_doc_blocks
+    from ferl_drake.figures import cached_results, write_doc_blocks
 
     shipped = sorted(p.stem for p in POLICIES.glob("*.pt"))
     wanted = args.policies or [n for n in shipped if any(fnmatch.fnmatch(n, g) for g in DEFAULT)]
     unknown = sorted(set(wanted) - set(shipped))
     if unknown:
         raise SystemExit(f"no shipped policy named {unknown} (models/policies/)")
-    cached = json.loads(CACHE.read_text()) if CACHE.is_file() else {}
-    results = {n: cached[n] for n in shipped if n in cached and cached[n]["episodes"] ==
-               args.episodes}
-    todo = [n for n in wanted if (fnmatch.fnmatch(n, args.only) if args.only
-                                  else n not in results)]
+    results, todo = cached_results(CACHE, shipped, wanted, args.only,
+                                   valid=lambda r: r["episodes"] == args.episodes)
     for name in todo:
         results[name] = analyse(name, args.episodes)
         atomic.write_text(CACHE, json.dumps(dict(sorted(results.items()))))  # compact: traces

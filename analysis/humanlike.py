@@ -17,7 +17,6 @@ matching `--figure` (default: seed 0 of each case on the current model and setti
 from __future__ import annotations
 
 import fnmatch
-import json
 from pathlib import Path
 
 import numpy as np
@@ -142,12 +141,9 @@ def main():
                     help="globs of the policies drawn in the joint-angle figure")
     args = ap.parse_args()
     from ferl_drake import atomic
-    from ferl_drake.figures import write_doc_blocks
+    from ferl_drake.figures import cached_results, write_doc_blocks
 
-    cached = json.loads(CACHE.read_text()) if CACHE.is_file() else {}
-    results = {n: cached[n] for n in POLICIES if n in cached}  # removed policies drop out
-    todo = [n for n in POLICIES if (fnmatch.fnmatch(n, args.only) if args.only
-                                    else n not in results)]
+    results, todo = cached_results(CACHE, POLICIES, only=args.only)
     print(f"{len(todo)} policies to run, {len(POLICIES) - len(todo)} cached", flush=True)
     for name in todo:
         results[name] = measure(name, args.seconds)

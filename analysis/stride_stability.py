@@ -16,7 +16,6 @@ docs/gait.md and docs/figures/stride_stability.png from the whole cache.
 from __future__ import annotations
 
 import argparse
-import fnmatch
 import json
 from pathlib import Path
 
@@ -111,12 +110,9 @@ def main():
                     help="glob of policy names to (re)run; default: those not in the cache")
     args = ap.parse_args()
     from ferl_drake import atomic
-    from ferl_drake.figures import write_doc_blocks
+    from ferl_drake.figures import cached_results, write_doc_blocks
 
-    cached = json.loads(CACHE.read_text()) if CACHE.is_file() else {}
-    results = {n: cached[n] for n in POLICIES if n in cached}  # removed policies drop out
-    todo = [n for n in POLICIES if (fnmatch.fnmatch(n, args.only) if args.only
-                                    else n not in results)]
+    results, todo = cached_results(CACHE, POLICIES, only=args.only)
     print(f"{len(todo)} policies to run, {len(results) - sum(n in results for n in todo)} "
           "cached", flush=True)
     for name in todo:

@@ -1,7 +1,9 @@
-"""Figure output shared by the demo and the gait report."""
+"""Figure and doc output shared by the demo, the gait report and the analysis scripts."""
 
 from __future__ import annotations
 
+import fnmatch
+import json
 from pathlib import Path
 
 import matplotlib
@@ -35,3 +37,17 @@ def write_doc_blocks(path: str | Path, blocks: dict[str, str], title: str = "") 
         else:
             text = text.rstrip("\n") + "\n\n" + block + "\n"
     atomic.write_text(path, text)
+
+
+def cached_results(cache: str | Path, names: list[str], wanted: list[str] | None = None,
+                   only: str | None = None, valid=None) -> tuple[dict, list[str]]:
+    """An analysis script's per-policy cache: the cached results of `names` (the shipped
+    policies; others drop out, as do entries `valid` rejects) and which of `wanted` (default:
+    all of `names`) to (re)run: those matching the glob `only`, else those not cached."""
+    cache = Path(cache)
+    cached = json.loads(cache.read_text()) if cache.is_file() else {}
+    results = {n: cached[n] for n in names if n in cached and (valid is None or
+                                                               valid(cached[n]))}
+    todo = [n for n in (names if wanted is None else wanted)
+            if (fnmatch.fnmatch(n, only) if only else n not in results)]
+    return results, todo

@@ -60,3 +60,19 @@ def test_doc_blocks_replace_only_between_their_markers(tmp_path):
     assert "prose" in text and "after" in text and "one" not in text
     assert text.index("<!-- a:begin -->\ntwo\n<!-- a:end -->") < text.index("after")
     assert text.rstrip().endswith("<!-- b:begin -->\nnew\n<!-- b:end -->")
+
+
+def test_analysis_caches_keep_shipped_policies_and_say_what_to_run(tmp_path):
+    import json
+
+    from ferl_drake.figures import cached_results
+
+    cache = tmp_path / "c.json"
+    assert cached_results(cache, ["a", "b"]) == ({}, ["a", "b"])  # no cache yet: run all
+    cache.write_text(json.dumps({"a": {"n": 50}, "b": {"n": 10}, "gone": {"n": 50}}))
+    results, todo = cached_results(cache, ["a", "b", "c"])
+    assert sorted(results) == ["a", "b"] and todo == ["c"]  # a removed policy drops out
+    results, todo = cached_results(cache, ["a", "b", "c"], valid=lambda r: r["n"] == 50)
+    assert sorted(results) == ["a"] and todo == ["b", "c"]  # a stale entry is re-run
+    assert cached_results(cache, ["a", "b", "c"], only="[ab]")[1] == ["a", "b"]
+    assert cached_results(cache, ["a", "b", "c"], wanted=["b"])[1] == []
