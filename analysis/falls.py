@@ -50,10 +50,10 @@ def rollouts(name: str, episodes: int):
         rows = []
         while True:
             obs, _, term, trunc, info = env.step(env.policy_action(obs))
-            rows.append((info["base_height"] - env.start_height,
-                         *lean(*(float(v) for v in obs[:4]))[:2], info["vx"], info["k_p"],
-                         info["left_contact"], info["right_contact"],
-                         *lean(*(float(v) for v in obs[:4]))[2:]))
+            forward, left, tilt, azimuth = lean(*(float(v) for v in obs[:4]))
+            rows.append((info["base_height"] - env.start_height, forward, left, info["vx"],
+                         info["k_p"], info["left_contact"], info["right_contact"], tilt,
+                         azimuth))
             if term or trunc:
                 break
         out.append((np.array(rows, float), bool(term)))

@@ -38,10 +38,9 @@ NAMES = {"duty_factor": "duty factor", "double_support": "double support",
          "stride frequency (Hz)", "stride_time_cv": "stride-time CV",
          "step_time_symmetry": "step-time symmetry index",
          "step_length_symmetry": "step-length symmetry index"}
-EXTRA = {"step_time_symmetry": "step-time symmetry index", "step_length_symmetry":
-         "step-length symmetry index", "pushoff_impulse": "late-stance impulse / (weight × "
-         "stride)", "swing_clearance_per_leg": "swing ankle lift / leg",
-         "torso_pitch_deg": "torso pitch (°)"}
+# Markers without a human range in the reference file: reported as measured.
+EXTRA = {"pushoff_impulse": "late-stance impulse / (weight × stride)",
+         "swing_clearance_per_leg": "swing ankle lift / leg", "torso_pitch_deg": "torso pitch (°)"}
 
 
 def measure(name: str, seconds: float) -> dict:
@@ -71,10 +70,7 @@ def measure(name: str, seconds: float) -> dict:
         lines.append(f"| {NAMES.get(row['marker'], row['marker'])} | {row['value']:.2f}"
                      f"{ci} | {row['range'][0]}–{row['range'][1]} [{row['source']}] | "
                      f"{INSIDE[row['inside']]} |")
-    judged = {row["marker"] for row in rows}
-    for key, label in EXTRA.items():  # no human range given: reported as measured
-        if key in judged:
-            continue
+    for key, label in EXTRA.items():
         v, lo, hi = m[key]
         ci = f" ({lo:.2f}–{hi:.2f})" if np.isfinite(lo) else ""
         lines.append(f"| {label} | {v:.2f}{ci} | — | — |")

@@ -191,7 +191,8 @@ def judge(markers: dict, gait: str, references: dict | None = None) -> list[dict
         value, lo, hi = markers[name]
         r_lo, r_hi = entry["range"]
         rows.append({"marker": name, "value": value, "ci": (lo, hi), "reference": gait,
-                     "range": (r_lo, r_hi),  # None: not measurable on these strides
+                     "range": (r_lo, r_hi),
+                     # None: the marker is NaN, not measurable on these strides
                      "inside": bool(r_lo <= value <= r_hi) if math.isfinite(value) else None,
                      "source": entry["source"]})
     return rows

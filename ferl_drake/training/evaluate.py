@@ -105,7 +105,7 @@ def evaluate(policy: str | Path | PolicyFile, episodes: int = 50, seed: int = EV
                    plant_options=plant_options, domain=domain).unwrapped
     plant = env.fd.plant
     feet = [plant.GetBodyByName(n) for n in FOOT_BODIES]
-    returns, lengths, falls, mean_vx, t_steps = [], [], 0, [], []
+    returns, lengths, mean_vx, t_steps = [], [], [], []
     touch, alternations, duration = np.zeros(2), [], 0.0
     gaits, per_stride, steady_vx, fall_times = collections.Counter(), [], [], []
     k_steady = int(round(STEADY_AFTER / CONTROL_PERIOD))
@@ -123,7 +123,6 @@ def evaluate(policy: str | Path | PolicyFile, episodes: int = 50, seed: int = EV
             foot_x.append([plant.EvalBodyPoseInWorld(pc, f).translation()[0] for f in feet])
             body_x.append(plant.GetPositions(pc)[4])
             if term or trunc:
-                falls += int(term)
                 if term:
                     fall_times.append(round(n * CONTROL_PERIOD, 6))
                 break
@@ -149,11 +148,11 @@ def evaluate(policy: str | Path | PolicyFile, episodes: int = 50, seed: int = EV
         episodes=episodes, seed=seed, mean_return=float(np.mean(returns)),
         return_ci=bootstrap_mean(returns), std_return=float(np.std(returns)),
         mean_length=float(np.mean(lengths)), mean_vx=float(np.mean(mean_vx)),
-        vx_ci=bootstrap_mean(mean_vx), fall_rate=falls / episodes,
+        vx_ci=bootstrap_mean(mean_vx), fall_rate=len(fall_times) / episodes,
         steady_vx=float(np.mean(steady_vx)) if steady_vx else float("nan"),
         steady_vx_ci=bootstrap_mean(steady_vx),
         steady_episodes=len(steady_vx),
-        fall_ci=wilson(falls, episodes),
+        fall_ci=wilson(len(fall_times), episodes),
         gait_share={g: c / episodes for g, c in gaits.most_common()},
         touchdowns_per_s=tuple(float(x) for x in touch / duration),
         alternation=float(np.mean(alternations)) if alternations else float("nan"),
