@@ -6,10 +6,12 @@ Every shipped policy (models/policies/<case>[_v2][_s<seed>]_<N>M.pt):
 `ferl_drake.training.evaluate.evaluate` (50 deterministic episodes, seeds 10,000–10,049,
 Wilson and bootstrap 95 % intervals, the gait class of every episode); each 8 M policy also
 under every SIM_TO_SIM variant. Each of the paper's claims is judged per seed by the criterion
-written in docs/evaluation.md before the runs, and per case over seeds (≥ 2 of 3). Results
+written in docs/evaluation.md before the runs (`ferl_drake.training.claims`), and per case over
+seeds (≥ 2 of 3, with the mean and range over seeds; docs/figures/claims_over_seeds.png). Results
 are cached in docs/figures/evaluation.json by policy name and variant: `--only` re-evaluates
 the matching policies and keeps the others. Writes the tables between the markers of
-docs/evaluation.md, and the verdicts and the sim-to-sim table into docs/results.md too.
+docs/evaluation.md, and the verdicts, the over-seeds and the sim-to-sim tables into
+docs/results.md too.
 """
 
 from __future__ import annotations
@@ -23,15 +25,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ferl_drake.training.claims import CLAIMS, SEEDS, over_seeds, passes, verdict
+
 ROOT = Path(__file__).parents[1]
 POLICIES = ROOT / "models" / "policies"
 CACHE = ROOT / "docs" / "figures" / "evaluation.json"
-# (case, milestone) -> (the paper's gait, the paper's speed in m/s)
-CLAIMS = {("rl", "3.6M"): ("hop", 2.7), ("rl", "8M"): ("hop", 4.3),
-          ("ferl_fixed", "2.4M"): ("walk", 1.7), ("ferl_fixed", "8M"): ("skip", 3.0),
-          ("ferl_varied", "2.4M"): ("walk", 2.2), ("ferl_varied", "8M"): ("run", 4.3)}
-HOLD_SHARE = 0.5  # a claim holds for a seed when ≥ 50 % of its episodes have the paper's gait
-SEEDS_NEEDED = 2  # ... and for a case when it holds on ≥ 2 of its (3) seeds
+FIGURE = ROOT / "docs" / "figures" / "claims_over_seeds.png"
 
 
 def _job(args):
@@ -66,9 +65,10 @@ def policy_table(results: dict, names: dict) -> str:
         ev = results.get(f"{name}|nominal")
         if ev is None:
             continue
-        gait, speed = CLAIMS.get((info["case"], info["milestone"]), ("—", float("nan")))
+        claim = CLAIMS.get((info["case"], info["milestone"]))
+        gait, speed = (claim.gait, claim.speed) if claim else ("—", float("nan"))
         share = ev["gait_share"]
-        holds = share.get(gait, 0.0) >= HOLD_SHARE
+        holds = claim is not None and passes(claim, share)
         lo, hi = ev["fall_ci"]
         vlo, vhi = ev["vx_ci"]
         rlo, rhi = ev["return_ci"]
@@ -90,40 +90,109 @@ def policy_table(results: dict, names: dict) -> str:
     return "\n".join(lines)
 
 
+def _evaluations(results: dict, names: dict, group: str, claim) -> dict[int, dict]:
+    """Seed -> nominal evaluation of the claim's policy in one group (model and setting)."""
+    out = {}
+    for name, i in names.items():
+        if (i["case"], i["milestone"], i["group"]) == (claim.case, claim.milestone, group):
+            ev = results.get(f"{name}|nominal")
+            if ev is not None:
+                out[i["seed"]] = ev
+    return out
+
+
 def verdict_table(results: dict, names: dict) -> str:
     """Claim × seed, per group (model and setting): the paper's gait's share of episodes,
     pass or fail; the case's verdict over seeds."""
     lines = ["| model (setting) | claim | paper m/s | seed 0 | seed 1 | seed 2 | over seeds |",
              "|---|---|---|---|---|---|---|"]
     for group in sorted({i["group"] for i in names.values()}):
-        for (case, milestone), (gait, speed) in CLAIMS.items():
-            cells, passes, seeds = [], 0, 0
-            for seed in (0, 1, 2):
-                name = next((n for n, i in names.items() if (i["case"], i["milestone"],
-                             i["group"], i["seed"]) == (case, milestone, group, seed)), None)
-                ev = results.get(f"{name}|nominal") if name else None
+        for claim in CLAIMS.values():
+            evs = _evaluations(results, names, group, claim)
+            if not evs:
+                continue
+            cells = []
+            for seed in range(SEEDS):
+                ev = evs.get(seed)
                 if ev is None:
                     cells.append("—")
                     continue
-                share = ev["gait_share"].get(gait, 0.0)
-                ok = share >= HOLD_SHARE
-                seeds, passes = seeds + 1, passes + ok
-                cells.append(f"{'**pass**' if ok else 'fail'}: {gait} {pct(share)}, "
+                share = ev["gait_share"].get(claim.gait, 0.0)
+                speed = claim.speed
+                cells.append(f"{'**pass**' if passes(claim, ev['gait_share']) else 'fail'}: "
+                             f"{claim.gait} {pct(share)}, "
                              f"{ev['mean_vx']:.2f} m/s ({ev['mean_vx'] / speed:.2f}×; steady "
                              f"{ev['steady_vx']:.2f}, {ev['steady_vx'] / speed:.2f}×), falls "
                              f"{pct(ev['fall_rate'])} (≤ {pct(ev['fall_ci'][1])})")
-            if not seeds:
-                continue
-            if passes >= SEEDS_NEEDED:
-                verdict = f"**holds** ({passes} of {seeds} seeds)"
-            elif seeds - passes > 3 - SEEDS_NEEDED:
-                verdict = f"**fails** ({passes} of {seeds} seeds pass)"
-            else:
-                verdict = (f"open: {passes} of {seeds} pass; decided by 2 passes or 2 fails "
-                           "of 3 seeds")
-            lines.append(f"| {group} | {case} {milestone}: {gait} | {speed} | "
-                         + " | ".join(cells) + f" | {verdict} |")
+            s = over_seeds(claim, [evs[k] for k in sorted(evs)])
+            v = verdict(s["passes"], s["seeds"])
+            text = {"holds": f"**holds** ({s['passes']} of {s['seeds']} seeds)",
+                    "fails": f"**fails** ({s['passes']} of {s['seeds']} seeds pass)",
+                    "open": f"open: {s['passes']} of {s['seeds']} pass; decided by 2 passes or "
+                            "2 fails of 3 seeds"}[v]
+            lines.append(f"| {group} | {claim.case} {claim.milestone}: {claim.gait} | "
+                         f"{claim.speed} | " + " | ".join(cells) + f" | {text} |")
     return "\n".join(lines)
+
+
+def seeds_table(results: dict, names: dict) -> str:
+    """Per group and claim with ≥ 2 seeds: mean and range over seeds."""
+    def cell(d, f):
+        return f"{f(d['mean'])} ({f(d['min'])}–{f(d['max'])})"
+
+    lines = ["| model (setting) | claim | seeds | verdict | paper's gait, share of episodes | "
+             "falls | speed m/s | × paper | steady speed m/s | × paper |",
+             "|" + "---|" * 10]
+    for group in sorted({i["group"] for i in names.values()}):
+        for claim in CLAIMS.values():
+            evs = _evaluations(results, names, group, claim)
+            if len(evs) < 2:
+                continue
+            s = over_seeds(claim, [evs[k] for k in sorted(evs)])
+            lines.append(
+                f"| {group} | {claim.case} {claim.milestone}: {claim.gait} | {s['seeds']} | "
+                f"{s['verdict']} ({s['passes']} of {s['seeds']}) | {cell(s['share'], pct)} | "
+                f"{cell(s['falls'], pct)} | {cell(s['speed'], '{:.2f}'.format)} | "
+                f"{cell(s['speed_ratio'], '{:.2f}'.format)} | "
+                f"{cell(s['steady'], '{:.2f}'.format)} | "
+                f"{cell(s['steady_ratio'], '{:.2f}'.format)} |")
+    return "\n".join(lines)
+
+
+def seeds_figure(results: dict, names: dict, path: Path) -> None:
+    """Each claim of the current groups: every seed's steady speed over the paper's, and its
+    falls, with the pass/fail of its gait."""
+    import matplotlib.pyplot as plt
+
+    from ferl_drake.figures import save_figure
+
+    current = {"rl": "v2", "ferl_fixed": "v2", "ferl_varied": "v2 ds0"}  # the shipped settings
+    claims = list(CLAIMS.values())
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
+    for row, claim in enumerate(claims):
+        evs = _evaluations(results, names, current[claim.case], claim)
+        for seed, ev in sorted(evs.items()):
+            ok = passes(claim, ev["gait_share"])
+            y = row + (seed - 1) * 0.18
+            kw = dict(marker="o" if ok else "x", color="tab:green" if ok else "tab:red", ms=7)
+            axes[0].plot(ev["steady_vx"] / claim.speed, y, **kw)
+            lo, hi = ev["fall_ci"]
+            axes[1].errorbar(100 * ev["fall_rate"], y, xerr=[[100 * (ev["fall_rate"] - lo)],
+                             [100 * (hi - ev["fall_rate"])]], capsize=2, **kw)
+    axes[0].axvline(0.8, ls="--", c="gray", lw=1)
+    axes[0].axvline(1.0, c="k", lw=0.8)
+    axes[0].set_xlabel("steady speed (after 2 s) / the paper's")
+    axes[1].axvline(10, ls="--", c="gray", lw=1)
+    axes[1].set_xlabel("falls, % of 50 episodes (Wilson 95 %)")
+    axes[0].set_yticks(range(len(claims)),
+                       [f"{c.case} {c.milestone}: {c.gait} ({current[c.case]})" for c in claims])
+    axes[0].invert_yaxis()
+    for ax, goal in zip(axes, ("goal ≥ 0.8×", "goal ≤ 10 %")):
+        ax.set_title(f"{goal} (dashed); o: the paper's gait, x: another", fontsize=9)
+        ax.grid(alpha=0.3)
+    fig.suptitle("The paper's claims over three training seeds (seeds 0, 1, 2 top to bottom)")
+    fig.tight_layout()
+    save_figure(fig, path, dpi=110)
 
 
 def sim_table(results: dict, names: dict) -> str:
@@ -175,10 +244,13 @@ def main():
     from ferl_drake.figures import write_doc_blocks
 
     blocks = {"evaluation-table": policy_table(results, names),
-              "verdicts": verdict_table(results, names), "sim-to-sim": sim_table(results, names)}
+              "verdicts": verdict_table(results, names),
+              "over-seeds": seeds_table(results, names), "sim-to-sim": sim_table(results, names)}
+    seeds_figure(results, names, FIGURE)
     write_doc_blocks(args.out, blocks)
     # docs/results.md carries the verdicts and the sim-to-sim table too, its summary's evidence
-    write_doc_blocks(args.results, {k: blocks[k] for k in ("verdicts", "sim-to-sim")})
+    write_doc_blocks(args.results, {k: blocks[k] for k in ("verdicts", "over-seeds",
+                                                           "sim-to-sim")})
     print("\n\n".join(blocks.values()))
 
 

@@ -26,6 +26,7 @@ from ferl_drake.gait.report import (
     plot_reward_curves,
 )
 from ferl_drake.resources import parse_policy_name
+from ferl_drake.training.claims import CLAIMS
 from ferl_drake.training.config import load_config
 from ferl_drake.training.evaluate import evaluate
 
@@ -33,11 +34,6 @@ ROOT = Path(__file__).resolve().parents[1]
 POLICIES = ROOT / "models" / "policies"
 RESUME = ROOT / "models" / "resume"  # committed checkpoints of runs that go on next session
 FIG = ROOT / "docs" / "figures" / "results"
-PAPER = {  # forward speed the paper reports (m/s) and its gait words
-    ("rl", "3.6M"): (2.7, "hop, no leg alternation"), ("rl", "8M"): (4.3, "hop"),
-    ("ferl_fixed", "2.4M"): (1.7, "walk"), ("ferl_fixed", "8M"): (3.0, "skip"),
-    ("ferl_varied", "2.4M"): (2.2, "walk"), ("ferl_varied", "8M"): (4.3, "run, T_step ~200 ms"),
-}
 
 
 def _label(name: str, config: Path) -> str:
@@ -69,7 +65,8 @@ def main():
                     replay=False)
         g, lc = s["gait"], s["limit_cycle"]
         pushes = [p["max_impulse"] for p in s["pushes"]]
-        paper_v, paper_gait = PAPER.get((case, steps), (float("nan"), "—"))
+        claim = CLAIMS.get((case, steps))  # the paper's speed and gait words, if it claims any
+        paper_v, paper_gait = (claim.speed, claim.words) if claim else (float("nan"), "—")
         rows.append({
             "policy": policy.name, "case": case, "steps": steps, "model": info["group"],
             "seed": info["seed"],
