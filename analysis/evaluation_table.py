@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ferl_drake.training.claims import CLAIMS, SEEDS, over_seeds, passes, verdict
+from ferl_drake.training.claims import CLAIMS, SEEDS, over_seeds, passes
 
 ROOT = Path(__file__).parents[1]
 POLICIES = ROOT / "models" / "policies"
@@ -125,11 +125,10 @@ def verdict_table(results: dict, names: dict) -> str:
                              f"{ev['steady_vx']:.2f}, {ev['steady_vx'] / speed:.2f}×), falls "
                              f"{pct(ev['fall_rate'])} (≤ {pct(ev['fall_ci'][1])})")
             s = over_seeds(claim, [evs[k] for k in sorted(evs)])
-            v = verdict(s["passes"], s["seeds"])
             text = {"holds": f"**holds** ({s['passes']} of {s['seeds']} seeds)",
                     "fails": f"**fails** ({s['passes']} of {s['seeds']} seeds pass)",
                     "open": f"open: {s['passes']} of {s['seeds']} pass; decided by 2 passes or "
-                            "2 fails of 3 seeds"}[v]
+                            "2 fails of 3 seeds"}[s["verdict"]]
             lines.append(f"| {group} | {claim.case} {claim.milestone}: {claim.gait} | "
                          f"{claim.speed} | " + " | ".join(cells) + f" | {text} |")
     return "\n".join(lines)
