@@ -60,8 +60,6 @@ def chromium():
     return shutil.which("chromium") or shutil.which("chromium-browser")
 
 
-@pytest.mark.skipif(chromium() is None, reason="Debian's chromium is not installed "
-                    "(.ci/run installs it)")
 def screenshot_robot_pixels(html, tmp_path, at_ms: int) -> int:
     """Renders a replay in headless Chromium `at_ms` of virtual time after loading (the
     recording autoplays) and counts the torso's blue (0.20, 0.35, 0.65) pixels."""
@@ -92,14 +90,18 @@ def screenshot_robot_pixels(html, tmp_path, at_ms: int) -> int:
     return int(blue.sum())
 
 
+needs_chromium = pytest.mark.skipif(chromium() is None, reason="Debian's chromium is not "
+                                    "installed (.ci/run installs it)")
+
+
+@needs_chromium
 def test_meshcat_replay_renders_the_robot_in_headless_chromium(analyzed, tmp_path):
     out, _ = analyzed
     assert screenshot_robot_pixels(out / "replay.html", tmp_path, 8000) > 30, \
         "no robot pixels in the screenshot"
 
 
-@pytest.mark.skipif(chromium() is None, reason="Debian's chromium is not installed "
-                    "(.ci/run installs it)")
+@needs_chromium
 def test_a_replay_follows_the_robot_for_its_whole_length(tmp_path):
     """The shipped runner covers ~12 m in 5 s: in view at 1 s and at 4.8 s with the tracking
     replay; out of view at 4.8 s without it (so the check can fail)."""
