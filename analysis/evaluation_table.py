@@ -164,8 +164,7 @@ def seeds_figure(results: dict, names: dict, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     from ferl_drake.figures import save_figure
-
-    current = {"rl": "v2", "ferl_fixed": "v2", "ferl_varied": "v2 ds0"}  # the shipped settings
+    from ferl_drake.resources import SHIPPED_GROUPS as current
     claims = list(CLAIMS.values())
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
     for row, claim in enumerate(claims):

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import collections
-import fnmatch
 import json
 import math
 from pathlib import Path
@@ -30,7 +29,6 @@ import numpy as np
 ROOT = Path(__file__).parents[1]
 POLICIES = ROOT / "models" / "policies"
 CACHE = ROOT / "docs" / "figures" / "falls.json"
-DEFAULT = ("rl_v2_s?_8M", "ferl_fixed_v2_s?_8M", "ferl_varied_v2_ds0_s?_8M")
 
 
 def rollouts(name: str, episodes: int):
@@ -141,7 +139,10 @@ def main():
     from ferl_drake.figures import cached_results, write_doc_blocks
 
     shipped = sorted(p.stem for p in POLICIES.glob("*.pt"))
-    wanted = args.policies or [n for n in shipped if any(fnmatch.fnmatch(n, g) for g in DEFAULT)]
+    from ferl_drake.resources import in_shipped_group, parse_policy_name
+
+    wanted = args.policies or [n for n in shipped if in_shipped_group(n)
+                               and parse_policy_name(n)["milestone"] == "8M"]
     unknown = sorted(set(wanted) - set(shipped))
     if unknown:
         raise SystemExit(f"no shipped policy named {unknown} (models/policies/)")

@@ -21,11 +21,14 @@ from pathlib import Path
 
 import numpy as np
 
+from ferl_drake.resources import SHIPPED_GROUPS
+
 ROOT = Path(__file__).parents[1]
 POLICIES = sorted(p.stem for p in (ROOT / "models" / "policies").glob("*.pt"))
 CACHE = ROOT / "docs" / "figures" / "humanlike.json"
-# The joint-angle figure: the current model and settings of each case, seed 0.
-FIGURE = ("rl_v2_s0_*", "ferl_fixed_v2_s0_*", "ferl_varied_v2_ds0_s0_*")
+# The joint-angle figure: the current model and settings of each case, seed 0 (a group's name
+# part is its words joined by "_": "v2 ds0" -> ferl_varied_v2_ds0_s0_*).
+FIGURE = tuple(f"{case}_{group.replace(' ', '_')}_s0_*" for case, group in SHIPPED_GROUPS.items())
 GRID = np.linspace(0, 1, 51)
 INSIDE = {True: "yes", False: "**no**", None: "not measured"}
 JOINTS = ((1, "hip pitch", "hip_flexion_deg"), (2, "knee", "knee_flexion_deg"),

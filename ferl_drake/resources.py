@@ -49,6 +49,9 @@ POLICY_SETTINGS = {
     # each double stance one control tick (docs/stance_bounce.md, the double-stance experiment)
     "ds0": {"feedforward.double_stance_fraction": 0.0},
 }
+# The model and setting (a parse_policy_name group) each case is shipped and judged on now:
+# the analysis scripts' default policies and figures draw from it.
+SHIPPED_GROUPS = {"rl": "v2", "ferl_fixed": "v2", "ferl_varied": "v2 ds0"}
 POLICY_NAME = re.compile(
     r"(rl|ferl_fixed|ferl_varied)(?:_(v\d+))?(?:_(" + "|".join(POLICY_SETTINGS) + r"))?"
     r"(?:_s(\d+))?(?:_(\d+(?:\.\d+)?M))?")
@@ -72,3 +75,9 @@ def parse_policy_name(stem: str) -> dict:
             "group": f"{model} {setting}" if setting else model, "seed": int(seed or 0),
             "milestone": milestone,
             "steps": float(milestone[:-1]) * 1e6 if milestone else None}
+
+
+def in_shipped_group(stem: str) -> bool:
+    """Whether a shipped policy name belongs to its case's current model and setting."""
+    info = parse_policy_name(stem)
+    return SHIPPED_GROUPS[info["case"]] == info["group"]

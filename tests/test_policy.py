@@ -241,7 +241,12 @@ def test_policy_names_parse_and_every_shipped_name_tells_its_file_truly():
     """The shipped naming (resources.parse_policy_name), and for each shipped policy file:
     its model and its setting tag are what the file steps, and untagged files step the
     shipped feedforward."""
-    from ferl_drake.resources import POLICY_SETTINGS, data_dir, parse_policy_name
+    from ferl_drake.resources import (
+        POLICY_SETTINGS,
+        data_dir,
+        in_shipped_group,
+        parse_policy_name,
+    )
 
     assert parse_policy_name("ferl_varied_8M") == {
         "case": "ferl_varied", "model": "v1", "setting": None, "group": "v1", "seed": 0,
@@ -251,6 +256,8 @@ def test_policy_names_parse_and_every_shipped_name_tells_its_file_truly():
     assert parse_policy_name("rl_v2_s1_curves".removesuffix("_curves"))["milestone"] is None
     with pytest.raises(ValueError, match="not a shipped policy name"):
         parse_policy_name("ferl_varied_v2_dsx_s1_8M")
+    assert in_shipped_group("ferl_varied_v2_ds0_s2_8M") and in_shipped_group("rl_v2_s1_3.6M")
+    assert not in_shipped_group("ferl_varied_v2_s0_8M") and not in_shipped_group("rl_8M")
     default = FeedforwardParams()
     shipped = sorted((data_dir() / "policies").glob("*.pt"))
     assert shipped
