@@ -11,7 +11,6 @@ import argparse
 import time
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
 
 from ferl_drake import atomic
 from ferl_drake.control.feedforward import FeedforwardParams
@@ -29,7 +28,7 @@ def simulate(options, params, hang, seconds):
     pc = fd.plant.GetMyContextFromRoot(ctx)
     fc = fd.feedforward.GetMyContextFromRoot(ctx)
     q0 = fd.plant.GetPositions(pc)
-    sim = Simulator(fd.diagram, ctx)
+    sim = fd.simulator(ctx)
     sim.Initialize()
     foot = fd.plant.GetBodyByName("left_foot")
     log = {"t": [], "err": [], "lf": [], "z": []}

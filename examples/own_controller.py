@@ -10,7 +10,6 @@ instead of 1.6 s with the feedforward alone) — stabilizing the stepping is the
 """
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import LeafSystem
 
 from ferl_drake.control.observation import rpy
@@ -42,7 +41,7 @@ def main(seconds=3.0):
     fd = build_diagram("ferl_fixed", feedback=UprightFeedback())
     context = fd.create_context()  # the robot in its start crouch θ1
     start = fd.diagram.GetOutputPort("base_height").Eval(context)[0]
-    simulator = Simulator(fd.diagram, context)
+    simulator = fd.simulator(context)
     simulator.Initialize()
     height = fd.diagram.GetOutputPort("base_height")
     for k in range(1, int(seconds / 0.01) + 1):

@@ -33,6 +33,7 @@ from ferl_drake.model import (
     add_ranger_max,
     standing_positions,
 )
+from ferl_drake.simulation import FerlSimulator
 
 
 @dataclasses.dataclass(frozen=True)
@@ -145,6 +146,13 @@ class FerlDiagram:
                                 self.start_positions())
         return context
 
+    def simulator(self, context=None) -> FerlSimulator:
+        """The diagram's simulator: Drake's, with the base quaternion renormalized after every
+        plant step unless ``plant_options.unit_quaternion`` is False. Every rollout in this
+        package steps through it."""
+        return FerlSimulator(self.diagram, context, plant=self.plant,
+                             renormalize=self.plant_options.unit_quaternion)
+
     def action_input_port(self):
         return self.diagram.GetInputPort("action")
 
@@ -157,7 +165,7 @@ def build_diagram(
     case: str = "ferl_fixed",
     *,
     feedback: LeafSystem | PolicyFile | str | Path | None = None,
-    plant_options: PlantOptions = PlantOptions(),
+    plant_options: PlantOptions | None = None,
     feedforward: FeedforwardParams | None = None,
     action_scale: ActionScale | None = None,
     model_path: str | Path | None = None,
@@ -180,19 +188,21 @@ def build_diagram(
     trained with, else the case's (``ActionScale.for_case``).
     `model_path`: the robot's SDF and `feedforward` the stepping parameters; None: those a
     policy file was trained with, else models/ranger_max.sdf and the default FeedforwardParams.
+    `plant_options`: the physics; None: those a policy file was trained in, else PlantOptions().
     `hang_height` welds the torso at that height (the paper's robot hung in the air).
     The feedforward ticks every `control_period` (the paper's 0.01 s); a NeuralPolicy acts
     at every plant step, so it matches the env exactly when the plant step equals it (default).
     """
     case_ = get_case(case)
+    if isinstance(feedback, (str, Path)):
+        feedback = PolicyFile.load(feedback)
+    model_path, feedforward, plant_options = trained_setting(
+        feedback if isinstance(feedback, PolicyFile) else None, model_path, feedforward,
+        plant_options)
     ratio = control_period / plant_options.time_step
     if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
         raise ValueError(f"control_period {control_period} must be a whole multiple of the "
                          f"plant step {plant_options.time_step}")
-    if isinstance(feedback, (str, Path)):
-        feedback = PolicyFile.load(feedback)
-    model_path, feedforward = trained_setting(
-        feedback if isinstance(feedback, PolicyFile) else None, model_path, feedforward)
     feedback = _feedback_system(feedback, case_)
     action_scale = _resolve_action_scale(action_scale, feedback, case_)
     builder = DiagramBuilder()
@@ -227,14 +237,16 @@ def build_diagram(
                        action_scale)
 
 
-def trained_setting(policy: PolicyFile | None, model_path, feedforward):
-    """(model_path, feedforward): those given, else the ones the policy was trained with,
-    else models/ranger_max.sdf and the default FeedforwardParams."""
+def trained_setting(policy: PolicyFile | None, model_path, feedforward, plant_options=None):
+    """(model_path, feedforward, plant_options): those given, else the ones the policy was
+    trained with, else models/ranger_max.sdf, the default FeedforwardParams and PlantOptions."""
+    if plant_options is None:
+        plant_options = policy.plant_options if policy is not None else PlantOptions()
     if model_path is None:
         model_path = policy.model_path if policy is not None else MODEL_PATH
     if feedforward is None:
         feedforward = policy.feedforward_params if policy is not None else FeedforwardParams()
-    return model_path, feedforward
+    return model_path, feedforward, plant_options
 
 
 def _feedback_system(feedback, case: Case):

@@ -8,7 +8,6 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
-from pydrake.systems.analysis import Simulator
 
 from ferl_drake.contacts import FootContacts
 from ferl_drake.control.feedforward import FeedforwardParams
@@ -52,9 +51,9 @@ class RangerMaxEnv(gym.Env):
     None: the case's default, ``ActionScale.for_case``) and added to the feedforward angles.
 
     ``policy``: a policy file (or PolicyFile): the env is then the one it was trained in — its
-    case, action scale, robot model and feedforward come from the file (a different ``case`` or
+    case, action scale, robot model, feedforward and plant options come from the file (a different ``case`` or
     ``action_scale`` given too is a ValueError; a ``model_path`` given is used instead of the
-    file's model: a sim-to-sim change), and ``policy_action(obs)`` is its deterministic action.
+    file's model, and ``plant_options`` given instead of the file's: sim-to-sim changes), and ``policy_action(obs)`` is its deterministic action.
 
     ``terminated``: the torso dropped FALL_DROP (0.4 m) below its start height.
     ``truncated``: ``max_episode_steps`` reached (a time limit, not a failure), or the
@@ -72,7 +71,7 @@ class RangerMaxEnv(gym.Env):
         case: str | None = None,
         *,
         policy=None,
-        plant_options: PlantOptions = PlantOptions(),
+        plant_options: PlantOptions | None = None,
         feedforward: FeedforwardParams | None = None,
         action_scale: ActionScale | dict | None = None,
         max_episode_steps: int = 1000,
@@ -85,7 +84,8 @@ class RangerMaxEnv(gym.Env):
         self.policy = None
         if policy is not None:
             case, action_scale = self._fit_policy(policy, case, action_scale)
-        model_path, feedforward = trained_setting(self.policy, model_path, feedforward)
+        model_path, feedforward, plant_options = trained_setting(
+            self.policy, model_path, feedforward, plant_options)
         case = case or "ferl_fixed"
         if action_scale is None:
             action_scale = ActionScale.for_case(get_case(case))
@@ -109,7 +109,7 @@ class RangerMaxEnv(gym.Env):
         self._default_context = self._context.Clone()
         self._action = self.fd.action_input_port().FixValue(
             self._context, np.zeros(self.case.action_dim))
-        self._simulator = Simulator(diagram, self._context)
+        self._simulator = self.fd.simulator(self._context)
         self._obs_port = self.fd.observation_with_height_port()
         self._obs_context = self._obs_port.get_system().GetMyContextFromRoot(self._context)
         self._contacts = FootContacts(plant)

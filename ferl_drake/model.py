@@ -48,8 +48,15 @@ class PlantOptions:
     ground_friction: float = 1.0
     # The foot–ground μ itself (the ground's μ is then solved for); None: use ground_friction.
     effective_friction: float | None = None
+    # Renormalize the floating base's quaternion after every plant step (FerlSimulator; Drake
+    # leaves it drifting, drake issue 14800). False: the drifting physics that every policy
+    # shipped before the mend was trained in (docs/evaluation.md#the-unit-quaternion).
+    unit_quaternion: bool = True
 
     def __post_init__(self):
+        if not isinstance(self.unit_quaternion, bool):
+            raise ValueError(f"PlantOptions.unit_quaternion must be True or False, got "
+                             f"{self.unit_quaternion!r}")
         if not (self.time_step > 0):
             raise ValueError(f"PlantOptions.time_step must be > 0, got {self.time_step}")
         if self.discrete_contact_approximation not in ("sap", "lagged", "similar"):

@@ -1,6 +1,5 @@
 import numpy as np
 import pytest
-from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import LeafSystem
 
 from ferl_drake.control.feedforward import FeedforwardParams, feedforward_angles
@@ -11,7 +10,7 @@ def simulate(fd, seconds):
     ctx = fd.create_context()
     pc = fd.plant.GetMyMutableContextFromRoot(ctx)
     q0 = fd.plant.GetPositions(pc)
-    sim = Simulator(fd.diagram, ctx)
+    sim = fd.simulator(ctx)
     sim.Initialize()
     feet = [fd.plant.GetBodyByName(n) for n in ("left_foot", "right_foot")]
     t, lf, rf, z = [], [], [], []
@@ -100,7 +99,7 @@ def test_meshcat_visualization_can_be_added():
     meshcat = Meshcat()
     fd = build_diagram("ferl_fixed", feedback=hold_still_feedback(), meshcat=meshcat)
     empty = len(meshcat.StaticHtml())
-    Simulator(fd.diagram).AdvanceTo(0.05)
+    fd.simulator().AdvanceTo(0.05)
     # The robot's geometry is in the scene (an empty Meshcat has no such path) and the page
     # grew by its meshes.
     assert not Meshcat().HasPath("/drake/illustration/ranger_max/torso")

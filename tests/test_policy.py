@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 import torch
 from conftest import random_policy
-from pydrake.systems.analysis import Simulator
 
 import ferl_drake
 from ferl_drake.control.feedforward import FeedforwardParams
@@ -50,7 +49,7 @@ def test_closed_loop_diagram_reproduces_the_env():
     fd = build_diagram("ferl_varied", feedback=pf)
     ctx = fd.diagram.CreateDefaultContext()
     fd.plant.SetPositions(fd.plant.GetMyMutableContextFromRoot(ctx), env._q_start)
-    sim = Simulator(fd.diagram, ctx)
+    sim = fd.simulator(ctx)
     sim.Initialize()
     port = fd.diagram.GetOutputPort("observation")
     diag_obs = [port.Eval(ctx).copy()]
@@ -83,7 +82,7 @@ def test_policy_file_carries_the_action_scale_it_was_trained_with(tmp_path):
         return obs
     ctx = fd.diagram.CreateDefaultContext()
     fd.plant.SetPositions(fd.plant.GetMyMutableContextFromRoot(ctx), fd.start_positions())
-    sim = Simulator(fd.diagram, ctx)
+    sim = fd.simulator(ctx)
     sim.Initialize()
     sim.AdvanceTo(0.3)
     diag = fd.diagram.GetOutputPort("observation").Eval(ctx)

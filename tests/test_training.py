@@ -220,7 +220,6 @@ def test_same_seed_gives_the_same_first_update(tmp_path):
 
 # -- export -----------------------------------------------------------------------------------
 def test_export_round_trip_matches_sb3_in_the_drake_diagram(tmp_path):
-    from pydrake.systems.analysis import Simulator
     from stable_baselines3 import PPO
 
     from ferl_drake.diagram import build_diagram
@@ -245,7 +244,7 @@ def test_export_round_trip_matches_sb3_in_the_drake_diagram(tmp_path):
     assert fd.action_scale.joint == tuple(scale)  # the scale it was trained with
     assert fd.feedforward.params.double_stance_fraction == 0.1
     ctx = fd.create_context()
-    sim = Simulator(fd.diagram, ctx)
+    sim = fd.simulator(ctx)
     sim.Initialize()
     policy_ctx = fd.feedback.GetMyContextFromRoot(ctx)
     worst = 0.0

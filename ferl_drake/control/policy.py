@@ -75,6 +75,9 @@ class PolicyFile:
     model: str = "ranger_max"
     # FeedforwardParams fields it was trained with; {}: the defaults (every file before it).
     feedforward: dict = dataclasses.field(default_factory=dict)
+    # PlantOptions fields it was trained with; {}: the defaults (every file before the field:
+    # their drifting quaternion is PlantOptions(unit_quaternion=False), asked for explicitly).
+    plant: dict = dataclasses.field(default_factory=dict)
 
     def build_mlp(self) -> torch.nn.Sequential:
         if self.activation not in ACTIVATIONS:
@@ -110,6 +113,16 @@ class PolicyFile:
             raise PolicyFileError(f"the policy's feedforward: {e}") from None
 
     @property
+    def plant_options(self):
+        """The plant it was trained in (the env and diagrams use it unless given another)."""
+        from ferl_drake.model import PlantOptions
+
+        try:
+            return PlantOptions(**dict(self.plant))
+        except (TypeError, ValueError) as e:
+            raise PolicyFileError(f"the policy's plant options: {e}") from None
+
+    @property
     def default_case(self) -> str:
         """The case it was trained for, else the one its action size implies."""
         return self.case or {8: "ferl_fixed", 9: "ferl_varied"}[self.act_dim]
@@ -127,7 +140,7 @@ class PolicyFile:
             "epsilon": float(self.epsilon), "activation": str(self.activation),
             "case": str(self.case), "action_scale": _plain(self.action_scale),
             "meta": _plain(self.meta), "model": str(self.model),
-            "feedforward": _plain(self.feedforward),
+            "feedforward": _plain(self.feedforward), "plant": _plain(self.plant),
         }
         with atomic.atomic_path(path) as tmp:
             torch.save(payload, tmp)
@@ -197,6 +210,9 @@ class PolicyFile:
             raise PolicyFileError(f"{where}: feedforward must be a mapping of "
                                   f"FeedforwardParams fields")
         _ = self.feedforward_params  # raises a PolicyFileError naming the problem
+        if not isinstance(self.plant, dict):
+            raise PolicyFileError(f"{where}: plant must be a mapping of PlantOptions fields")
+        _ = self.plant_options
         if self.case and self.case not in ("rl", "ferl_fixed", "ferl_varied"):
             raise PolicyFileError(f"{where}: unknown case {self.case!r}")
         if self.case and (self.act_dim == 9) != (self.case == "ferl_varied"):

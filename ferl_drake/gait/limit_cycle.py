@@ -284,7 +284,8 @@ class FerlReturnMap:
         self._height0 = float("nan")
         self.map = ReturnMap(fd.diagram, self._guard, self._embed, self._project,
                              step=fd.feedforward.period, max_time=max_time,
-                             max_seconds=max_seconds, abort=self._fell, crossing=crossing)
+                             max_seconds=max_seconds, abort=self._fell, crossing=crossing,
+                             simulator=fd.simulator)
 
     def _guard(self, context):
         machine = self.fd.feedforward.machine.GetMyContextFromRoot(context)

@@ -22,7 +22,6 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
-from pydrake.systems.analysis import Simulator
 
 from ferl_drake import atomic
 from ferl_drake.contacts import FootContacts
@@ -169,7 +168,7 @@ def record(fd: FerlDiagram | None = None, *, case: str = "ferl_fixed", feedback=
         context = fd.create_context()
     pc = plant.GetMyMutableContextFromRoot(context)
     start_height = float(plant.GetPositions(pc)[6]) if fd.layout.floating else float("nan")
-    sim = Simulator(fd.diagram, context)
+    sim = fd.simulator(context)
     sim.Initialize()
     contacts = FootContacts(plant)
     machine = fd.feedforward.machine.GetMyContextFromRoot(context)

@@ -57,7 +57,8 @@ class ReturnMap:
                  direction: int = 1, context=None, step: float = 0.01,
                  time_tolerance: float = 1e-12, max_time: float = 10.0,
                  max_seconds: float | None = None, abort: Callable | None = None,
-                 crossing: int = 1, accuracy: float | None = 1e-12):
+                 crossing: int = 1, accuracy: float | None = 1e-12,
+                 simulator: Callable | None = None):
         if direction not in (-1, 0, 1):
             raise ValueError(f"direction must be -1, 0 or +1, got {direction!r}")
         if not (step > 0 and max_time > 0 and time_tolerance > 0):
@@ -74,8 +75,10 @@ class ReturnMap:
             self.context.SetAccuracy(accuracy)
         self.default = self.context.Clone()
         self.scratch = self.context.Clone()
-        self.sim = Simulator(system, self.context)
-        self.scratch_sim = Simulator(system, self.scratch)
+        # simulator(context): what steps the system (a FerlDiagram's, with its unit quaternion)
+        make = simulator if simulator is not None else (lambda ctx: Simulator(system, ctx))
+        self.sim = make(self.context)
+        self.scratch_sim = make(self.scratch)
         if self.continuous and accuracy is not None:
             for sim in (self.sim, self.scratch_sim):
                 sim.get_mutable_integrator().set_target_accuracy(accuracy)

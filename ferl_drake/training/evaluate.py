@@ -94,10 +94,11 @@ class Evaluation:
 
 
 def evaluate(policy: str | Path | PolicyFile, episodes: int = 50, seed: int = EVAL_SEED,
-             case: str | None = None, plant_options: PlantOptions = PlantOptions(),
+             case: str | None = None, plant_options: PlantOptions | None = None,
              domain=None, variant: dict | None = None) -> Evaluation:
     """`episodes` deterministic episodes of the policy in the env it was trained in (its case
-    and action scale), in the plant `plant_options` describes and the `domain` given."""
+    and action scale), in the plant `plant_options` describes (None: the policy's own) and the
+    `domain` given."""
     if not (isinstance(episodes, int) and episodes >= 1):
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
     pf = policy if isinstance(policy, PolicyFile) else PolicyFile.load(policy)
@@ -176,12 +177,16 @@ SIM_TO_SIM = {  # name → (PlantOptions changes, DomainOptions mapping)
 }
 
 
-def evaluate_variant(policy, name: str, episodes: int = 50, seed: int = EVAL_SEED):
-    """One sim-to-sim variant of SIM_TO_SIM (the 0.01 s control period is always kept)."""
+def evaluate_variant(policy, name: str, episodes: int = 50, seed: int = EVAL_SEED,
+                     base: PlantOptions | None = None):
+    """One sim-to-sim variant of SIM_TO_SIM (the 0.01 s control period is always kept),
+    applied to ``base`` (None: the plant the policy was trained in)."""
     if name not in SIM_TO_SIM:
         raise ValueError(f"unknown variant {name!r}; known: {list(SIM_TO_SIM)}")
     plant_changes, domain = SIM_TO_SIM[name]
-    return evaluate(policy, episodes, seed, plant_options=PlantOptions(**plant_changes),
+    pf = policy if isinstance(policy, PolicyFile) else PolicyFile.load(policy)
+    base = base if base is not None else pf.plant_options
+    return evaluate(pf, episodes, seed, plant_options=dataclasses.replace(base, **plant_changes),
                     domain=domain, variant={"name": name, **plant_changes, "domain": domain})
 
 
@@ -210,13 +215,20 @@ def main(argv=None):
                     help=f"seed of the first episode (default {EVAL_SEED}: not a training seed)")
     ap.add_argument("--variant", choices=list(SIM_TO_SIM), help="a sim-to-sim variant")
     ap.add_argument("--json", help="also write the figures here")
+    ap.add_argument("--drifting-quaternion", action="store_true",
+                    help="the physics every policy shipped before the unit-quaternion mend was "
+                         "trained in: Drake's unnormalized base quaternion "
+                         "(PlantOptions(unit_quaternion=False))")
     args = ap.parse_args(argv)
     if args.episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
     if 0 <= args.seed < 16:
         print(f"note: seed {args.seed} is one of the training seeds (0–15)")
-    ev = evaluate_variant(args.policy, args.variant, args.episodes, args.seed) if args.variant \
-        else evaluate(args.policy, args.episodes, args.seed)
+    pf = PolicyFile.load(args.policy)
+    base = dataclasses.replace(pf.plant_options, unit_quaternion=False) \
+        if args.drifting_quaternion else None
+    ev = evaluate_variant(pf, args.variant, args.episodes, args.seed, base=base) \
+        if args.variant else evaluate(pf, args.episodes, args.seed, plant_options=base)
     print(summary_line(ev))
     text = json.dumps(ev.to_dict(), indent=2)
     if args.json:
