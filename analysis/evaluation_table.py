@@ -30,6 +30,9 @@ from ferl_drake.training.claims import CLAIMS, SEEDS, over_seeds, passes
 ROOT = Path(__file__).parents[1]
 POLICIES = ROOT / "models" / "policies"
 CACHE = ROOT / "docs" / "figures" / "evaluation.json"
+# The same protocol in the drifting-quaternion physics every shipped policy was trained in
+# (PlantOptions(unit_quaternion=False)): the record from before the mend, kept for comparison.
+DRIFTING = ROOT / "docs" / "figures" / "evaluation_drifting.json"
 FIGURE = ROOT / "docs" / "figures" / "claims_over_seeds.png"
 
 
@@ -87,6 +90,37 @@ def policy_table(results: dict, names: dict) -> str:
             f"{ev['mean_return']:,.0f} ({rlo:,.0f}–{rhi:,.0f}) "
             f"| {', '.join(f'{g} {pct(s)}' for g, s in share.items())} | {gait} | "
             f"{'**yes**' if holds else 'no'} | {t_step} |")
+    return "\n".join(lines)
+
+
+def _mended(ev: dict) -> bool:
+    return ev.get("plant", {}).get("unit_quaternion") is True
+
+
+def mend_table(results: dict, drifting: dict, names: dict) -> str:
+    """Each policy's nominal evaluation before (drifting quaternion) and after the mend: falls
+    with Wilson 95 %, steady speed with bootstrap 95 %, main gait; `moved` where the new value
+    lies outside the old one's interval."""
+    lines = ["| policy | falls drifting → unit (95 % CI) | steady m/s drifting → unit (95 % CI) "
+             "| main gait drifting → unit | moved outside the interval |",
+             "|---|---|---|---|---|"]
+    for name in sorted(names):
+        new, old = results.get(f"{name}|nominal"), drifting.get(f"{name}|nominal")
+        if new is None or old is None or not _mended(new):
+            continue
+        f = [(e["fall_rate"], *e["fall_ci"]) for e in (old, new)]
+        v = [(e["steady_vx"], *e["steady_vx_ci"]) for e in (old, new)]
+        g = [f"{max(e['gait_share'], key=e['gait_share'].get)} "
+             f"{pct(max(e['gait_share'].values()))}" for e in (old, new)]
+        moved = [what for what, (o, n) in (("falls", f), ("speed", v))
+                 if not (o[1] <= n[0] <= o[2])]
+        if g[0].split()[0] != g[1].split()[0]:
+            moved.append("gait")
+        lines.append(f"| {name} | {pct(f[0][0])} ({pct(f[0][1])}–{pct(f[0][2])}) → "
+                     f"{pct(f[1][0])} ({pct(f[1][1])}–{pct(f[1][2])}) | "
+                     f"{v[0][0]:.2f} ({v[0][1]:.2f}–{v[0][2]:.2f}) → {v[1][0]:.2f} "
+                     f"({v[1][1]:.2f}–{v[1][2]:.2f}) | {g[0]} → {g[1]} | "
+                     f"{', '.join(moved) or 'no'} |")
     return "\n".join(lines)
 
 
@@ -215,6 +249,8 @@ def main():
     ap.add_argument("--processes", type=int, default=2)
     ap.add_argument("--only", default=None, help="glob of policy names to (re)evaluate; "
                                                  "default: those not in the cache")
+    ap.add_argument("--nominal-only", action="store_true",
+                    help="run no sim-to-sim variants (their cached results are kept)")
     ap.add_argument("--out", default=str(ROOT / "docs" / "evaluation.md"))
     ap.add_argument("--results", default=str(ROOT / "docs" / "results.md"))
     args = ap.parse_args()
@@ -223,11 +259,13 @@ def main():
 
     names = shipped()
     cached = json.loads(CACHE.read_text()) if CACHE.is_file() else {}
-    # Kept: entries of shipped policies; nominal ones from before the steady speed are re-run.
-    results = {k: v for k, v in cached.items() if k.split("|")[0] in names
-               and ("steady_vx" in v or not k.endswith("|nominal"))}
+    # Kept: entries of shipped policies run in the mended (unit-quaternion) physics.
+    results = {k: v for k, v in cached.items() if k.split("|")[0] in names and _mended(v)}
+    drifting = json.loads(DRIFTING.read_text()) if DRIFTING.is_file() else {}
     wanted = [(n, None if v.startswith("nominal") else v) for n, i in names.items()
               for v in SIM_TO_SIM if v.startswith("nominal") or i["milestone"] == "8M"]
+    if args.nominal_only:
+        wanted = [(n, v) for n, v in wanted if v is None]
     jobs = [(n, v, args.episodes) for n, v in wanted
             if (fnmatch.fnmatch(n, args.only) if args.only
                 else f"{n}|{v or 'nominal'}" not in results)]
@@ -243,7 +281,8 @@ def main():
 
     blocks = {"evaluation-table": policy_table(results, names),
               "verdicts": verdict_table(results, names),
-              "over-seeds": seeds_table(results, names), "sim-to-sim": sim_table(results, names)}
+              "over-seeds": seeds_table(results, names), "sim-to-sim": sim_table(results, names),
+              "mend": mend_table(results, drifting, names)}
     seeds_figure(results, names, FIGURE)
     write_doc_blocks(args.out, blocks)
     # docs/results.md carries the verdicts and the sim-to-sim table too, its summary's evidence

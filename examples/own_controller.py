@@ -3,8 +3,8 @@
 A hand-written balance heuristic on top of the feedforward, in the ferl_fixed case: hip pitch
 and hip roll offsets proportional to torso pitch and roll. It is a plain Drake LeafSystem with an
 `observation` input and an `action` output; build_diagram wires it like the NeuralPolicy.
-It is an API example, not a solution: hand-tuned this way the robot still falls (at ~1.9 s
-instead of 1.6 s with the feedforward alone) — stabilizing the stepping is the policy's job.
+It is an API example, not a solution: hand-tuned this way the robot still falls within a few
+seconds — stabilizing the stepping is the policy's job.
 
     python examples/own_controller.py
 """
@@ -19,10 +19,12 @@ from ferl_drake.diagram import ActionScale, build_diagram
 class UprightFeedback(LeafSystem):
     """Offsets of hip pitch and hip roll proportional to torso pitch/roll and their rates."""
 
-    def __init__(self, k_pitch=-0.5, d_pitch=0.0, k_roll=1.0, d_roll=0.0):
+    def __init__(self, scale: ActionScale, k_pitch=-0.5, d_pitch=0.0, k_roll=1.0, d_roll=0.0):
+        """:param scale: the action scale of the diagram it drives (``fd.action_scale``, or
+            ``ActionScale.for_case(case)``): actions are offsets divided by it."""
         super().__init__()
         self.gains = (k_pitch, d_pitch, k_roll, d_roll)
-        self.scale = np.tile(ActionScale().joint, 2)
+        self.scale = np.tile(scale.joint, 2)
         self.DeclareVectorInputPort("observation", 28)
         self.DeclareVectorOutputPort("action", 8, self.calc_action)
 
@@ -38,7 +40,9 @@ class UprightFeedback(LeafSystem):
 
 
 def main(seconds=3.0):
-    fd = build_diagram("ferl_fixed", feedback=UprightFeedback())
+    # The controller divides its offsets by the scale the diagram multiplies them with: the
+    # case's own (ferl_fixed: ±0.3 rad on every joint).
+    fd = build_diagram("ferl_fixed", feedback=UprightFeedback(ActionScale.for_case("ferl_fixed")))
     context = fd.create_context()  # the robot in its start crouch θ1
     start = fd.diagram.GetOutputPort("base_height").Eval(context)[0]
     simulator = fd.simulator(context)

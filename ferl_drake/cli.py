@@ -27,15 +27,39 @@ def _whole(flag: str, minimum: int):
 _steps = _whole("--steps", 1)
 
 
+def positive_seconds(flag: str, maximum: float = 3600.0):
+    """An argparse type: seconds in (0, maximum]."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{flag} must be a number, got {text!r}") from None
+        if not (math.isfinite(value) and 0 < value <= maximum):
+            raise argparse.ArgumentTypeError(f"{flag} must be in (0, {maximum:g}] s, got {text}")
+        return value
+
+    return parse
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse whose usage errors are one line (`prog: error: ...`) and exit code 2."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="ferl", description="ferl_drake command line")
+    ap = OneLineParser(prog="ferl", description="ferl_drake command line")
     sub = ap.add_subparsers(dest="command", required=True)
     sub.add_parser("demo", help="feedforward-only simulations, hung and on the ground",
                    add_help=False)
     t = sub.add_parser("train", help="PPO training of one case (the paper's Table 1)")
     t.add_argument("--resume", metavar="RUN", help="continue RUN from its last checkpoint")
-    t.add_argument("--config", help="YAML config (default: configs/<case>.yaml values)")
-    t.add_argument("--case", help="rl, ferl_fixed or ferl_varied")
+    t.add_argument("--config", help="YAML config (default: the shipped config of --case, "
+                                    "configs/<case>.yaml, also in an installed package)")
+    t.add_argument("--case", help="rl, ferl_fixed or ferl_varied (default: the config's, else "
+                                  "ferl_varied)")
     t.add_argument("--steps", type=_steps, help="total env steps, e.g. 8e6")
     t.add_argument("--seed", type=_whole("--seed", 0))
     t.add_argument("--out", help="new run folder (must not exist)")
@@ -46,7 +70,8 @@ def _parser() -> argparse.ArgumentParser:
     a = sub.add_parser("analyze", help="gait, limit cycle, pushes, figures, report.html")
     a.add_argument("policy", help="policy file (.pt)")
     a.add_argument("--out", required=True, help="output folder")
-    a.add_argument("--seconds", type=float, default=10.0)
+    a.add_argument("--seconds", type=positive_seconds("--seconds"), default=10.0,
+                   help="seconds of the analysed rollout (default 10)")
     a.add_argument("--run", help="the policy's run folder: adds its reward curve")
     a.add_argument("--no-push", action="store_true", help="skip the push study")
     a.add_argument("--no-limit-cycle", action="store_true", help="skip the return map")
@@ -64,8 +89,8 @@ def _parser() -> argparse.ArgumentParser:
     w.add_argument("--seeds", nargs="+", type=_whole("--seeds", 0), help="default: 0 1 2")
     w.add_argument("--out", help="new sweep folder (must not exist)")
     w.add_argument("--steps", type=_steps, help="total env steps per trial, e.g. 8e6")
-    w.add_argument("--configs", default="configs", help="folder of <case>.yaml configs "
-                                                        "(default: configs)")
+    w.add_argument("--configs", help="folder of <case>.yaml configs (default: the shipped "
+                                     "configs; a folder given must hold every case's)")
     w.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config key in every trial (repeatable)")
     w.add_argument("--address", help="an existing Ray cluster (default: local Ray)")
@@ -83,7 +108,6 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _train(args) -> None:
-    from ferl_drake.training.config import TrainConfig, load_config
     from ferl_drake.training.train import resume, train
 
     if args.resume:
@@ -96,8 +120,16 @@ def _train(args) -> None:
         return
     if not args.out:
         raise SystemExit("ferl train: --out RUN_FOLDER is required for a new run")
-    config = load_config(args.config) if args.config else TrainConfig(case=args.case or
-                                                                       "ferl_varied")
+    train(train_config(args), args.out, progress=not args.no_progress)
+
+
+def train_config(args):
+    """The config a new `ferl train` runs: --config, else the shipped config of --case (the one
+    home of its settings), with --case, --steps, --seed and --set applied."""
+    from ferl_drake.resources import case_config
+    from ferl_drake.training.config import load_config
+
+    config = load_config(args.config or case_config(args.case or "ferl_varied"))
     changes = {}
     if args.case:
         changes["case"] = args.case
@@ -106,20 +138,23 @@ def _train(args) -> None:
     if args.seed is not None:
         changes["seed"] = args.seed
     changes.update(set_changes(args.set, "ferl train: --set"))
-    train(config.replace(**changes), args.out, progress=not args.no_progress)
+    return config.replace(**changes)
 
 
 def set_changes(items: list[str], option: str) -> dict:
     """['runtime.n_envs=32', …] → config changes, each value a YAML scalar; `option` names
     the flag in the error."""
-    import yaml
+    from ferl_drake.training.config import ConfigError, parse_yaml
 
     changes = {}
     for item in items:
         key, sep, value = item.partition("=")
         if not sep:
             raise SystemExit(f"{option} needs KEY=VALUE, got {item!r}")
-        changes[key] = yaml.safe_load(value)
+        try:
+            changes[key] = parse_yaml(value, f"{option} {key}")
+        except ConfigError as e:
+            raise SystemExit(str(e)) from None
     return changes
 
 
@@ -162,19 +197,17 @@ def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     ap = _parser()
     args, rest = ap.parse_known_args(argv)
-    if args.command == "demo":
-        from ferl_drake import demo
-
-        demo.main(rest)
-        return 0
-    if args.command == "evaluate":
+    if args.command in ("demo", "evaluate"):  # their own parsers take the rest
         from ferl_drake.control.policy import PolicyFileError
-        from ferl_drake.training import evaluate
 
+        if args.command == "demo":
+            from ferl_drake.demo import main as run
+        else:
+            from ferl_drake.training.evaluate import main as run
         try:
-            evaluate.main(rest)
-        except PolicyFileError as e:
-            print(f"ferl evaluate: {e}", file=sys.stderr)
+            run(rest)
+        except (PolicyFileError, ValueError, OSError) as e:
+            print(f"ferl {args.command}: {e}", file=sys.stderr)
             return 2
         return 0
     if rest:
@@ -200,8 +233,10 @@ def main(argv=None) -> int:
         elif args.command == "migrate":
             from ferl_drake.control.policy import PolicyFile
 
-            for path in args.files:
-                PolicyFile.load(path).save(path)  # load reads v1 safely; save writes v2
+            # Every file read and validated before any is rewritten: one bad file, none touched.
+            loaded = [(path, PolicyFile.load(path)) for path in args.files]
+            for path, pf in loaded:
+                pf.save(path)  # load reads v1 safely; save writes v2 atomically
                 print(f"{path}: ferl_drake.policy.v2")
         elif args.command == "export" and args.format == "pt2":
             from pathlib import Path
@@ -231,6 +266,11 @@ def main(argv=None) -> int:
     except (ConfigError, TrainError, PolicyFileError, ValueError, OSError) as e:
         print(f"ferl {args.command}: {e}", file=sys.stderr)
         return 2
+    except SystemExit as e:  # a usage problem found after parsing: one line, rc 2
+        if isinstance(e.code, str):
+            print(e.code, file=sys.stderr)
+            return 2
+        raise
     return 0
 
 

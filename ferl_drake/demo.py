@@ -3,7 +3,6 @@ FERL-varied policy running for 10 s in the Drake diagram, with a 3D replay."""
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
@@ -12,6 +11,7 @@ import numpy as np
 
 from ferl_drake import atomic
 from ferl_drake.control.observation import FALL_DROP
+from ferl_drake.control.policy import PolicyFile
 from ferl_drake.diagram import build_diagram, hold_still_feedback
 from ferl_drake.figures import save_figure
 from ferl_drake.gait.record import Rollout, record, replay_meshcat, write_replay
@@ -79,27 +79,41 @@ def plot_policy(r: Rollout, path: Path, title: str) -> None:
     save_figure(fig, path, dpi=110)
 
 
+TITLES = {"rl": "RL (no feedforward)", "ferl_fixed": "FERL fixed period",
+          "ferl_varied": "FERL varied period"}
+
+
 def policy_demo(out: Path, policy: Path, seconds: float) -> dict:
+    """A policy of any case in its diagram: ``<case>_velocity.png`` and ``<case>_replay.html``."""
+    pf = PolicyFile.load(policy)
+    case = pf.default_case
     meshcat = replay_meshcat()
-    fd = build_diagram("ferl_varied", feedback=policy, meshcat=meshcat)
+    fd = build_diagram(case, feedback=pf, meshcat=meshcat)
     r = record(fd, seconds=seconds)
-    write_replay(meshcat, out / "ferl_varied_replay.html", follow=r)
-    plot_policy(r, out / "ferl_varied_velocity.png",
-                f"FERL varied period, shipped policy ({policy.name}) in the Drake diagram")
+    write_replay(meshcat, out / f"{case}_replay.html", follow=r)
+    plot_policy(r, out / f"{case}_velocity.png",
+                f"{TITLES[case]}, policy {policy.name} in the Drake diagram")
     steady = r.t > 2.0
-    return {"policy": str(policy), "seconds": seconds,
+    return {"policy": str(policy), "case": case, "seconds": seconds,
             "fell_at_s": r.fell_at if r.fell else None,
             "mean_vx_after_2s": float(r.vx[steady].mean()),
             "mean_t_step_ms": float(r.t_step[steady].mean() * 1000)}
 
 
 def main(argv=None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__)
+    from ferl_drake.cli import OneLineParser, positive_seconds
+
+    ap = OneLineParser(prog="ferl demo", description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="runs/demo", help="output folder")
-    ap.add_argument("--seconds", type=float, default=3.0)
-    ap.add_argument("--policy", type=Path, default=POLICY, help="FERL-varied policy file")
-    ap.add_argument("--policy-seconds", type=float, default=10.0)
+    ap.add_argument("--seconds", type=positive_seconds("--seconds"), default=3.0,
+                    help="seconds of each feedforward-only run (default 3)")
+    ap.add_argument("--policy", type=Path, default=POLICY,
+                    help="policy file of any case (default: the shipped ferl_varied runner)")
+    ap.add_argument("--policy-seconds", type=positive_seconds("--policy-seconds"),
+                    default=10.0, help="seconds of the policy's run (default 10)")
     args = ap.parse_args(argv)
+    if args.policy.is_file():
+        PolicyFile.load(args.policy)  # a bad file is one line before anything is written
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     hung = feedforward_only_run(hang=True, seconds=args.seconds)
@@ -119,9 +133,10 @@ def main(argv=None) -> dict:
     if args.policy.is_file():
         summary["policy"] = p = policy_demo(out, args.policy, args.policy_seconds)
         fell = "did not fall" if p["fell_at_s"] is None else f"fell at {p['fell_at_s']:.2f} s"
-        print(f"policy: {p['mean_vx_after_2s']:.2f} m/s after 2 s, T_step "
+        print(f"policy ({p['case']}): {p['mean_vx_after_2s']:.2f} m/s after 2 s, T_step "
               f"{p['mean_t_step_ms']:.0f} ms, {fell}; wrote "
-              f"{out / 'ferl_varied_velocity.png'} and {out / 'ferl_varied_replay.html'}")
+              f"{out / (p['case'] + '_velocity.png')} and "
+              f"{out / (p['case'] + '_replay.html')}")
     else:
         print(f"no policy at {args.policy}: skipped the closed-loop part")
     atomic.write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")

@@ -82,20 +82,34 @@ class ActionScale:
     @classmethod
     def from_dict(cls, data: dict | None) -> "ActionScale":
         """From a saved mapping (a policy file's ``action_scale``); empty or None: the default."""
+        if data is not None and not isinstance(data, dict):
+            names = sorted(f.name for f in dataclasses.fields(cls))
+            raise ValueError(f"an action scale is a mapping of {names}, got "
+                             f"{type(data).__name__}")
         data = dict(data or {})
         names = {f.name for f in dataclasses.fields(cls)}
         if set(data) - names:
             raise ValueError(f"unknown action scale keys {sorted(set(data) - names)}; "
                              f"known: {sorted(names)}")
+        def number(v):
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+                raise ValueError(f"action scale values must be numbers, got {v!r}")
+            return float(v)
+
         for key in ("joint", "t_step_range"):
             if key in data:
-                data[key] = tuple(float(v) for v in data[key])
+                if not isinstance(data[key], (list, tuple)):
+                    raise ValueError(f"action scale {key} must be a list, got {data[key]!r}")
+                data[key] = tuple(number(v) for v in data[key])
+        if "fixed_t_step" in data:
+            data["fixed_t_step"] = number(data["fixed_t_step"])
         scale = cls(**data)
         if len(scale.joint) != 4 or len(scale.t_step_range) != 2 or not all(
-                np.isfinite(v) and v > 0 for v in (*scale.joint, scale.fixed_t_step,
-                                                    *scale.t_step_range)):
-            raise ValueError(f"action scale needs 4 positive joint scales, a positive "
-                             f"fixed_t_step and a (lo, hi) t_step_range, got {scale}")
+                np.isfinite(v) and 0 < v <= 10 for v in (*scale.joint, scale.fixed_t_step,
+                                                          *scale.t_step_range)) \
+                or not scale.t_step_range[0] < scale.t_step_range[1]:
+            raise ValueError(f"action scale needs 4 joint scales, a fixed_t_step and a (lo < "
+                             f"hi) t_step_range, each in (0, 10], got {scale}")
         return scale
 
     @classmethod

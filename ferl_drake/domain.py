@@ -31,10 +31,11 @@ class Push:
     duration: float = 0.1
 
     def __post_init__(self):
-        if len(self.force) != 3 or not all(math.isfinite(f) for f in self.force):
-            raise ValueError(f"Push.force must be 3 finite numbers (N), got {self.force}")
-        if not (self.start >= 0 and self.duration > 0
-                and math.isfinite(self.start + self.duration)):
+        if not (isinstance(self.force, (tuple, list)) and len(self.force) == 3
+                and all(_number(f) for f in self.force)):
+            raise ValueError(f"Push.force must be 3 finite numbers (N), got {self.force!r}")
+        if not (_number(self.start) and _number(self.duration) and self.start >= 0
+                and self.duration > 0):
             raise ValueError(f"Push needs start >= 0 and duration > 0 (s), got {self.start}, "
                              f"{self.duration}")
 
@@ -73,9 +74,20 @@ class DomainOptions:
             raise ValueError(f"unknown domain options {unknown}; known: {sorted(names)}")
         value = dict(value)
         if isinstance(value.get("push"), dict):
-            value["push"] = Push(**{k: (tuple(v) if k == "force" else v)
-                                    for k, v in value["push"].items()})
+            push = value["push"]
+            fields = {f.name for f in dataclasses.fields(Push)}
+            if set(push) - fields or "force" not in push:
+                raise ValueError(f"a push takes {sorted(fields)} (force required), got "
+                                 f"{sorted(map(str, push))}")
+            force = push["force"]
+            value["push"] = Push(**{**push, "force": tuple(force) if isinstance(
+                force, (list, tuple)) else force})
         return cls(**value)
+
+
+def _number(x) -> bool:
+    return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool) \
+        and math.isfinite(x)
 
 
 class DomainApplier:

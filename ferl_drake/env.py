@@ -51,9 +51,10 @@ class RangerMaxEnv(gym.Env):
     None: the case's default, ``ActionScale.for_case``) and added to the feedforward angles.
 
     ``policy``: a policy file (or PolicyFile): the env is then the one it was trained in — its
-    case, action scale, robot model, feedforward and plant options come from the file (a different ``case`` or
-    ``action_scale`` given too is a ValueError; a ``model_path`` given is used instead of the
-    file's model, and ``plant_options`` given instead of the file's: sim-to-sim changes), and ``policy_action(obs)`` is its deterministic action.
+    case, action scale, robot model, feedforward and plant options come from the file (a
+    different ``case`` or ``action_scale`` given too is a ValueError; a ``model_path`` or
+    ``plant_options`` given replaces the file's: a sim-to-sim change), and
+    ``policy_action(obs)`` is its deterministic action.
 
     ``terminated``: the torso dropped FALL_DROP (0.4 m) below its start height.
     ``truncated``: ``max_episode_steps`` reached (a time limit, not a failure), or the
@@ -156,6 +157,8 @@ class RangerMaxEnv(gym.Env):
     # -- gymnasium API ------------------------------------------------------------------------
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
+        if options is not None and not isinstance(options, dict):
+            raise ValueError(f"reset options must be a mapping, got {type(options).__name__}")
         options = dict(options or {})
         angles = options.pop("joint_angles", None)
         episode_domain = DomainOptions.coerce(options.pop("domain", self.domain))

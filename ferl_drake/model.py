@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -57,8 +58,18 @@ class PlantOptions:
         if not isinstance(self.unit_quaternion, bool):
             raise ValueError(f"PlantOptions.unit_quaternion must be True or False, got "
                              f"{self.unit_quaternion!r}")
-        if not (self.time_step > 0):
-            raise ValueError(f"PlantOptions.time_step must be > 0, got {self.time_step}")
+        for name in ("time_step", "kp", "kd", "ground_friction"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ValueError(f"PlantOptions.{name} must be a finite number, got {v!r}")
+        if self.effective_friction is not None and not (
+                isinstance(self.effective_friction, (int, float))
+                and math.isfinite(self.effective_friction)):
+            raise ValueError(f"PlantOptions.effective_friction must be a finite number or "
+                             f"None, got {self.effective_friction!r}")
+        if not (0 < self.time_step <= 0.1):
+            raise ValueError(f"PlantOptions.time_step must be in (0, 0.1] s, got "
+                             f"{self.time_step}")
         if self.discrete_contact_approximation not in ("sap", "lagged", "similar"):
             # The built-in PD controllers are silently ignored under TAMSI.
             raise ValueError(

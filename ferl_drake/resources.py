@@ -19,6 +19,30 @@ def data_dir() -> Path:
         return _CHECKOUT  # neither: the caller's file check names the missing path
 
 
+_CONFIGS = Path(__file__).resolve().parent.parent / "configs"
+
+
+def configs_dir() -> Path:
+    """configs/ of a checkout, or the installed ``ferl_drake.configs`` package (the same files):
+    the shipped training config of each case, ``<case>.yaml``."""
+    if (_CONFIGS / "ferl_varied.yaml").is_file():
+        return _CONFIGS
+    try:
+        return Path(str(resources.files("ferl_drake.configs")))
+    except ModuleNotFoundError:
+        return _CONFIGS
+
+
+def case_config(case: str) -> Path:
+    """The shipped training config of a case (what ``ferl train --case`` trains)."""
+    from ferl_drake.diagram import get_case
+
+    path = configs_dir() / f"{get_case(case).name}.yaml"
+    if not path.is_file():
+        raise FileNotFoundError(f"the shipped config of case {case!r} is missing: {path}")
+    return path
+
+
 MODEL_NAME = re.compile(r"[A-Za-z0-9_]+")
 
 

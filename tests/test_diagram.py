@@ -3,7 +3,7 @@ import pytest
 from pydrake.systems.framework import LeafSystem
 
 from ferl_drake.control.feedforward import FeedforwardParams, feedforward_angles
-from ferl_drake.diagram import build_diagram, hold_still_feedback
+from ferl_drake.diagram import ActionScale, build_diagram, hold_still_feedback
 
 
 def simulate(fd, seconds):
@@ -91,6 +91,31 @@ def test_the_own_controller_example_runs():
     example = runpy.run_path(str(Path(__file__).parents[1] / "examples" / "own_controller.py"))
     height, start = example["main"](seconds=1.0)
     assert abs(height - start) < 0.1  # still up after 1 s (it falls later, as documented)
+
+
+def test_the_own_controller_example_applies_the_offsets_it_means():
+    """The joint targets minus the feedforward are the controller's offsets in radians
+    (k_pitch · pitch on both hip pitches): its scale is the diagram's, not another case's."""
+    import runpy
+    from pathlib import Path
+
+    from ferl_drake.control.observation import rpy
+
+    example = runpy.run_path(str(Path(__file__).parents[1] / "examples" / "own_controller.py"))
+    fd = build_diagram("ferl_fixed", feedback=example["UprightFeedback"](
+        ActionScale.for_case("ferl_fixed"), k_pitch=-0.5, k_roll=0.0))
+    ctx = fd.create_context()
+    sim = fd.simulator(ctx)
+    sim.Initialize()
+    sim.AdvanceTo(0.3)  # the torso has pitched a little
+    obs = fd.diagram.GetOutputPort("observation").Eval(ctx)
+    pitch = rpy(*obs[:4])[1]
+    assert abs(pitch) > 1e-3
+    adder = fd.diagram.GetSubsystemByName("adder")
+    ff = fd.feedforward.GetOutputPort("joint_angles").Eval(fd.feedforward.system
+                                                           .GetMyContextFromRoot(ctx))
+    offsets = adder.get_output_port().Eval(adder.GetMyContextFromRoot(ctx)) - ff
+    np.testing.assert_allclose(offsets[[1, 5]], -0.5 * pitch, rtol=1e-9, atol=1e-12)
 
 
 def test_meshcat_visualization_can_be_added():

@@ -123,7 +123,14 @@ def test_disabled_feedforward_outputs_zeros_but_keeps_the_clock():
 
 
 def test_bad_params_are_rejected():
-    with pytest.raises(ValueError, match="3 angles"):
+    with pytest.raises(ValueError, match="3 finite angles"):
         FeedforwardParams(theta_down=(0.1, 0.2))
+    for bad in ((0.1, 0.2, float("nan")), (0.1, 0.2, float("inf")), (0.1, 0.2, 1e9),
+                (0.1, "0.2", 0.3), (0.1, 0.2, True), "abc"):
+        with pytest.raises(ValueError, match="theta_up needs 3 finite angles"):
+            FeedforwardParams(theta_up=bad)
+    for bad in (float("nan"), "0.25", 5.0):
+        with pytest.raises(ValueError, match="double_stance_fraction"):
+            FeedforwardParams(double_stance_fraction=bad)
     with pytest.raises(ValueError, match="double_stance_fraction"):
         FeedforwardParams(double_stance_fraction=-1)

@@ -95,10 +95,15 @@ def test_action_scale_mapping_errors_name_the_problem():
     assert ActionScale.from_dict({}) == ActionScale()
     with pytest.raises(ValueError, match="unknown action scale keys \\['jiont'\\]"):
         ActionScale.from_dict({"jiont": [1, 1, 1, 1]})
-    with pytest.raises(ValueError, match="4 positive joint scales"):
-        ActionScale.from_dict({"joint": [0.3, 0.3, 0.3]})
-    with pytest.raises(ValueError, match="4 positive joint scales"):
-        ActionScale.from_dict({"joint": [0.3, -0.3, 0.3, 0.3]})
+    for bad in ({"joint": [0.3, 0.3, 0.3]}, {"joint": [0.3, -0.3, 0.3, 0.3]},
+                {"joint": [0.3, 0.3, 0.3, 1e9]}, {"t_step_range": [0.6, 0.2]},
+                {"fixed_t_step": float("inf")}):
+        with pytest.raises(ValueError, match="4 joint scales, a fixed_t_step"):
+            ActionScale.from_dict(bad)
+    for bad in ({"joint": "0.3"}, {"joint": ["a", 1, 1, 1]}, {"fixed_t_step": "0.4"},
+                {"joint": [True, 1, 1, 1]}, "joint"):
+        with pytest.raises(ValueError, match="action scale"):
+            ActionScale.from_dict(bad)
 
 
 def test_missing_corrupt_and_mismatched_policy_files(tmp_path):

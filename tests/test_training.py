@@ -290,3 +290,25 @@ def test_evaluation_of_the_feedforward_alone_counts_its_fall_and_steps():
     assert ev.mean_return == pytest.approx(ev.mean_length, rel=0.5)  # ~1 per step upright
     # deterministic (assert_equal: NaN equals NaN, as the steady speed of falls is)
     np.testing.assert_equal(evaluate(pf, episodes=2).to_dict(), ev.to_dict())
+
+
+def test_train_case_means_the_shipped_config_of_the_case(monkeypatch, tmp_path):
+    """`ferl train --case ferl_varied` trains configs/ferl_varied.yaml (one-tick double stance),
+    not the dataclass defaults, also where the checkout's configs/ is absent (an installed
+    package: ferl_drake.configs)."""
+    from ferl_drake import cli, resources
+    from ferl_drake.training.config import load_config
+
+    shipped = load_config(resources.configs_dir() / "ferl_varied.yaml")
+    assert shipped.feedforward.double_stance_fraction == 0.0
+    assert shipped.feedforward != TrainConfig(case="ferl_varied").feedforward
+    args = cli._parser().parse_args(["train", "--case", "ferl_varied", "--steps", "1",
+                                     "--out", str(tmp_path / "run")])
+    config = cli.train_config(args)
+    assert config.feedforward == shipped.feedforward and config.max_steps == 1
+    monkeypatch.setattr(resources, "_CONFIGS", tmp_path / "no_checkout")
+    assert resources.configs_dir() != tmp_path / "no_checkout"
+    assert cli.train_config(args).feedforward == shipped.feedforward
+    for case in ("rl", "ferl_fixed"):
+        args.case = case
+        assert cli.train_config(args).case == case

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from ferl_drake.control.observation import OBS
+from ferl_drake.control.policy import PolicyFile
 from ferl_drake.diagram import build_diagram, hold_still_feedback
 from ferl_drake.model import PlantOptions
-from ferl_drake.control.policy import PolicyFile
 from ferl_drake.resources import shipped_policy
 
 

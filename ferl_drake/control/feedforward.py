@@ -26,12 +26,24 @@ class FeedforwardParams:
     min_t_step: float = 0.05  # guard against a zero or negative commanded period
 
     def __post_init__(self):
-        if len(self.theta_down) != 3 or len(self.theta_up) != 3:
-            raise ValueError("theta_down and theta_up need 3 angles (hip pitch, knee, ankle)")
-        if not self.double_stance_fraction >= 0:
-            raise ValueError(
-                f"double_stance_fraction must be >= 0, got {self.double_stance_fraction}"
-            )
+        for name in ("theta_down", "theta_up"):
+            angles = getattr(self, name)
+            if not (isinstance(angles, (tuple, list)) and len(angles) == 3 and all(
+                    _real(a) and abs(a) <= math.pi for a in angles)):
+                raise ValueError(f"{name} needs 3 finite angles within ±π rad (hip pitch, knee, "
+                                 f"ankle), got {angles!r}")
+        if not (_real(self.double_stance_fraction) and 0 <= self.double_stance_fraction <= 4):
+            raise ValueError(f"double_stance_fraction must be a number in [0, 4], got "
+                             f"{self.double_stance_fraction!r}")
+        if not (_real(self.min_t_step) and 0 < self.min_t_step <= 10):
+            raise ValueError(f"min_t_step must be a number in (0, 10] s, got "
+                             f"{self.min_t_step!r}")
+
+
+def _real(x) -> bool:
+    """A finite real number (bools and strings are not)."""
+    return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool) \
+        and math.isfinite(x)
 
 
 def feedforward_angles(k_p: int, t_p: float, t_step: float, params: FeedforwardParams):

@@ -26,6 +26,11 @@ POLICY_FORMAT_V1 = "ferl_drake.policy.v1"
 V1_DEFAULT_ACTION_SCALE = {"joint": [0.3, 1.0, 1.0, 0.6], "fixed_t_step": 0.4,
                            "t_step_range": [0.2, 0.6]}
 ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "silu": torch.nn.SiLU}
+# Bounds checked before anything is allocated (docs/reliability.md#memory): a policy file's
+# archive may hold at most MAX_FILE_BYTES once uncompressed, its network MAX_LAYERS hidden layers
+# of at most MAX_WIDTH units.
+MAX_FILE_BYTES = 64 << 20
+MAX_LAYERS, MAX_WIDTH = 16, 4096
 
 
 def _numpy_globals() -> list:
@@ -150,6 +155,7 @@ class PolicyFile:
         path = Path(path)
         if not path.is_file():
             raise PolicyFileError(f"policy file not found: {path}")
+        _check_archive_size(path)
         try:
             payload = safe_torch_load(path)
         except Exception as e:  # torch raises many types for corrupt or unsafe archives
@@ -188,6 +194,21 @@ class PolicyFile:
         """Everything the diagram relies on, checked before the file is used or written."""
         if not isinstance(self.obs_dim, int) or not isinstance(self.act_dim, int):
             raise PolicyFileError(f"{where}: obs_dim and act_dim must be integers")
+        for name in ("clip_obs", "epsilon"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise PolicyFileError(f"{where}: {name} must be a number, got {value!r}")
+        if not isinstance(self.activation, str) or self.activation not in ACTIVATIONS:
+            raise PolicyFileError(f"{where}: unknown activation {self.activation!r}; known: "
+                                  f"{sorted(ACTIVATIONS)}")
+        if not isinstance(self.meta, dict):
+            raise PolicyFileError(f"{where}: meta must be a mapping")
+        try:
+            from ferl_drake.diagram import ActionScale
+
+            ActionScale.from_dict(self.action_scale or None)
+        except (TypeError, ValueError) as e:
+            raise PolicyFileError(f"{where}: action_scale: {e}") from None
         if self.act_dim not in (8, 9):
             raise PolicyFileError(f"{where}: {self.act_dim} actions; ferl_drake policies have "
                                   f"8 (rl, ferl_fixed) or 9 (ferl_varied)")
@@ -202,6 +223,18 @@ class PolicyFile:
                 and np.all(self.obs_var >= 0)):
             raise PolicyFileError(f"{where}: normalization statistics must be finite, with "
                                   f"variances >= 0")
+        if not (isinstance(self.hidden, (tuple, list)) and 1 <= len(self.hidden) <= MAX_LAYERS
+                and all(isinstance(h, int) and 1 <= h <= MAX_WIDTH for h in self.hidden)):
+            raise PolicyFileError(f"{where}: hidden must be 1..{MAX_LAYERS} layer widths in "
+                                  f"1..{MAX_WIDTH}, got {self.hidden!r}"[:300])
+        widths = [self.obs_dim, *self.hidden, self.act_dim]
+        expected = {}
+        for i, (a, b) in enumerate(zip(widths, widths[1:])):
+            expected[f"{2 * i}.weight"], expected[f"{2 * i}.bias"] = (b, a), (b,)
+        shapes = {k: tuple(np.shape(v)) for k, v in dict(self.state_dict).items()}
+        if shapes != expected:
+            raise PolicyFileError(f"{where}: the weights do not fit the network {widths}: "
+                                  f"shapes {shapes}"[:400])
         if not (self.clip_obs > 0 and self.epsilon >= 0 and not math.isnan(self.clip_obs)):
             raise PolicyFileError(f"{where}: clip_obs must be > 0 and epsilon >= 0, got "
                                   f"{self.clip_obs} and {self.epsilon}")
@@ -228,6 +261,21 @@ class PolicyFile:
     def normalize(self, obs: np.ndarray) -> np.ndarray:
         return np.clip((obs - self.obs_mean) / np.sqrt(self.obs_var + self.epsilon),
                        -self.clip_obs, self.clip_obs)
+
+
+def _check_archive_size(path: Path) -> None:
+    """A policy file is a zip archive (torch.save); its members' uncompressed sizes are read
+    from the directory, before anything is inflated: over MAX_FILE_BYTES is refused."""
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as z:
+            total = sum(i.file_size for i in z.infolist())
+    except (zipfile.BadZipFile, OSError):
+        return  # not an archive: torch.load names the problem
+    if total > MAX_FILE_BYTES:
+        raise PolicyFileError(f"policy file {path} holds {total:,} bytes uncompressed; a policy "
+                              f"file may hold at most {MAX_FILE_BYTES:,}")
 
 
 def _plain(value):

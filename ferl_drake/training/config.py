@@ -195,11 +195,16 @@ class TrainConfig:
         d = self.to_dict()
         for key, value in changes.items():
             node = d
-            *parents, leaf = key.split(".")
+            *parents, leaf = str(key).split(".")
             for p in parents:
-                node = node[p]
-            if leaf not in node:
+                node = node.get(p) if isinstance(node, dict) else None
+                if not isinstance(node, dict):
+                    break
+            if not isinstance(node, dict) or leaf not in node:
                 raise ConfigError(f"unknown config key {key!r}")
+            if isinstance(node[leaf], dict):
+                raise ConfigError(f"config key {key!r} is a section; set one of its keys: "
+                                  f"{sorted(node[leaf])}")
             node[leaf] = value
         return from_dict(d)
 
@@ -252,7 +257,7 @@ def _build(cls, data, prefix: str):
         raise ConfigError(f"{prefix or 'config'} must be a mapping, got {type(data).__name__}")
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
-    unknown = sorted(set(data) - set(fields))
+    unknown = sorted((k for k in data if k not in fields), key=str)
     if unknown:
         where = f"{prefix}." if prefix else ""
         raise ConfigError(f"unknown config key {where}{unknown[0]!r}; known keys here: "
@@ -272,24 +277,58 @@ def from_dict(data: dict) -> TrainConfig:
     return _build(TrainConfig, data, "")
 
 
+MAX_CONFIG_BYTES = 1 << 20  # a config is a page of text; anything larger is refused unread
+MAX_YAML_DEPTH = 16  # nesting of mappings and lists (a config has 2 levels)
+
+
 def load_config(path: str | Path) -> TrainConfig:
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"config file not found: {path}")
+    if path.stat().st_size > MAX_CONFIG_BYTES:
+        raise ConfigError(f"config file {path} is over {MAX_CONFIG_BYTES:,} bytes")
+    return from_dict(parse_yaml(path.read_text(errors="replace"), f"config file {path}") or {})
+
+
+def parse_yaml(text: str, where: str):
+    """Plain YAML values (mappings, lists, scalars) with no aliases, no tags beyond the safe
+    ones, unique hashable keys and a bounded depth: a ConfigError naming `where` otherwise."""
+    if len(text) > MAX_CONFIG_BYTES:
+        raise ConfigError(f"{where} is over {MAX_CONFIG_BYTES:,} characters")
     try:
-        data = yaml.load(path.read_text(), Loader=_UniqueKeyLoader)
+        return yaml.load(text, Loader=_StrictLoader)
     except yaml.YAMLError as e:
-        raise ConfigError(f"config file {path} is not valid YAML: {e}") from None
-    return from_dict(data or {})
+        first = str(e).replace("\n", " ")[:300]
+        raise ConfigError(f"{where} is not valid YAML for a config: {first}") from None
 
 
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """safe_load that rejects a key given twice in one mapping (PyYAML keeps the last one
-    silently, so an edited config could run with a setting its reader never sees)."""
+class _StrictLoader(yaml.SafeLoader):
+    """safe_load that also rejects a key given twice in one mapping (PyYAML keeps the last
+    one silently, so an edited config could run with a setting its reader never sees), keys
+    that are not scalars, aliases (an alias bomb expands a 1 KB file into gigabytes) and
+    nesting deeper than MAX_YAML_DEPTH (the composer recurses)."""
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.events.AliasEvent):
+            event = self.peek_event()
+            raise yaml.composer.ComposerError(None, None, "aliases (*name) are not allowed",
+                                              event.start_mark)
+        self._depth = getattr(self, "_depth", 0) + 1
+        try:
+            if self._depth > MAX_YAML_DEPTH:
+                raise yaml.composer.ComposerError(
+                    None, None, f"nested deeper than {MAX_YAML_DEPTH} levels",
+                    self.peek_event().start_mark)
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
 
     def construct_mapping(self, node, deep=False):
         seen = set()
         for key_node, _ in node.value:
+            if not isinstance(key_node, yaml.ScalarNode):
+                raise yaml.constructor.ConstructorError(
+                    None, None, "a key must be a plain name or number", key_node.start_mark)
             key = self.construct_object(key_node, deep=deep)
             if key in seen:
                 raise yaml.constructor.ConstructorError(

@@ -84,6 +84,10 @@ class Evaluation:
     t_step_percentiles: tuple[float, ...]  # 5, 25, 50, 75, 95 % of every step's T_step
     variant: dict = dataclasses.field(default_factory=dict)  # sim-to-sim changes, if any
     fall_times: tuple[float, ...] = ()  # s into the episode of each fall, in episode order
+    plant: dict = dataclasses.field(default_factory=dict)  # the PlantOptions it ran in
+    # episodes cut short by a simulation error (the env's info["sim_error"]): neither a fall
+    # nor a finished episode; a policy with any is reported as not evaluable
+    sim_errors: int = 0
 
     def to_dict(self):
         return dataclasses.asdict(self)
@@ -109,6 +113,7 @@ def evaluate(policy: str | Path | PolicyFile, episodes: int = 50, seed: int = EV
     returns, lengths, mean_vx, t_steps = [], [], [], []
     touch, alternations, duration = np.zeros(2), [], 0.0
     gaits, per_stride, steady_vx, fall_times = collections.Counter(), [], [], []
+    sim_errors = 0
     k_steady = int(round(STEADY_AFTER / CONTROL_PERIOD))
     for ep in range(episodes):
         obs, info = env.reset(seed=seed + ep)
@@ -126,6 +131,7 @@ def evaluate(policy: str | Path | PolicyFile, episodes: int = 50, seed: int = EV
             if term or trunc:
                 if term:
                     fall_times.append(round(n * CONTROL_PERIOD, 6))
+                sim_errors += "sim_error" in info
                 break
         contact = np.array(contact, dtype=bool)
         # The gait analysis' touchdowns: contact chatter (≤ 20 ms) is not a step.
@@ -161,7 +167,8 @@ def evaluate(policy: str | Path | PolicyFile, episodes: int = 50, seed: int = EV
         if np.any(np.isfinite(per_stride)) else float("nan"),
         mean_t_step=float(np.mean(t_steps)),
         t_step_percentiles=tuple(float(x) for x in np.percentile(t_steps, [5, 25, 50, 75, 95])),
-        variant=dict(variant or {}), fall_times=tuple(fall_times))
+        variant=dict(variant or {}), fall_times=tuple(fall_times),
+        plant=dataclasses.asdict(env.fd.plant_options), sim_errors=sim_errors)
 
 
 # -- sim-to-sim variants ---------------------------------------------------------------------
@@ -206,12 +213,13 @@ def summary_line(ev: Evaluation) -> str:
 
 
 def main(argv=None):
-    import argparse
+    from ferl_drake.cli import OneLineParser, _whole
 
-    ap = argparse.ArgumentParser(prog="ferl evaluate", description=__doc__.splitlines()[0])
-    ap.add_argument("policy")
-    ap.add_argument("--episodes", type=int, default=50)
-    ap.add_argument("--seed", type=int, default=EVAL_SEED,
+    ap = OneLineParser(prog="ferl evaluate", description=__doc__.splitlines()[0])
+    ap.add_argument("policy", help="policy file (.pt)")
+    ap.add_argument("--episodes", type=_whole("--episodes", 1), default=50,
+                    help="deterministic episodes (default 50, the protocol's)")
+    ap.add_argument("--seed", type=_whole("--seed", 0), default=EVAL_SEED,
                     help=f"seed of the first episode (default {EVAL_SEED}: not a training seed)")
     ap.add_argument("--variant", choices=list(SIM_TO_SIM), help="a sim-to-sim variant")
     ap.add_argument("--json", help="also write the figures here")
@@ -220,8 +228,8 @@ def main(argv=None):
                          "trained in: Drake's unnormalized base quaternion "
                          "(PlantOptions(unit_quaternion=False))")
     args = ap.parse_args(argv)
-    if args.episodes < 1:
-        raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+    if args.seed + args.episodes > 2**32:
+        ap.error(f"--seed + --episodes must stay below 2**32, got {args.seed + args.episodes}")
     if 0 <= args.seed < 16:
         print(f"note: seed {args.seed} is one of the training seeds (0–15)")
     pf = PolicyFile.load(args.policy)

@@ -27,6 +27,7 @@ from pathlib import Path
 from ferl_drake import atomic
 from ferl_drake.control.policy import PolicyFile, PolicyFileError
 from ferl_drake.diagram import CASES
+from ferl_drake.resources import case_config
 from ferl_drake.training.checkpoint import CheckpointError, find_checkpoint
 from ferl_drake.training.config import TrainConfig, from_dict, load_config
 from ferl_drake.training.train import TrainError, resume, train
@@ -46,7 +47,7 @@ class SweepSpec:
     cases: tuple[str, ...]
     seeds: tuple[int, ...]
     changes: dict = dataclasses.field(default_factory=dict)  # config keys, as `--set` takes
-    config_dir: str | None = None  # configs/<case>.yaml there, else TrainConfig defaults
+    config_dir: str | None = None  # configs/<case>.yaml there; None: the shipped configs
 
     def __post_init__(self):
         if not self.cases or any(c not in CASES for c in self.cases):
@@ -55,10 +56,17 @@ class SweepSpec:
             raise SweepError(f"seeds must be whole numbers >= 0, got {list(self.seeds)}")
         if len(set(self.cases)) != len(self.cases) or len(set(self.seeds)) != len(self.seeds):
             raise SweepError("cases and seeds must not repeat")
+        if self.config_dir is not None:
+            missing = [c for c in self.cases
+                       if not (Path(self.config_dir) / f"{c}.yaml").is_file()]
+            if missing:
+                raise SweepError(f"config folder {self.config_dir} has no "
+                                 f"{', '.join(c + '.yaml' for c in missing)}")
 
     def config(self, case: str, seed: int) -> TrainConfig:
-        path = Path(self.config_dir) / f"{case}.yaml" if self.config_dir else None
-        base = load_config(path) if path and path.is_file() else TrainConfig(case=case)
+        path = Path(self.config_dir) / f"{case}.yaml" if self.config_dir else \
+            case_config(case)
+        base = load_config(path)
         return base.replace(case=case, seed=seed, **self.changes)  # validated here
 
     def trials(self) -> list[tuple[str, int]]:
