@@ -1,0 +1,167 @@
+"""Bad input gets one line naming the problem and exit code 2, before anything is written."""
+
+import io
+import math
+import zipfile
+
+import numpy as np
+import pytest
+import torch
+from conftest import random_policy
+
+from ferl_drake import cli
+from ferl_drake.control.policy import MAX_FILE_BYTES, PolicyFile, PolicyFileError
+from ferl_drake.training.config import ConfigError, TrainConfig, load_config, parse_yaml
+
+
+def run(argv, capsys) -> tuple[int, list[str]]:
+    """rc and the stderr lines of `ferl ARGV` run in this process."""
+    try:
+        rc = cli.main(argv)
+    except SystemExit as e:  # argparse's own exit
+        rc = e.code
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    return rc, err
+
+
+@pytest.fixture
+def good_policy(tmp_path):
+    path = tmp_path / "good.pt"
+    random_policy().save(path)
+    return path
+
+
+def _tampered(path, tmp_path, name, **fields):
+    """A copy of a policy file's payload with fields replaced, saved as-is (no validation)."""
+    payload = torch.load(path, weights_only=True)
+    payload.update(fields)
+    out = tmp_path / name
+    torch.save(payload, out)
+    return out
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["evaluate", "{p}", "--episodes", "0"], "--episodes must be a positive whole number"),
+    (["evaluate", "{p}", "--episodes", "1.5"], "--episodes must be a positive whole number"),
+    (["evaluate", "{p}", "--seed", "-1"], "--seed must be a non-negative whole number"),
+    (["analyze", "{p}", "--out", "{out}", "--seconds", "-1"], r"--seconds must be in \(0"),
+    (["analyze", "{p}", "--out", "{out}", "--seconds", "nan"], r"--seconds must be in \(0"),
+    (["demo", "--out", "{out}", "--seconds", "0"], r"--seconds must be in \(0"),
+    (["train", "--case", "ferl_fixed", "--out", "{out}", "--set", "foo.bar=1"],
+     "unknown config key 'foo.bar'"),
+    (["train", "--case", "ferl_fixed", "--out", "{out}", "--set", "case.e=1"],
+     "unknown config key 'case.e'"),
+    (["train", "--case", "ferl_fixed", "--out", "{out}", "--set", "runtim.n_envs=4"],
+     "unknown config key 'runtim.n_envs'"),
+    (["train", "--case", "ferl_fixed", "--out", "{out}", "--set", "runtime=1"],
+     "is a section"),
+    (["train", "--case", "ferl_fixed", "--out", "{out}", "--set",
+      "seed=!!python/object/apply:os.system ['true']"], "not valid YAML"),
+    (["train", "--case", "ferl_fixed", "--out", "{out}", "--set", "seed=*a"], "not valid YAML"),
+    (["train", "--case", "nope", "--out", "{out}"], "unknown case 'nope'"),
+    (["sweep", "--out", "{out}", "--configs", "{out}_missing"], "has no rl.yaml"),
+])
+def test_cli_bad_values_are_one_line_and_rc_2(argv, match, good_policy, tmp_path, capsys):
+    out = tmp_path / "out"
+    argv = [a.format(p=good_policy, out=out) for a in argv]
+    rc, err = run(argv, capsys)
+    assert rc == 2 and len(err) == 1, err
+    assert __import__("re").search(match, err[0]), err[0]
+    assert not out.exists()  # nothing written
+
+
+@pytest.mark.parametrize("fields, match", [
+    ({"feedforward": {"theta_up": [0.55, 1.1, float("nan")]}}, "theta_up"),
+    ({"feedforward": {"theta_up": [0.55, 1.1, float("inf")]}}, "theta_up"),
+    ({"feedforward": {"theta_up": [0.55, 1.1, 1e9]}}, "theta_up"),
+    ({"feedforward": {"theta_down": ["a", "b", "c"]}}, "theta_down"),
+    ({"feedforward": {"double_stance_fraction": "0.25"}}, "double_stance_fraction"),
+    ({"feedforward": "x"}, "feedforward must be a mapping"),
+    ({"action_scale": "big"}, "action_scale"),
+    ({"action_scale": {"joint": ["1", 1, 1, 1]}}, "action_scale"),
+    ({"clip_obs": "5"}, "clip_obs must be a number"),
+    ({"hidden": [30000, 30000]}, "hidden must be"),
+    ({"hidden": [32, 32] * 20}, "hidden must be"),
+    ({"hidden": [64, 64]}, "weights do not fit"),
+    ({"plant": {"kd": float("inf")}}, "plant options"),
+    ({"plant": {"unit_quaternion": "yes"}}, "plant options"),
+    ({"meta": [1, 2]}, "meta must be a mapping"),
+])
+def test_bad_policy_fields_refuse_to_load_and_migrate_touches_nothing(
+        fields, match, good_policy, tmp_path, capsys):
+    bad = _tampered(good_policy, tmp_path, "bad.pt", **fields)
+    with pytest.raises(PolicyFileError, match=match):
+        PolicyFile.load(bad)
+    before = good_policy.read_bytes(), bad.read_bytes()
+    rc, err = run(["migrate", str(good_policy), str(bad)], capsys)
+    assert rc == 2 and len(err) == 1 and match.split()[0] in err[0], err
+    assert (good_policy.read_bytes(), bad.read_bytes()) == before  # neither rewritten
+    rc, err = run(["evaluate", str(bad), "--episodes", "1"], capsys)
+    assert rc == 2 and len(err) == 1
+
+
+def test_a_small_file_that_inflates_past_the_limit_is_refused_unread(good_policy, tmp_path):
+    """A deflated archive whose members hold more than MAX_FILE_BYTES is refused from the zip
+    directory alone (the file on disk is a few hundred kB)."""
+    payload = torch.load(good_policy, weights_only=True)
+    payload["meta"] = {"pad": torch.zeros(MAX_FILE_BYTES // 4 + 1024, dtype=torch.float32)}
+    buf = io.BytesIO()
+    torch.save(payload, buf)
+    raw = zipfile.ZipFile(io.BytesIO(buf.getvalue()))
+    bomb = tmp_path / "bomb.pt"
+    with zipfile.ZipFile(bomb, "w", zipfile.ZIP_DEFLATED) as z:
+        for info in raw.infolist():
+            z.writestr(info.filename, raw.read(info.filename))
+    del buf, raw, payload
+    assert bomb.stat().st_size < MAX_FILE_BYTES / 50
+    with pytest.raises(PolicyFileError, match="uncompressed"):
+        PolicyFile.load(bomb)
+
+
+@pytest.mark.parametrize("text, match", [
+    ("a: &a [1, 1, 1, 1, 1, 1, 1, 1, 1]\nb: &b [*a, *a, *a, *a, *a, *a, *a, *a, *a]\n"
+     "network_settings:\n  hidden_units: [*b, *b, *b, *b, *b, *b, *b, *b, *b]\n", "aliases"),
+    ("x: " + "[" * 100_000 + "]" * 100_000 + "\n", "nested deeper"),
+    ("? [1, 2]\n: 3\n", "a key must be a plain name"),
+    ("case: rl\ncase: ferl_fixed\n", "duplicate key"),
+    ("seed: !!python/name:os.system\n", "not valid YAML"),
+    ("1: 2\nfoo: 3\n", "unknown config key"),
+])
+def test_hostile_yaml_is_one_config_error_quickly(text, match, tmp_path):
+    path = tmp_path / "c.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=match) as e:
+        load_config(path)
+    assert "\n" not in str(e.value) and len(str(e.value)) < 500
+
+
+def test_set_values_take_the_same_strict_yaml():
+    assert parse_yaml("[0.3, 0.3]", "--set x") == [0.3, 0.3]
+    with pytest.raises(ConfigError, match="--set x"):
+        parse_yaml("&a [*a]", "--set x")
+    with pytest.raises(ConfigError, match="unknown config key"):
+        TrainConfig().replace(**{"hyperparameters.learning_rate.x": 1})
+
+
+def test_bad_reset_options_and_plant_options_are_value_errors():
+    import gymnasium as gym
+
+    import ferl_drake
+    from ferl_drake.model import PlantOptions
+
+    env = gym.make(ferl_drake.ENV_ID, case="ferl_fixed", disable_env_checker=True)
+    for options, match in [
+            ({"domain": {"push": {"force": 5}}}, "Push.force"),
+            ({"domain": {"push": {"force": [1, 0, 0], "strat": 1}}}, "a push takes"),
+            ({"domain": {"push": {"start": 1}}}, "force required"),
+            ([1, 2], "reset options must be a mapping"),
+            ({"domain": {"push": {"force": [1, 0, "x"]}}}, "Push.force")]:
+        with pytest.raises(ValueError, match=match):
+            env.reset(options=options)
+    for kw in ({"kd": math.inf}, {"kp": math.nan}, {"ground_friction": math.inf},
+               {"time_step": 1.0}, {"effective_friction": math.inf}, {"kd": "50"}):
+        with pytest.raises(ValueError, match="PlantOptions"):
+            PlantOptions(**kw)
+    env.reset(seed=0)  # still usable after the refused resets
+    obs, *_ = env.step(np.zeros(8))
+    assert np.all(np.isfinite(obs))
