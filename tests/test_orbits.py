@@ -62,3 +62,91 @@ def test_a_budget_keeps_the_residual_reached():
     o = find_periodic_orbit(slow, [[0.0]], max_seconds=0.05)
     assert not o.found and "budget exhausted" in o.reason
     assert o.residual == pytest.approx(0.1, rel=1e-3)  # the first residual was computed
+
+
+# -- piecewise-smooth maps: a tick structure like the FERL stride's ---------------------------
+A_PW = np.array([[-0.6, 0.2], [0.1, 0.3]])
+DELTA = 0.01  # piece width: like a control tick, the map jumps between pieces
+
+
+class TickMap:
+    """P(x) = A x + b(n), n = floor(x[0] / DELTA), b(n) = (0.8 + 0.001 n, 0.2): affine in each
+    piece, a jump of 0.001 between pieces (the stride lasting one tick more or less). Its fixed
+    point solves x = (I − A)⁻¹ b(n) for the n that x itself lies in."""
+
+    def __init__(self):
+        self.last_piece = None
+
+    def __call__(self, x):
+        n = int(np.floor(x[0] / DELTA))
+        self.last_piece = (n,)
+        return A_PW @ x + np.array([0.8 + 0.001 * n, 0.2]), 1.0 + 0.01 * n
+
+    @staticmethod
+    def answer():
+        for n in range(-1000, 1000):
+            x = np.linalg.solve(np.eye(2) - A_PW, [0.8 + 0.001 * n, 0.2])
+            if int(np.floor(x[0] / DELTA)) == n:
+                return x, n
+        raise AssertionError("no consistent piece")
+
+
+def test_a_piecewise_smooth_map_has_its_orbit_found_in_its_piece():
+    x_star, n_star = TickMap.answer()
+    P = TickMap()
+    states = iterates(P, [0.3, 0.1], 30)
+    o = search_orbits(P, states, ks=(1,))[0]
+    assert o.found and o.outcome == "found" and o.residual <= 1e-12
+    np.testing.assert_allclose(o.states[0], x_star, atol=1e-12)
+    assert o.pieces == ((n_star,),)
+    assert o.period == pytest.approx(1.0 + 0.01 * n_star)
+    np.testing.assert_allclose(sorted(np.abs(o.multipliers)),
+                               sorted(np.abs(np.linalg.eigvals(A_PW))), atol=1e-9)
+    # The old fixed step 1e-3 straddles a jump wherever x is within 1e-3 of a piece edge:
+    # its difference quotient there is off by 0.001 / 2e-3 = 0.5, the piece-aware one is exact.
+    from ferl_drake.gait.limit_cycle import jacobian
+    from ferl_drake.gait.orbits import piece_jacobian
+
+    edge = np.array([(n_star + 1) * DELTA - 4e-4, 0.1])
+    assert np.abs(jacobian(P, edge, 1e-3) - A_PW).max() > 0.4
+    np.testing.assert_allclose(piece_jacobian(P, edge, 1e-3), A_PW, atol=1e-9)
+
+
+def test_a_point_on_a_piece_boundary_and_a_piece_changing_newton_are_named_results():
+    from ferl_drake.gait.orbits import piece_jacobian
+    from ferl_drake.gait.return_map import PieceChanged
+
+    P = TickMap()
+    with pytest.raises(PieceChanged, match="piece boundary"):
+        piece_jacobian(P, np.array([5 * DELTA, 0.0]), 1e-3)  # x0 on the edge itself
+    # Started in a piece that holds no fixed point, Newton must leave it: PieceChanged,
+    # never a NaN or a silent "found".
+    x_star, n_star = TickMap.answer()
+    o = find_periodic_orbit(P, [x_star + np.array([0.2, 0.0])])
+    assert not o.found and o.outcome == "PieceChanged" and np.isfinite(o.residual)
+
+
+def test_largest_lyapunov_exponent_of_known_maps():
+    from ferl_drake.gait.orbits import largest_lyapunov
+
+    # The logistic map at r = 4: λ1 = ln 2 per iteration (Ulam–von Neumann).
+    P = logistic(4.0)
+    states = iterates(P, [0.1234], 4000)
+    L = largest_lyapunov(P, states, d0=1e-10, block=200)
+    assert L.interval[0] < math.log(2) < L.interval[1] and L.chaotic
+    assert L.per_second == pytest.approx(math.log(2), abs=0.03)
+    # The Hénon map (a = 1.4, b = 0.3): λ1 ≈ 0.419 per iteration.
+    henon = lambda x: (np.array([1 - 1.4 * x[0] ** 2 + x[1], 0.3 * x[0]]), 1.0)  # noqa: E731
+    states = iterates(henon, [0.1, 0.1], 3000)[100:]
+    L = largest_lyapunov(henon, states, d0=1e-9, block=150)
+    assert L.interval[0] < 0.419 < L.interval[1]
+    # A stable orbit: the piecewise map above converges, λ1 = ln of its largest |multiplier|
+    # per stride time (to the start's transient: the first direction is random).
+    states = iterates(TickMap(), [0.3, 0.1], 200)[20:]
+    states += 1e-12 * np.arange(len(states))[:, None]  # still on the fixed point's piece
+    L = largest_lyapunov(TickMap(), states, d0=1e-9, block=20)
+    assert L.per_second == pytest.approx(math.log(max(abs(np.linalg.eigvals(A_PW)))) /
+                                         TickMap()(TickMap.answer()[0])[1], abs=3e-3)
+    assert not L.chaotic
+    with pytest.raises(ValueError, match="consecutive section states"):
+        largest_lyapunov(P, states[:5], block=10)

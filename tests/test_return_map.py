@@ -191,3 +191,34 @@ def test_drakes_compass_gait_matches_an_independent_integration():
     np.testing.assert_allclose(ours, indep, atol=1e-5)  # ≥ 5 digits
     assert max(abs(ours)) < 1  # the passive gait is stable
     assert time.perf_counter() - t0 < 120
+
+
+@pytest.mark.parametrize("name", ["rl_v2_s0_8M", "ferl_fixed_v2_s0_8M",
+                                  "ferl_varied_v2_ds0_s2_8M"])
+def test_the_ferl_return_map_is_the_simulated_loop(name):
+    """Started from a recorded section state, the map gives the recorded next section: state
+    to 1e-9, time and tick counts exactly; the feedforward's held T_step at the section is
+    overwritten before it is read (any value gives the same map)."""
+    from ferl_drake.control.policy import PolicyFile
+    from ferl_drake.diagram import build_diagram
+    from ferl_drake.gait.limit_cycle import FerlReturnMap, section_indices
+    from ferl_drake.gait.record import record
+    from ferl_drake.resources import shipped_policy
+
+    pf = PolicyFile.load(shipped_policy(name))
+    fd = build_diagram(pf.default_case, feedback=pf)
+    r = record(fd, seconds=4.5)
+    P = FerlReturnMap(fd)
+    states, _ = P.section_states_from_record(r, after=1.5)
+    idx = section_indices(r.k_p)
+    idx = idx[r.t[idx] >= 1.5]
+    assert len(states) >= 3
+    for k in range(2):
+        x1, dt = P(states[k])
+        assert np.abs(x1 - states[k + 1]).max() <= 1e-9
+        assert round(dt / 0.01) == idx[k + 1] - idx[k]
+        assert sum(P.last_piece) == idx[k + 1] - idx[k] and len(P.last_piece) == 4
+        if pf.default_case == "ferl_varied":
+            P.t_step = 0.123
+            np.testing.assert_array_equal(P(states[k])[0], x1)
+            P.t_step = 0.4

@@ -21,10 +21,10 @@ from typing import Callable
 import numpy as np
 
 from ferl_drake.control.observation import fell
-from ferl_drake.gait.return_map import BudgetExhausted, NoCrossing, ReturnMap
+from ferl_drake.gait.return_map import BudgetExhausted, NoCrossing, PieceChanged, ReturnMap
 
-__all__ = ["BudgetExhausted", "FerlReturnMap", "LimitCycle", "NoCrossing", "ReturnMap",
-           "find_limit_cycle", "rimless_wheel_answer", "rimless_wheel_map"]
+__all__ = ["BudgetExhausted", "FerlReturnMap", "LimitCycle", "NoCrossing", "PieceChanged",
+           "ReturnMap", "find_limit_cycle", "rimless_wheel_answer", "rimless_wheel_map"]
 
 
 class Budget:
@@ -44,6 +44,11 @@ class Budget:
             raise BudgetExhausted(f"{self.time() - self.start:.1f} s (max_seconds)")
         self.evaluations += 1
         return self.P(x)
+
+    @property
+    def last_piece(self):
+        """The wrapped map's piece of its last evaluation (None: a smooth map)."""
+        return getattr(self.P, "last_piece", None)
 
 
 @dataclasses.dataclass
@@ -271,8 +276,19 @@ class FerlReturnMap:
 
     Coordinates on the section: torso roll, pitch, yaw, height, the 8 joint angles and all 14
     velocities (26). The torso's x and y are left out: nothing in the closed loop observes
-    them, so they are neutral and would add two multipliers of exactly 1. A fall (judged
-    against the rollout's start height, else the section state's own) is a NoCrossing.
+    them (the ground is flat), so they are neutral and would add two multipliers of exactly 1.
+    The rest of the loop's state at the section is fixed by the section itself: the
+    feedforward at (k_p, t_p) = (0, 0), and its held T_step and the varied case's T_step latch
+    are overwritten at the section's tick before anything reads them (the test checks it), so
+    the 26 coordinates are the whole state. The plant's quaternion is a unit one
+    (FerlSimulator), so the map started from a recorded section gives the recorded next
+    section (to ~1e-11, tests/test_return_map.py). A fall (judged against the rollout's start
+    height, else the section state's own) is a NoCrossing.
+
+    The map is piecewise smooth: a stride lasts a whole number of control ticks, and each
+    feedforward state ends at the first tick where t_p ≥ T_step. After each call,
+    ``last_piece`` is the stride's tick counts per feedforward state, in order (e.g.
+    ``(40, 1, 40, 1)``): inside one piece the map is smooth, across pieces it jumps by a tick.
     """
 
     def __init__(self, fd, max_time: float = 4.0, t_step: float = 0.4, crossing: int = 1,
@@ -282,6 +298,8 @@ class FerlReturnMap:
         self.fd, self.t_step = fd, t_step
         self.start_height = None
         self._height0 = float("nan")
+        self._ticks: list[int] = []
+        self.last_piece: tuple[int, ...] | None = None
         self.map = ReturnMap(fd.diagram, self._guard, self._embed, self._project,
                              step=fd.feedforward.period, max_time=max_time,
                              max_seconds=max_seconds, abort=self._fell, crossing=crossing,
@@ -289,7 +307,19 @@ class FerlReturnMap:
 
     def _guard(self, context):
         machine = self.fd.feedforward.machine.GetMyContextFromRoot(context)
-        return 1.0 if machine.get_discrete_state_vector().value()[0] == 0 else -1.0
+        k_p = int(machine.get_discrete_state_vector().value()[0])
+        self._ticks.append(k_p)
+        return 1.0 if k_p == 0 else -1.0
+
+    def _piece(self) -> tuple[int, ...]:
+        """Run lengths of k_p over the stride's ticks (the embedded state's own tick first)."""
+        runs, ks = [], self._ticks[:-1]  # the last tick is the next section's
+        for i, k in enumerate(ks):
+            if i and k == ks[i - 1]:
+                runs[-1] += 1
+            else:
+                runs.append(1)
+        return tuple(runs)
 
     def _embed(self, x, context):
         q, v = self.to_state(x)
@@ -298,6 +328,7 @@ class FerlReturnMap:
         self.fd.plant.SetVelocities(pc, v)
         self.fd.feedforward.set_phase(context, 0, 0.0, self.t_step)
         self._height0 = x[3] if self.start_height is None else self.start_height
+        self._ticks = []
 
     def _project(self, context):
         pc = self.fd.plant.GetMyContextFromRoot(context)
@@ -310,7 +341,10 @@ class FerlReturnMap:
         return None
 
     def __call__(self, x):
-        return self.map(x)
+        self.last_piece = None
+        out = self.map(x)
+        self.last_piece = self._piece()
+        return out
 
     def to_state(self, x):
         plant = self.fd.plant

@@ -42,6 +42,11 @@ class BudgetExhausted(RuntimeError):
     """A wall-clock or evaluation budget ran out."""
 
 
+class PieceChanged(RuntimeError):
+    """A piecewise-smooth map left the smooth piece it was in (e.g. a stride's tick counts
+    changed) where the computation needs one piece: a derivative, a Newton step."""
+
+
 def _crossed(g0: float, g1: float, direction: int) -> bool:
     if direction > 0:
         return g0 < 0 <= g1
