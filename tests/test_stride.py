@@ -107,3 +107,53 @@ def test_the_interval_covers_the_true_multiplier_though_the_estimate_is_biased_l
     assert np.mean([f.max_multiplier for f in fits]) < 0.76  # biased low (true 0.8)
     covered = [f.interval[0] <= 0.8 <= f.interval[1] for f in fits]
     assert np.mean(covered) >= 0.9
+
+
+def _contact(n, spans):
+    """(n, 2) contact flags, each foot's stance as [(start, end), ...] sample spans."""
+    c = np.zeros((n, 2), bool)
+    for foot, ss in enumerate(spans):
+        for a, b in ss:
+            c[a:b, foot] = True
+    return c
+
+
+def test_stride_starts_count_a_touchdown_over_a_long_stance_and_not_a_bounce():
+    from ferl_drake.gait.stride import stride_starts
+
+    dt = 0.01
+    # The start from rest: the right foot stays down (0–150), the left lands at 40 and again
+    # at 149 (the issue's case: the right has not touched down since; it carried the robot
+    # alone while the left swung) — both are stride starts, then a normal alternation.
+    c = _contact(400, [[(40, 90), (149, 200), (250, 300), (350, 400)],
+                       [(0, 150), (190, 260), (290, 360)]])
+    np.testing.assert_array_equal(stride_starts(c, dt, 0), [40, 149, 250, 350])
+    # A bounce: the left re-lands at 65 during its own stance while the right is in the air
+    # (no right support in between): not a stride; nor is chatter ≤ 20 ms.
+    c = _contact(300, [[(40, 60), (65, 100), (140, 141), (143, 200), (240, 300)],
+                       [(100, 150), (200, 250)]])
+    np.testing.assert_array_equal(stride_starts(c, dt, 0), [40, 140, 240])  # 140: chatter filled
+    # The other foot's support shorter than MIN_SUPPORT (0.1 s) without a touchdown of its
+    # own: not a stride (a double-support bounce).
+    c = _contact(300, [[(40, 100), (105, 200)], [(0, 300)]])
+    np.testing.assert_array_equal(stride_starts(c, dt, 0), [40])
+
+
+def test_stride_statistics_leave_out_the_start_from_rest():
+    from ferl_drake.gait.record import Rollout
+    from ferl_drake.gait.stride import START_FROM_REST, stride_events, stride_time_cv
+
+    dt, n = 0.01, 1200
+    # Left strides every 0.5 s from 3 s on, one 0.8 s start-up stride before: the CV of the
+    # strides after START_FROM_REST is 0.
+    starts = [30, 110] + list(range(300, n - 40, 50))
+    left = [(a, a + 25) for a in starts]
+    right = [(a + 25, a + 50) for a in starts]
+    c = _contact(n, [left, right])
+    r = Rollout.__new__(Rollout)
+    r.contact, r.dt, r.t = c, dt, np.arange(n) * dt
+    r.fell_at = float("nan")
+    assert START_FROM_REST == 2.5
+    assert stride_time_cv(r) == pytest.approx(0.0, abs=1e-12)
+    assert stride_time_cv(r, skip=0.0) > 0.1
+    assert r.t[stride_events(r)[0]] == pytest.approx(3.0)

@@ -152,27 +152,46 @@ def state_features(rollout) -> np.ndarray:
                             rollout.joint_velocities])
 
 
-def stride_events(rollout, foot: int = 0, skip: float = 1.0) -> np.ndarray:
-    """Sample indices of the stride-starting touchdowns of one foot (0 left, 1 right) after
-    `skip` seconds and before a fall, contact chatter removed as in the gait metrics."""
+START_FROM_REST = 2.5  # s: the acceleration from standing, left out of stride statistics
+MIN_SUPPORT = 0.1  # s the other foot carries the robot alone for a touchdown to start a stride
+
+
+def stride_starts(contact: np.ndarray, dt: float, foot: int = 0) -> np.ndarray:
+    """Sample indices of one foot's stride-starting touchdowns in a (N, 2) contact sequence
+    (chatter debounced as in the gait metrics).
+
+    A touchdown starts a new stride when, since the last one that did, the other foot touched
+    down, or carried the robot alone (the own foot in the air, the other in contact) for at
+    least MIN_SUPPORT s: the second rule counts a touchdown while the other foot is still down
+    from a long stance (at the start from rest it never lifted), the first keeps a re-landing
+    of the stance foot (a bounce) from starting a stride."""
     from ferl_drake.gait.metrics import debounce, touchdowns
 
-    contact = debounce(np.asarray(rollout.contact, bool), rollout.dt)
+    contact = debounce(np.asarray(contact, bool), dt)
     both = touchdowns(contact)
     own, other = np.asarray(both[foot], int), np.asarray(both[1 - foot], int)
-    # A stride ends at the foot's next touchdown after the other foot has touched down: a
-    # re-landing of the stance foot (a bounce) does not start a new stride.
+    alone = (~contact[:, foot]) & contact[:, 1 - foot]
+    need = max(1, int(round(MIN_SUPPORT / dt)))
     kept = []
     for i in own:
-        if not kept or np.any((other > kept[-1]) & (other <= i)):
+        if not kept or np.any((other > kept[-1]) & (other <= i)) or \
+                alone[kept[-1]:i].sum() >= need:
             kept.append(i)
+    return np.asarray(kept, int)
+
+
+def stride_events(rollout, foot: int = 0, skip: float = START_FROM_REST) -> np.ndarray:
+    """Sample indices of the stride-starting touchdowns of one foot (0 left, 1 right) after
+    `skip` seconds (default: the start from rest left out) and before a fall."""
+    kept = stride_starts(rollout.contact, rollout.dt, foot)
     td = np.asarray(kept, int)
     end = rollout.fell_at if rollout.fell else np.inf
     t = rollout.t[td] if len(td) else np.array([])
     return td[(t >= skip) & (t < end - 0.2)]
 
 
-def section_states(rollout, phase: float = 0.0, foot: int = 0, skip: float = 1.0) -> np.ndarray:
+def section_states(rollout, phase: float = 0.0, foot: int = 0,
+                   skip: float = START_FROM_REST) -> np.ndarray:
     """State features at `phase` ∈ [0, 1) of each stride (touchdown to touchdown of `foot`)."""
     if not 0 <= phase < 1:
         raise ValueError(f"phase must be in [0, 1), got {phase}")
@@ -182,7 +201,7 @@ def section_states(rollout, phase: float = 0.0, foot: int = 0, skip: float = 1.0
     return feats[idx] if idx else np.zeros((0, feats.shape[1]))
 
 
-def stride_time_cv(rollout, foot: int = 0, skip: float = 1.0) -> float:
+def stride_time_cv(rollout, foot: int = 0, skip: float = START_FROM_REST) -> float:
     events = stride_events(rollout, foot, skip)
     times = np.diff(rollout.t[events])
     return float(np.std(times) / np.mean(times)) if len(times) > 2 else float("nan")
@@ -223,7 +242,8 @@ def divergence_exponent(signal, dt: float, period: float, dim: int = 5,
     return float(slope)
 
 
-def stride_stability(rollout, phases=(0.0, 0.25, 0.5, 0.75), skip: float = 1.0) -> dict:
+def stride_stability(rollout, phases=(0.0, 0.25, 0.5, 0.75),
+                     skip: float = START_FROM_REST) -> dict:
     """All of the above for one rollout: multipliers at each phase of the left stride, the
     stride-time CV, the divergence exponent of the state features; NaN where too short."""
     out = {"strides": int(max(0, len(stride_events(rollout, 0, skip)) - 1)),
