@@ -33,6 +33,7 @@ def test_analyze_writes_every_figure_and_the_report(analyzed):
     assert [o["k"] for o in s["periodic_orbits"]] == [1, 2, 3, 4]
     assert not any(o["found"] for o in s["periodic_orbits"])  # it fell: no orbit, said so
     assert all(o["reason"] for o in s["periodic_orbits"])
+    assert s["gait_dynamics"]["verdict"] in ("no orbit", "no sections", "chaotic")
     # 2 s and a fall: too few strides, and it says so rather than giving a number.
     assert "at least" in s["stride_stability"]["phases"]["0.00"]["error"]
     assert "at least 3" in s["humanlike"]["error"]

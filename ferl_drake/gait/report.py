@@ -259,8 +259,7 @@ def periodic_orbits_of(fd, r: Rollout, ks=(1, 2, 3, 4), max_seconds: float = 60.
         return [PeriodicOrbit(k, False, f"no section crossing: {e}", float("nan"),
                               float("nan")) for k in ks]
     P.t_step = float(np.median(t_steps))
-    return search_orbits(P, states, ks, newton_steps=3, fd_step=1e-3, tol=1e-6,
-                         max_seconds=max_seconds)
+    return search_orbits(P, states, ks, newton_steps=3, tol=1e-8, max_seconds=max_seconds)
 
 
 def analyze(policy, out, *, case: str | None = None, seconds: float = 10.0, run=None,
@@ -295,7 +294,13 @@ def analyze(policy, out, *, case: str | None = None, seconds: float = 10.0, run=
     fd_lc = build_diagram(case, feedback=policy)
     lc = limit_cycle_of(fd_lc, r) if limit_cycle else LimitCycle(False, "not computed")
     plot_floquet(lc, out / "floquet.png")
-    orbits = periodic_orbits_of(fd_lc, r) if limit_cycle else []
+    if limit_cycle:  # orbits k = 1..4, Lyapunov exponent, stride estimate (gait/dynamics.py)
+        from ferl_drake.gait.dynamics import gait_dynamics
+
+        dynamics = gait_dynamics(fd_lc, r, ks=(1, 2, 3, 4), orbit_seconds=30.0,
+                                 after=min(2.5, r.t[-1] / 4))
+    else:
+        dynamics = {"verdict": "not computed"}
     pushes = []
     if push:
         from ferl_drake.gait.push import push_table
@@ -313,8 +318,10 @@ def analyze(policy, out, *, case: str | None = None, seconds: float = 10.0, run=
                         "multipliers_abs": sorted(np.abs(lc.multipliers).tolist(),
                                                   reverse=True)[:6] if lc.found else None,
                         "periodicity_error": lc.periodicity_error, "period_s": lc.period},
-        # Multiple shooting from the recorded strides: an exact periodic orbit or its residual.
-        "periodic_orbits": [o.to_dict() for o in orbits],
+        # Multiple shooting from the recorded strides: an exact periodic orbit or its residual;
+        # the Lyapunov exponent and the verdict (the fields of docs/gait.md's table).
+        "periodic_orbits": dynamics.get("orbits", []),
+        "gait_dynamics": {k: v for k, v in dynamics.items() if k != "orbits"},
         "pushes": pushes,
         # Data-driven stability of the recorded strides (gait/stride.py): a number for
         # gaits whose return map has no fixed point; needs ≥ 20 strides (--seconds 30+).
@@ -372,6 +379,10 @@ Fell at: {s['fell_at'] if s['fell_at'] is not None else 'did not fall'}.</p>
 <p>Limit cycle: {'found, max |Floquet multiplier| = ' + _fmt(lc['max_multiplier'])
                  if lc['found'] else 'no limit cycle found — ' + html.escape(lc['reason'])}.</p>
 <p>Periodic orbits (multiple shooting from the recorded strides): {orbits}.</p>
+<p>As a dynamical system: <b>{html.escape(s.get('gait_dynamics', {}).get('verdict', 'n/a'))}</b>
+(largest Lyapunov exponent of the stride map:
+{_fmt(s.get('gait_dynamics', {}).get('lyapunov', {}).get('per_second', float('nan')))} 1/s,
+95 % CI {_fmt(s.get('gait_dynamics', {}).get('lyapunov', {}).get('interval', ()))}).</p>
 {'<p><a href="replay.html">3D replay (Meshcat)</a></p>' if replay else ''}
 <h2>Gait metrics</h2><table>{rows}</table>
 <h2>Largest push survived (N·s, 0.1 s on the torso)</h2>

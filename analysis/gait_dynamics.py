@@ -1,0 +1,156 @@
+"""Periodic orbit or chaos for every shipped walking or running gait → docs/gait.md.
+
+    python analysis/gait_dynamics.py [--seconds 210] [--orbit-seconds 30] [--only GLOB]
+
+Each policy of a current setting (resources.SHIPPED_GROUPS) whose main gait in the mended
+evaluation (docs/figures/evaluation.json) is walk or run runs up to `--seconds` in the Drake
+diagram (the unit-quaternion physics) from the nominal crouch — if it falls first, from noisy
+starts (seeds 1–8), keeping the longest: ≥ 200 strides where the gait lasts that long, the
+longest available otherwise (the table says how many). `gait_dynamics` (gait/dynamics.py) then
+searches periodic orbits of period 1–8 strides, computes the largest Lyapunov exponent of the
+stride map along the recording, and the stride-to-stride estimate, the start from rest (2.5 s)
+left out. Results are cached per policy in docs/figures/gait_dynamics.json (`--only` re-runs
+the matching ones); the table between the markers of docs/gait.md and
+docs/figures/gait_dynamics.png are written from the whole cache.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).parents[1]
+CACHE = ROOT / "docs" / "figures" / "gait_dynamics.json"
+EVALUATION = ROOT / "docs" / "figures" / "evaluation.json"
+GAITS = ("walk", "run")
+
+
+def human_cv(gait: str) -> str:
+    """The human stride-time CV range of a gait from models/human_gait_references.json."""
+    refs = json.loads((ROOT / "models" / "human_gait_references.json").read_text())
+    r = refs.get(gait, {}).get("stride_time_cv")
+    return f"human {r['range'][0]:g}–{r['range'][1]:g}" if r else "no human reference kept"
+
+
+def gaits_to_analyse() -> dict[str, str]:
+    """Policy name -> its main gait, for the current settings' walkers and runners."""
+    from ferl_drake.resources import in_shipped_group
+
+    ev = json.loads(EVALUATION.read_text())
+    out = {}
+    for key, e in sorted(ev.items()):
+        name, variant = key.split("|")
+        if variant != "nominal" or not in_shipped_group(name):
+            continue
+        if not e.get("plant", {}).get("unit_quaternion"):
+            continue
+        gait = max(e["gait_share"], key=e["gait_share"].get)
+        if gait in GAITS:
+            out[name] = gait
+    return out
+
+
+def measure(name: str, seconds: float, orbit_seconds: float) -> dict:
+    from ferl_drake.control.policy import PolicyFile
+    from ferl_drake.diagram import build_diagram
+    from ferl_drake.gait.dynamics import gait_dynamics
+    from ferl_drake.gait.record import record_longest
+    from ferl_drake.resources import shipped_policy
+
+    pf = PolicyFile.load(shipped_policy(name))
+    fd = build_diagram(pf.default_case, feedback=pf)
+    r, start = record_longest(fd, seconds)
+    d = gait_dynamics(fd, r, orbit_seconds=orbit_seconds)
+    d["start"] = start
+    d["settings"] = {"seconds": seconds, "orbit_seconds": orbit_seconds}
+    return d
+
+
+def _lyap(d: dict) -> str:
+    lam = d.get("lyapunov", {})
+    if "interval" not in lam:
+        return lam.get("error", "—")
+    lo, hi = lam["interval"]
+    return f"{lam['per_second']:+.2f} ({lo:+.2f} to {hi:+.2f}); {lam['per_stride']:+.2f}/stride"
+
+
+def table_row(name: str, gait: str, d: dict) -> str:
+    if d.get("verdict") == "no sections":
+        return f"| {name} | {gait} | — | no sections: {d['reason']} | | | | | |"
+    o = d["orbit"]
+    orbit = "none" if o is None else (
+        f"period {o['minimal_period']} ({o['period_ticks']} ticks, {o['period_s']:.2f} s), "
+        f"residual {o['residual']:.1e}, max \\|λ\\| {o['max_multiplier']:.3f}")
+    floors = ", ".join(f"{k}: {v:.2g}" if np.isfinite(v) else f"{k}: fell"
+                       for k, v in d["residual_floor"].items())
+    est = d["stride_estimate"]
+    stride = f"{est['max_multiplier']:.2f} ({est['interval'][0]:.2f}–{est['interval'][1]:.2f})" \
+        if "interval" in est else est.get("error", "—")[:60]
+    length = f"{d['rollout_seconds']:.0f} s ({d['start']}{', fell' if d['fell'] else ''}), " \
+             f"{d['strides']} strides" + ("" if d["strides"] >= 200 else " (< 200: all it has)")
+    return (f"| {name} | {gait} | {length} | **{d['verdict']}** | {orbit} | {floors} | "
+            f"{_lyap(d)} | {stride} | {d['stride_time_cv']:.3f} ({human_cv(gait)}) |")
+
+
+def figure(results: dict, gaits: dict, path: Path) -> None:
+    from ferl_drake.figures import plt, save_figure
+
+    names = [n for n in results if "lyapunov" in results[n]
+             and "interval" in results[n]["lyapunov"]]
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 3.8))
+    for i, n in enumerate(names):
+        lam = results[n]["lyapunov"]
+        lo, hi = lam["interval"]
+        a1.errorbar(lam["per_second"], i, xerr=[[lam["per_second"] - lo], [hi - lam["per_second"]]],
+                    fmt="o", color="tab:red" if lo > 0 else "tab:blue", capsize=3)
+        floor = results[n]["residual_floor"]
+        ks = [int(k) for k in floor]
+        a2.semilogy(ks, [floor[str(k)] for k in ks], "o-", label=n, lw=1, ms=3)
+    a1.axvline(0, color="k", lw=0.8)
+    a1.set_yticks(range(len(names)), [f"{n} ({gaits.get(n, '?')})" for n in names], fontsize=7)
+    a1.set_xlabel("largest Lyapunov exponent of the stride map (1/s, 95 % CI)")
+    a2.axhline(1e-8, color="k", ls="--", lw=0.8)
+    a2.text(1, 1.5e-8, "orbit found below this", fontsize=7)
+    a2.set_xlabel("orbit period k (strides)")
+    a2.set_ylabel("relative residual Newton reached")
+    a2.legend(fontsize=6)
+    fig.suptitle("Learned gaits as dynamical systems (unit-quaternion physics)", fontsize=9)
+    fig.tight_layout()
+    save_figure(fig, path, dpi=110)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=210.0)
+    ap.add_argument("--orbit-seconds", type=float, default=30.0,
+                    help="wall-clock budget of each period's orbit search")
+    ap.add_argument("--only", default=None,
+                    help="glob of policy names to (re)run; default: those not in the cache")
+    args = ap.parse_args()
+    from ferl_drake import atomic
+    from ferl_drake.figures import cached_results, write_doc_blocks
+
+    gaits = gaits_to_analyse()
+    results, todo = cached_results(CACHE, list(gaits), only=args.only)
+    print(f"{len(todo)} gaits to run: {todo}", flush=True)
+    for name in todo:
+        results[name] = json.loads(json.dumps(measure(name, args.seconds, args.orbit_seconds),
+                                              default=float))
+        atomic.write_json(CACHE, dict(sorted(results.items())))  # a kill loses one policy
+        print(table_row(name, gaits[name], results[name]), flush=True)
+    results = dict(sorted(results.items()))
+    figure(results, gaits, ROOT / "docs" / "figures" / "gait_dynamics.png")
+    table = "\n".join(
+        ["| policy | gait | rollout, strides | verdict | periodic orbit | residual floor per "
+         "period k | largest Lyapunov exponent 1/s (95 % CI) | stride-to-stride max \\|λ\\| "
+         "(95 % CI) | stride-time CV |", "|---|---|---|---|---|---|---|---|---|"]
+        + [table_row(n, gaits[n], d) for n, d in results.items()])
+    write_doc_blocks(ROOT / "docs" / "gait.md", {"gait-dynamics": table})
+    print(table)
+
+
+if __name__ == "__main__":
+    main()

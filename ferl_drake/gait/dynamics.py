@@ -1,0 +1,97 @@
+"""A learned gait as a dynamical system: periodic orbit or chaos, with the stride-to-stride view.
+
+``gait_dynamics(fd, rollout)`` answers, for one closed loop and a recording of it, the question
+Underactuated Robotics asks of a walker:
+
+- **periodic orbits** of the stride map (FerlReturnMap, exact on the recorded loop) of period
+  k = 1..8 by piece-aware multiple shooting from the recording's best k-recurrence: an orbit
+  (residual ≤ 1e-8, its tick counts, period in ticks and seconds, minimal period, multipliers)
+  or, per k, the residual floor Newton reached and why it stopped;
+- the **largest Lyapunov exponent** of the stride map along the recording with its interval
+  (positive with the interval above 0: nearby strides separate, the gait is chaotic);
+- the **stride-to-stride estimate** (gait/stride.py: regression multipliers with a bootstrap
+  interval) and the stride-time CV, the start from rest left out;
+- a **verdict**: "periodic orbit" (found, and its largest multiplier inside the stride
+  estimate's interval: "consistent"), "chaotic" (no orbit, λ1 > 0 with its interval), or
+  "no orbit" (neither shown).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ferl_drake.gait.limit_cycle import FerlReturnMap
+from ferl_drake.gait.orbits import largest_lyapunov, search_orbits
+from ferl_drake.gait.return_map import NoCrossing
+from ferl_drake.gait.stride import START_FROM_REST, stride_stability
+
+ORBIT_TOL = 1e-8
+
+
+def gait_dynamics(fd, rollout, *, ks=tuple(range(1, 9)), orbit_seconds: float = 60.0,
+                  newton_steps: int = 4, lyapunov_block: int | None = None,
+                  after: float = START_FROM_REST) -> dict:
+    """Orbits, Lyapunov exponent and the stride-to-stride estimate of one recorded gait (see
+    the module doc), as JSON-ready values.
+
+    :param fd: the FerlDiagram the rollout was recorded in
+    :param rollout: its Rollout (from ``record``), the longer the better (≥ 200 strides)
+    :param ks: the orbit periods to search (strides)
+    :param orbit_seconds: wall-clock budget of each period's search
+    :param after: seconds of the start from rest left out
+    :param lyapunov_block: strides per batch of the exponent's interval (None: 10, fewer for
+        short recordings, at least 3)
+    """
+    P = FerlReturnMap(fd)
+    out = {"rollout_seconds": float(rollout.fell_at if rollout.fell else rollout.t[-1]),
+           "fell": bool(rollout.fell)}
+    try:
+        states, _ = P.section_states_from_record(rollout, after=after)
+    except NoCrossing as e:
+        return {**out, "sections": 0, "verdict": "no sections", "reason": str(e)}
+    out["sections"] = int(len(states))
+    orbits = search_orbits(P, states, ks, newton_steps=newton_steps, tol=ORBIT_TOL,
+                           max_seconds=orbit_seconds)
+    out["orbits"] = [o.to_dict() for o in orbits]
+    found = [o for o in orbits if o.found]
+    best = min(found, key=lambda o: o.minimal_period) if found else None
+    if best is not None:
+        ticks = sum(sum(p) for p in best.pieces[:best.minimal_period]) if best.pieces else None
+        out["orbit"] = {"k": best.k, "minimal_period": best.minimal_period,
+                        "period_s": best.period * best.minimal_period / best.k,
+                        "period_ticks": ticks, "pieces": [list(p) for p in best.pieces or ()],
+                        "residual": best.residual, "max_multiplier": best.max_multiplier,
+                        "multipliers_abs": sorted(np.abs(best.multipliers).tolist(),
+                                                  reverse=True)[:6]}
+    else:
+        out["orbit"] = None
+    out["residual_floor"] = {str(o.k): o.residual for o in orbits}
+    try:
+        block = lyapunov_block or max(3, min(10, (len(states) - 1) // 4))
+        out["lyapunov"] = largest_lyapunov(P, states, block=block).to_dict()
+    except ValueError as e:
+        out["lyapunov"] = {"error": str(e)}
+    s = stride_stability(rollout, phases=(0.0,), skip=after)
+    phase0 = s["phases"].get("0.00", {})
+    out["stride_estimate"] = {k: phase0[k] for k in ("max_multiplier", "interval", "baseline",
+                                                     "above_baseline") if k in phase0} \
+        or {"error": phase0.get("error", "no strides")}
+    out["strides"] = s["strides"]
+    out["stride_time_cv"] = s["stride_time_cv"]
+    out["verdict"] = _verdict(out)
+    return out
+
+
+def _verdict(d: dict) -> str:
+    lam = d.get("lyapunov", {})
+    if d["orbit"] is not None:
+        est = d["stride_estimate"]
+        if "interval" in est:
+            lo, hi = est["interval"]
+            inside = lo <= d["orbit"]["max_multiplier"] <= hi
+            return "periodic orbit" + (" (consistent with the strides)" if inside else
+                                       " (outside the stride estimate's interval)")
+        return "periodic orbit"
+    if "interval" in lam and lam["interval"][0] > 0:
+        return "chaotic"
+    return "no orbit"
