@@ -43,6 +43,18 @@ def atomic_path(path: str | Path, mode: int = 0o644):
             os.unlink(tmp)
 
 
+def clean_temporaries(folder: str | Path) -> list[Path]:
+    """Removes the ``.NAME.*.tmp`` files a killed ``atomic_path`` left in `folder` (a kill
+    between mkstemp and the rename); only this writer's own pattern, never a symlink's target.
+    Call it where one writer owns the folder (under the run lock)."""
+    folder = Path(folder)
+    stale = [p for p in folder.glob(".*.tmp") if p.is_file() or p.is_symlink()] \
+        if folder.is_dir() else []
+    for p in stale:
+        p.unlink(missing_ok=True)
+    return stale
+
+
 def write_bytes(path: str | Path, data: bytes) -> None:
     with atomic_path(path) as tmp:
         tmp.write_bytes(data)

@@ -244,6 +244,9 @@ def build_diagram(
     if meshcat is not None:
         from pydrake.visualization import AddDefaultVisualization
 
+        from ferl_drake.gait.render import add_ground_marks
+
+        add_ground_marks(scene_graph, perception=False)  # illustration only: no physics
         AddDefaultVisualization(builder, meshcat)
     diagram = builder.Build()
     diagram.set_name(f"ranger_max_{case_.name}")

@@ -63,9 +63,16 @@ class RangerMaxEnv(gym.Env):
     Reset options: ``joint_angles`` (8 canonical start angles), ``init_noise`` (rad, uniform).
     ``contact_info=False`` leaves the foot contact flags out of ``info`` (they cost ~6 % of a
     step; training does not need them).
+
+    ``render_mode`` (gymnasium's render API): "rgb_array" — ``render()`` returns an (H, W, 3)
+    uint8 frame (RenderEngineVtk, a camera following the robot from its left side, a striped
+    ground; ``render_size`` = (width, height)), for ``gymnasium.wrappers.RecordVideo`` and
+    SB3's ``VecVideoRecorder``; "human" — a live Meshcat view updated at every reset and step
+    (its address: ``env.unwrapped.viewer.url``). Rendering uses a visual-only copy of the
+    model: the simulated diagram, and so the physics, are the same with or without it.
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 100}
 
     def __init__(
         self,
@@ -80,8 +87,19 @@ class RangerMaxEnv(gym.Env):
         contact_info: bool = True,
         model_path: str | Path | None = None,
         domain: DomainOptions | dict | None = None,
+        render_mode: str | None = None,
+        render_size: tuple[int, int] = (480, 360),
     ):
         super().__init__()
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or "
+                             f"None, got {render_mode!r}")
+        if not (isinstance(render_size, (tuple, list)) and len(render_size) == 2 and all(
+                isinstance(v, int) and 16 <= v <= 4096 for v in render_size)):
+            raise ValueError(f"render_size must be (width, height) in 16..4096 pixels, got "
+                             f"{render_size!r}")
+        self.render_mode, self.render_size = render_mode, tuple(render_size)
+        self._renderer = self.viewer = None
         self.policy = None
         if policy is not None:
             case, action_scale = self._fit_policy(policy, case, action_scale)
@@ -97,6 +115,7 @@ class RangerMaxEnv(gym.Env):
         if not 0 <= init_noise <= 0.5:
             raise ValueError(f"init_noise must be in [0, 0.5] rad, got {init_noise}")
         self.fd = _shared_diagram(case, plant_options, feedforward, action_scale, model_path)
+        self._model_path = model_path
         self.case = self.fd.case
         self.max_episode_steps = int(max_episode_steps)
         self.init_noise = float(init_noise)
@@ -195,6 +214,8 @@ class RangerMaxEnv(gym.Env):
         self._steps = 0
         self._obs, values = self._observation()
         self._last_info = self._info(values, a)
+        if self.render_mode == "human":
+            self.render()
         return self._obs.copy(), dict(self._last_info)
 
     def step(self, action):
@@ -228,7 +249,29 @@ class RangerMaxEnv(gym.Env):
         info = self._last_info = self._info(values, a)
         terminated = fell(values[OBS_DIM], self._z0)  # values[OBS_DIM]: the base height
         truncated = (not terminated) and self._steps >= self.max_episode_steps
+        if self.render_mode == "human":
+            self.render()
         return obs, upright_reward(*values[:4], values[_VX]), terminated, truncated, dict(info)
+
+    def render(self):
+        """The frame of the current state (rgb_array), or an update of the Meshcat view
+        (human); None without a render_mode (gymnasium's convention)."""
+        if self.render_mode is None:
+            return None
+        q = self.fd.plant.GetPositions(self._plant_context)
+        model = self._model_path
+        if self.render_mode == "rgb_array":
+            if self._renderer is None:
+                from ferl_drake.gait.render import Renderer
+
+                self._renderer = Renderer(*self.render_size, model_path=model)
+            return self._renderer.render_following(q)
+        if self.viewer is None:
+            from ferl_drake.gait.render import Viewer
+
+            self.viewer = Viewer(model_path=model)
+        self.viewer.show(q)
+        return None
 
     # -- helpers ------------------------------------------------------------------------------
     def _set_forces(self, t: float) -> None:

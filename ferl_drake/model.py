@@ -157,9 +157,10 @@ def add_ranger_max(
     plant.RegisterCollisionGeometry(
         plant.world_body(), RigidTransform(), HalfSpace(), "ground", ground
     )
-    # A thin box rather than the half space: Meshcat does not draw half spaces.
+    # A thin box rather than the half space: Meshcat does not draw half spaces. It covers
+    # x from −30 to 630 m, beyond any rollout's reach (render.add_ground_marks stripes it).
     plant.RegisterVisualGeometry(
-        plant.world_body(), RigidTransform([0.0, 0.0, -0.05]), Box(60.0, 60.0, 0.1),
+        plant.world_body(), RigidTransform([300.0, 0.0, -0.05]), Box(660.0, 60.0, 0.1),
         "ground_visual", np.array([0.85, 0.85, 0.8, 1.0])
     )
     if weld_base_height is not None:

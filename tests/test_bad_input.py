@@ -165,3 +165,73 @@ def test_bad_reset_options_and_plant_options_are_value_errors():
     env.reset(seed=0)  # still usable after the refused resets
     obs, *_ = env.step(np.zeros(8))
     assert np.all(np.isfinite(obs))
+
+
+def test_the_run_lock_refuses_a_symlink_and_its_target_is_untouched(tmp_path):
+    from ferl_drake.training.train import TrainError, run_lock
+
+    run = tmp_path / "run"
+    run.mkdir()
+    outside = tmp_path / "precious.txt"
+    outside.write_text("keep me")
+    (run / ".lock").symlink_to(outside)
+    with pytest.raises(TrainError, match="symbolic link"):
+        with run_lock(run):
+            pass
+    assert outside.read_text() == "keep me"
+
+
+def test_a_killed_exports_temporary_is_removed_when_the_run_is_locked_again(tmp_path):
+    from ferl_drake.training.train import run_lock
+
+    run = tmp_path / "run"
+    run.mkdir()
+    stale = run / ".policy.pt.abc123.tmp"
+    stale.write_bytes(b"half a file")
+    keep = run / "policy.pt"
+    keep.write_bytes(b"x")
+    with run_lock(run):
+        assert not stale.exists() and keep.exists()
+
+
+def test_state_json_is_under_its_digest(tmp_path):
+    import json
+
+    from ferl_drake.training.checkpoint import CheckpointError, check_intact, state_digest
+
+    folder = tmp_path / "step_000000256"
+    folder.mkdir()
+    (folder / "model.pt").write_bytes(b"m")
+    (folder / "normalization.npz").write_bytes(b"n")
+    from ferl_drake.training.checkpoint import FILES, _sha256
+
+    state = {"format": "ferl_drake.checkpoint.v2", "timesteps": 256, "n_updates": 1,
+             "sha256": {n: _sha256(folder / n) for n in FILES}, "config": {}}
+    from ferl_drake.training import checkpoint
+
+    state["format"] = checkpoint.CHECKPOINT_FORMAT
+    state["digest"] = state_digest(state)
+    (folder / "state.json").write_text(json.dumps(state))
+    assert check_intact(folder)["timesteps"] == 256
+    forged = dict(state, n_updates=10**9)
+    (folder / "state.json").write_text(json.dumps(forged))
+    with pytest.raises(CheckpointError, match="altered"):
+        check_intact(folder)
+    huge = tmp_path / "step_900000000000000000000"
+    folder.rename(huge)
+    big = dict(state, timesteps=9 * 10**20)
+    big["digest"] = state_digest(big)
+    (huge / "state.json").write_text(json.dumps(big))
+    with pytest.raises(CheckpointError, match="steps"):
+        check_intact(huge)
+
+
+def test_sweep_seeds_must_be_whole_and_steps_at_least_one_rollout(tmp_path):
+    from ferl_drake.training.sweep import SweepError, SweepSpec, sweep
+
+    with pytest.raises(SweepError, match="seeds must be whole numbers"):
+        SweepSpec.from_dict({"schema": "ferl_drake.sweep.v1", "cases": ["rl"],
+                             "seeds": [0.5, 0.7]})
+    with pytest.raises(SweepError, match="less than one PPO rollout"):
+        sweep(SweepSpec(("rl",), (0,), {"max_steps": 2048}), tmp_path / "sw")
+    assert not (tmp_path / "sw").exists()

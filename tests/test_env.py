@@ -203,3 +203,51 @@ def test_an_env_made_with_a_policy_file_runs_it_as_trained(tmp_path):
     pf.action_scale = {}  # no saved scale: the case's default
     assert gym.make(ferl_drake.ENV_ID, policy=pf).unwrapped.fd.action_scale == \
         ActionScale.for_case("rl")
+
+
+def test_render_modes_follow_gymnasiums_api_and_record_video_writes_an_mp4(tmp_path):
+    """rgb_array frames (a camera following the robot, the ground striped) feed gymnasium's
+    RecordVideo; rendering does not change the physics."""
+    import gymnasium as gym
+    from gymnasium.wrappers import RecordVideo
+
+    import ferl_drake
+
+    env = gym.make(ferl_drake.ENV_ID, case="ferl_fixed", render_mode="rgb_array",
+                   render_size=(160, 120))
+    plain = gym.make(ferl_drake.ENV_ID, case="ferl_fixed")
+    video = RecordVideo(env, str(tmp_path / "video"), episode_trigger=lambda e: True,
+                        disable_logger=True)
+    obs, _ = video.reset(seed=3)
+    obs_plain, _ = plain.reset(seed=3)
+    frames = []
+    for _ in range(30):
+        a = np.full(8, 0.2)
+        obs, *_ = video.step(a)
+        obs_plain, *_ = plain.step(a)
+        frames.append(env.render())
+    np.testing.assert_array_equal(obs, obs_plain)
+    video.close()
+    files = list((tmp_path / "video").glob("*.mp4"))
+    assert len(files) == 1 and files[0].stat().st_size > 1000
+    f = frames[-1]
+    assert f.shape == (120, 160, 3) and f.dtype == np.uint8
+    # The ground is lit (not black) and striped: the bottom rows hold light and dark pixels.
+    ground = f[-20:].mean(axis=2)
+    assert ground.max() > 150 and ground.min() < 110
+    assert not np.array_equal(frames[0], frames[-1])  # the camera and robot moved
+    with pytest.raises(ValueError, match="render_mode must be one of"):
+        gym.make(ferl_drake.ENV_ID, case="rl", render_mode="rgb")
+    assert gym.make(ferl_drake.ENV_ID, case="rl").unwrapped.render() is None
+
+
+def test_human_render_mode_shows_the_robot_in_meshcat():
+    import gymnasium as gym
+
+    import ferl_drake
+
+    env = gym.make(ferl_drake.ENV_ID, case="ferl_fixed", render_mode="human").unwrapped
+    env.reset(seed=0)
+    env.step(np.zeros(8))
+    assert env.viewer.url.startswith("http")
+    assert env.viewer.meshcat.HasPath("/drake/visualizer")

@@ -92,8 +92,12 @@ def test_a_malicious_checkpoint_runs_no_code(tmp_path):
     ckpt, state, _ = find_checkpoint(run)
     torch.save({"format": "ferl_drake.checkpoint.v2", "policy": {"x": Exploit(marker)}},
                ckpt / "model.pt")
-    # The attacker fixes the hash too: the format, not the hash, is what keeps code out.
+    # The attacker fixes the hashes too (the digest is no signature): the format, not the
+    # hash, is what keeps code out.
+    from ferl_drake.training.checkpoint import state_digest
+
     state["sha256"]["model.pt"] = hashlib.sha256((ckpt / "model.pt").read_bytes()).hexdigest()
+    state["digest"] = state_digest(state)
     (ckpt / "state.json").write_text(json.dumps(state))
     with pytest.raises(CheckpointError, match="model.pt does not load"):
         read_checkpoint(ckpt)
@@ -101,6 +105,7 @@ def test_a_malicious_checkpoint_runs_no_code(tmp_path):
     os.replace(ckpt / "x.npy", ckpt / "normalization.npz")
     state["sha256"]["normalization.npz"] = hashlib.sha256(
         (ckpt / "normalization.npz").read_bytes()).hexdigest()
+    state["digest"] = state_digest(state)
     (ckpt / "state.json").write_text(json.dumps(state))
     with pytest.raises(CheckpointError):
         read_checkpoint(ckpt)

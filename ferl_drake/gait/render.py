@@ -8,6 +8,7 @@ from pydrake.geometry import (
     ColorRenderCamera,
     DepthRange,
     DepthRenderCamera,
+    LightParameter,
     MakeRenderEngineVtk,
     RenderCameraCore,
     RenderEngineVtkParams,
@@ -16,7 +17,43 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
-from ferl_drake.model import add_ranger_max
+from ferl_drake.model import MODEL_PATH, add_ranger_max
+
+# Ground marks: a dark stripe across the walkway every metre, so speed and flight phases read
+# in a picture (a plain ground looks like a treadmill). They are render-only geometry (the
+# physics' ground is the half space), from x = −10 m to 600 m: any 10-min run at 1 m/s stays
+# on them.
+STRIPE_PITCH, STRIPE_WIDTH, STRIPE_SPAN = 1.0, 0.25, (-10.0, 600.0)
+
+
+def add_ground_marks(scene_graph, perception: bool = True) -> int:
+    """Anchors the ground stripes in a (finalized plant's) SceneGraph, with the illustration
+    role (Meshcat) and, if `perception`, the perception role (RenderEngineVtk cameras);
+    returns how many stripes."""
+    from pydrake.geometry import (
+        Box,
+        GeometryInstance,
+        IllustrationProperties,
+        PerceptionProperties,
+        RenderLabel,
+    )
+    from pydrake.geometry import Rgba as _Rgba
+
+    source = scene_graph.RegisterSource("ground_marks")
+    colour = _Rgba(0.35, 0.35, 0.38, 1.0)
+    xs = np.arange(STRIPE_SPAN[0], STRIPE_SPAN[1], STRIPE_PITCH)
+    for i, x in enumerate(xs):
+        gid = scene_graph.RegisterAnchoredGeometry(source, GeometryInstance(
+            RigidTransform([x, 0.0, 0.0005]), Box(STRIPE_WIDTH, 8.0, 0.001), f"stripe_{i}"))
+        ill = IllustrationProperties()
+        ill.AddProperty("phong", "diffuse", colour)
+        scene_graph.AssignRole(source, gid, ill)
+        if perception:
+            per = PerceptionProperties()
+            per.AddProperty("phong", "diffuse", colour)
+            per.AddProperty("label", "id", RenderLabel.kDontCare)
+            scene_graph.AssignRole(source, gid, per)
+    return len(xs)
 
 
 def look_at(eye, target) -> RigidTransform:
@@ -33,10 +70,20 @@ def look_at(eye, target) -> RigidTransform:
 class Renderer:
     """Renders the robot at given generalized positions from a camera that can move."""
 
-    def __init__(self, width=320, height=400, fov_y=np.pi / 4.5):
+    def __init__(self, width=320, height=400, fov_y=np.pi / 4.5, model_path=MODEL_PATH,
+                 ground_marks: bool = True):
         builder = DiagramBuilder()
-        self.plant, self.scene_graph = add_ranger_max(builder)
-        self.scene_graph.AddRenderer("vtk", MakeRenderEngineVtk(RenderEngineVtkParams()))
+        self.plant, self.scene_graph = add_ranger_max(builder, model_path=model_path)
+        # Light from above in the world frame, plus a weak headlight: the default headlight
+        # alone grazes a horizontal ground and renders it nearly black.
+        lights = [LightParameter(type="directional", frame="world", direction=[0.3, 0.4, -1.0],
+                                 intensity=1.0),
+                  LightParameter(type="directional", frame="camera", direction=[0, 0, 1],
+                                 intensity=0.35)]
+        self.scene_graph.AddRenderer("vtk", MakeRenderEngineVtk(RenderEngineVtkParams(
+            lights=lights)))
+        if ground_marks:
+            add_ground_marks(self.scene_graph)
         core = RenderCameraCore("vtk", CameraInfo(width, height, fov_y),
                                 ClippingRange(0.1, 30.0), RigidTransform())
         self.sensor = builder.AddSystem(RgbdSensor(
@@ -56,3 +103,34 @@ class Renderer:
         self.sensor.SetX_PB(self.sc, look_at(eye, target))  # X_PB is a context parameter
         img = self.sensor.color_image_output_port().Eval(self.sc)
         return np.array(img.data)[:, :, :3].copy()
+
+    def render_following(self, q) -> np.ndarray:
+        """The robot at `q` from its left side, the camera following the torso."""
+        x, y = float(q[4]), float(q[5])
+        return self.render(q, eye=(x + 0.4, y - 3.4, 1.1), target=(x, y, 0.65))
+
+
+class Viewer:
+    """Meshcat showing the robot at given positions (gymnasium's "human" render mode): a
+    visual-only copy of the model, so the simulated diagram is not changed."""
+
+    def __init__(self, model_path=MODEL_PATH, meshcat=None):
+        from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams
+
+        builder = DiagramBuilder()
+        self.plant, scene_graph = add_ranger_max(builder, model_path=model_path)
+        add_ground_marks(scene_graph, perception=False)
+        self.meshcat = meshcat or Meshcat()
+        self.visualizer = MeshcatVisualizer.AddToBuilder(
+            builder, scene_graph, self.meshcat, MeshcatVisualizerParams())
+        self.diagram = builder.Build()
+        self.context = self.diagram.CreateDefaultContext()
+        self.pc = self.plant.GetMyMutableContextFromRoot(self.context)
+
+    @property
+    def url(self) -> str:
+        return self.meshcat.web_url()
+
+    def show(self, q) -> None:
+        self.plant.SetPositions(self.pc, q)
+        self.diagram.ForcedPublish(self.context)

@@ -99,6 +99,7 @@ def save_checkpoint(run: Path, model, venv, keep: int, keep_every: int = 0,
     state = {"format": CHECKPOINT_FORMAT, "timesteps": step, "n_updates": int(model._n_updates),
              "time": time.time(), "obs_rms_count": float(rms.count),
              "sha256": {name: _sha256(tmp / name) for name in FILES}, "config": config or {}}
+    state["digest"] = state_digest(state)
     atomic.write_json(tmp / "state.json", state)
     atomic.fsync_dir(tmp)
     _fault("files_written", step)
@@ -126,6 +127,16 @@ def prune(ckpts: Path, keep: int, keep_every: int = 0) -> None:
         shutil.rmtree(p, ignore_errors=True)
 
 
+MAX_TIMESTEPS = 10 ** 12  # far beyond any run; a larger count is a damaged or forged state
+
+
+def state_digest(state: dict) -> str:
+    """SHA-256 of state.json's own fields (all but ``digest``), canonical JSON: the state is
+    under a hash like the files it names."""
+    body = {k: v for k, v in state.items() if k != "digest"}
+    return hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()
+
+
 def check_intact(folder: Path) -> dict:
     """The folder's state.json if every file is there and matches its hash, else raises."""
     state_path = folder / "state.json"
@@ -139,8 +150,17 @@ def check_intact(folder: Path) -> dict:
             f"{folder.name}: not a {CHECKPOINT_FORMAT} checkpoint" +
             (" (an SB3 zip of an older ferl_drake; its pickles are not loaded — retrain, or "
              "export its policy with that older version)" if old else ""))
-    if state.get("timesteps") != step_of(folder):
-        raise CheckpointError(f"{folder.name}: state.json says {state.get('timesteps')} steps")
+    # Checkpoints from before the digest (2026-12-16) have none; any other must match.
+    if "digest" in state and state["digest"] != state_digest(state):
+        raise CheckpointError(f"{folder.name}: state.json was altered (its digest does not "
+                              f"match its fields)")
+    steps = state.get("timesteps")
+    if not (isinstance(steps, int) and not isinstance(steps, bool)
+            and 0 < steps <= MAX_TIMESTEPS) or steps != step_of(folder):
+        raise CheckpointError(f"{folder.name}: state.json says {steps!r} steps")
+    updates = state.get("n_updates", 0)
+    if not (isinstance(updates, int) and 0 <= updates <= steps):
+        raise CheckpointError(f"{folder.name}: state.json says {updates!r} updates")
     for name in FILES:
         path = folder / name
         if not path.is_file():

@@ -52,7 +52,8 @@ class SweepSpec:
     def __post_init__(self):
         if not self.cases or any(c not in CASES for c in self.cases):
             raise SweepError(f"cases must be some of {list(CASES)}, got {list(self.cases)}")
-        if not self.seeds or any(not (isinstance(s, int) and s >= 0) for s in self.seeds):
+        if not self.seeds or any(not (isinstance(s, int) and not isinstance(s, bool)
+                                      and 0 <= s < 2**31) for s in self.seeds):
             raise SweepError(f"seeds must be whole numbers >= 0, got {list(self.seeds)}")
         if len(set(self.cases)) != len(self.cases) or len(set(self.seeds)) != len(self.seeds):
             raise SweepError("cases and seeds must not repeat")
@@ -80,8 +81,8 @@ class SweepSpec:
     def from_dict(cls, d: dict) -> SweepSpec:
         if not isinstance(d, dict) or d.get("schema") != SCHEMA:
             raise SweepError(f"not a {SCHEMA} sweep spec")
-        return cls(tuple(d["cases"]), tuple(int(s) for s in d["seeds"]),
-                   dict(d.get("changes") or {}), d.get("config_dir"))
+        return cls(tuple(d["cases"]), tuple(d["seeds"]), dict(d.get("changes") or {}),
+                   d.get("config_dir"))
 
 
 def trial_name(case: str, seed: int) -> str:
@@ -241,6 +242,11 @@ def sweep(spec: SweepSpec, out: str | Path, *, address: str | None = None,
         raise SweepError(f"sweep folder {out} exists; continue it with `ferl sweep --resume "
                          f"{out}` or choose another --out")
     configs = {t: spec.config(*t) for t in spec.trials()}  # every config checked first
+    for c in configs.values():
+        if c.max_steps < c.hyperparameters.buffer_size:
+            raise SweepError(f"max_steps {c.max_steps:,} is less than one PPO rollout "
+                             f"(hyperparameters.buffer_size {c.hyperparameters.buffer_size:,}): "
+                             f"each trial would train {c.hyperparameters.buffer_size:,}")
     try:
         import ray
         from ray import tune

@@ -156,7 +156,14 @@ def run_lock(run: Path):
     The OS drops the lock when its holder dies, so a lock left by a killed run is simply taken.
     """
     path = Path(run) / ".lock"
-    f = open(path, "a+")
+    try:  # O_NOFOLLOW: a .lock that is a symlink is refused, its target never written
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+    except OSError as e:
+        if path.is_symlink():
+            raise TrainError(f"run {run}: {path.name} is a symbolic link; refusing to follow "
+                             f"it (remove it)") from None
+        raise TrainError(f"run {run}: cannot open {path.name}: {e.strerror}") from None
+    f = os.fdopen(fd, "r+")
     try:
         fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
@@ -170,6 +177,9 @@ def run_lock(run: Path):
         f.truncate()
         f.write(str(os.getpid()))
         f.flush()
+        from ferl_drake.atomic import clean_temporaries
+
+        clean_temporaries(run)  # a killed export's .policy.pt.*.tmp; the lock is ours now
         yield
     finally:
         f.close()  # releases the lock
@@ -314,6 +324,9 @@ def train(config: TrainConfig, out: str | Path, progress: bool = True,
         save_config(config, run / "config.yaml")
         atomic.write_json(run / "run.json", _run_info(config, command))
         print(yaml_dump(config), flush=True)
+        if config.max_steps < config.hyperparameters.buffer_size:
+            print(f"note: max_steps {config.max_steps:,} is less than one PPO rollout: it "
+                  f"trains {config.hyperparameters.buffer_size:,} steps", flush=True)
         return _learn(run, config, model, venv, progress)
 
 
@@ -425,6 +438,8 @@ def _learn(run, config, model, venv, progress, wall_offset=0.0):
             raise Interrupted(f"stopped at {model.num_timesteps} steps with a checkpoint; "
                               f"continue with `ferl train --resume {run}`")
         export_checkpoint(latest_checkpoint(run), run / "policy.pt")
+        print(f"wrote {run / 'policy.pt'} ({model.num_timesteps:,} steps); curves: "
+              f"{run / 'curves.csv'}, TensorBoard: tensorboard --logdir {run / 'tb'}", flush=True)
     finally:
         if previous is not None:
             signal.signal(signal.SIGINT, previous)
