@@ -18,6 +18,7 @@ from pydrake.systems.primitives import (
 )
 
 from ferl_drake.control.feedforward import (
+    CONTROL_PERIOD,
     FIXED_T_STEP,
     FeedforwardParams,
     FeedforwardStateMachine,
@@ -176,15 +177,16 @@ class FerlDiagram:
 
 
 def build_diagram(
-    case: str = "ferl_fixed",
+    case: str | None = None,
     *,
     feedback: LeafSystem | PolicyFile | str | Path | None = None,
+    setting=None,
     plant_options: PlantOptions | None = None,
     feedforward: FeedforwardParams | None = None,
     action_scale: ActionScale | None = None,
     model_path: str | Path | None = None,
     hang_height: float | None = None,
-    control_period: float = 0.01,
+    control_period: float = CONTROL_PERIOD,
     meshcat=None,
 ) -> FerlDiagram:
     """Ranger Max under FERL control (Fig. 1 of the paper)::
@@ -206,10 +208,26 @@ def build_diagram(
     `hang_height` welds the torso at that height (the paper's robot hung in the air).
     The feedforward ticks every `control_period` (the paper's 0.01 s); a NeuralPolicy acts
     at every plant step, so it matches the env exactly when the plant step equals it (default).
+    `setting` (a ferl_drake.setting.Setting; default: a policy file's trained setting) gives
+    every one of these at once; an argument given beside it replaces its field (explicitly).
+    `case`: None is the setting's or policy's case, else ferl_fixed.
     """
-    case_ = get_case(case)
     if isinstance(feedback, (str, Path)):
         feedback = PolicyFile.load(feedback)
+    if setting is None and isinstance(feedback, PolicyFile):
+        setting = feedback.trained_setting
+    if setting is not None:
+        from ferl_drake.resources import model_file
+
+        case = case or setting.case
+        feedforward = feedforward or setting.feedforward
+        plant_options = plant_options or setting.plant
+        model_path = model_path or model_file(setting.model)
+        if action_scale is None and not isinstance(feedback, PolicyFile):
+            action_scale = setting.action_scale
+        if control_period == CONTROL_PERIOD:
+            control_period = setting.control_period
+    case_ = get_case(case or "ferl_fixed")
     model_path, feedforward, plant_options = trained_setting(
         feedback if isinstance(feedback, PolicyFile) else None, model_path, feedforward,
         plant_options)
@@ -257,12 +275,15 @@ def build_diagram(
 def trained_setting(policy: PolicyFile | None, model_path, feedforward, plant_options=None):
     """(model_path, feedforward, plant_options): those given, else the ones the policy was
     trained with, else models/ranger_max.sdf, the default FeedforwardParams and PlantOptions."""
+    trained = policy.trained_setting if policy is not None else None
     if plant_options is None:
-        plant_options = policy.plant_options if policy is not None else PlantOptions()
+        plant_options = trained.plant if trained is not None else PlantOptions()
     if model_path is None:
-        model_path = policy.model_path if policy is not None else MODEL_PATH
+        from ferl_drake.resources import model_file
+
+        model_path = model_file(trained.model) if trained is not None else MODEL_PATH
     if feedforward is None:
-        feedforward = policy.feedforward_params if policy is not None else FeedforwardParams()
+        feedforward = trained.feedforward if trained is not None else FeedforwardParams()
     return model_path, feedforward, plant_options
 
 

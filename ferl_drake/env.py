@@ -10,13 +10,12 @@ import gymnasium as gym
 import numpy as np
 
 from ferl_drake.contacts import FootContacts
-from ferl_drake.control.feedforward import FeedforwardParams
+from ferl_drake.control.feedforward import CONTROL_PERIOD, FeedforwardParams
 from ferl_drake.control.observation import OBS, OBS_DIM, fell, upright_reward
 from ferl_drake.diagram import ActionScale, build_diagram, get_case, trained_setting
 from ferl_drake.domain import DomainApplier, DomainOptions
 from ferl_drake.model import PlantOptions, standing_positions
 
-CONTROL_PERIOD = 0.01  # s, the paper's fixed time step
 _VX, _KP = OBS["v_x"], OBS["k_p"]  # read on the hot path
 
 # Envs of one process with the same settings share one diagram, each with its own context:
@@ -50,7 +49,11 @@ class RangerMaxEnv(gym.Env):
     (clipped) are scaled by ``action_scale`` (an ActionScale, or its ``to_dict()`` mapping;
     None: the case's default, ``ActionScale.for_case``) and added to the feedforward angles.
 
-    ``policy``: a policy file (or PolicyFile): the env is then the one it was trained in — its
+    ``setting``: a ferl_drake.setting.Setting (case, model, feedforward, action scale, plant,
+    domain) — the env it describes; an argument given beside it replaces that field.
+
+    ``policy``: a policy file (or PolicyFile, or a policy's name in the manifest): the env is
+    then the one it was trained in (its stored Setting) — its
     case, action scale, robot model, feedforward and plant options come from the file (a
     different ``case`` or ``action_scale`` given too is a ValueError; a ``model_path`` or
     ``plant_options`` given replaces the file's: a sim-to-sim change), and
@@ -79,6 +82,7 @@ class RangerMaxEnv(gym.Env):
         case: str | None = None,
         *,
         policy=None,
+        setting=None,
         plant_options: PlantOptions | None = None,
         feedforward: FeedforwardParams | None = None,
         action_scale: ActionScale | dict | None = None,
@@ -103,6 +107,18 @@ class RangerMaxEnv(gym.Env):
         self.policy = None
         if policy is not None:
             case, action_scale = self._fit_policy(policy, case, action_scale)
+        elif setting is not None:  # a Setting: its fields unless one is given beside it
+            from ferl_drake.resources import model_file
+
+            case = case or setting.case
+            action_scale = action_scale if action_scale is not None else setting.action_scale
+            feedforward = feedforward or setting.feedforward
+            plant_options = plant_options or setting.plant
+            model_path = model_path or model_file(setting.model)
+            domain = domain if domain is not None else setting.domain
+            if setting.control_period != CONTROL_PERIOD:
+                raise ValueError(f"the env steps at the control period {CONTROL_PERIOD} s; "
+                                 f"the setting has {setting.control_period}")
         model_path, feedforward, plant_options = trained_setting(
             self.policy, model_path, feedforward, plant_options)
         case = case or "ferl_fixed"

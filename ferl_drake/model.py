@@ -19,9 +19,10 @@ from pydrake.multibody.plant import (
 )
 from pydrake.multibody.tree import PdControllerGains
 
-from ferl_drake.resources import data_dir
+from ferl_drake.control.feedforward import CONTROL_PERIOD
+from ferl_drake.resources import CURRENT_MODEL, model_file
 
-MODEL_PATH = data_dir() / "ranger_max.sdf"
+MODEL_PATH = model_file(CURRENT_MODEL)  # the current version (resources.CURRENT_MODEL)
 
 SIDES = ("left", "right")
 JOINTS_PER_LEG = ("hip_roll", "hip_pitch", "knee", "ankle")
@@ -39,7 +40,7 @@ class ModelError(ValueError):
 class PlantOptions:
     """Physics settings of the plant (docs/model.md#simulation-settings justifies the defaults)."""
 
-    time_step: float = 0.01
+    time_step: float = CONTROL_PERIOD  # s: the plant steps once per control step
     discrete_contact_approximation: str = "lagged"
     kp: float = 1000.0  # Nm/rad, built-in PD of every actuator
     kd: float = 50.0  # Nm s/rad

@@ -8,10 +8,21 @@ from pathlib import Path
 
 _CHECKOUT = Path(__file__).resolve().parent.parent / "models"
 
+# Robot models are versioned: each shipped SDF is <name>_v<N>.sdf, written by
+# models/generate_ranger_max.py, and never edited in place (a model edit is a new version;
+# tests/test_model.py holds each version's hash). "ranger_max" names the current version.
+CURRENT_MODEL = "ranger_max_v2"
+MODEL_ALIASES = {"ranger_max": CURRENT_MODEL}
+
+
+def resolve_model(name: str) -> str:
+    """The versioned model an alias names (``"ranger_max"`` → ``"ranger_max_v2"``)."""
+    return MODEL_ALIASES.get(name, name)
+
 
 def data_dir() -> Path:
     """models/ of a checkout, or the installed ``ferl_drake.data`` package (the same files)."""
-    if (_CHECKOUT / "ranger_max.sdf").is_file():
+    if (_CHECKOUT / f"{CURRENT_MODEL}.sdf").is_file():
         return _CHECKOUT
     try:
         return Path(str(resources.files("ferl_drake.data")))
@@ -47,11 +58,12 @@ MODEL_NAME = re.compile(r"[A-Za-z0-9_]+")
 
 
 def model_file(name: str) -> Path:
-    """A shipped robot model by name: ``model_file("ranger_max")`` (the current one) or
-    ``"ranger_max_v1"`` (the stiff-soled model the first policies were trained on)."""
+    """A shipped robot model by name: ``model_file("ranger_max_v2")``, ``"ranger_max"`` (the
+    current version's alias) or ``"ranger_max_v1"`` (the stiff-soled model the first policies
+    were trained on)."""
     if not (isinstance(name, str) and MODEL_NAME.fullmatch(name)):
         raise ValueError(f"a robot model name is letters, digits and _, got {name!r}")
-    path = data_dir() / f"{name}.sdf"
+    path = data_dir() / f"{resolve_model(name)}.sdf"
     if not path.is_file():
         known = sorted(p.stem for p in data_dir().glob("*.sdf"))
         raise FileNotFoundError(f"no shipped robot model {name!r}; shipped: {known}")

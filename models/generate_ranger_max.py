@@ -1,8 +1,10 @@
-"""Writes models/ranger_max.sdf from the dimensions below (the numbers docs/model.md explains).
+"""Writes every version of the Ranger Max model, models/ranger_max_v<N>.sdf, from the numbers
+below (docs/model.md explains them).
 
-Run `python models/generate_ranger_max.py` after changing a number; tests check the committed SDFs
-are what this script writes. It also writes models/ranger_max_v1.sdf, the model before the
-sole's stiffness was lowered (docs/stance_bounce.md), which the policies trained on it use.
+A model edit is a new version: add it to VERSIONS with what changed (never change an existing
+version's numbers: the policies trained on it run on it), run
+`python models/generate_ranger_max.py`, and point resources.CURRENT_MODEL at it. Tests check
+the committed SDFs are what this script writes and hold each version's hash.
 """
 
 from __future__ import annotations
@@ -228,8 +230,14 @@ def sdf_text(sole_stiffness: float = SOLE_STIFFNESS) -> str:
 """
 
 
+# version -> sdf_text's arguments: v1 the first model (stiff soles), v2 the soles softened
+# (docs/stance_bounce.md).
+VERSIONS = {"ranger_max_v1": {"sole_stiffness": SOLE_STIFFNESS_V1},
+            "ranger_max_v2": {"sole_stiffness": SOLE_STIFFNESS}}
+
+
 if __name__ == "__main__":
-    for name, sole in (("ranger_max.sdf", SOLE_STIFFNESS), ("ranger_max_v1.sdf", SOLE_STIFFNESS_V1)):
-        out = Path(__file__).with_name(name)
-        out.write_text(sdf_text(sole))
+    for version, kw in VERSIONS.items():
+        out = Path(__file__).with_name(f"{version}.sdf")
+        out.write_text(sdf_text(**kw))
         print(f"wrote {out}", file=sys.stderr)

@@ -1,5 +1,7 @@
 """The evaluation protocol's statistics and its per-episode gait classes."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -62,3 +64,30 @@ def test_the_steady_speed_leaves_out_the_start_from_rest():
     ev = evaluate(shipped_policy("ferl_varied_v2_ds0_s0_8M"), episodes=2)
     assert 1 <= ev.steady_episodes <= 2  # those that last 2.5 s
     assert ev.steady_vx > ev.mean_vx + 0.2
+
+
+def test_ferl_evaluate_prints_a_table_or_json_and_takes_a_manifest_name(capsys, tmp_path):
+    from ferl_drake import cli
+
+    assert cli.main(["evaluate", "ferl_varied_v2_ds0_s2_8M", "--episodes", "1",
+                     "--no-progress", "--json", str(tmp_path / "e.json")]) == 0
+    out = capsys.readouterr().out
+    assert "falls" in out and "Wilson 95 %" in out and "unit quaternion" in out
+    assert json.loads((tmp_path / "e.json").read_text())["episodes"] == 1
+    assert cli.main(["evaluate", "ferl_varied_v2_ds0_s2_8M", "--episodes", "1",
+                     "--no-progress", "--json", "-", "--variant", "step-0.005"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["variant"]["time_step"] == 0.005 and d["plant"]["time_step"] == 0.005
+
+
+def test_simulation_errors_are_counted_not_hidden():
+    from ferl_drake.training.evaluate import Evaluation, summary_table
+
+    ev = Evaluation(episodes=2, seed=0, mean_return=1.0, return_ci=(0, 2), std_return=0,
+                    mean_length=1, mean_vx=float("nan"), vx_ci=(0, 0), steady_vx=float("nan"),
+                    steady_vx_ci=(0, 0), steady_episodes=0, fall_rate=0.0, fall_ci=(0, 0.8),
+                    gait_share={"stand": 1.0}, touchdowns_per_s=(0, 0), alternation=0.0,
+                    touchdowns_per_stride=float("nan"), mean_t_step=0.4,
+                    t_step_percentiles=(0.4,) * 5, sim_errors=2)
+    text = summary_table(ev)
+    assert "2 episodes ended on one" in text and "nan" not in text

@@ -65,21 +65,35 @@ def test_standing_positions_put_the_soles_on_the_ground():
     assert np.all(q[layout.q_joints] == 0)
 
 
-def test_committed_sdf_is_what_the_generator_writes(tmp_path):
+# Each shipped model version's SHA-256: a model edit must be a new version (the policies
+# trained on a version run on it), never a change of a committed file.
+MODEL_SHA256 = {
+    "ranger_max_v1": "522c63b0b34f7139599f9989f9f261c918f3cae3952257007c747d42106f5bd7",
+    "ranger_max_v2": "234ba8fd7684cccaec9096fdbcb33e5780ad6cc06ca99c4caf896121090de9e3",
+}
+
+
+def test_committed_sdfs_are_what_the_generator_writes_and_versions_never_change():
+    import hashlib
+    import json
+
+    from ferl_drake.resources import CURRENT_MODEL, MODEL_ALIASES, data_dir, model_file
+
     gen = Path(MODEL_PATH).with_name("generate_ranger_max.py")
     out = subprocess.run([sys.executable, "-c", (
-        "import importlib.util, sys;"
+        "import importlib.util, sys, json;"
         f"spec = importlib.util.spec_from_file_location('g', {str(gen)!r});"
         "m = importlib.util.module_from_spec(spec); spec.loader.exec_module(m);"
-        "sys.stdout.write(m.sdf_text())")], capture_output=True, text=True, check=True)
-    assert out.stdout == Path(MODEL_PATH).read_text()
-    v1 = subprocess.run([sys.executable, "-c", (
-        "import importlib.util, sys;"
-        f"spec = importlib.util.spec_from_file_location('g', {str(gen)!r});"
-        "m = importlib.util.module_from_spec(spec); spec.loader.exec_module(m);"
-        "sys.stdout.write(m.sdf_text(m.SOLE_STIFFNESS_V1))")], capture_output=True, text=True,
-        check=True)
-    assert v1.stdout == Path(MODEL_PATH).with_name("ranger_max_v1.sdf").read_text()
+        "sys.stdout.write(json.dumps({v: m.sdf_text(**kw) for v, kw in m.VERSIONS.items()}))")],
+        capture_output=True, text=True, check=True)
+    written = json.loads(out.stdout)
+    shipped = {p.stem for p in data_dir().glob("*.sdf")}
+    assert shipped == set(written) == set(MODEL_SHA256)  # no unversioned model file
+    for version, text in written.items():
+        assert model_file(version).read_text() == text
+        assert hashlib.sha256(text.encode()).hexdigest() == MODEL_SHA256[version], version
+    assert MODEL_ALIASES["ranger_max"] == CURRENT_MODEL
+    assert model_file("ranger_max") == model_file(CURRENT_MODEL) == Path(MODEL_PATH)
 
 
 def contact_stiffness(plant, sg) -> dict[str, float]:

@@ -14,6 +14,7 @@ from pydrake.systems.primitives import Demultiplexer, SymbolicVectorSystem
 # States of the machine, in the order the paper's Fig. 2 cycles through them.
 LEFT_LIFT, DOUBLE_STANCE_1, RIGHT_LIFT, DOUBLE_STANCE_2 = 0, 1, 2, 3
 _TOL = 1e-6  # phase-time tolerance for switching on an exact multiple of the period
+CONTROL_PERIOD = 0.01  # s: the paper's control step (env step, feedforward tick); its one home
 
 
 @dataclasses.dataclass(frozen=True)
@@ -133,7 +134,8 @@ class FeedforwardStateMachine:
     subclass built with ``BuildInto`` (its builder's reference cycle), ~1 MB a build.
     """
 
-    def __init__(self, params: FeedforwardParams = FeedforwardParams(), period: float = 0.01,
+    def __init__(self, params: FeedforwardParams = FeedforwardParams(),
+                 period: float = CONTROL_PERIOD,
                  enabled: bool = True, t_step: float | None = FIXED_T_STEP):
         self.params, self.period, self.enabled, self.fixed_t_step = params, period, enabled, t_step
         builder = DiagramBuilder()

@@ -14,7 +14,7 @@ from pydrake.systems.framework import LeafSystem
 from ferl_drake import atomic
 from ferl_drake.control.feedforward import FeedforwardParams
 from ferl_drake.control.observation import OBS_DIM
-from ferl_drake.resources import model_file
+from ferl_drake.resources import CURRENT_MODEL, model_file, resolve_model
 
 # v2: tensors and plain values only, read with torch.load(weights_only=True): loading a policy
 # file runs no code. v1 (numpy arrays inside) is still read, through an allowlist of numpy's
@@ -26,6 +26,9 @@ POLICY_FORMAT_V1 = "ferl_drake.policy.v1"
 V1_DEFAULT_ACTION_SCALE = {"joint": [0.3, 1.0, 1.0, 0.6], "fixed_t_step": 0.4,
                            "t_step_range": [0.2, 0.6]}
 ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "silu": torch.nn.SiLU}
+# What a file's `model` named before the models were versioned (2026-12-16): a fixed
+# record, not the moving alias resources.MODEL_ALIASES.
+LEGACY_MODEL_NAMES = {"ranger_max": "ranger_max_v2"}
 # Bounds checked before anything is allocated (docs/reliability.md#memory): a policy file's
 # archive may hold at most MAX_FILE_BYTES once uncompressed, its network MAX_LAYERS hidden layers
 # of at most MAX_WIDTH units.
@@ -75,14 +78,35 @@ class PolicyFile:
     # ActionScale.to_dict() it was trained with; {}: the case's default (ActionScale.for_case)
     action_scale: dict = dataclasses.field(default_factory=dict)
     meta: dict = dataclasses.field(default_factory=dict)
-    # The shipped robot model it was trained on (resources.model_file). Files from before the
-    # field load as ranger_max_v1: they were all trained on its stiff soles.
-    model: str = "ranger_max"
+    # The versioned robot model it was trained on (resources.model_file). Files from before
+    # the field load as ranger_max_v1 (all trained on its stiff soles); files from before the
+    # versioned names say "ranger_max", which then meant ranger_max_v2 (LEGACY_MODEL_NAMES).
+    model: str = CURRENT_MODEL
     # FeedforwardParams fields it was trained with; {}: the defaults (every file before it).
     feedforward: dict = dataclasses.field(default_factory=dict)
     # PlantOptions fields it was trained with; {}: the defaults (every file before the field:
     # their drifting quaternion is PlantOptions(unit_quaternion=False), asked for explicitly).
     plant: dict = dataclasses.field(default_factory=dict)
+    # The whole Setting it was trained in (ferl_drake.setting, Setting.to_dict); {}: files from
+    # before it, whose setting is assembled from the fields above. When present it must agree
+    # with them (validate checks), and it is what `setting` returns.
+    setting: dict = dataclasses.field(default_factory=dict)
+
+    @property
+    def trained_setting(self):
+        """The Setting it was trained in: the stored one, else assembled from the fields."""
+        from ferl_drake.diagram import ActionScale
+        from ferl_drake.setting import Setting, SettingError
+
+        try:
+            if self.setting:
+                return Setting.from_dict(self.setting)
+            scale = ActionScale.from_dict(self.action_scale) if self.action_scale else None
+            return Setting(case=self.default_case, model=self.model,
+                           feedforward=self.feedforward_params, action_scale=scale,
+                           plant=self.plant_options)
+        except (SettingError, ValueError) as e:
+            raise PolicyFileError(f"the policy's setting: {e}") from None
 
     def build_mlp(self) -> torch.nn.Sequential:
         if self.activation not in ACTIVATIONS:
@@ -144,15 +168,32 @@ class PolicyFile:
             "obs_var": torch.as_tensor(self.obs_var), "clip_obs": float(self.clip_obs),
             "epsilon": float(self.epsilon), "activation": str(self.activation),
             "case": str(self.case), "action_scale": _plain(self.action_scale),
-            "meta": _plain(self.meta), "model": str(self.model),
+            "meta": _plain(self.meta), "model": resolve_model(str(self.model)),
             "feedforward": _plain(self.feedforward), "plant": _plain(self.plant),
+            "setting": _plain(self.setting),
         }
         with atomic.atomic_path(path) as tmp:
             torch.save(payload, tmp)
 
     @classmethod
     def load(cls, path: str | Path) -> "PolicyFile":
+        """A policy file by path, or by its name in the policy manifest (e.g.
+        ``"ferl_varied_v2_ds0_s2_8M"``: fetched and hash-checked, ferl_drake.manifest)."""
         path = Path(path)
+        if not path.is_file() and len(path.parts) == 1 and path.suffix in ("", ".pt"):
+            from ferl_drake.manifest import ManifestError, fetch, load_manifest
+
+            try:
+                known = path.stem in load_manifest()
+            except ManifestError:
+                known = False
+            if not known:
+                raise PolicyFileError(f"policy file not found: {path} (nor a policy of that "
+                                      f"name in the manifest)")
+            try:
+                path = fetch(path.stem)
+            except ManifestError as e:
+                raise PolicyFileError(f"policy {path.name!r}: {e}") from None
         if not path.is_file():
             raise PolicyFileError(f"policy file not found: {path}")
         _check_archive_size(path)
@@ -172,6 +213,8 @@ class PolicyFile:
             raise PolicyFileError(f"policy file {path} is not a {POLICY_FORMAT} file")
         payload = dict(payload)
         payload.setdefault("model", "ranger_max_v1")
+        if isinstance(payload["model"], str):
+            payload["model"] = LEGACY_MODEL_NAMES.get(payload["model"], payload["model"])
         if payload.pop("format") == POLICY_FORMAT_V1 and not payload.get("action_scale"):
             # v1 files without a scale were trained with the then default of every case
             payload["action_scale"] = dict(V1_DEFAULT_ACTION_SCALE)
@@ -246,6 +289,22 @@ class PolicyFile:
         if not isinstance(self.plant, dict):
             raise PolicyFileError(f"{where}: plant must be a mapping of PlantOptions fields")
         _ = self.plant_options
+        if not isinstance(self.setting, dict):
+            raise PolicyFileError(f"{where}: setting must be a mapping (Setting.to_dict)")
+        s = self.trained_setting
+        if self.setting:
+            from ferl_drake.diagram import ActionScale
+
+            scale = ActionScale.from_dict(self.action_scale) if self.action_scale else \
+                ActionScale.for_case(self.default_case)
+            parts = {"case": s.case == self.default_case,
+                     "model": s.model == resolve_model(self.model),
+                     "feedforward": s.feedforward == self.feedforward_params,
+                     "action_scale": s.action_scale == scale,
+                     "plant": s.plant == self.plant_options}
+            wrong = [k for k, ok in parts.items() if not ok]
+            if wrong:
+                raise PolicyFileError(f"{where}: its setting disagrees with its fields {wrong}")
         if self.case and self.case not in ("rl", "ferl_fixed", "ferl_varied"):
             raise PolicyFileError(f"{where}: unknown case {self.case!r}")
         if self.case and (self.act_dim == 9) != (self.case == "ferl_varied"):

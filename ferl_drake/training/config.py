@@ -11,7 +11,7 @@ import yaml
 
 from ferl_drake.control.feedforward import FeedforwardParams
 from ferl_drake.diagram import CASES
-from ferl_drake.resources import model_file
+from ferl_drake.resources import CURRENT_MODEL, model_file
 
 # The per-case feedback range lives with the case (diagram.Case.default_joint_scale).
 CASE_JOINT_SCALE = {name: case.default_joint_scale for name, case in CASES.items()}
@@ -57,9 +57,10 @@ class EnvSettings:
     # case's default (CASE_JOINT_SCALE). Saved in the exported policy file so the diagram
     # scales its actions the same way.
     joint_scale: tuple[float, float, float, float] = ()
-    # The shipped robot model trained on (ferl_drake.resources.model_file): ranger_max, or
-    # ranger_max_v1 (the stiff soles of the first runs, docs/stance_bounce.md).
-    model: str = "ranger_max"
+    # The versioned robot model trained on (ferl_drake.resources.model_file): the current
+    # version by default; ranger_max_v1 is the stiff soles of the first runs
+    # (docs/stance_bounce.md); the alias "ranger_max" names the current version.
+    model: str = CURRENT_MODEL
 
 
 _FF = FeedforwardParams()
@@ -181,6 +182,14 @@ class TrainConfig:
     def joint_scale(self) -> tuple[float, float, float, float]:
         """env.joint_scale, or the case's default when it is empty."""
         return tuple(self.env.joint_scale) or CASE_JOINT_SCALE[self.case]
+
+    def setting(self):
+        """The Setting this config trains in (ferl_drake.setting): what the policy file stores."""
+        from ferl_drake.diagram import ActionScale
+        from ferl_drake.setting import Setting
+
+        return Setting(case=self.case, model=self.env.model, feedforward=self.feedforward.params(),
+                       action_scale=ActionScale(joint=self.joint_scale))
 
     @property
     def n_steps(self) -> int:

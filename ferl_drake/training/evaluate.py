@@ -20,6 +20,7 @@ import collections
 import dataclasses
 import json
 import math
+import sys
 from pathlib import Path
 
 import gymnasium as gym
@@ -99,10 +100,10 @@ class Evaluation:
 
 def evaluate(policy: str | Path | PolicyFile, episodes: int = 50, seed: int = EVAL_SEED,
              case: str | None = None, plant_options: PlantOptions | None = None,
-             domain=None, variant: dict | None = None) -> Evaluation:
+             domain=None, variant: dict | None = None, on_episode=None) -> Evaluation:
     """`episodes` deterministic episodes of the policy in the env it was trained in (its case
     and action scale), in the plant `plant_options` describes (None: the policy's own) and the
-    `domain` given."""
+    `domain` given. `on_episode(i, fell)` runs after each episode (progress)."""
     if not (isinstance(episodes, int) and episodes >= 1):
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
     pf = policy if isinstance(policy, PolicyFile) else PolicyFile.load(policy)
@@ -150,6 +151,8 @@ def evaluate(policy: str | Path | PolicyFile, episodes: int = 50, seed: int = EV
         if n * CONTROL_PERIOD >= STEADY_AFTER + STEADY_MIN - 1e-9:
             steady_vx.append(float(np.mean(vx[k_steady:])))
         duration += n * CONTROL_PERIOD
+        if on_episode is not None:
+            on_episode(ep, bool(term))
     env.close()
     return Evaluation(
         episodes=episodes, seed=seed, mean_return=float(np.mean(returns)),
@@ -184,16 +187,25 @@ SIM_TO_SIM = {  # name → (PlantOptions changes, DomainOptions mapping)
 }
 
 
+# Plain names for the command line (the SIM_TO_SIM keys are the tables' headings).
+VARIANT_SLUGS = {"nominal": "nominal (lagged, 0.01 s)", "sap": "sap", "similar": "similar",
+                 "step-0.005": "0.005 s plant step", "friction-0.6": "friction ×0.6",
+                 "friction-1.5": "friction ×1.5", "torso-mass-0.9": "torso mass −10 %",
+                 "torso-mass-1.1": "torso mass +10 %"}
+
+
 def evaluate_variant(policy, name: str, episodes: int = 50, seed: int = EVAL_SEED,
-                     base: PlantOptions | None = None):
+                     base: PlantOptions | None = None, on_episode=None):
     """One sim-to-sim variant of SIM_TO_SIM (the 0.01 s control period is always kept),
     applied to ``base`` (None: the plant the policy was trained in)."""
+    name = VARIANT_SLUGS.get(name, name)
     if name not in SIM_TO_SIM:
-        raise ValueError(f"unknown variant {name!r}; known: {list(SIM_TO_SIM)}")
+        raise ValueError(f"unknown variant {name!r}; known: {list(VARIANT_SLUGS)}")
     plant_changes, domain = SIM_TO_SIM[name]
     pf = policy if isinstance(policy, PolicyFile) else PolicyFile.load(policy)
     base = base if base is not None else pf.plant_options
     return evaluate(pf, episodes, seed, plant_options=dataclasses.replace(base, **plant_changes),
+                    on_episode=on_episode,
                     domain=domain, variant={"name": name, **plant_changes, "domain": domain})
 
 
@@ -212,17 +224,58 @@ def summary_line(ev: Evaluation) -> str:
             f"T_step median {ev.t_step_percentiles[2] * 1e3:.0f} ms")
 
 
+def summary_table(ev: Evaluation, name: str = "") -> str:
+    """The evaluation as a readable two-column table (plain text)."""
+    def rng(lo, hi, f="{:.2f}"):
+        return f"{f.format(lo)}–{f.format(hi)}"
+
+    def speed(v, ci, n=None):
+        if not math.isfinite(v):
+            return "— (no episode lasted long enough)"
+        return f"{v:.2f} m/s (95 % CI {rng(*ci)})" + (f", {n} episodes" if n is not None else "")
+
+    p = ev.t_step_percentiles
+    rows = [
+        ("policy", name or "—"),
+        ("episodes", f"{ev.episodes} (seeds {ev.seed}–{ev.seed + ev.episodes - 1})"),
+        ("falls", f"{ev.fall_rate:.0%} (Wilson 95 % {ev.fall_ci[0]:.0%}–{ev.fall_ci[1]:.0%})"
+         + (f", at {min(ev.fall_times):.1f}–{max(ev.fall_times):.1f} s" if ev.fall_times
+            else "")),
+        ("speed, whole episodes", speed(ev.mean_vx, ev.vx_ci)),
+        (f"speed after {STEADY_AFTER:.0f} s", speed(ev.steady_vx, ev.steady_vx_ci,
+                                                  ev.steady_episodes)),
+        ("return", f"{ev.mean_return:,.0f} (95 % CI {rng(*ev.return_ci, '{:,.0f}')})"),
+        ("gait classes", ", ".join(f"{g} {s:.0%}" for g, s in ev.gait_share.items())),
+        ("touchdowns per foot per stride", f"{ev.touchdowns_per_stride:.2f}"
+         if math.isfinite(ev.touchdowns_per_stride) else "—"),
+        ("T_step median (5–95 %)", f"{p[2] * 1e3:.0f} ms ({p[0] * 1e3:.0f}–{p[4] * 1e3:.0f})"),
+        ("physics", "unit quaternion" if ev.plant.get("unit_quaternion", True)
+         else "drifting quaternion (as trained before the mend)"),
+    ]
+    if ev.variant:
+        rows.insert(2, ("variant", str(ev.variant.get("name"))))
+    if ev.sim_errors:
+        rows.append(("simulation errors", f"{ev.sim_errors} episodes ended on one: the "
+                                          f"figures above do not describe the policy"))
+    width = max(len(k) for k, _ in rows)
+    return "\n".join(f"{k.ljust(width)}  {v}" for k, v in rows)
+
+
 def main(argv=None):
     from ferl_drake.cli import OneLineParser, _whole
 
     ap = OneLineParser(prog="ferl evaluate", description=__doc__.splitlines()[0])
-    ap.add_argument("policy", help="policy file (.pt)")
+    ap.add_argument("policy", help="policy file (.pt), or a policy's name in the manifest "
+                                   "(e.g. ferl_varied_v2_ds0_s2_8M)")
     ap.add_argument("--episodes", type=_whole("--episodes", 1), default=50,
                     help="deterministic episodes (default 50, the protocol's)")
     ap.add_argument("--seed", type=_whole("--seed", 0), default=EVAL_SEED,
                     help=f"seed of the first episode (default {EVAL_SEED}: not a training seed)")
-    ap.add_argument("--variant", choices=list(SIM_TO_SIM), help="a sim-to-sim variant")
-    ap.add_argument("--json", help="also write the figures here")
+    ap.add_argument("--variant", choices=list(VARIANT_SLUGS), metavar="VARIANT",
+                    help=f"a sim-to-sim variant: {', '.join(VARIANT_SLUGS)}")
+    ap.add_argument("--json", metavar="FILE", help="also write the figures to FILE as JSON "
+                                                   "('-': print them instead of the table)")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     ap.add_argument("--drifting-quaternion", action="store_true",
                     help="the physics every policy shipped before the unit-quaternion mend was "
                          "trained in: Drake's unnormalized base quaternion "
@@ -231,16 +284,35 @@ def main(argv=None):
     if args.seed + args.episodes > 2**32:
         ap.error(f"--seed + --episodes must stay below 2**32, got {args.seed + args.episodes}")
     if 0 <= args.seed < 16:
-        print(f"note: seed {args.seed} is one of the training seeds (0–15)")
+        print(f"note: seed {args.seed} is one of the training seeds (0–15)", file=sys.stderr)
     pf = PolicyFile.load(args.policy)
     base = dataclasses.replace(pf.plant_options, unit_quaternion=False) \
         if args.drifting_quaternion else None
-    ev = evaluate_variant(pf, args.variant, args.episodes, args.seed, base=base) \
-        if args.variant else evaluate(pf, args.episodes, args.seed, plant_options=base)
-    print(summary_line(ev))
-    text = json.dumps(ev.to_dict(), indent=2)
-    if args.json:
-        from ferl_drake import atomic
+    bar = None
+    if not args.no_progress:
+        from tqdm import tqdm
 
-        atomic.write_text(args.json, text + "\n")
+        bar = tqdm(total=args.episodes, unit="episode", desc="evaluating", file=sys.stderr,
+                   leave=False)
+
+    def on_episode(i, fell):
+        if bar is not None:
+            bar.update(1)
+
+    try:
+        ev = evaluate_variant(pf, args.variant, args.episodes, args.seed, base=base,
+                              on_episode=on_episode) if args.variant else \
+            evaluate(pf, args.episodes, args.seed, plant_options=base, on_episode=on_episode)
+    finally:
+        if bar is not None:
+            bar.close()
+    text = json.dumps(ev.to_dict(), indent=2)
+    if args.json == "-":
+        print(text)
+    else:
+        print(summary_table(ev, str(args.policy)))
+        if args.json:
+            from ferl_drake import atomic
+
+            atomic.write_text(args.json, text + "\n")
     return ev

@@ -70,7 +70,7 @@ def export_checkpoint(checkpoint: str | Path, out: str | Path) -> PolicyFile:
         activation=n.activation, case=config.case, model=config.env.model,
         feedforward=dataclasses.asdict(config.feedforward.params()),
         action_scale=ActionScale(joint=config.joint_scale).to_dict(), meta=meta,
-        plant=dataclasses.asdict(PlantOptions()))
+        plant=dataclasses.asdict(PlantOptions()), setting=config.setting().to_dict())
     pf.save(out)  # validates before writing
     return pf
 

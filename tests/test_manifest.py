@@ -1,0 +1,111 @@
+"""The policy manifest: names, hashes, and fetching from a folder or an HTTP server."""
+
+import functools
+import http.server
+import json
+import threading
+
+import pytest
+
+from ferl_drake import manifest as mf
+from ferl_drake.control.policy import PolicyFile
+
+
+@pytest.fixture
+def served(tmp_path, monkeypatch):
+    """A manifest of two small policies, a folder and a loopback HTTP server serving them, an
+    empty cache, and no checkout copy."""
+    from conftest import random_policy
+
+    src = tmp_path / "src"
+    src.mkdir()
+    entries = {}
+    for i, name in enumerate(["demo_a_8M", "demo_b_8M"]):
+        path = src / f"{name}.pt"
+        random_policy(seed=i).save(path)
+        entries[name] = mf.Entry(name=name, case="ferl_varied", model="ranger_max_v2",
+                                 setting="paper", seed=i, milestone="8M", steps=8_000_000,
+                                 sha256=mf.sha256_of(path), size=path.stat().st_size,
+                                 status="current")
+    index = tmp_path / "index.json"
+    mf.write_manifest(entries, index)
+    manifest = mf.load_manifest(index)
+    handler = functools.partial(http.server.SimpleHTTPRequestHandler, directory=str(src))
+    handler.log_message = lambda *a: None
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    monkeypatch.setenv("FERL_DRAKE_CACHE", str(tmp_path / "cache"))
+    monkeypatch.delenv("FERL_POLICY_SOURCE", raising=False)
+    monkeypatch.setattr(mf, "data_dir", lambda: tmp_path / "no_checkout")
+    yield manifest, src, f"http://127.0.0.1:{server.server_address[1]}", tmp_path
+    server.shutdown()
+
+
+def test_a_policy_is_fetched_from_a_loopback_server_into_the_cache(served):
+    manifest, src, url, tmp = served
+    with pytest.raises(mf.ManifestError, match="not in this installation"):
+        mf.fetch("demo_a_8M", manifest=manifest)
+    path = mf.fetch("demo_a_8M", source=url, manifest=manifest)
+    assert path.is_file() and str(path).startswith(str(tmp / "cache"))
+    assert path.read_bytes() == (src / "demo_a_8M.pt").read_bytes()
+    PolicyFile.load(path)
+    # A second fetch is the cache's copy, no source needed; a folder is a source too.
+    assert mf.fetch("demo_a_8M", manifest=manifest) == path
+    assert mf.fetch("demo_b_8M", source=str(src), manifest=manifest).is_file()
+
+
+def test_gym_make_fetches_a_manifest_policy_by_name(served, monkeypatch):
+    import gymnasium as gym
+
+    import ferl_drake
+
+    manifest, src, url, tmp = served
+    monkeypatch.setenv("FERL_POLICY_SOURCE", url)
+    monkeypatch.setattr(mf, "load_manifest", lambda path=None: manifest)
+    env = gym.make(ferl_drake.ENV_ID, policy="demo_b_8M", disable_env_checker=True).unwrapped
+    obs, _ = env.reset(seed=0)
+    assert env.policy_action(obs).shape == (9,)
+
+
+def test_a_bad_download_leaves_nothing_in_the_cache(served):
+    manifest, src, url, tmp = served
+    cache = tmp / "cache"
+    (src / "demo_a_8M.pt").write_bytes((src / "demo_a_8M.pt").read_bytes()[:1000])  # cut off
+    with pytest.raises(mf.ManifestError, match="cut off"):
+        mf.fetch("demo_a_8M", source=url, manifest=manifest)
+    (src / "demo_b_8M.pt").write_bytes(b"x" * manifest["demo_b_8M"].size)  # same size, wrong
+    with pytest.raises(mf.ManifestError, match="SHA-256 does not match"):
+        mf.fetch("demo_b_8M", source=url, manifest=manifest)
+    with pytest.raises(mf.ManifestError, match="download failed"):
+        mf.fetch("demo_b_8M", source="http://127.0.0.1:9/", manifest=manifest)
+    with pytest.raises(mf.ManifestError, match="no policy 'nope'"):
+        mf.fetch("nope", source=url, manifest=manifest)
+    leftovers = [p for p in cache.rglob("*") if p.is_file()] if cache.exists() else []
+    assert leftovers == []
+
+
+def test_malformed_manifests_are_one_line_errors(tmp_path):
+    bad = tmp_path / "index.json"
+    for text, match in [("[]", "is not a"), ("{", "not JSON"),
+                        (json.dumps({"format": mf.MANIFEST_FORMAT, "policies": {
+                            "a": {"sha256": "x"}}}), "entries take|missing"),
+                        (json.dumps({"format": mf.MANIFEST_FORMAT, "policies": {"../x": {}}}),
+                         "a name is")]:
+        bad.write_text(text)
+        with pytest.raises(mf.ManifestError, match=match) as e:
+            mf.load_manifest(bad)
+        assert "\n" not in str(e.value)
+
+
+def test_the_shipped_manifest_matches_the_tree():
+    """Every current entry's file is in the tree with its size and hash; every file in the
+    tree is a current entry; superseded ones name a commit."""
+    manifest = mf.load_manifest()
+    folder = mf.manifest_path().parent
+    files = {p.stem for p in folder.glob("*.pt")}
+    assert files == {n for n, e in manifest.items() if e.status == "current"}
+    for e in manifest.values():
+        if e.status == "current":
+            assert mf.fetch(e.name, manifest=manifest) == folder / e.file
+        else:
+            assert e.commit and not (folder / e.file).exists()
