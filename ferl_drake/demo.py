@@ -15,11 +15,10 @@ from ferl_drake.control.policy import PolicyFile
 from ferl_drake.diagram import build_diagram, hold_still_feedback
 from ferl_drake.figures import save_figure
 from ferl_drake.gait.record import Rollout, record, replay_meshcat, write_replay
-from ferl_drake.resources import shipped_policy
 
 HANG_HEIGHT = 1.5  # m, torso welded here: the soles hang ~0.55 m above the ground
 # The paper's run: model v2, one-tick double stance, seed 0 at 8 M (docs/stance_bounce.md)
-POLICY = shipped_policy("ferl_varied_v2_ds0_s0_8M")
+POLICY = "ferl_varied_v2_ds0_s0_8M"  # the demo's runner, by its manifest name (in the wheel)
 
 
 def feedforward_only_run(hang: bool, seconds: float) -> Rollout:
@@ -86,6 +85,7 @@ TITLES = {"rl": "RL (no feedforward)", "ferl_fixed": "FERL fixed period",
 def policy_demo(out: Path, policy: Path, seconds: float) -> dict:
     """A policy of any case in its diagram: ``<case>_velocity.png`` and ``<case>_replay.html``."""
     pf = PolicyFile.load(policy)
+    policy = Path(str(policy))
     case = pf.default_case
     meshcat = replay_meshcat()
     fd = build_diagram(case, feedback=pf, meshcat=meshcat)
@@ -107,13 +107,12 @@ def main(argv=None) -> dict:
     ap.add_argument("--out", default="runs/demo", help="output folder")
     ap.add_argument("--seconds", type=positive_seconds("--seconds"), default=3.0,
                     help="seconds of each feedforward-only run (default 3)")
-    ap.add_argument("--policy", type=Path, default=POLICY,
-                    help="policy file of any case (default: the shipped ferl_varied runner)")
+    ap.add_argument("--policy", default=POLICY,
+                    help=f"policy file of any case, or a manifest name (default: {POLICY})")
     ap.add_argument("--policy-seconds", type=positive_seconds("--policy-seconds"),
                     default=10.0, help="seconds of the policy's run (default 10)")
     args = ap.parse_args(argv)
-    if args.policy.is_file():
-        PolicyFile.load(args.policy)  # a bad file is one line before anything is written
+    PolicyFile.load(args.policy)  # a bad or missing policy is one line before anything is written
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     hung = feedforward_only_run(hang=True, seconds=args.seconds)
@@ -130,15 +129,11 @@ def main(argv=None) -> dict:
     print(f"ground: starts at {ground.start_height:.3f} m, falls 0.4 m at "
           f"{summary['ground_fall_time_s']} s")
     print(f"wrote {out / 'feedforward_only.png'}", flush=True)
-    if args.policy.is_file():
-        summary["policy"] = p = policy_demo(out, args.policy, args.policy_seconds)
-        fell = "did not fall" if p["fell_at_s"] is None else f"fell at {p['fell_at_s']:.2f} s"
-        print(f"policy ({p['case']}): {p['mean_vx_after_2s']:.2f} m/s after 2 s, T_step "
-              f"{p['mean_t_step_ms']:.0f} ms, {fell}; wrote "
-              f"{out / (p['case'] + '_velocity.png')} and "
-              f"{out / (p['case'] + '_replay.html')}")
-    else:
-        print(f"no policy at {args.policy}: skipped the closed-loop part")
+    summary["policy"] = p = policy_demo(out, args.policy, args.policy_seconds)
+    fell = "did not fall" if p["fell_at_s"] is None else f"fell at {p['fell_at_s']:.2f} s"
+    print(f"policy ({p['case']}): {p['mean_vx_after_2s']:.2f} m/s after 2 s, T_step "
+          f"{p['mean_t_step_ms']:.0f} ms, {fell}; wrote {out / (p['case'] + '_velocity.png')} "
+          f"and {out / (p['case'] + '_replay.html')}")
     atomic.write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     return summary
 

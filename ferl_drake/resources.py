@@ -71,12 +71,15 @@ def model_file(name: str) -> Path:
 
 
 def shipped_policy(name: str) -> Path:
-    """A shipped policy file by name, e.g. ``shipped_policy("ferl_varied_8M")``."""
-    path = data_dir() / "policies" / (name if name.endswith(".pt") else f"{name}.pt")
-    if not path.is_file():
-        known = sorted(p.stem for p in (data_dir() / "policies").glob("*.pt"))
-        raise FileNotFoundError(f"no shipped policy {name!r}; shipped: {known}")
-    return path
+    """A policy file by its manifest name, e.g. ``shipped_policy("ferl_varied_v2_ds0_s2_8M")``:
+    the checkout's or package's copy, else the cache or a download (ferl_drake.manifest.fetch),
+    hash-checked. FileNotFoundError names what is missing."""
+    from ferl_drake.manifest import ManifestError, fetch
+
+    try:
+        return fetch(name[:-3] if name.endswith(".pt") else name)
+    except ManifestError as e:
+        raise FileNotFoundError(str(e)) from None
 
 
 # Settings a shipped policy's name may carry after its model: each the config changes

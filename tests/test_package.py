@@ -27,25 +27,46 @@ def installed(tmp_path_factory):
 
 
 def test_the_installed_wheel_runs_a_shipped_policy_from_any_folder(installed, tmp_path):
+    """The wheel holds the demo's policy only; another manifest policy is fetched by name from
+    a loopback HTTP server into the user cache, hash-checked; the configs ship too."""
+    import functools
+    import http.server
+    import threading
+
+    wheel = next((installed.parent / "dist").glob("ferl_drake-*.whl"))
+    assert wheel.stat().st_size <= 10 * 2**20, wheel.stat().st_size
+    handler = functools.partial(http.server.SimpleHTTPRequestHandler,
+                                directory=str(ROOT / "models" / "policies"))
+    handler.log_message = lambda *a: None
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
     code = """
 import gymnasium as gym
 import ferl_drake
 from ferl_drake.diagram import build_diagram
-from ferl_drake.resources import shipped_policy
+from ferl_drake.resources import case_config, configs_dir, data_dir
 assert ferl_drake.__file__.startswith(SITE), ferl_drake.__file__
-env = gym.make(ferl_drake.ENV_ID, policy=shipped_policy("ferl_varied_8M"))
+assert str(data_dir()).startswith(SITE) and str(configs_dir()).startswith(SITE)
+assert sorted(p.name for p in (data_dir() / "policies").glob("*.pt")) == [
+    "ferl_varied_v2_ds0_s0_8M.pt"]
+env = gym.make(ferl_drake.ENV_ID, policy="ferl_varied_v2_ds0_s0_8M")
 obs, _ = env.reset(seed=0)
 for _ in range(50):
     obs, r, term, trunc, _ = env.step(env.unwrapped.policy_action(obs))
 assert not term
-fd = build_diagram("ferl_fixed", feedback=shipped_policy("ferl_fixed_8M"))
-print("ok", fd.case.name)
+fd = build_diagram(feedback="ferl_fixed_v2_s0_8M")  # fetched from FERL_POLICY_SOURCE
+print("ok", fd.case.name, case_config("ferl_varied").name)
 """.replace("SITE", repr(str(installed)))
-    env = dict(os.environ, PYTHONPATH=str(installed))
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                       cwd=tmp_path, env=env, timeout=300)
+    env = dict(os.environ, PYTHONPATH=str(installed), FERL_DRAKE_CACHE=str(tmp_path / "cache"),
+               FERL_POLICY_SOURCE=f"http://127.0.0.1:{server.server_address[1]}")
+    try:
+        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           cwd=tmp_path, env=env, timeout=300)
+    finally:
+        server.shutdown()
     assert r.returncode == 0, r.stderr[-3000:]
-    assert "ok ferl_fixed" in r.stdout
+    assert "ok ferl_fixed ferl_varied.yaml" in r.stdout
+    assert list((tmp_path / "cache").rglob("ferl_fixed_v2_s0_8M.pt"))
 
 
 def test_doc_blocks_replace_only_between_their_markers(tmp_path):

@@ -91,7 +91,8 @@ def test_config_rejects_unknown_keys_and_bad_values(tmp_path):
         from_dict({"env": {"joint_scale": [0.3, "big", 0.3, 0.3]}})
     with pytest.raises(ConfigError, match="env.joint_scale must be 4 positive numbers"):
         from_dict({"env": {"joint_scale": [0.3, 0.0, 0.3, 0.3]}})
-    with pytest.raises(ConfigError, match="feedforward: double_stance_fraction must be >= 0"):
+    with pytest.raises(ConfigError,
+                       match="feedforward: double_stance_fraction must be a number in \\[0, 4\\]"):
         from_dict({"feedforward": {"double_stance_fraction": -0.1}})
     with pytest.raises(ConfigError, match="feedforward.theta_up must be a list of 3 numbers"):
         from_dict({"feedforward": {"theta_up": [0.5]}})
@@ -118,7 +119,7 @@ def test_config_save_load_round_trip(tmp_path):
 @pytest.mark.parametrize("args,match", [
     (["--steps", "-5"], "positive whole number"),
     (["--steps", "many"], "must be a number"),
-    (["--case", "hop"], "case must be one of"),
+    (["--case", "hop"], "unknown case .hop."),
     (["--set", "runtime.nope=1"], "unknown config key 'runtime.nope'"),
     (["--seed", "-3"], "--seed must be"),
     (["--seed", "1.5"], "--seed must be"),
