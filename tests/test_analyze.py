@@ -112,7 +112,7 @@ def test_a_replay_follows_the_robot_for_its_whole_length(tmp_path):
 
     for follow in (True, False):
         meshcat = replay_meshcat()
-        fd = build_diagram("ferl_varied", feedback=shipped_policy("ferl_varied_8M"),
+        fd = build_diagram("ferl_varied", feedback=shipped_policy("ferl_varied_v2_ds0_s2_8M"),
                            meshcat=meshcat)
         r = record(fd, seconds=5.0)
         assert r.base_pose[-1, 4] > 8.0

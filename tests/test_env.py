@@ -180,7 +180,7 @@ def test_an_env_made_with_a_policy_file_runs_it_as_trained(tmp_path):
 
     from ferl_drake.diagram import ActionScale
 
-    shipped = "models/policies/ferl_varied_8M.pt"
+    shipped = "models/policies/ferl_varied_v2_ds0_s2_8M.pt"
     env = gym.make(ferl_drake.ENV_ID, policy=shipped)
     u = env.unwrapped
     assert u.case.name == "ferl_varied"

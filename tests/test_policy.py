@@ -156,7 +156,7 @@ def test_torch_export_program_matches_the_policy_file(tmp_path):
 
     from ferl_drake.control.policy import NeuralPolicy
 
-    shipped = Path(__file__).parents[1] / "models" / "policies" / "ferl_varied_8M.pt"
+    shipped = Path(__file__).parents[1] / "models" / "policies" / "ferl_varied_v2_ds0_s2_8M.pt"
     out = tmp_path / "policy.pt2"
     r = subprocess.run([sys.executable, "-m", "ferl_drake.cli", "export", str(shipped),
                         str(out), "--format", "pt2"], capture_output=True, text=True)
@@ -185,7 +185,7 @@ def test_policy_runs_on_the_robot_model_it_was_trained_on(tmp_path):
     """A file from before the model field was trained on model v1 (stiff soles); a new one
     names its model; env and diagram build that robot unless told otherwise."""
     pf = random_policy(seed=4)
-    assert pf.model == "ranger_max"
+    assert pf.model == "ranger_max_v2"
     old = tmp_path / "old.pt"
     pf.save(old)
     payload = torch.load(old, weights_only=True)
@@ -267,7 +267,7 @@ def test_policy_names_parse_and_every_shipped_name_tells_its_file_truly():
     assert shipped
     for path in shipped:
         info, pf = parse_policy_name(path.stem), PolicyFile.load(path)
-        assert pf.model == {"v1": "ranger_max_v1", "v2": "ranger_max"}[info["model"]], path
+        assert pf.model == {"v1": "ranger_max_v1", "v2": "ranger_max_v2"}[info["model"]], path
         changes = POLICY_SETTINGS.get(info["setting"], {})
         for field in ("double_stance_fraction", "theta_down", "theta_up"):
             want = changes.get(f"feedforward.{field}", getattr(default, field))

@@ -231,7 +231,7 @@ def test_export_round_trip_matches_sb3_in_the_drake_diagram(tmp_path):
                 tmp_path / "run", progress=False)
     ckpt = latest_checkpoint(run)
     pf = export_checkpoint(ckpt, tmp_path / "p.pt")
-    assert pf.action_scale["joint"] == scale and pf.model == "ranger_max"
+    assert pf.action_scale["joint"] == scale and pf.model == "ranger_max_v2"
     assert pf.feedforward_params.double_stance_fraction == 0.1  # what the envs stepped with
     config = load_config(run / "config.yaml").replace(**{"runtime.fast_path": False,
                                                          "runtime.env_processes": 1})

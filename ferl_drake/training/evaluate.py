@@ -1,7 +1,7 @@
 """Deterministic evaluation of a policy file: falls, speed, gait class per episode, with intervals.
 
-    ferl evaluate models/policies/ferl_varied_8M.pt --episodes 50
-    ferl evaluate models/policies/ferl_varied_8M.pt --approximation sap --plant-step 0.005
+    ferl evaluate ferl_varied_v2_ds0_s2_8M --episodes 50
+    ferl evaluate models/policies/ferl_varied_v2_ds0_s2_8M.pt --variant sap --json -
 
 The protocol (docs/evaluation.md#protocol-written-before-the-run): ≥ 50 deterministic
 episodes from the env's noisy starts on seeds disjoint from training (training seeds its 16
