@@ -168,6 +168,34 @@ def verdict_table(results: dict, names: dict) -> str:
     return "\n".join(lines)
 
 
+def readme_table(results: dict, names: dict) -> str:
+    """The README's summary: each claim on its case's judged setting (SHIPPED_GROUPS), the
+    verdict over seeds, each seed's speed once up to speed as a ratio to the paper's, falls."""
+    from ferl_drake.resources import SHIPPED_GROUPS
+
+    lines = ["| claim (paper) | setting | verdict over seeds | paper's gait, share per seed | "
+             "speed once up to speed, per seed (× the paper's) | falls per seed (50 episodes) |",
+             "|---|---|---|---|---|---|"]
+    # ferl_varied also on the paper-faithful double stance (v2: 0.25 T_step), side by side
+    rows = [(c, SHIPPED_GROUPS[c.case]) for c in CLAIMS.values()]
+    rows += [(c, "v2") for c in CLAIMS.values() if c.case == "ferl_varied"]
+    for claim, group in rows:
+        evs = _evaluations(results, names, group, claim)
+        if not evs:
+            continue
+        s = over_seeds(claim, [evs[k] for k in sorted(evs)])
+        verdict = f"**{s['verdict']}**, {s['passes']} of {s['seeds']}"
+        shares = ", ".join(pct(evs[k]["gait_share"].get(claim.gait, 0.0)) for k in sorted(evs))
+        speeds = ", ".join(f"{evs[k]['steady_vx'] / claim.speed:.2f}×" for k in sorted(evs))
+        falls = ", ".join(pct(evs[k]["fall_rate"]) for k in sorted(evs))
+        where = {"v2 ds0": "v2, one-tick double stance (deviation)",
+                 "v2": "v2" + (", 0.25 T_step double stance (the paper's)"
+                               if claim.case == "ferl_varied" else "")}.get(group, group)
+        lines.append(f"| {claim.case} {claim.gait}s at {claim.milestone} ({claim.speed} m/s) | "
+                     f"{where} | {verdict} | {shares} | {speeds} | {falls} |")
+    return "\n".join(lines)
+
+
 def seeds_table(results: dict, names: dict) -> str:
     """Per group and claim with ≥ 2 seeds: mean and range over seeds."""
     def cell(d, f):
@@ -285,6 +313,7 @@ def main():
               "mend": mend_table(results, drifting, names)}
     seeds_figure(results, names, FIGURE)
     write_doc_blocks(args.out, blocks)
+    write_doc_blocks(ROOT / "README.md", {"readme-verdicts": readme_table(results, names)})
     # docs/results.md carries the verdicts and the sim-to-sim table too, its summary's evidence
     write_doc_blocks(args.results, {k: blocks[k] for k in ("verdicts", "over-seeds",
                                                            "sim-to-sim")})
