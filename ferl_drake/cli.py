@@ -231,12 +231,17 @@ def main(argv=None) -> int:
             print(f"gait: {g['gait']} ({g['reason']}); speed {g['speed']:.2f} m/s; limit "
                   f"cycle: {cycle}; wrote {args.out}/report.html")
         elif args.command == "migrate":
+
             from ferl_drake.control.policy import PolicyFile
 
             # Every file read and validated before any is rewritten: one bad file, none touched.
             loaded = [(path, PolicyFile.load(path)) for path in args.files]
             for path, pf in loaded:
-                pf.save(path)  # load reads v1 safely; save writes v2 atomically
+                try:
+                    pf.save(path)  # load reads v1 safely; save writes v2 atomically
+                except RuntimeError as e:  # torch.save's failed write (e.g. the disk is full)
+                    raise OSError(f"{path}: writing failed ({str(e).splitlines()[0]}); the "
+                                  f"file is unchanged") from None
                 print(f"{path}: ferl_drake.policy.v2")
         elif args.command == "export" and args.format == "pt2":
             from pathlib import Path

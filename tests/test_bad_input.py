@@ -235,3 +235,25 @@ def test_sweep_seeds_must_be_whole_and_steps_at_least_one_rollout(tmp_path):
     with pytest.raises(SweepError, match="less than one PPO rollout"):
         sweep(SweepSpec(("rl",), (0,), {"max_steps": 2048}), tmp_path / "sw")
     assert not (tmp_path / "sw").exists()
+
+
+def test_a_full_disk_is_one_line_for_export_and_migrate(good_policy, tmp_path, capsys,
+                                                         monkeypatch):
+    import shutil
+
+    real = shutil.disk_usage
+    monkeypatch.setattr(shutil, "disk_usage", lambda p: real(p)._replace(free=1000))
+    rc, err = run(["export", str(good_policy), str(tmp_path / "p.pt2"), "--format", "pt2"],
+                  capsys)
+    assert rc == 2 and len(err) == 1 and "bytes free" in err[0]
+    assert not list(tmp_path.glob("p.pt2*")) and not list(tmp_path.glob(".p.pt2*"))
+    monkeypatch.undo()
+
+    def full(*a, **k):
+        raise RuntimeError("PytorchStreamWriter failed writing file data/0: file write failed")
+
+    before = good_policy.read_bytes()
+    monkeypatch.setattr(torch, "save", full)
+    rc, err = run(["migrate", str(good_policy)], capsys)
+    assert rc == 2 and len(err) == 1 and "the file is unchanged" in err[0]
+    assert good_policy.read_bytes() == before

@@ -165,6 +165,13 @@ def test_torch_export_program_matches_the_policy_file(tmp_path):
     module = torch.export.load(str(out), extra_files=extra).module()
     info = json.loads(extra["ferl_drake.json"])
     assert info["case"] == "ferl_varied" and info["act_dim"] == 9
+    assert info["setting"]["model"] == "ranger_max_v2"  # what a runtime needs travels with it
+    assert info["setting"]["feedforward"]["double_stance_fraction"] == 0.0
+    import zipfile
+
+    names = zipfile.ZipFile(out).namelist()
+    assert names and all(n.startswith("policy/") and ".tmp" not in n for n in names), names[:3]
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporaries
     pf = PolicyFile.load(shipped)
     reference = NeuralPolicy(pf)
     rng = np.random.default_rng(0)

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
+import shutil
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -100,12 +103,35 @@ def export_program(policy: str | Path | PolicyFile, out: str | Path) -> Path:
     batch = torch.export.Dim("batch", min=1, max=65536)
     program = torch.export.export(_Deployed(pf).eval(), (torch.zeros(2, pf.obs_dim),),
                                   dynamic_shapes={"obs": {0: batch}})
+    # The setting travels with the program: a runtime needs the model, feedforward, action
+    # scale and plant the policy was trained with, not only its case.
     extra = {"ferl_drake.json": json.dumps({"case": pf.default_case,
                                             "action_scale": pf.action_scale,
+                                            "setting": pf.trained_setting.to_dict(),
                                             "obs_dim": pf.obs_dim, "act_dim": pf.act_dim,
                                             "meta": pf.meta})}
+    out = Path(out)
+    need = 4 * sum(np.asarray(v).size for v in pf.state_dict.values()) + (1 << 20)
+    free = shutil.disk_usage(out.parent if out.parent.exists() else Path.cwd()).free
+    if free < 2 * need:
+        raise OSError(f"{out.parent}: {free:,} bytes free, the program needs ~{need:,}")
+    # Written under its own name in a private folder beside the target, then renamed: the
+    # archive's inner folder takes the file's name, so a temporary name would end up inside.
     from ferl_drake import atomic
 
-    with atomic.atomic_path(out) as tmp:
-        torch.export.save(program, str(tmp), extra_files=extra)
-    return Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    folder = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
+    try:
+        tmp = folder / (out.name if out.suffix == ".pt2" else out.name + ".pt2")
+        try:
+            torch.export.save(program, str(tmp), extra_files=extra)
+        except RuntimeError as e:  # torch reports a failed write (disk full) as RuntimeError
+            raise OSError(f"{out}: writing the program failed: {str(e).splitlines()[0]}") \
+                from None
+        with open(tmp, "rb+") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, out)
+        atomic.fsync_dir(out.parent)
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+    return out
