@@ -13,8 +13,19 @@ ROOT = Path(__file__).parents[1]
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("wheel")
+    # Built from the tree's files alone (tracked and new, not ignored), as a clean clone would:
+    # setuptools' build/ scratch folder of the checkout may hold stale files.
+    import shutil
+
+    src = tmp / "src"
+    files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=ROOT,
+                           capture_output=True, text=True, check=True).stdout.split("\n")
+    for name in filter(None, files):
+        if (ROOT / name).is_file():
+            (src / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / name, src / name)
     r = subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps",
-                        "--no-build-isolation", str(ROOT), "-w", str(tmp / "dist")],
+                        "--no-build-isolation", str(src), "-w", str(tmp / "dist")],
                        capture_output=True, text=True, cwd=tmp)
     if r.returncode != 0:
         pytest.fail(f"wheel build failed: {r.stderr[-2000:]}")

@@ -119,7 +119,7 @@ def test_config_save_load_round_trip(tmp_path):
 @pytest.mark.parametrize("args,match", [
     (["--steps", "-5"], "positive whole number"),
     (["--steps", "many"], "must be a number"),
-    (["--case", "hop"], "unknown case .hop."),
+    (["--case", "hop"], "unknown case 'hop'"),
     (["--set", "runtime.nope=1"], "unknown config key 'runtime.nope'"),
     (["--seed", "-3"], "--seed must be"),
     (["--seed", "1.5"], "--seed must be"),

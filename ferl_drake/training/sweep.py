@@ -121,12 +121,15 @@ def run_trial(params: dict) -> dict:
     run = Path(params["run"])
     config = from_dict(params["config"])
     status, _ = trial_status(run, config.max_steps)
+    report = params.get("on_update")
     if status == "resumable":
-        resume(run, progress=False, command=params.get("command"))
+        resume(run, progress=False, command=params.get("command"), on_update=report,
+               quiet=True)
     elif status == "new":
         if run.exists():
             run.rename(run.with_name(f"{run.name}.aborted-{time.strftime('%Y%m%d-%H%M%S')}"))
-        train(config, run, progress=False, command=params.get("command"))
+        train(config, run, progress=False, command=params.get("command"), on_update=report,
+              quiet=True)
     return summary_row(run, config)
 
 
@@ -162,7 +165,12 @@ def _ray_trial_name(trial) -> str:
 def _tune_trial(space: dict) -> None:
     from ray import tune
 
-    tune.report(run_trial(space["trial"]))
+    def on_update(row):  # each PPO update, so Tune's table shows a running trial's progress
+        tune.report({"timesteps": row["timesteps"], "mean_return": row["ep_rew_mean"],
+                     "mean_length": row["ep_len_mean"], "mean_vx": row["ep_vx_mean"],
+                     "steps_per_s": row["steps_per_s"]})
+
+    tune.report(run_trial({**space["trial"], "on_update": on_update}))
 
 
 def _cpus(config: TrainConfig, cpus_per_trial: int | None) -> int:
@@ -262,6 +270,9 @@ def sweep(spec: SweepSpec, out: str | Path, *, address: str | None = None,
     pending = [t for t, c in configs.items()
                if trial_status(out / trial_name(*t), c.max_steps)[0] != "done"]
     if pending:
+        print(f"{len(pending)} trial(s) to run: {', '.join(trial_name(*t) for t in pending)}; "
+              f"TensorBoard of every run: tensorboard --logdir {out} (each run's tb/)",
+              flush=True)
         ray.init(address=address, include_dashboard=False, log_to_driver=True,
                  **({} if address else {"num_cpus": os.cpu_count()}))
         try:

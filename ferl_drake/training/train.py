@@ -191,8 +191,9 @@ class TrainingCallback(BaseCallback):
     and the torch thread switch (1 thread while envs step, more for the update)."""
 
     def __init__(self, run: Path, config: TrainConfig, progress: bool = True,
-                 wall_offset: float = 0.0):
+                 wall_offset: float = 0.0, on_update=None):
         super().__init__()
+        self.on_update = on_update  # called with each update's curve row (a sweep's report)
         self.run, self.config, self.show_progress = run, config, progress
         self.wall_offset = wall_offset  # wall time of the sessions before a resume
         self.next_checkpoint = None
@@ -254,6 +255,8 @@ class TrainingCallback(BaseCallback):
             w.writerow(row)
             f.flush()
             os.fsync(f.fileno())
+        if self.on_update is not None:
+            self.on_update(dict(row))
         if self.bar is not None:
             self.bar.set_postfix(rew=f"{row['ep_rew_mean']:.0f}", len=f"{row['ep_len_mean']:.0f}",
                                  vx=f"{row['ep_vx_mean']:.2f}", sps=f"{row['steps_per_s']:.0f}")
@@ -296,11 +299,13 @@ def _check_writable(folder: Path) -> None:
 
 
 def train(config: TrainConfig, out: str | Path, progress: bool = True,
-          command: list[str] | None = None) -> Path:
+          command: list[str] | None = None, on_update=None, quiet: bool = False) -> Path:
     """Starts a new run in `out` (which must not exist); returns the run folder.
 
     `command`: what the run record names as its command (default: this process's argv; a
     sweep passes its own, since a Ray worker's argv says nothing about the run).
+    `on_update(row)`: called after each PPO update with its curves.csv row (a sweep reports it
+    to Tune); `quiet`: print nothing (the config is in RUN/config.yaml).
 
     Everything is checked before the folder is made: the config (typed and range-checked when
     it was built), the output path, and the envs and model themselves (built first).
@@ -323,11 +328,12 @@ def train(config: TrainConfig, out: str | Path, progress: bool = True,
     with run_lock(run):
         save_config(config, run / "config.yaml")
         atomic.write_json(run / "run.json", _run_info(config, command))
-        print(yaml_dump(config), flush=True)
+        if not quiet:
+            print(yaml_dump(config), flush=True)
         if config.max_steps < config.hyperparameters.buffer_size:
             print(f"note: max_steps {config.max_steps:,} is less than one PPO rollout: it "
                   f"trains {config.hyperparameters.buffer_size:,} steps", flush=True)
-        return _learn(run, config, model, venv, progress)
+        return _learn(run, config, model, venv, progress, on_update=on_update, quiet=quiet)
 
 
 def _build_checked(build):
@@ -338,7 +344,8 @@ def _build_checked(build):
         raise TrainError(f"the envs do not build: {e}") from None
 
 
-def resume(run: str | Path, progress: bool = True, command: list[str] | None = None) -> Path:
+def resume(run: str | Path, progress: bool = True, command: list[str] | None = None,
+           on_update=None, quiet: bool = False) -> Path:
     """Continues a run from its newest intact checkpoint (the pointer is repaired if stale).
 
     Each resume is appended to the run record's ``resumes`` (step, time, git commit, command):
@@ -366,10 +373,11 @@ def resume(run: str | Path, progress: bool = True, command: list[str] | None = N
         except BaseException:
             venv.close()
             raise
-        print(f"resuming {run} from {ckpt.name} ({model.num_timesteps} steps)", flush=True)
+        if not quiet:
+            print(f"resuming {run} from {ckpt.name} ({model.num_timesteps} steps)", flush=True)
         _record_resume(run, model.num_timesteps, command)
         wall = trim_curves(run, model.num_timesteps)
-        return _learn(run, config, model, venv, progress, wall)
+        return _learn(run, config, model, venv, progress, wall, on_update, quiet)
 
 
 def _record_resume(run: Path, timesteps: int, command: list[str] | None) -> None:
@@ -412,13 +420,13 @@ def trim_curves(run: Path, timesteps: int) -> float:
     return float(rows[-1]["wall_time_s"]) if rows else 0.0
 
 
-def _learn(run, config, model, venv, progress, wall_offset=0.0):
+def _learn(run, config, model, venv, progress, wall_offset=0.0, on_update=None, quiet=False):
     """model.learn to max_steps, then the final checkpoint and policy.pt. Ctrl-C stops it at
     the next step with a checkpoint of the last update (exit status 130 from the CLI)."""
     model.set_logger(configure(str(run / "tb"), ["tensorboard"]))
     torch.set_num_threads(config.runtime.torch_threads)
     remaining = config.max_steps - model.num_timesteps
-    callback = TrainingCallback(run, config, progress, wall_offset)
+    callback = TrainingCallback(run, config, progress, wall_offset, on_update)
 
     def on_sigint(signum, frame):
         if callback.stop_requested:  # a second Ctrl-C: stop now, the last checkpoint stands
@@ -438,8 +446,10 @@ def _learn(run, config, model, venv, progress, wall_offset=0.0):
             raise Interrupted(f"stopped at {model.num_timesteps} steps with a checkpoint; "
                               f"continue with `ferl train --resume {run}`")
         export_checkpoint(latest_checkpoint(run), run / "policy.pt")
-        print(f"wrote {run / 'policy.pt'} ({model.num_timesteps:,} steps); curves: "
-              f"{run / 'curves.csv'}, TensorBoard: tensorboard --logdir {run / 'tb'}", flush=True)
+        if not quiet:
+            print(f"wrote {run / 'policy.pt'} ({model.num_timesteps:,} steps); curves: "
+                  f"{run / 'curves.csv'}, TensorBoard: tensorboard --logdir {run / 'tb'}",
+                  flush=True)
     finally:
         if previous is not None:
             signal.signal(signal.SIGINT, previous)
