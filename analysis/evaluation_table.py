@@ -168,6 +168,59 @@ def verdict_table(results: dict, names: dict) -> str:
     return "\n".join(lines)
 
 
+ABLATION = {  # (period, double stance) -> (case, group) of the 2 × 2 design
+    ("fixed", "0.25 T_step"): ("ferl_fixed", "v2"),
+    ("fixed", "one tick"): ("ferl_fixed", "v2 ds0"),
+    ("varied", "0.25 T_step"): ("ferl_varied", "v2"),
+    ("varied", "one tick"): ("ferl_varied", "v2 ds0")}
+
+
+def ablation_table(results: dict, names: dict) -> str:
+    """The double-stance × period design at 8 M (criteria in docs/evaluation.md, written
+    before the runs): per cell each seed's main gait, the runs, steady speed, falls, T_step;
+    then the verdict on the paper's explanation once every cell has 3 seeds."""
+    lines = ["| period | double stance | seeds | main gait per seed | runs (≥ 50 % run) | "
+             "steady speed m/s per seed | falls per seed | T_step median per seed |",
+             "|---|---|---|---|---|---|---|---|"]
+    runs = {}
+    for (period, ds), (case, group) in ABLATION.items():
+        evs = {i["seed"]: results[f"{n}|nominal"] for n, i in names.items()
+               if (i["case"], i["group"], i["milestone"]) == (case, group, "8M")
+               and f"{n}|nominal" in results}
+        seeds = sorted(evs)
+        if not seeds:
+            lines.append(f"| {period} | {ds} | 0 (training) | — | — | — | — | — |")
+            continue
+        main = [max(evs[k]["gait_share"], key=evs[k]["gait_share"].get) for k in seeds]
+        n_run = sum(evs[k]["gait_share"].get("run", 0.0) >= 0.5 for k in seeds)
+        runs[(period, ds)] = (n_run, len(seeds))
+        speeds = ", ".join(f"{evs[k]['steady_vx']:.2f}" for k in seeds)
+        falls = ", ".join(pct(evs[k]["fall_rate"]) for k in seeds)
+        t_steps = ", ".join(f"{evs[k]['t_step_percentiles'][2] * 1e3:.0f} ms" for k in seeds)
+        lines.append(f"| {period} | {ds} | {', '.join(map(str, seeds))} | {', '.join(main)} | "
+                     f"{n_run} of {len(seeds)} | {speeds} | {falls} | {t_steps} |")
+
+    def cell_runs(key):
+        n, m = runs.get(key, (0, 0))
+        return None if m < 3 else n >= 2
+    vf, vt = cell_runs(("varied", "one tick")), cell_runs(("varied", "0.25 T_step"))
+    ff = cell_runs(("fixed", "one tick"))
+    if None in (vf, vt, ff):
+        verdict = ("**open**: the criteria judge cells of 3 seeds; "
+                   + ", ".join(f"{p} × {d}: {runs.get((p, d), (0, 0))[1]} seeds"
+                               for p, d in ABLATION))
+    elif vf and not ff and not vt:
+        verdict = ("**both are needed**: only the varied period with the one-tick double "
+                   "stance runs")
+    elif vf and not ff:
+        verdict = "**the paper's explanation (the period) holds**"
+    elif ff:
+        verdict = "**the double stance explains the run** (fixed × one tick runs)"
+    else:
+        verdict = "**neither**: no cell runs"
+    return "\n".join(lines) + f"\n\nVerdict: {verdict}."
+
+
 def readme_table(results: dict, names: dict) -> str:
     """The README's summary: each claim on its case's judged setting (SHIPPED_GROUPS), the
     verdict over seeds, each seed's speed once up to speed as a ratio to the paper's, falls."""
@@ -310,13 +363,14 @@ def main():
     blocks = {"evaluation-table": policy_table(results, names),
               "verdicts": verdict_table(results, names),
               "over-seeds": seeds_table(results, names), "sim-to-sim": sim_table(results, names),
-              "mend": mend_table(results, drifting, names)}
+              "mend": mend_table(results, drifting, names),
+              "ablation": ablation_table(results, names)}
     seeds_figure(results, names, FIGURE)
     write_doc_blocks(args.out, blocks)
     write_doc_blocks(ROOT / "README.md", {"readme-verdicts": readme_table(results, names)})
     # docs/results.md carries the verdicts and the sim-to-sim table too, its summary's evidence
     write_doc_blocks(args.results, {k: blocks[k] for k in ("verdicts", "over-seeds",
-                                                           "sim-to-sim")})
+                                                           "sim-to-sim", "ablation")})
     print("\n\n".join(blocks.values()))
 
 
