@@ -324,6 +324,25 @@ def sim_table(results: dict, names: dict) -> str:
     return "\n".join(lines)
 
 
+def doc_blocks(results: dict, drifting: dict, names: dict) -> dict[str, str]:
+    """Every block this script writes (docs/evaluation.md's, results.md's, the README's)."""
+    return {"evaluation-table": policy_table(results, names),
+            "verdicts": verdict_table(results, names),
+            "over-seeds": seeds_table(results, names), "sim-to-sim": sim_table(results, names),
+            "mend": mend_table(results, drifting, names),
+            "ablation": ablation_table(results, names),
+            "readme-verdicts": readme_table(results, names)}
+
+
+def cached_blocks() -> dict[str, str]:
+    """The blocks as the committed caches give them (what the docs must hold)."""
+    names = shipped()
+    cached = json.loads(CACHE.read_text()) if CACHE.is_file() else {}
+    results = {k: v for k, v in cached.items() if k.split("|")[0] in names and _mended(v)}
+    drifting = json.loads(DRIFTING.read_text()) if DRIFTING.is_file() else {}
+    return doc_blocks(results, drifting, names)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=50)
@@ -360,18 +379,14 @@ def main():
                       f"{ev['mean_vx']:.2f} m/s, {secs:.0f} s", flush=True)
     from ferl_drake.figures import write_doc_blocks
 
-    blocks = {"evaluation-table": policy_table(results, names),
-              "verdicts": verdict_table(results, names),
-              "over-seeds": seeds_table(results, names), "sim-to-sim": sim_table(results, names),
-              "mend": mend_table(results, drifting, names),
-              "ablation": ablation_table(results, names)}
+    blocks = doc_blocks(results, drifting, names)
     seeds_figure(results, names, FIGURE)
     write_doc_blocks(args.out, blocks)
-    write_doc_blocks(ROOT / "README.md", {"readme-verdicts": readme_table(results, names)})
+    write_doc_blocks(ROOT / "README.md", {"readme-verdicts": blocks["readme-verdicts"]})
     # docs/results.md carries the verdicts and the sim-to-sim table too, its summary's evidence
     write_doc_blocks(args.results, {k: blocks[k] for k in ("verdicts", "over-seeds",
                                                            "sim-to-sim", "ablation")})
-    print("\n\n".join(blocks.values()))
+    print("\n\n".join(v for k, v in blocks.items() if k != "readme-verdicts"))
 
 
 if __name__ == "__main__":

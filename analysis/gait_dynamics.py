@@ -95,6 +95,15 @@ def table_row(name: str, gait: str, d: dict) -> str:
             f"{_lyap(d)} | {stride} | {d['stride_time_cv']:.3f} ({human_cv(gait)}) |")
 
 
+def table(results: dict, gaits: dict) -> str:
+    """docs/gait.md's block: one row per analysed gait."""
+    return "\n".join(
+        ["| policy | gait | rollout, strides | verdict | periodic orbit | residual floor per "
+         "period k | largest Lyapunov exponent 1/s (95 % CI) | stride-to-stride max \\|λ\\| "
+         "(95 % CI) | stride-time CV |", "|---|---|---|---|---|---|---|---|---|"]
+        + [table_row(n, gaits.get(n, "?"), d) for n, d in sorted(results.items())])
+
+
 def figure(results: dict, gaits: dict, path: Path) -> None:
     from ferl_drake.figures import plt, save_figure
 
@@ -143,13 +152,9 @@ def main():
         print(table_row(name, gaits[name], results[name]), flush=True)
     results = dict(sorted(results.items()))
     figure(results, gaits, ROOT / "docs" / "figures" / "gait_dynamics.png")
-    table = "\n".join(
-        ["| policy | gait | rollout, strides | verdict | periodic orbit | residual floor per "
-         "period k | largest Lyapunov exponent 1/s (95 % CI) | stride-to-stride max \\|λ\\| "
-         "(95 % CI) | stride-time CV |", "|---|---|---|---|---|---|---|---|---|"]
-        + [table_row(n, gaits[n], d) for n, d in results.items()])
-    write_doc_blocks(ROOT / "docs" / "gait.md", {"gait-dynamics": table})
-    print(table)
+    table_ = table(results, gaits)
+    write_doc_blocks(ROOT / "docs" / "gait.md", {"gait-dynamics": table_})
+    print(table_)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,48 @@
+"""Every regenerated block in README.md and docs/ matches what its script makes of its JSON."""
+
+import importlib.util
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).parents[1]
+
+
+def _script(name):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "analysis" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _blocks(path: Path) -> dict[str, str]:
+    text = path.read_text()
+    return {m.group(1): m.group(2).strip("\n")
+            for m in re.finditer(r"<!-- ([\w-]+):begin -->\n(.*?)<!-- \1:end -->", text, re.S)}
+
+
+@pytest.mark.parametrize("doc, keys", [
+    ("docs/evaluation.md", ("evaluation-table", "verdicts", "over-seeds", "sim-to-sim", "mend",
+                            "ablation")),
+    ("docs/results.md", ("verdicts", "over-seeds", "sim-to-sim", "ablation")),
+    ("README.md", ("readme-verdicts",)),
+])
+def test_evaluation_blocks_are_up_to_date_with_their_json(doc, keys):
+    want = _script("evaluation_table").cached_blocks()
+    have = _blocks(ROOT / doc)
+    for key in keys:
+        assert have.get(key, "").strip() == want[key].strip(), \
+            f"{doc}: block {key} is stale; run python analysis/evaluation_table.py"
+
+
+def test_gait_dynamics_block_is_up_to_date_with_its_json():
+    m = _script("gait_dynamics")
+    if not m.CACHE.is_file():
+        pytest.skip("no gait_dynamics.json yet")
+    import json
+
+    results = json.loads(m.CACHE.read_text())
+    gaits = m.gaits_to_analyse()
+    want = m.table(results, gaits)
+    assert _blocks(ROOT / "docs" / "gait.md").get("gait-dynamics", "").strip() == want.strip()
