@@ -3,10 +3,10 @@
     python analysis/evaluation_table.py [--episodes 50] [--processes 2] [--only GLOB]
 
 Every shipped policy (models/policies/<case>[_v2][_s<seed>]_<N>M.pt):
-`ferl_drake.training.evaluate.evaluate` (50 deterministic episodes, seeds 10,000–10,049,
+`ferl_drake.evaluation.evaluate.evaluate` (50 deterministic episodes, seeds 10,000–10,049,
 Wilson and bootstrap 95 % intervals, the gait class of every episode); each 8 M policy also
 under every SIM_TO_SIM variant. Each of the paper's claims is judged per seed by the criterion
-written in docs/evaluation.md before the runs (`ferl_drake.training.claims`), and per case over
+written in docs/evaluation.md before the runs (`ferl_drake.evaluation.claims`), and per case over
 seeds (≥ 2 of 3, with the mean and range over seeds; docs/figures/claims_over_seeds.png). Results
 are cached in docs/figures/evaluation.json by policy name and variant: `--only` re-evaluates
 the matching policies and keeps the others. Writes the tables between the markers of
@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ferl_drake.training.claims import CLAIMS, SEEDS, over_seeds, passes
+from ferl_drake.evaluation.claims import CLAIMS, SEEDS, over_seeds, passes
 
 ROOT = Path(__file__).parents[1]
 POLICIES = ROOT / "models" / "policies"
@@ -38,7 +38,7 @@ FIGURE = ROOT / "docs" / "figures" / "claims_over_seeds.png"
 
 def _job(args):
     import ferl_drake  # noqa: F401  (threads, env id)
-    from ferl_drake.training.evaluate import evaluate, evaluate_variant
+    from ferl_drake.evaluation.evaluate import evaluate, evaluate_variant
 
     name, variant, episodes = args
     path = POLICIES / f"{name}.pt"
@@ -309,7 +309,7 @@ def seeds_figure(results: dict, names: dict, path: Path) -> None:
 
 
 def sim_table(results: dict, names: dict) -> str:
-    from ferl_drake.training.evaluate import SIM_TO_SIM
+    from ferl_drake.evaluation.evaluate import SIM_TO_SIM
 
     lines = ["| policy | " + " | ".join(SIM_TO_SIM) + " |", "|---|" + "---|" * len(SIM_TO_SIM)]
     for name, info in names.items():
@@ -355,7 +355,7 @@ def main():
     ap.add_argument("--results", default=str(ROOT / "docs" / "results.md"))
     args = ap.parse_args()
     from ferl_drake import atomic
-    from ferl_drake.training.evaluate import SIM_TO_SIM
+    from ferl_drake.evaluation.evaluate import SIM_TO_SIM
 
     names = shipped()
     cached = json.loads(CACHE.read_text()) if CACHE.is_file() else {}

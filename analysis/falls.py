@@ -4,7 +4,7 @@ and onset → docs/falls.md.
     python analysis/falls.py [POLICY ...] [--episodes 50] [--only GLOB]
 
 Each policy (default: the 8 M policies of the current model and settings) runs the evaluation's
-50 deterministic episodes (`ferl_drake.training.evaluate`'s seeds 10,000+, the same episodes its
+50 deterministic episodes (`ferl_drake.evaluation.evaluate`'s seeds 10,000+, the same episodes its
 fall rate counts), read by `ferl_drake.gait.falls.fall_anatomy`. For each fall: when (s into
 the episode); the direction its torso tips, where its tilt first passes 25° (one of eight 45°
 sectors), or "sinks" if it never does (the legs fold under an upright torso); the onset, the
@@ -33,29 +33,21 @@ CACHE = ROOT / "docs" / "figures" / "falls.json"
 
 def rollouts(name: str, episodes: int):
     """The evaluation's episodes of a shipped policy as `ferl_drake.gait.falls` series."""
-    import gymnasium as gym
-
-    import ferl_drake
-    from ferl_drake.control.policy import PolicyFile
+    from ferl_drake.evaluation.episodes import run_episodes
+    from ferl_drake.evaluation.evaluate import EVAL_SEED
     from ferl_drake.gait.falls import lean
-    from ferl_drake.training.evaluate import EVAL_SEED
 
-    env = gym.make(ferl_drake.ENV_ID, policy=PolicyFile.load(POLICIES / f"{name}.pt"),
-                   contact_info=True).unwrapped
+    rows = []
+
+    def on_step(env, obs, r, info):
+        forward, left, tilt, azimuth = lean(*(float(v) for v in obs[:4]))
+        rows.append((info["base_height"] - env.start_height, forward, left, info["vx"],
+                     info["k_p"], info["left_contact"], info["right_contact"], tilt, azimuth))
+
     out = []
-    for ep in range(episodes):
-        obs, info = env.reset(seed=EVAL_SEED + ep)
-        rows = []
-        while True:
-            obs, _, term, trunc, info = env.step(env.policy_action(obs))
-            forward, left, tilt, azimuth = lean(*(float(v) for v in obs[:4]))
-            rows.append((info["base_height"] - env.start_height, forward, left, info["vx"],
-                         info["k_p"], info["left_contact"], info["right_contact"], tilt,
-                         azimuth))
-            if term or trunc:
-                break
-        out.append((np.array(rows, float), bool(term)))
-    env.close()
+    for e in run_episodes(name, range(EVAL_SEED, EVAL_SEED + episodes), on_step=on_step,
+                          on_reset=lambda env, obs, info: rows.clear()):
+        out.append((np.array(rows, float), e.terminated))
     return out
 
 

@@ -17,6 +17,8 @@ import json
 from pathlib import Path
 
 from ferl_drake import atomic
+from ferl_drake.evaluation.claims import CLAIMS
+from ferl_drake.evaluation.evaluate import evaluate
 from ferl_drake.figures import write_doc_blocks
 from ferl_drake.gait.record import Rollout
 from ferl_drake.gait.report import (
@@ -26,9 +28,7 @@ from ferl_drake.gait.report import (
     plot_reward_curves,
 )
 from ferl_drake.resources import parse_policy_name
-from ferl_drake.training.claims import CLAIMS
 from ferl_drake.training.config import load_config
-from ferl_drake.training.evaluate import evaluate
 
 ROOT = Path(__file__).resolve().parents[1]
 POLICIES = ROOT / "models" / "policies"

@@ -203,7 +203,7 @@ def main(argv=None) -> int:
         if args.command == "demo":
             from ferl_drake.demo import main as run
         else:
-            from ferl_drake.training.evaluate import main as run
+            from ferl_drake.evaluation.evaluate import main as run
         try:
             run(rest)
         except (PolicyFileError, ValueError, OSError) as e:

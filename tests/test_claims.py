@@ -2,7 +2,7 @@
 
 import pytest
 
-from ferl_drake.training.claims import CLAIMS, over_seeds, passes, verdict
+from ferl_drake.evaluation.claims import CLAIMS, over_seeds, passes, verdict
 
 
 def _ev(share, falls=0.1, vx=2.0, steady=2.2):

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from ferl_drake.training.evaluate import (
+from ferl_drake.evaluation.evaluate import (
     EVAL_SEED,
     SIM_TO_SIM,
     bootstrap_mean,
@@ -81,7 +81,7 @@ def test_ferl_evaluate_prints_a_table_or_json_and_takes_a_manifest_name(capsys, 
 
 
 def test_simulation_errors_are_counted_not_hidden():
-    from ferl_drake.training.evaluate import Evaluation, summary_table
+    from ferl_drake.evaluation.evaluate import Evaluation, summary_table
 
     ev = Evaluation(episodes=2, seed=0, mean_return=1.0, return_ci=(0, 2), std_return=0,
                     mean_length=1, mean_vx=float("nan"), vx_ci=(0, 0), steady_vx=float("nan"),
@@ -91,3 +91,17 @@ def test_simulation_errors_are_counted_not_hidden():
                     t_step_percentiles=(0.4,) * 5, sim_errors=2)
     text = summary_table(ev)
     assert "2 episodes ended on one" in text and "nan" not in text
+
+
+def test_the_one_episode_loop_is_what_evaluate_counts():
+    """run_episodes is the loop evaluate, the falls study and users share: its episodes' falls
+    and lengths are evaluate's."""
+    from ferl_drake.evaluation.episodes import run_episodes
+
+    name = "ferl_varied_v2_ds0_s0_2.4M"
+    eps = list(run_episodes(name, range(EVAL_SEED, EVAL_SEED + 3), max_episode_steps=300))
+    ev = evaluate(name, episodes=3)
+    assert [e.seed for e in eps] == [EVAL_SEED, EVAL_SEED + 1, EVAL_SEED + 2]
+    falls_300 = [e.terminated for e in eps]
+    assert sum(falls_300) <= round(ev.fall_rate * 3)  # a fall within 3 s is a fall within 10 s
+    assert all(e.steps == 300 or e.terminated for e in eps)

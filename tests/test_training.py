@@ -278,7 +278,7 @@ def test_evaluation_of_the_feedforward_alone_counts_its_fall_and_steps():
     after lifting its feet alternately."""
     from conftest import random_policy
 
-    from ferl_drake.training.evaluate import evaluate
+    from ferl_drake.evaluation.evaluate import evaluate
 
     pf = random_policy(act_dim=8, case="ferl_fixed")
     pf.state_dict = {k: np.zeros_like(v) for k, v in pf.state_dict.items()}

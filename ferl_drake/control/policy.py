@@ -180,18 +180,18 @@ class PolicyFile:
         """A policy file by path, or by its name in the policy manifest (e.g.
         ``"ferl_varied_v2_ds0_s2_8M"``: fetched and hash-checked, ferl_drake.manifest)."""
         path = Path(path)
-        if not path.is_file() and len(path.parts) == 1 and path.suffix in ("", ".pt"):
+        if not path.is_file() and len(path.parts) == 1:  # a bare name: the manifest's
             from ferl_drake.manifest import ManifestError, fetch, load_manifest
 
             try:
-                known = path.stem in load_manifest()
+                known = path.name.removesuffix(".pt") in load_manifest()
             except ManifestError:
                 known = False
             if not known:
                 raise PolicyFileError(f"policy file not found: {path} (nor a policy of that "
                                       f"name in the manifest)")
             try:
-                path = fetch(path.stem)
+                path = fetch(path.name.removesuffix(".pt"))
             except ManifestError as e:
                 raise PolicyFileError(f"policy {path.name!r}: {e}") from None
         if not path.is_file():

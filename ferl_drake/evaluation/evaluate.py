@@ -23,12 +23,11 @@ import math
 import sys
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 
-import ferl_drake
 from ferl_drake.control.policy import PolicyFile
 from ferl_drake.env import CONTROL_PERIOD
+from ferl_drake.evaluation.episodes import run_episodes
 from ferl_drake.gait.metrics import debounce, gait_metrics, touchdowns
 from ferl_drake.model import FOOT_BODIES, PlantOptions
 
@@ -107,34 +106,41 @@ def evaluate(policy: str | Path | PolicyFile, episodes: int = 50, seed: int = EV
     if not (isinstance(episodes, int) and episodes >= 1):
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
     pf = policy if isinstance(policy, PolicyFile) else PolicyFile.load(policy)
-    env = gym.make(ferl_drake.ENV_ID, policy=pf, case=case, contact_info=True,
-                   plant_options=plant_options, domain=domain).unwrapped
-    plant = env.fd.plant
-    feet = [plant.GetBodyByName(n) for n in FOOT_BODIES]
+    if case is not None and case != pf.default_case:
+        raise ValueError(f"the policy was trained for case {pf.default_case!r}, not {case!r}")
     returns, lengths, mean_vx, t_steps = [], [], [], []
     touch, alternations, duration = np.zeros(2), [], 0.0
     gaits, per_stride, steady_vx, fall_times = collections.Counter(), [], [], []
     sim_errors = 0
     k_steady = int(round(STEADY_AFTER / CONTROL_PERIOD))
-    for ep in range(episodes):
-        obs, info = env.reset(seed=seed + ep)
-        contact, vx, foot_x, body_x = [], [], [], []
-        total, n = 0.0, 0
-        while True:
-            obs, r, term, trunc, info = env.step(env.policy_action(obs))
-            total, n = total + r, n + 1
-            pc = env.plant_context
-            contact.append((info["left_contact"], info["right_contact"]))
-            vx.append(info["vx"])
-            t_steps.append(info["t_step"])
-            foot_x.append([plant.EvalBodyPoseInWorld(pc, f).translation()[0] for f in feet])
-            body_x.append(plant.GetPositions(pc)[4])
-            if term or trunc:
-                if term:
-                    fall_times.append(round(n * CONTROL_PERIOD, 6))
-                sim_errors += "sim_error" in info
-                break
-        contact = np.array(contact, dtype=bool)
+    series = {}  # this episode's per-step values, filled by on_step
+    used = {}
+
+    def on_reset(env, obs, info):
+        series.update(contact=[], vx=[], foot_x=[], body_x=[], total=0.0)
+        if not used:
+            used["plant_options"] = env.fd.plant_options
+            used["feet"] = [env.fd.plant.GetBodyByName(n) for n in FOOT_BODIES]
+
+    def on_step(env, obs, r, info):
+        plant, pc = env.fd.plant, env.plant_context
+        series["total"] += r
+        series["contact"].append((info["left_contact"], info["right_contact"]))
+        series["vx"].append(info["vx"])
+        t_steps.append(info["t_step"])
+        series["foot_x"].append([plant.EvalBodyPoseInWorld(pc, f).translation()[0]
+                                 for f in used["feet"]])
+        series["body_x"].append(plant.GetPositions(pc)[4])
+
+    runs = run_episodes(pf, range(seed, seed + episodes), on_step=on_step, on_reset=on_reset,
+                        plant_options=plant_options, domain=domain)
+    for ep, e in enumerate(runs):
+        n, term = e.steps, e.terminated
+        if term:
+            fall_times.append(round(n * CONTROL_PERIOD, 6))
+        sim_errors += e.sim_error is not None
+        contact = np.array(series["contact"], dtype=bool)
+        vx = series["vx"]
         # The gait analysis' touchdowns: contact chatter (≤ 20 ms) is not a step.
         td = touchdowns(debounce(contact, CONTROL_PERIOD))
         touch += [len(x) for x in td]
@@ -142,10 +148,11 @@ def evaluate(policy: str | Path | PolicyFile, episodes: int = 50, seed: int = EV
         alternations += [a != b for a, b in zip(order, order[1:])]
         k = min(int(SKIP / CONTROL_PERIOD), max(0, n - 20))
         m = gait_metrics(contact[k:], CONTROL_PERIOD, np.array(vx[k:]),
-                         np.array(foot_x[k:]), fell=bool(term), body_x=np.array(body_x[k:]))
+                         np.array(series["foot_x"][k:]), fell=bool(term),
+                         body_x=np.array(series["body_x"][k:]))
         gaits[m.gait_before_fall] += 1
         per_stride.append(m.touchdowns_per_stride)
-        returns.append(total)
+        returns.append(series["total"])
         lengths.append(n)
         mean_vx.append(float(np.mean(vx)))
         if n * CONTROL_PERIOD >= STEADY_AFTER + STEADY_MIN - 1e-9:
@@ -153,7 +160,6 @@ def evaluate(policy: str | Path | PolicyFile, episodes: int = 50, seed: int = EV
         duration += n * CONTROL_PERIOD
         if on_episode is not None:
             on_episode(ep, bool(term))
-    env.close()
     return Evaluation(
         episodes=episodes, seed=seed, mean_return=float(np.mean(returns)),
         return_ci=bootstrap_mean(returns), std_return=float(np.std(returns)),
@@ -171,7 +177,7 @@ def evaluate(policy: str | Path | PolicyFile, episodes: int = 50, seed: int = EV
         mean_t_step=float(np.mean(t_steps)),
         t_step_percentiles=tuple(float(x) for x in np.percentile(t_steps, [5, 25, 50, 75, 95])),
         variant=dict(variant or {}), fall_times=tuple(fall_times),
-        plant=dataclasses.asdict(env.fd.plant_options), sim_errors=sim_errors)
+        plant=dataclasses.asdict(used["plant_options"]), sim_errors=sim_errors)
 
 
 # -- sim-to-sim variants ---------------------------------------------------------------------
