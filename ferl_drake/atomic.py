@@ -43,6 +43,17 @@ def atomic_path(path: str | Path, mode: int = 0o644):
             os.unlink(tmp)
 
 
+def sha256_file(path: str | Path) -> str:
+    """The SHA-256 of a file, read in 1 MB blocks (checkpoints, the policy manifest)."""
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
 def clean_temporaries(folder: str | Path) -> list[Path]:
     """Removes the ``.NAME.*.tmp`` files a killed ``atomic_path`` left in `folder` (a kill
     between mkstemp and the rename); only this writer's own pattern, never a symlink's target.

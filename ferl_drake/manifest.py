@@ -123,11 +123,9 @@ def current(manifest: dict[str, Entry] | None = None, **match) -> list[Entry]:
 
 
 def sha256_of(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
+    from ferl_drake.atomic import sha256_file
+
+    return sha256_file(path)
 
 
 def cache_dir() -> Path:

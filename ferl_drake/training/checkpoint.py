@@ -51,12 +51,7 @@ def _fault(point: str, step: int) -> None:
         os._exit(137)
 
 
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
+_sha256 = atomic.sha256_file
 
 
 def _fsync_file(path: Path) -> None:
