@@ -122,3 +122,19 @@ def test_autocast_extractor_matches_mlp_extractor_in_fp32():
     for a, b in zip(plain(x), fast(x)):
         assert b.dtype == torch.float32 and not torch.equal(a, b)
         torch.testing.assert_close(b, a, rtol=0.05, atol=0.02)
+
+
+def test_the_fast_path_refuses_what_it_cannot_run_instead_of_falling_back():
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from ferl_drake.training.fast import FastPathError, FerlPolicy
+    from ferl_drake.training.train import make_env
+
+    with pytest.raises(ValueError, match="sync_steps and batch_threads"):
+        FastPPO(FerlPolicy, DummyVecEnv([lambda: make_env("rl", {})]), sync_steps=0)
+    venv = VecNormalize(DummyVecEnv([lambda: make_env("rl", {})]), norm_reward=False)
+    model = FastPPO(FerlPolicy, venv, n_steps=8, batch_size=8, sync_steps=4, device="cpu")
+    assert model.sync_steps == 4
+    with pytest.raises(FastPathError, match="a SplitVecEnv inside the VecNormalize"):
+        model.learn(8)
+    venv.close()

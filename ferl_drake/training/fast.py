@@ -109,10 +109,15 @@ def torch_threads(n: int):
         torch.set_num_threads(before)
 
 
+class FastPathError(ValueError):
+    """FastPPO was given a model or env the fast path cannot run."""
+
+
 class FastPPO(PPO):
     """PPO whose envs step in workers that infer the actor themselves; see the module doc.
 
-    Needs a ``VecNormalize`` over a ``SplitVecEnv(local=False)`` (else SB3's own loop runs).
+    Needs a ``VecNormalize`` over a ``SplitVecEnv(local=False)`` (else a FastPathError names
+    what is missing).
     ``sync_steps``: steps the workers run between two synchronizations with the trainer. 1 is
     SB3's PPO exactly (statistics updated and noise drawn at every step); k > 1 normalizes
     k steps with the statistics of the chunk's start, as ML-Agents does within a trajectory
@@ -121,20 +126,39 @@ class FastPPO(PPO):
     ``batch_threads``: torch threads of the batched pass after a rollout (the envs idle then).
     """
 
-    sync_steps: int = 1
-    batch_threads: int = 1
     eval_chunk: int = 4096  # rows per batched forward pass (bounds its memory)
 
+    def __init__(self, *args, sync_steps: int = 1, batch_threads: int = 1, **kwargs):
+        """:param sync_steps: steps the workers run between two syncs (1: SB3's PPO exactly)
+        :param batch_threads: torch threads of the batched pass after a rollout
+        The other arguments are SB3's PPO's."""
+        if not (isinstance(sync_steps, int) and sync_steps >= 1
+                and isinstance(batch_threads, int) and batch_threads >= 1):
+            raise ValueError(f"sync_steps and batch_threads must be whole numbers >= 1, got "
+                             f"{sync_steps!r} and {batch_threads!r}")
+        super().__init__(*args, **kwargs)
+        self.sync_steps, self.batch_threads = sync_steps, batch_threads
+
     def _workers(self, env):
+        """The SplitVecEnv whose workers run the rollout; FastPathError names the first of the
+        fast path's requirements this model or env does not meet (never a silent SB3 loop)."""
         from stable_baselines3.common.vec_env import VecNormalize
 
         from ferl_drake.training.vec_env import SplitVecEnv
 
-        if isinstance(env, VecNormalize) and isinstance(env.venv, SplitVecEnv) \
-                and env.venv.local is None and isinstance(self.action_space, spaces.Box) \
-                and not self.use_sde and isinstance(self.policy, FerlPolicy):
-            return env.venv
-        return None
+        inner = getattr(env, "venv", None)
+        for ok, need in (
+                (isinstance(env, VecNormalize), "a VecNormalize env"),
+                (isinstance(inner, SplitVecEnv), "a SplitVecEnv inside the VecNormalize"),
+                (isinstance(inner, SplitVecEnv) and inner.local is None,
+                 "every env in a worker (SplitVecEnv(local=False))"),
+                (isinstance(self.action_space, spaces.Box), "a Box action space"),
+                (not self.use_sde, "no gSDE (use_sde=False)"),
+                (isinstance(self.policy, FerlPolicy), "the FerlPolicy")):
+            if not ok:
+                raise FastPathError(f"the fast PPO path needs {need}; build SB3's PPO instead "
+                                    f"(runtime.fast_path: false)")
+        return inner
 
     def actor_spec(self, env) -> dict:
         """What a worker needs to act as this policy does (ChunkRunner.load)."""
@@ -151,10 +175,17 @@ class FastPPO(PPO):
                 "bf16": bool(getattr(p.mlp_extractor, "bf16_actor", False))}
 
     def collect_rollouts(self, env, callback, rollout_buffer, n_rollout_steps) -> bool:
+        """SB3's rollout, with the envs' steps and the actor's inference in the workers.
+
+        Per chunk of at most ``sync_steps`` steps: the trainer draws the noise and sends the
+        normalization statistics; every worker runs its envs through the chunk on its own copy
+        of the actor and returns observations, actions, rewards, dones and infos; the trainer
+        stores them in the rollout buffer and updates the statistics. After the rollout one
+        batched pass computes values and log-probabilities (``_batched_pass``), bootstraps the
+        truncated episodes and the GAE returns — what SB3's loop computes step by step.
+        """
         assert self._last_obs is not None, "No previous observation was provided"
         workers = self._workers(env)
-        if workers is None:
-            return super().collect_rollouts(env, callback, rollout_buffer, n_rollout_steps)
         self.policy.set_training_mode(False)
         rollout_buffer.reset()
         callback.on_rollout_start()

@@ -117,6 +117,7 @@ def build_model(config: TrainConfig, venv) -> PPO:
         else h.learning_rate
     layers = [n.hidden_units] * n.num_layers
     cls, policy = (FastPPO, FerlPolicy) if r.fast_path else (PPO, "MlpPolicy")
+    fast = dict(sync_steps=r.sync_steps, batch_threads=r.torch_threads) if r.fast_path else {}
     model = cls(
         policy, venv,
         n_steps=config.n_steps, batch_size=h.batch_size, n_epochs=h.num_epoch,
@@ -125,19 +126,16 @@ def build_model(config: TrainConfig, venv) -> PPO:
         policy_kwargs=dict(net_arch=dict(pi=layers, vf=layers),
                            activation_fn=ACTIVATIONS[n.activation],
                            log_std_init=float(np.log(n.init_action_std))),
-        seed=config.seed, device="cpu", verbose=0,
+        seed=config.seed, device="cpu", verbose=0, **fast,
     )
     configure_model(model, config)
     return model
 
 
 def configure_model(model: PPO, config: TrainConfig) -> None:
-    """The run-time settings that a checkpoint does not carry: precision and threads."""
-    if isinstance(model, FastPPO):
-        if isinstance(model.policy, FerlPolicy):
-            model.policy.set_precision(config.runtime.precision)
-        model.batch_threads = config.runtime.torch_threads
-        model.sync_steps = config.runtime.sync_steps
+    """The run-time setting that a checkpoint does not carry: the precision."""
+    if isinstance(model, FastPPO) and isinstance(model.policy, FerlPolicy):
+        model.policy.set_precision(config.runtime.precision)
 
 
 # -- checkpoints and the run lock -------------------------------------------------------------
