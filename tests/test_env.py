@@ -251,3 +251,31 @@ def test_human_render_mode_shows_the_robot_in_meshcat():
     env.step(np.zeros(8))
     assert env.viewer.url.startswith("http")
     assert env.viewer.meshcat.HasPath("/drake/visualizer")
+
+
+def test_the_observation_layout_against_the_plant_itself():
+    """Each observation part read from the plant by its own API (not observation_map): base
+    quaternion, the torso's angular and linear velocity in the world, joint angles and rates
+    by joint name, the machine's phase; info["vx"] is the torso's world x velocity."""
+    from ferl_drake.control.observation import OBS
+    from ferl_drake.model import JOINT_NAMES
+
+    env = gym.make(ferl_drake.ENV_ID, case="ferl_varied", disable_env_checker=True).unwrapped
+    env.reset(seed=2)
+    for _ in range(40):
+        obs, _, _, _, info = env.step(np.linspace(-0.5, 0.5, 9))
+    plant, pc = env.fd.plant, env.plant_context
+    torso = plant.GetBodyByName("torso")
+    V = plant.EvalBodySpatialVelocityInWorld(pc, torso)
+    q_wxyz = plant.EvalBodyPoseInWorld(pc, torso).rotation().ToQuaternion().wxyz()
+    assert np.abs(V.rotational()).max() > 1e-3 and np.abs(V.translational()).max() > 1e-3
+    np.testing.assert_allclose(obs[OBS["quat_w"]:OBS["quat_z"] + 1], q_wxyz, atol=1e-9)
+    np.testing.assert_allclose(obs[OBS["omega_x"]:OBS["omega_z"] + 1], V.rotational(), atol=1e-9)
+    np.testing.assert_allclose(obs[OBS["v_x"]:OBS["v_z"] + 1], V.translational(), atol=1e-9)
+    assert info["vx"] == pytest.approx(V.translational()[0], abs=1e-12)
+    for name in JOINT_NAMES:
+        joint = plant.GetJointByName(name)
+        assert obs[OBS[f"q_{name}"]] == pytest.approx(joint.get_angle(pc), abs=1e-12)
+        assert obs[OBS[f"qd_{name}"]] == pytest.approx(joint.get_angular_rate(pc), abs=1e-12)
+    k_p, t_p = env.fd.feedforward.phase(env.context)
+    assert (obs[OBS["k_p"]], obs[OBS["t_p"]]) == (k_p, t_p)

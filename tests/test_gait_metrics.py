@@ -170,3 +170,20 @@ def test_stance_bounces_counts_relandings_within_a_stance():
     assert s2 == stances + 1 and len(b2) == len(bounces)  # the right foot's extra landing
     with pytest.raises(ValueError, match="lifting must have the contact's shape"):
         stance_bounces(np.stack([left, right], axis=1), lifting[:10], DT)
+
+
+@pytest.mark.parametrize("duty, gait", [(0.46, "run"), (0.54, "walk"), (0.42, "run"),
+                                        (0.58, "walk")])
+def test_walk_and_run_split_at_duty_factor_one_half(duty, gait):
+    """Just each side of WALK_DUTY (0.5): a shifted threshold (0.4 or 0.6) fails one case."""
+    m = gait_metrics(sequence(1.0, duty, duty, 0.5), 0.01)
+    assert m.gait == gait, (duty, m.reason)
+
+
+@pytest.mark.parametrize("shift, gait", [(0.15, "hop"), (0.25, "skip"), (0.85, "hop"),
+                                         (0.75, "skip"), (0.45, "walk"), (0.35, "skip")])
+def test_phase_offset_bands_at_their_boundaries(shift, gait):
+    """HOP_BAND (0.2) and SYMMETRIC_BAND (0.1) each side of their edges: offsets 0.15 / 0.25
+    (a hop band of 0.1 calls 0.15 a skip), 0.45 / 0.35 around the symmetric band."""
+    m = gait_metrics(sequence(1.0, 0.62, 0.62, shift), 0.01)
+    assert m.gait == gait, (shift, m.phase_offset, m.reason)
