@@ -389,3 +389,55 @@ def test_fuzzed_config_values_give_only_config_errors():
             continue
         assert dataclasses.is_dataclass(config)
         assert config.n_steps * config.runtime.n_envs == config.hyperparameters.buffer_size
+
+
+def test_a_checkpoint_commits_in_order_with_every_fsync(tmp_path, monkeypatch):
+    """The write order the kill tests rely on, checked directly: each data file fsynced before
+    state.json names its hash; state.json and the folder fsynced before the rename; the rename
+    made durable (the parent fsynced) before latest.json points at it."""
+    import types
+
+    from ferl_drake import atomic
+    from ferl_drake.training import checkpoint
+
+    events = []
+    real_fsync, real_rename, real_write_json = os.fsync, os.rename, atomic.write_json
+    real_fsync_dir = atomic.fsync_dir
+
+    def fsync(fd):
+        events.append(("fsync", os.path.basename(os.readlink(f"/proc/self/fd/{fd}"))))
+        return real_fsync(fd)
+
+    def fsync_dir(path):
+        events.append(("fsync_dir", Path(path).name))
+        return real_fsync_dir(path)
+
+    def rename(a, b):
+        events.append(("rename", Path(b).name))
+        return real_rename(a, b)
+
+    def write_json(path, data):
+        events.append(("write_json", Path(path).name))
+        return real_write_json(path, data)
+
+    monkeypatch.setattr(os, "fsync", fsync)
+    monkeypatch.setattr(os, "rename", rename)
+    monkeypatch.setattr(atomic, "write_json", write_json)
+    monkeypatch.setattr(atomic, "fsync_dir", fsync_dir)
+    net = torch.nn.Linear(2, 2)
+    policy = types.SimpleNamespace(state_dict=net.state_dict,
+                                   optimizer=torch.optim.Adam(net.parameters()))
+    model = types.SimpleNamespace(policy=policy, num_timesteps=512, _n_updates=2)
+    rms = types.SimpleNamespace(mean=np.zeros(2), var=np.ones(2), count=3.0)
+    checkpoint.save_checkpoint(tmp_path / "run", model, types.SimpleNamespace(obs_rms=rms), 3)
+
+    def at(event):
+        return events.index(event)
+
+    state = at(("write_json", "state.json"))
+    assert at(("fsync", "model.pt")) < state and at(("fsync", "normalization.npz")) < state
+    renamed = at(("rename", "step_000000512"))
+    assert state < renamed
+    assert any(e == ("fsync_dir", "checkpoints") for e in events[renamed:at(
+        ("write_json", "latest.json"))])
+    assert renamed < at(("write_json", "latest.json"))
