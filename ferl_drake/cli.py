@@ -61,14 +61,15 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--case", help="rl, ferl_fixed or ferl_varied (default: the config's, else "
                                   "ferl_varied)")
     t.add_argument("--steps", type=_steps, help="total env steps, e.g. 8e6")
-    t.add_argument("--seed", type=_whole("--seed", 0))
+    t.add_argument("--seed", type=_whole("--seed", 0),
+                   help="training seed (default: the config's; envs are seeded seed..seed+15)")
     t.add_argument("--out", help="new run folder (must not exist)")
     t.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config key, e.g. runtime.n_envs=8 (repeatable)")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     sub.add_parser("evaluate", help="deterministic episodes of a policy file", add_help=False)
     a = sub.add_parser("analyze", help="gait, limit cycle, pushes, figures, report.html")
-    a.add_argument("policy", help="policy file (.pt)")
+    a.add_argument("policy", help="policy file (.pt) or a policy's manifest name")
     a.add_argument("--out", required=True, help="output folder")
     a.add_argument("--seconds", type=positive_seconds("--seconds"), default=10.0,
                    help="seconds of the analysed rollout (default 10)")

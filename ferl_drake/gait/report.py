@@ -270,10 +270,12 @@ def analyze(policy, out, *, case: str | None = None, seconds: float = 10.0, run=
     from ferl_drake.control.policy import PolicyFile
 
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     name = str(policy)
     if isinstance(policy, (str, Path)):
-        policy = PolicyFile.load(policy)
+        policy = PolicyFile.load(policy)  # checked before anything is written
+    if not (isinstance(seconds, (int, float)) and math.isfinite(seconds) and seconds > 0):
+        raise ValueError(f"seconds must be a positive number, got {seconds!r}")
+    out.mkdir(parents=True, exist_ok=True)
     if isinstance(policy, PolicyFile):
         case = case or policy.default_case
     if case is None:
