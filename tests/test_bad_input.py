@@ -47,6 +47,8 @@ def _tampered(path, tmp_path, name, **fields):
     (["analyze", "{p}", "--out", "{out}", "--seconds", "-1"], r"--seconds must be in \(0"),
     (["analyze", "{p}", "--out", "{out}", "--seconds", "nan"], r"--seconds must be in \(0"),
     (["demo", "--out", "{out}", "--seconds", "0"], r"--seconds must be in \(0"),
+    (["analyze", "{p}_missing.pt", "--out", "{out}"], "policy file not found"),
+    (["demo", "--out", "{out}", "--policy", "no_such_policy_8M"], "policy file not found"),
     (["train", "--case", "ferl_fixed", "--out", "{out}", "--set", "foo.bar=1"],
      "unknown config key 'foo.bar'"),
     (["train", "--case", "ferl_fixed", "--out", "{out}", "--set", "case.e=1"],
