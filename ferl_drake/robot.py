@@ -1,0 +1,203 @@
+"""A legged robot as data: what FERL needs to know of a model, validated before any simulation.
+
+A ``RobotSpec`` names the model file and its floating base body; the actuated joints in the
+order actions, observations and the feedforward use, with their PD gains; the feet (bodies
+with contact geometry) in order; the feedforward as a state machine in data — states, each
+state's duration (a fixed time, a fraction of the period T, or the policy's period action), and
+per state and joint the target law: the paper's cosine lift between θ1 and θ2, a constant, or a
+linear blend; the observation's parts in order; the reward and termination (the paper's as
+defaults). ``check(spec)`` loads the model into a MultibodyPlant and names the first field
+that does not fit it (a joint or foot the model lacks, a feedforward target of an unknown
+joint, a duration ≤ 0, an observation part the robot has not), before anything simulates.
+
+``RANGER_MAX`` is the paper's biped expressed this way: the values the code has used all along
+(ferl_drake.model's joints and gains, the four-state machine of control.feedforward, the 28
+observations of control.observation).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+LAWS = ("cosine_lift", "constant", "linear")  # how a target moves over its state's duration
+DURATIONS = ("fixed", "period", "period_fraction")  # a state's length: s, T, or a share of T
+OBSERVATION_PARTS = ("base_quaternion", "base_angular_velocity", "base_linear_velocity",
+                     "joint_positions", "joint_velocities", "phase")
+REWARD_TERMS = ("alive", "upright", "forward_velocity")
+
+
+class SpecError(ValueError):
+    """A robot spec's field does not fit the model or is out of range (the message names it)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class JointTarget:
+    """One joint's target over a feedforward state: `law` from `start` to `end` (rad)."""
+
+    joint: str
+    law: str = "constant"  # cosine_lift: start + (end − start)(1 − cos 2πt/T)/2; linear: blend
+    start: float = 0.0
+    end: float = 0.0
+
+
+@dataclasses.dataclass(frozen=True)
+class State:
+    name: str
+    duration: str = "period"  # fixed (`seconds`), period (T), period_fraction (`fraction`·T)
+    seconds: float = 0.0
+    fraction: float = 0.0
+    targets: tuple[JointTarget, ...] = ()  # joints not named hold their stance angle
+
+
+@dataclasses.dataclass(frozen=True)
+class RobotSpec:
+    name: str
+    model: str  # a shipped model name (resources.model_file) or a path to an SDF/URDF
+    base_body: str
+    joints: tuple[str, ...]  # actuated, in action/observation order
+    feet: tuple[str, ...]  # bodies with contact geometry, in order
+    stance: tuple[float, ...]  # each joint's angle with the foot down (θ1; the start pose)
+    states: tuple[State, ...]  # the feedforward's cycle
+    kp: float = 1000.0
+    kd: float = 50.0
+    observation: tuple[str, ...] = OBSERVATION_PARTS
+    reward: tuple[str, ...] = REWARD_TERMS  # the paper's 1 − 0.05(|p|+|r|+|y|) + v_x
+    upright_weight: float = 0.05
+    fall_drop: float = 0.4  # m below the start height ends an episode
+
+    @property
+    def observation_size(self) -> int:
+        sizes = {"base_quaternion": 4, "base_angular_velocity": 3, "base_linear_velocity": 3,
+                 "joint_positions": len(self.joints), "joint_velocities": len(self.joints),
+                 "phase": 2}
+        return sum(sizes[p] for p in self.observation)
+
+
+def _finite(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def check_fields(spec: RobotSpec) -> None:
+    """The spec's own consistency (no model needed): SpecError naming the first bad field."""
+    if len(set(spec.joints)) != len(spec.joints) or not spec.joints:
+        raise SpecError(f"{spec.name}: joints must be distinct names, got {spec.joints}")
+    if not spec.feet or len(set(spec.feet)) != len(spec.feet):
+        raise SpecError(f"{spec.name}: feet must be distinct body names, got {spec.feet}")
+    if len(spec.stance) != len(spec.joints) or not all(_finite(a) for a in spec.stance):
+        raise SpecError(f"{spec.name}: stance needs one finite angle per joint "
+                        f"({len(spec.joints)}), got {spec.stance}")
+    if not (_finite(spec.kp) and spec.kp > 0 and _finite(spec.kd) and spec.kd >= 0):
+        raise SpecError(f"{spec.name}: kp must be > 0 and kd >= 0, got {spec.kp}, {spec.kd}")
+    if not spec.states:
+        raise SpecError(f"{spec.name}: the feedforward needs at least one state")
+    for s in spec.states:
+        where = f"{spec.name}: state {s.name!r}"
+        if s.duration not in DURATIONS:
+            raise SpecError(f"{where}: duration must be one of {DURATIONS}, got {s.duration!r}")
+        if s.duration == "fixed" and not (_finite(s.seconds) and s.seconds > 0):
+            raise SpecError(f"{where}: a fixed duration needs seconds > 0, got {s.seconds}")
+        if s.duration == "period_fraction" and not (_finite(s.fraction) and s.fraction >= 0):
+            raise SpecError(f"{where}: a period_fraction needs fraction >= 0, got {s.fraction}")
+        for t in s.targets:
+            if t.joint not in spec.joints:
+                raise SpecError(f"{where}: target of an unknown joint {t.joint!r}; the "
+                                f"actuated joints are {list(spec.joints)}")
+            if t.law not in LAWS:
+                raise SpecError(f"{where}: law must be one of {LAWS}, got {t.law!r}")
+            if not (_finite(t.start) and _finite(t.end)):
+                raise SpecError(f"{where}: joint {t.joint}'s targets must be finite")
+    unknown = [p for p in spec.observation if p not in OBSERVATION_PARTS]
+    if unknown:
+        raise SpecError(f"{spec.name}: unknown observation parts {unknown}; known: "
+                        f"{list(OBSERVATION_PARTS)}")
+    unknown = [r for r in spec.reward if r not in REWARD_TERMS]
+    if unknown:
+        raise SpecError(f"{spec.name}: unknown reward terms {unknown}; known: "
+                        f"{list(REWARD_TERMS)}")
+    if not (_finite(spec.fall_drop) and spec.fall_drop > 0):
+        raise SpecError(f"{spec.name}: fall_drop must be > 0 m, got {spec.fall_drop}")
+
+
+def check(spec: RobotSpec) -> None:
+    """check_fields, then the model itself: it parses, the base body floats, every joint and
+    foot exists (feet with collision geometry), and the observation asks only for what the
+    robot has (a base's parts need a floating base)."""
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import MultibodyPlant
+    from pydrake.systems.framework import DiagramBuilder
+
+    from ferl_drake.resources import model_file
+
+    check_fields(spec)
+    path = Path(spec.model)
+    if not path.suffix:
+        try:
+            path = model_file(spec.model)
+        except (ValueError, FileNotFoundError) as e:
+            raise SpecError(f"{spec.name}: model: {e}") from None
+    if not path.is_file():
+        raise SpecError(f"{spec.name}: model file not found: {path}")
+    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlantSceneGraph(builder, 0.01)
+    assert isinstance(plant, MultibodyPlant)
+    try:
+        Parser(plant).AddModels(str(path))
+    except RuntimeError as e:
+        raise SpecError(f"{spec.name}: model {path} failed to parse: "
+                        f"{str(e).splitlines()[0]}") from None
+    plant.Finalize()
+    from pydrake.multibody.tree import BodyIndex
+
+    bodies = {plant.get_body(BodyIndex(i)).name() for i in range(plant.num_bodies())}
+    if spec.base_body not in bodies:
+        raise SpecError(f"{spec.name}: base_body {spec.base_body!r} is not in the model")
+    joints = {plant.get_joint(i).name() for i in plant.GetJointIndices()}
+    missing = [j for j in spec.joints if j not in joints]
+    if missing:
+        raise SpecError(f"{spec.name}: joints {missing} are not in the model")
+    actuated = {plant.get_joint_actuator(i).joint().name()
+                for i in plant.GetJointActuatorIndices()}
+    unactuated = [j for j in spec.joints if j not in actuated]
+    if unactuated:
+        raise SpecError(f"{spec.name}: joints {unactuated} have no actuator in the model")
+    for foot in spec.feet:
+        if foot not in bodies:
+            raise SpecError(f"{spec.name}: foot {foot!r} is not a body of the model")
+        if not plant.GetCollisionGeometriesForBody(plant.GetBodyByName(foot)):
+            raise SpecError(f"{spec.name}: foot {foot!r} has no collision geometry")
+    floating = plant.GetBodyByName(spec.base_body).is_floating_base_body()
+    base_parts = [p for p in spec.observation if p.startswith("base_")]
+    if base_parts and not floating:
+        raise SpecError(f"{spec.name}: observation parts {base_parts} need a floating base; "
+                        f"{spec.base_body!r} is welded or jointed")
+
+
+def _ranger_max() -> RobotSpec:
+    from ferl_drake.control.feedforward import FeedforwardParams
+    from ferl_drake.model import BASE_BODY, FOOT_BODIES, JOINT_NAMES, PlantOptions
+    from ferl_drake.resources import CURRENT_MODEL
+
+    ff, plant = FeedforwardParams(), PlantOptions()
+    stance = []
+    for side in ("left", "right"):
+        stance += [0.0, *ff.theta_down]
+
+    def lift(side):
+        return tuple(JointTarget(f"{side}_{j}", "cosine_lift", a, b) for j, a, b in zip(
+            ("hip_pitch", "knee", "ankle"), ff.theta_down, ff.theta_up))
+
+    ds = ff.double_stance_fraction
+    states = (State("left_lift", "period", targets=lift("left")),
+              State("double_stance_1", "period_fraction", fraction=ds),
+              State("right_lift", "period", targets=lift("right")),
+              State("double_stance_2", "period_fraction", fraction=ds))
+    return RobotSpec(name="ranger_max", model=CURRENT_MODEL, base_body=BASE_BODY,
+                     joints=JOINT_NAMES, feet=FOOT_BODIES, stance=tuple(stance), states=states,
+                     kp=plant.kp, kd=plant.kd)
+
+
+RANGER_MAX = _ranger_max()
