@@ -201,3 +201,72 @@ def _ranger_max() -> RobotSpec:
 
 
 RANGER_MAX = _ranger_max()
+
+
+def feedforward_system(spec: RobotSpec, period: float, t_step: float | None,
+                       enabled: bool = True, min_t_step: float = 0.05):
+    """The spec's feedforward state machine as one C++ Drake system (a SymbolicVectorSystem,
+    no Python in the step loop): state (k, t_p, T held), input T_step when `t_step` is None
+    (the policy's period action), output the joints' targets and (k, t_p).
+
+    A state ends at the first tick where t_p + period ≥ its duration (the same rule and
+    tolerance as control.feedforward). A "cosine_lift" target moves start → end → start over
+    the held T (the paper's Eq. 1), "linear" from start to end over the state's duration,
+    "constant" holds start; joints a state does not name hold their stance angle. With
+    `enabled` False every target is 0 (the rl case still observes the phase).
+    """
+    from pydrake.symbolic import Expression, Variable, cos, if_then_else
+    from pydrake.symbolic import max as sym_max
+    from pydrake.systems.primitives import SymbolicVectorSystem
+
+    from ferl_drake.control.feedforward import _TOL
+
+    check_fields(spec)
+    k, t, t_held = Variable("k_p"), Variable("t_p"), Variable("t_step_held")
+    inputs = []
+    if t_step is None:
+        u = Variable("t_step")
+        inputs = [u]
+        t_in = sym_max(u, min_t_step)
+    else:
+        t_in = Expression(t_step)
+    n = len(spec.states)
+
+    def length(s: State, T):
+        if s.duration == "fixed":
+            return Expression(s.seconds)
+        return T if s.duration == "period" else s.fraction * T
+
+    def by_state(values):
+        """values[i] where k == i (a chain of if_then_else; the last is the default)."""
+        out = values[-1]
+        for i in range(n - 2, -1, -1):
+            out = if_then_else(abs(k - i) < 0.5, values[i], out)
+        return out
+
+    duration = by_state([length(s, t_in) for s in spec.states])
+    t_next = t + period
+    switch = t_next >= duration - _TOL
+    dynamics = [if_then_else(switch, if_then_else(k > n - 1.5, Expression(0.0), k + 1.0), k),
+                if_then_else(switch, Expression(0.0), t_next), t_in]
+    s_cos = 0.5 * (1.0 - cos(2.0 * math.pi * t / sym_max(t_held, min_t_step)))
+    angles = []
+    for j, joint in enumerate(spec.joints):
+        if not enabled:
+            angles.append(Expression(0.0))
+            continue
+        per_state = []
+        for s in spec.states:
+            target = next((x for x in s.targets if x.joint == joint), None)
+            if target is None:
+                per_state.append(Expression(spec.stance[j]))
+            elif target.law == "cosine_lift":
+                per_state.append(target.start + (target.end - target.start) * s_cos)
+            elif target.law == "linear":
+                held = length(s, sym_max(t_held, min_t_step))
+                per_state.append(target.start + (target.end - target.start) * t / held)
+            else:
+                per_state.append(Expression(target.start))
+        angles.append(by_state(per_state))
+    return SymbolicVectorSystem(state=[k, t, t_held], input=inputs, dynamics=dynamics,
+                                output=angles + [k, t], time_period=period)

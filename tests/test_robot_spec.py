@@ -63,3 +63,51 @@ def test_bad_observation_reward_and_gains_are_named(tmp_path):
                           ({"fall_drop": float("nan")}, "fall_drop")]:
         with pytest.raises(SpecError, match=match):
             check_fields(dataclasses.replace(RANGER_MAX, **change))
+
+
+@pytest.mark.parametrize("varied, ds", [(False, 0.25), (False, 0.0), (True, 0.25),
+                                        (True, 0.0)])
+def test_the_spec_feedforward_is_the_shipped_machine_bit_for_bit(varied, ds):
+    """1,000 ticks of the spec-built C++ machine and control.feedforward's, fixed T or a T_step
+    input that changes every tick: states and outputs identical to the last bit."""
+    import numpy as np
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from ferl_drake.control.feedforward import FeedforwardParams, _symbolic_machine
+    from ferl_drake.robot import feedforward_system
+
+    params = FeedforwardParams(double_stance_fraction=ds)
+    spec = dataclasses.replace(RANGER_MAX, states=tuple(
+        dataclasses.replace(s, fraction=ds) if s.duration == "period_fraction" else s
+        for s in RANGER_MAX.states))
+    t_step = None if varied else 0.4
+    rng = np.random.default_rng(0)
+    logs = []
+    for build in (lambda: _symbolic_machine(params, 0.01, True, t_step),
+                  lambda: feedforward_system(spec, 0.01, t_step)):
+        builder = DiagramBuilder()
+        m = builder.AddSystem(build())
+        src = None
+        if varied:
+            src = builder.AddSystem(ConstantVectorSource([0.4]))
+            builder.Connect(src.get_output_port(), m.get_input_port())
+        d = builder.Build()
+        ctx = d.CreateDefaultContext()
+        m.GetMyMutableContextFromRoot(ctx).get_mutable_discrete_state_vector().SetFromVector(
+            [0.0, 0.0, 0.4])
+        sim = Simulator(d, ctx)
+        sim.Initialize()
+        mc = m.GetMyContextFromRoot(ctx)
+        rows, rng = [], np.random.default_rng(0)
+        for tick in range(1, 1001):
+            if varied:
+                src.get_mutable_source_value(src.GetMyMutableContextFromRoot(ctx)) \
+                    .set_value(np.array([rng.uniform(0.2, 0.6)]))
+            sim.AdvanceTo(tick * 0.01)
+            rows.append(np.r_[mc.get_discrete_state_vector().value(),
+                              m.get_output_port().Eval(mc)])
+        logs.append(np.array(rows))
+    assert np.array_equal(logs[0], logs[1])
+    assert len(set(logs[0][:, 0])) == 4  # every state visited
