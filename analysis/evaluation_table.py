@@ -349,6 +349,8 @@ def main():
     ap.add_argument("--processes", type=int, default=2)
     ap.add_argument("--only", default=None, help="glob of policy names to (re)evaluate; "
                                                  "default: those not in the cache")
+    ap.add_argument("--missing", action="store_true",
+                    help="with --only: run only the matching evaluations not in the cache")
     ap.add_argument("--nominal-only", action="store_true",
                     help="run no sim-to-sim variants (their cached results are kept)")
     ap.add_argument("--out", default=str(ROOT / "docs" / "evaluation.md"))
@@ -367,8 +369,8 @@ def main():
     if args.nominal_only:
         wanted = [(n, v) for n, v in wanted if v is None]
     jobs = [(n, v, args.episodes) for n, v in wanted
-            if (fnmatch.fnmatch(n, args.only) if args.only
-                else f"{n}|{v or 'nominal'}" not in results)]
+            if (fnmatch.fnmatch(n, args.only) if args.only else True)
+            and (args.only and not args.missing or f"{n}|{v or 'nominal'}" not in results)]
     print(f"{len(jobs)} evaluations to run, {len(wanted) - len(jobs)} cached", flush=True)
     if jobs:
         with mp.get_context("spawn").Pool(args.processes) as pool:
