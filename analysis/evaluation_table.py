@@ -52,9 +52,13 @@ def pct(x):
 
 
 def shipped() -> dict[str, dict]:
+    """The manifest's current policies: name -> case, group, seed, milestone."""
+    from ferl_drake.manifest import current
     from ferl_drake.resources import parse_policy_name
 
-    return {p.stem: parse_policy_name(p.stem) for p in sorted(POLICIES.glob("*.pt"))}
+    return {e.name: {**parse_policy_name(e.name), "case": e.case, "seed": e.seed,
+                     "milestone": e.milestone, "group": e.group}
+            for e in sorted(current(), key=lambda e: e.name)}
 
 
 def policy_table(results: dict, names: dict) -> str:
