@@ -46,3 +46,12 @@ def test_gait_dynamics_block_is_up_to_date_with_its_json():
     gaits = m.gaits_to_analyse()
     want = m.table(results, gaits)
     assert _blocks(ROOT / "docs" / "gait.md").get("gait-dynamics", "").strip() == want.strip()
+
+
+def test_contact_threshold_block_is_up_to_date_with_its_json():
+    import json
+
+    m = _script("contact_threshold")
+    want = m.table(json.loads(m.CACHE.read_text()))
+    assert _blocks(ROOT / "docs" / "evaluation.md").get("contact-threshold", "").strip() == \
+        want.strip()
