@@ -31,3 +31,7 @@ ENV_ID = "ferl_drake/RangerMax-v0"
 if ENV_ID not in _gym.registry:
     # The env itself truncates at max_episode_steps (paper: 1000), so no TimeLimit wrapper.
     _gym.register(id=ENV_ID, entry_point="ferl_drake.env:RangerMaxEnv", disable_env_checker=False)
+ROBOT_ENV_ID = "ferl_drake/Robot-v0"  # any spec robot (ferl_drake.robot_env)
+if ROBOT_ENV_ID not in _gym.registry:
+    _gym.register(id=ROBOT_ENV_ID, entry_point="ferl_drake.robot_env:RobotEnv",
+                  disable_env_checker=False)

@@ -8,16 +8,29 @@ from ferl_drake.model import FOOT_BODIES
 
 
 class FootContacts:
-    """Per-foot contact flags and normal force sums from MultibodyPlant contact results.
+    """Per-foot contact flags and normal force sums from MultibodyPlant contact results
+    (`feet`: body names; Ranger Max's two by default, ``flags`` and ``forces`` for those two).
 
     With the plant's sampled output ports (the default), the contact results are state of the
     last step, so reading them costs no extra contact solve.
     """
 
-    def __init__(self, plant):
+    def __init__(self, plant, feet=FOOT_BODIES):
         self.plant = plant
-        self._feet = [int(plant.GetBodyByName(n).index()) for n in FOOT_BODIES]
+        self._feet = [int(plant.GetBodyByName(n).index()) for n in feet]
         self._port = plant.get_contact_results_output_port()
+
+    def all_flags(self, plant_context) -> tuple[bool, ...]:
+        """One flag per foot (any number of feet, in the order given)."""
+        results = self._port.Eval(plant_context)
+        feet, out = self._feet, [False] * len(self._feet)
+        for i in range(results.num_point_pair_contacts()):
+            info = results.point_pair_contact_info(i)
+            a, b = int(info.bodyA_index()), int(info.bodyB_index())
+            for k, f in enumerate(feet):
+                if a == f or b == f:
+                    out[k] = True
+        return tuple(out)
 
     def forces(self, plant_context) -> np.ndarray:
         """[left, right] total contact force magnitudes on each foot (N)."""

@@ -66,6 +66,17 @@ class RobotSpec:
     reward: tuple[str, ...] = REWARD_TERMS  # the paper's 1 − 0.05(|p|+|r|+|y|) + v_x
     upright_weight: float = 0.05
     fall_drop: float = 0.4  # m below the start height ends an episode
+    # rad at |a| = 1 per joint: the FERL feedback (empty: 0.3 each) and rl's offsets (empty:
+    # 1.0 each); the fixed period and the varied case's T_step range (s)
+    feedback_scale: tuple[float, ...] = ()
+    rl_scale: tuple[float, ...] = ()
+    fixed_t_step: float = 0.4
+    t_step_range: tuple[float, float] = (0.2, 0.6)
+
+    def joint_scale(self, feedforward: bool) -> tuple[float, ...]:
+        """The per-joint action scale of a FERL case (True) or of rl (False)."""
+        given = self.feedback_scale if feedforward else self.rl_scale
+        return tuple(given) or (0.3 if feedforward else 1.0,) * len(self.joints)
 
     @property
     def observation_size(self) -> int:
@@ -118,6 +129,18 @@ def check_fields(spec: RobotSpec) -> None:
                         f"{list(REWARD_TERMS)}")
     if not (_finite(spec.fall_drop) and spec.fall_drop > 0):
         raise SpecError(f"{spec.name}: fall_drop must be > 0 m, got {spec.fall_drop}")
+    if not (_finite(spec.upright_weight) and spec.upright_weight >= 0):
+        raise SpecError(f"{spec.name}: upright_weight must be >= 0, got {spec.upright_weight}")
+    for key in ("feedback_scale", "rl_scale"):
+        v = getattr(spec, key)
+        if v and (len(v) != len(spec.joints) or not all(_finite(x) and 0 < x <= 10 for x in v)):
+            raise SpecError(f"{spec.name}: {key} needs one scale in (0, 10] rad per joint "
+                            f"({len(spec.joints)}), got {v}")
+    lo_hi = spec.t_step_range
+    if not (_finite(spec.fixed_t_step) and 0 < spec.fixed_t_step <= 10 and len(lo_hi) == 2
+            and all(_finite(x) for x in lo_hi) and 0 < lo_hi[0] < lo_hi[1] <= 10):
+        raise SpecError(f"{spec.name}: fixed_t_step must be in (0, 10] s and t_step_range "
+                        f"a (lo < hi) pair in (0, 10] s, got {spec.fixed_t_step}, {lo_hi}")
 
 
 def check(spec: RobotSpec) -> None:
@@ -176,12 +199,97 @@ def check(spec: RobotSpec) -> None:
                         f"{spec.base_body!r} is welded or jointed")
 
 
-def _ranger_max() -> RobotSpec:
+def _fields_of(cls, data, where: str) -> dict:
+    if not isinstance(data, dict):
+        raise SpecError(f"{where} must be a mapping, got {type(data).__name__}")
+    names = [f.name for f in dataclasses.fields(cls)]
+    unknown = sorted(set(data) - set(names))
+    if unknown:
+        raise SpecError(f"{where}: unknown fields {unknown}; known: {names}")
+    out = {}
+    for f in dataclasses.fields(cls):
+        if f.name not in data:
+            continue
+        v = data[f.name]
+        if isinstance(v, list):
+            v = tuple(v)
+        if f.type.startswith("tuple") and not isinstance(v, tuple):
+            raise SpecError(f"{where}.{f.name} must be a list, got {v!r}")
+        if f.type in ("str",) and not isinstance(v, str):
+            raise SpecError(f"{where}.{f.name} must be a string, got {v!r}")
+        if f.type == "float" and not _finite(v):
+            raise SpecError(f"{where}.{f.name} must be a finite number, got {v!r}")
+        out[f.name] = float(v) if f.type == "float" else v
+    return out
+
+
+def spec_from_dict(data: dict, where: str = "robot spec") -> RobotSpec:
+    """A RobotSpec from plain data (a YAML mapping): unknown or mistyped fields are a
+    SpecError naming them; check_fields runs on the result."""
+    fields = _fields_of(RobotSpec, data, where)
+    states = []
+    for i, s in enumerate(fields.get("states", ())):
+        sf = _fields_of(State, s, f"{where}.states[{i}]")
+        sf["targets"] = tuple(JointTarget(**_fields_of(JointTarget, t, f"{where}.states[{i}]"
+                                                                         f".targets[{j}]"))
+                              for j, t in enumerate(sf.get("targets", ())))
+        states.append(State(**sf))
+    fields["states"] = tuple(states)
+    missing = [f.name for f in dataclasses.fields(RobotSpec)
+               if f.default is dataclasses.MISSING and f.name not in fields]
+    if missing:
+        raise SpecError(f"{where}: missing fields {missing}")
+    spec = RobotSpec(**fields)
+    check_fields(spec)
+    return spec
+
+
+def spec_to_dict(spec: RobotSpec) -> dict:
+    """Plain data (lists, not tuples) that spec_from_dict reads back to an equal spec."""
+    def plain(v):
+        if isinstance(v, (tuple, list)):
+            return [plain(x) for x in v]
+        if dataclasses.is_dataclass(v):
+            return {k: plain(x) for k, x in dataclasses.asdict(v).items()}
+        return v
+    return {f.name: plain(getattr(spec, f.name)) for f in dataclasses.fields(spec)}
+
+
+def load_spec(path: str | Path) -> RobotSpec:
+    """A robot spec from a YAML file (the strict loader of the training config); a relative
+    ``model`` path is taken from the spec file's folder."""
+    from ferl_drake.training.config import ConfigError, parse_yaml
+
+    path = Path(path)
+    if not path.is_file():
+        raise SpecError(f"robot spec not found: {path}")
+    if path.stat().st_size > 1_000_000:
+        raise SpecError(f"robot spec {path} is over 1,000,000 bytes")
+    try:
+        data = parse_yaml(path.read_text(errors="replace"), f"robot spec {path}")
+    except ConfigError as e:
+        raise SpecError(str(e)) from None
+    spec = spec_from_dict(data, f"robot spec {path}")
+    model = Path(spec.model)
+    if model.suffix and not model.is_absolute():
+        spec = dataclasses.replace(spec, model=str(path.parent / model))
+    return spec
+
+
+def ranger_max_spec(feedforward=None, action_scale=None, model: str | None = None,
+                    plant=None) -> RobotSpec:
+    """Ranger Max as a spec: the paper's four-state machine with `feedforward`
+    (FeedforwardParams; default its defaults), the periods and per-case joint scales of
+    `action_scale` (an ActionScale; default the cases' own), the versioned `model` (default the
+    current one) and the PD gains of `plant` (PlantOptions). A policy's trained setting maps
+    onto it: ``ranger_max_spec(s.feedforward, s.action_scale, s.model, s.plant)``."""
     from ferl_drake.control.feedforward import FeedforwardParams
+    from ferl_drake.diagram import CASES, ActionScale
     from ferl_drake.model import BASE_BODY, FOOT_BODIES, JOINT_NAMES, PlantOptions
     from ferl_drake.resources import CURRENT_MODEL
 
-    ff, plant = FeedforwardParams(), PlantOptions()
+    ff = feedforward or FeedforwardParams()
+    plant = plant or PlantOptions()
     stance = []
     for side in ("left", "right"):
         stance += [0.0, *ff.theta_down]
@@ -195,12 +303,16 @@ def _ranger_max() -> RobotSpec:
               State("double_stance_1", "period_fraction", fraction=ds),
               State("right_lift", "period", targets=lift("right")),
               State("double_stance_2", "period_fraction", fraction=ds))
-    return RobotSpec(name="ranger_max", model=CURRENT_MODEL, base_body=BASE_BODY,
+    scale = action_scale or ActionScale()
+    ferl = tuple(action_scale.joint if action_scale else CASES["ferl_fixed"].default_joint_scale)
+    rl = tuple(action_scale.joint if action_scale else CASES["rl"].default_joint_scale)
+    return RobotSpec(name="ranger_max", model=model or CURRENT_MODEL, base_body=BASE_BODY,
                      joints=JOINT_NAMES, feet=FOOT_BODIES, stance=tuple(stance), states=states,
-                     kp=plant.kp, kd=plant.kd)
+                     kp=plant.kp, kd=plant.kd, fixed_t_step=scale.fixed_t_step,
+                     t_step_range=scale.t_step_range, feedback_scale=ferl * 2, rl_scale=rl * 2)
 
 
-RANGER_MAX = _ranger_max()
+RANGER_MAX = ranger_max_spec()
 
 
 def feedforward_system(spec: RobotSpec, period: float, t_step: float | None,

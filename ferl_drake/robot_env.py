@@ -1,0 +1,199 @@
+"""The Gymnasium env `ferl_drake/Robot-v0`: any spec robot under FERL control, 0.01 s a step.
+
+``gymnasium.make("ferl_drake/Robot-v0", spec=SPEC_OR_YAML, case="ferl_fixed")``. Built from a
+``RobotSpec`` (ferl_drake.robot) by ferl_drake.robot_diagram; with ``RANGER_MAX`` it steps bit
+for bit as ``ferl_drake/RangerMax-v0`` (tests/test_robot_env.py). What RangerMax-v0 adds on
+top (pushes and domain randomization, policy files, rendering) is Ranger Max's only.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+from ferl_drake.contacts import FootContacts
+from ferl_drake.control.observation import rpy
+from ferl_drake.model import PlantOptions
+from ferl_drake.robot import RobotSpec, load_spec
+from ferl_drake.robot_diagram import build_robot_diagram, observation_names
+
+
+class RobotEnv(gym.Env):
+    """A legged robot from a spec; one step = one 0.01 s control period.
+
+    :param spec: a RobotSpec or the path of its YAML file
+    :param case: "rl" (one offset per joint, no feedforward), "ferl_fixed" (the feedforward at
+        spec.fixed_t_step) or "ferl_varied" (one more action: T_step in spec.t_step_range)
+    :param plant_options: the physics (PlantOptions; the PD gains are the spec's)
+    :param joint_scale: rad at |a| = 1 per joint; None: the spec's for the case
+    :param max_episode_steps: the time limit (``truncated``)
+    :param init_noise: rad, uniform on every joint's start angle
+
+    ``terminated``: the base dropped spec.fall_drop below its start height. ``truncated``: the
+    time limit, or a diverged simulation (``info["sim_error"]``). The reward is the spec's
+    terms: alive 1, upright −w(|pitch| + |roll| + |yaw|), forward_velocity v_x (the paper's).
+    ``info``: vx, base_height, t_step, k_p, ``contacts`` (one flag per foot, spec order) and
+    ``<foot>_contact`` per foot.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, spec: RobotSpec | str | Path, case: str = "ferl_fixed", *,
+                 plant_options: PlantOptions | None = None,
+                 joint_scale: tuple[float, ...] | None = None,
+                 max_episode_steps: int = 1000, init_noise: float = 0.01,
+                 contact_info: bool = True):
+        super().__init__()
+        if not isinstance(spec, RobotSpec):
+            spec = load_spec(spec)
+        if not (isinstance(max_episode_steps, int) and max_episode_steps >= 1):
+            raise ValueError(f"max_episode_steps must be an integer >= 1, got "
+                             f"{max_episode_steps!r}")
+        if not (isinstance(init_noise, (int, float)) and 0 <= init_noise <= 0.5):
+            raise ValueError(f"init_noise must be in [0, 0.5] rad, got {init_noise!r}")
+        self.spec_ = spec
+        self.rd = build_robot_diagram(spec, case, plant_options=plant_options,
+                                      joint_scale=joint_scale)
+        self.case = self.rd.case
+        self.max_episode_steps, self.init_noise = max_episode_steps, float(init_noise)
+        self.contact_info = bool(contact_info)
+        self.obs_names = observation_names(spec)
+        self._n_obs = spec.observation_size
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (self.rd.action_dim,), np.float32)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self._n_obs,), np.float64)
+        diagram, plant = self.rd.diagram, self.rd.plant
+        self._context = diagram.CreateDefaultContext()
+        self._plant_context = plant.GetMyMutableContextFromRoot(self._context)
+        self._default_context = self._context.Clone()
+        self._action = diagram.GetInputPort("action").FixValue(
+            self._context, np.zeros(self.rd.action_dim))
+        self._simulator = self.rd.simulator(self._context)
+        self._obs_port = diagram.GetSubsystemByName("observation").get_output_port()
+        self._obs_context = self._obs_port.get_system().GetMyContextFromRoot(self._context)
+        self._contacts = FootContacts(plant, spec.feet)
+        self._q_start = self.rd.start_positions()
+        self._q_base = self.rd.layout.q_base
+        self._z0 = float(self._q_start[self._q_base + 6])
+        # where the reward's inputs sit in [observation; height] (None: the part is not observed)
+        self._quat = self._index("quat_w")
+        self._vx = self._index("v_x")
+        self._kp = self._index("k_p")
+        self._terms = set(spec.reward)
+        lo, hi = spec.t_step_range
+        self._t_mid, self._t_half = (hi + lo) / 2, (hi - lo) / 2
+        self._steps, self._obs = 0, None
+
+    def _index(self, name):
+        return self.obs_names.index(name) if name in self.obs_names else None
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        if options is not None and not isinstance(options, dict):
+            raise ValueError(f"reset options must be a mapping, got {type(options).__name__}")
+        options = dict(options or {})
+        angles = options.pop("joint_angles", None)
+        noise = options.pop("init_noise", self.init_noise)
+        if not (isinstance(noise, (int, float)) and 0 <= noise <= 0.5):
+            raise ValueError(f"reset option init_noise must be in [0, 0.5] rad, got {noise!r}")
+        if options:
+            raise ValueError(f"unknown reset options {sorted(options)}; known: joint_angles, "
+                             f"init_noise")
+        n = len(self.spec_.joints)
+        if angles is None:
+            q = self._q_start.copy()
+        else:
+            angles = np.asarray(angles, dtype=float)
+            if angles.shape != (n,) or not np.all(np.isfinite(angles)):
+                raise ValueError(f"reset option joint_angles must be {n} finite angles, got "
+                                 f"{angles}")
+            q = self.rd.start_positions(angles)
+        self._context.SetTimeStateAndParametersFrom(self._default_context)
+        self.rd.reset_feedforward(self._context)
+        q[self.rd.layout.q_joints] += self.np_random.uniform(-noise, noise, n)
+        self.rd.plant.SetPositions(self._plant_context, q)
+        self._z0 = float(q[self._q_base + 6])
+        a = np.zeros(self.rd.action_dim)
+        self._action.GetMutableData().get_mutable_value().SetFromVector(a)
+        self._simulator.Initialize()
+        self._steps = 0
+        self._obs, values = self._observation()
+        self._last_info = self._info(values, a)
+        return self._obs.copy(), dict(self._last_info)
+
+    def step(self, action):
+        if self._obs is None:
+            raise RuntimeError("call reset() before step()")
+        a = np.asarray(action, dtype=float)
+        if a.shape != self.action_space.shape:
+            raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
+        if not np.isfinite(a).all():
+            raise ValueError(f"action contains NaN or inf: {a}")
+        self._action.GetMutableData().get_mutable_value().SetFromVector(a)
+        self._steps += 1
+        sim_error = None
+        try:
+            self._simulator.AdvanceTo(self._steps * 0.01)
+            obs, values = self._observation()
+            if not math.isfinite(math.fsum(values)):
+                sim_error = "non-finite state after the step"
+        except RuntimeError as e:
+            sim_error = f"{type(e).__name__}: {e}"
+        if sim_error is not None:
+            return self._obs.copy(), 0.0, False, True, dict(self._last_info, sim_error=sim_error)
+        self._obs = obs
+        info = self._last_info = self._info(values, a)
+        terminated = values[self._n_obs] < self._z0 - self.spec_.fall_drop
+        truncated = (not terminated) and self._steps >= self.max_episode_steps
+        return obs, self._reward(values), bool(terminated), truncated, dict(info)
+
+    def _reward(self, values) -> float:
+        q = self.rd.plant.GetPositions(self._plant_context) if self._quat is None else None
+        quat = values[self._quat:self._quat + 4] if q is None else q[self._q_base:self._q_base + 4]
+        r = 1.0 if "alive" in self._terms else 0.0
+        if "upright" in self._terms:
+            roll, pitch, yaw = rpy(*quat)
+            r -= self.spec_.upright_weight * (abs(pitch) + abs(roll) + abs(yaw))
+        if "forward_velocity" in self._terms:
+            r += self._base_vx(values)
+        return r
+
+    def _base_vx(self, values) -> float:
+        if self._vx is not None:
+            return values[self._vx]
+        v = self.rd.plant.GetVelocities(self._plant_context)
+        return float(v[self.rd.layout.v_base + 3])
+
+    def _observation(self):
+        y = self._obs_port.Eval(self._obs_context)
+        return y[:self._n_obs], y.tolist()
+
+    def _info(self, values, a) -> dict:
+        if self.case.varied_period:
+            t_step = self._t_mid + self._t_half * min(max(float(a[-1]), -1.0), 1.0)
+        else:
+            t_step = self.spec_.fixed_t_step
+        phase = self.rd.feedforward.GetMyContextFromRoot(self._context) \
+            .get_discrete_state_vector().value()
+        info = {"vx": self._base_vx(values), "base_height": values[self._n_obs],
+                "t_step": t_step, "k_p": int(phase[0])}
+        if self.contact_info:
+            flags = self._contacts.all_flags(self._plant_context)
+            info["contacts"] = flags
+            for foot, f in zip(self.spec_.feet, flags):
+                info[f"{foot}_contact"] = f
+        return info
+
+    @property
+    def start_height(self) -> float:
+        return self._z0
+
+    @property
+    def context(self):
+        return self._context
+
+    @property
+    def plant_context(self):
+        return self._plant_context

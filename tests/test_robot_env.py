@@ -1,0 +1,116 @@
+"""Any robot through its spec: Ranger Max built from RANGER_MAX steps bit for bit as the
+shipped env, shipped policies run unchanged on it, and a bad spec is named before anything
+simulates."""
+
+import dataclasses
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import ferl_drake
+from ferl_drake.env import RangerMaxEnv
+from ferl_drake.robot import RANGER_MAX, SpecError, load_spec, ranger_max_spec, spec_to_dict
+from ferl_drake.robot_env import RobotEnv
+
+
+def _same_steps(a_env, b_env, actions, reset_seed=0):
+    """Steps both envs with the same actions (resetting both on an episode end) and returns
+    the largest difference of observation and reward; terminations, truncations, contacts, the
+    phase and the period must match exactly."""
+    oa, _ = a_env.reset(seed=reset_seed)
+    ob, _ = b_env.reset(seed=reset_seed)
+    worst = float(np.abs(oa - ob).max())
+    ends = 0
+    for i, act in enumerate(actions):
+        act = act(oa) if callable(act) else act
+        oa, ra, ta, ua, ia = a_env.step(act)
+        ob, rb, tb, ub, ib = b_env.step(act)
+        worst = max(worst, float(np.abs(oa - ob).max()), abs(ra - rb))
+        assert (ta, ua) == (tb, ub), i
+        assert (ia["left_contact"], ia["right_contact"]) == ib["contacts"], i
+        assert ia["k_p"] == ib["k_p"] and ia["t_step"] == ib["t_step"], i
+        if ta or ua:
+            ends += 1
+            oa, _ = a_env.reset(seed=reset_seed + 1 + i)
+            ob, _ = b_env.reset(seed=reset_seed + 1 + i)
+    return worst, ends
+
+
+@pytest.mark.parametrize("case", ["rl", "ferl_fixed", "ferl_varied"])
+def test_ranger_max_through_its_spec_is_the_shipped_env_bit_for_bit(case):
+    """1,000 steps of random actions (episodes ending and restarting on the way): the
+    spec-built env's observations, rewards, contacts and episode ends are the shipped env's."""
+    a_env, b_env = RangerMaxEnv(case), RobotEnv(RANGER_MAX, case)
+    assert b_env.observation_space.shape == a_env.observation_space.shape
+    assert b_env.action_space.shape == a_env.action_space.shape
+    rng = np.random.default_rng(7)
+    actions = rng.uniform(-0.4, 0.4, (1000, a_env.action_space.shape[0]))
+    worst, ends = _same_steps(a_env, b_env, actions)
+    assert worst <= 1e-12
+    assert ends >= 1  # the comparison covered falls and restarts too
+
+
+@pytest.mark.parametrize("name", ["rl_v2_s0_8M", "ferl_fixed_v2_s0_8M",
+                                  "ferl_varied_v2_ds0_s0_8M"])
+def test_shipped_policies_run_unchanged_on_the_spec_env(name):
+    """Each case's shipped policy, its trained setting mapped onto a spec: 400 steps of its own
+    actions give the shipped env's trajectory to the last bit."""
+    from ferl_drake.control.policy import PolicyFile
+    from ferl_drake.resources import model_file, shipped_policy
+
+    pf = PolicyFile.load(shipped_policy(name))
+    s = pf.trained_setting
+    spec = ranger_max_spec(s.feedforward, s.action_scale, s.model, s.plant)
+    a_env = RangerMaxEnv(policy=pf)
+    b_env = RobotEnv(spec, s.case, plant_options=s.plant)
+    assert str(model_file(spec.model)) == str(a_env._model_path)
+    worst, _ = _same_steps(a_env, b_env, [a_env.policy_action] * 400, reset_seed=11)
+    assert worst <= 1e-12
+
+
+def test_the_robot_env_is_a_gymnasium_env_made_from_a_yaml_spec(tmp_path):
+    import yaml
+    from gymnasium.utils.env_checker import check_env
+
+    path = tmp_path / "ranger.yaml"
+    path.write_text(yaml.safe_dump(spec_to_dict(RANGER_MAX)))
+    assert load_spec(path) == RANGER_MAX
+    env = gym.make(ferl_drake.ROBOT_ENV_ID, spec=str(path), case="ferl_varied")
+    check_env(env.unwrapped, skip_render_check=True)
+    obs, info = env.reset(seed=0)
+    assert obs.shape == (28,) and info["k_p"] == 0 and len(info["contacts"]) == 2
+
+
+@pytest.mark.parametrize("change, match", [
+    ({"joints": "left_knee"}, "joints must be a list"),
+    ({"feet": ["left_foot", "left_hand"]}, "foot 'left_hand' is not a body"),
+    ({"wings": 2}, r"unknown fields \['wings'\]"),
+    ({"kp": "stiff"}, "kp must be a finite number"),
+    ({"states": [{"name": "a", "duration": "fixed", "seconds": 0}]}, "seconds > 0"),
+    ({"states": [{"name": "a", "targets": [{"joint": "tail", "law": "constant"}]}]},
+     "unknown joint 'tail'"),
+    ({"observation": ["base_quaternion", "foot_forces"]}, "unknown observation parts"),
+    ({"feedback_scale": [0.3] * 7}, "feedback_scale needs one scale"),
+    ({"t_step_range": [0.6, 0.2]}, "t_step_range"),
+])
+def test_a_bad_yaml_spec_is_one_named_error_before_any_simulation(tmp_path, change, match):
+    import yaml
+
+    data = dict(spec_to_dict(RANGER_MAX), **change)
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(SpecError, match=match):
+        RobotEnv(path)
+
+
+def test_a_model_that_actuates_joints_the_spec_leaves_out_is_refused():
+    spec = dataclasses.replace(RANGER_MAX, joints=RANGER_MAX.joints[:7],
+                               stance=RANGER_MAX.stance[:7], feedback_scale=(),
+                               rl_scale=(), states=())
+    with pytest.raises(SpecError, match="at least one state"):
+        RobotEnv(spec)
+    spec = dataclasses.replace(spec, states=RANGER_MAX.states[1:2])
+    with pytest.raises(SpecError, match=r"actuates joints the spec does not name: "
+                                        r"\['right_ankle'\]"):
+        RobotEnv(spec)
