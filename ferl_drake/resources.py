@@ -70,6 +70,19 @@ def model_file(name: str) -> Path:
     return path
 
 
+def robot_spec(name: str):
+    """A shipped robot spec by name (models/robots/<name>.yaml), e.g. ``"quadruped"``."""
+    from ferl_drake.robot import SpecError, load_spec
+
+    if not (isinstance(name, str) and MODEL_NAME.fullmatch(name)):
+        raise SpecError(f"a robot spec name is letters, digits and _, got {name!r}")
+    path = data_dir() / "robots" / f"{name}.yaml"
+    if not path.is_file():
+        known = sorted(p.stem for p in (data_dir() / "robots").glob("*.yaml"))
+        raise SpecError(f"no shipped robot spec {name!r}; shipped: {known}")
+    return load_spec(path)
+
+
 def shipped_policy(name: str) -> Path:
     """A policy file by its manifest name, e.g. ``shipped_policy("ferl_varied_v2_ds0_s2_8M")``:
     the checkout's or package's copy, else the cache or a download (ferl_drake.manifest.fetch),

@@ -70,6 +70,7 @@ def test_standing_positions_put_the_soles_on_the_ground():
 MODEL_SHA256 = {
     "ranger_max_v1": "522c63b0b34f7139599f9989f9f261c918f3cae3952257007c747d42106f5bd7",
     "ranger_max_v2": "234ba8fd7684cccaec9096fdbcb33e5780ad6cc06ca99c4caf896121090de9e3",
+    "quadruped_v1": "edd503e138223a4414c650953f563e1f26f312276e498a9ec421b3293469eb4a",
 }
 
 
@@ -79,14 +80,16 @@ def test_committed_sdfs_are_what_the_generator_writes_and_versions_never_change(
 
     from ferl_drake.resources import CURRENT_MODEL, MODEL_ALIASES, data_dir, model_file
 
-    gen = Path(MODEL_PATH).with_name("generate_ranger_max.py")
-    out = subprocess.run([sys.executable, "-c", (
-        "import importlib.util, sys, json;"
-        f"spec = importlib.util.spec_from_file_location('g', {str(gen)!r});"
-        "m = importlib.util.module_from_spec(spec); spec.loader.exec_module(m);"
-        "sys.stdout.write(json.dumps({v: m.sdf_text(**kw) for v, kw in m.VERSIONS.items()}))")],
-        capture_output=True, text=True, check=True)
-    written = json.loads(out.stdout)
+    written = {}
+    for name in ("generate_ranger_max.py", "generate_quadruped.py"):
+        gen = Path(MODEL_PATH).with_name(name)
+        out = subprocess.run([sys.executable, "-c", (
+            "import importlib.util, sys, json;"
+            f"spec = importlib.util.spec_from_file_location('g', {str(gen)!r});"
+            "m = importlib.util.module_from_spec(spec); spec.loader.exec_module(m);"
+            "sys.stdout.write(json.dumps({v: m.sdf_text(**kw) for v, kw in m.VERSIONS.items()}))"
+        )], capture_output=True, text=True, check=True)
+        written.update(json.loads(out.stdout))
     shipped = {p.stem for p in data_dir().glob("*.sdf")}
     assert shipped == set(written) == set(MODEL_SHA256)  # no unversioned model file
     for version, text in written.items():

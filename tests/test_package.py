@@ -37,6 +37,12 @@ def installed(tmp_path_factory):
     return site
 
 
+def _modules() -> list[str]:
+    pkg = ROOT / "ferl_drake"
+    return sorted(".".join(p.relative_to(ROOT).with_suffix("").parts).replace(".__init__", "")
+                  for p in pkg.rglob("*.py"))
+
+
 def test_the_installed_wheel_runs_a_shipped_policy_from_any_folder(installed, tmp_path):
     """The wheel holds the demo's policy only; another manifest policy is fetched by name from
     a loopback HTTP server into the user cache, hash-checked; the configs ship too."""
@@ -66,8 +72,14 @@ for _ in range(50):
     obs, r, term, trunc, _ = env.step(env.unwrapped.policy_action(obs))
 assert not term
 fd = build_diagram(feedback="ferl_fixed_v2_s0_8M")  # fetched from FERL_POLICY_SOURCE
+import importlib, pkgutil
+for m in MODULES:  # every module of the checkout is in the wheel and imports
+    importlib.import_module(m)
+from ferl_drake.resources import robot_spec
+spec_env = gym.make(ferl_drake.ROBOT_ENV_ID, spec=robot_spec("quadruped"))
+spec_env.reset(seed=0)
 print("ok", fd.case.name, case_config("ferl_varied").name)
-""".replace("SITE", repr(str(installed)))
+""".replace("SITE", repr(str(installed))).replace("MODULES", repr(_modules()))
     env = dict(os.environ, PYTHONPATH=str(installed), FERL_DRAKE_CACHE=str(tmp_path / "cache"),
                FERL_POLICY_SOURCE=f"http://127.0.0.1:{server.server_address[1]}")
     try:
