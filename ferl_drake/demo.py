@@ -112,7 +112,8 @@ def main(argv=None) -> dict:
     ap.add_argument("--policy-seconds", type=positive_seconds("--policy-seconds"),
                     default=10.0, help="seconds of the policy's run (default 10)")
     args = ap.parse_args(argv)
-    PolicyFile.load(args.policy)  # a bad or missing policy is one line before anything is written
+    _ = PolicyFile.load(args.policy).trained_setting  # a bad, missing or other robot's policy:
+    # one line before anything is written
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     hung = feedforward_only_run(hang=True, seconds=args.seconds)

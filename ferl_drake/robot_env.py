@@ -26,7 +26,11 @@ class RobotEnv(gym.Env):
 
     :param spec: a RobotSpec or the path of its YAML file
     :param case: "rl" (one offset per joint, no feedforward), "ferl_fixed" (the feedforward at
-        spec.fixed_t_step) or "ferl_varied" (one more action: T_step in spec.t_step_range)
+        spec.fixed_t_step, the default) or "ferl_varied" (one more action: T_step in
+        spec.t_step_range)
+    :param policy: a policy file trained on a spec robot (``ferl train`` with ``env.robot``):
+        the env is the one it was trained in (the spec it carries, its case and physics), and
+        ``policy_action(obs)`` its deterministic action
     :param plant_options: the physics (PlantOptions; the PD gains are the spec's)
     :param joint_scale: rad at |a| = 1 per joint; None: the spec's for the case
     :param max_episode_steps: the time limit (``truncated``)
@@ -41,14 +45,21 @@ class RobotEnv(gym.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, spec: RobotSpec | str | Path, case: str = "ferl_fixed", *,
+    def __init__(self, spec: RobotSpec | str | Path | None = None,
+                 case: str | None = None, *, policy=None,
                  plant_options: PlantOptions | None = None,
                  joint_scale: tuple[float, ...] | None = None,
                  max_episode_steps: int = 1000, init_noise: float = 0.01,
                  contact_info: bool = True):
         super().__init__()
+        self.policy = None
+        if policy is not None:  # the robot, case and physics it was trained with
+            spec, case, plant_options = self._fit_policy(policy, spec, case, plant_options)
+        if spec is None:
+            raise ValueError("RobotEnv needs a spec (a RobotSpec or its YAML file) or a policy")
         if not isinstance(spec, RobotSpec):
             spec = load_spec(spec)
+        case = case or "ferl_fixed"
         if not (isinstance(max_episode_steps, int) and max_episode_steps >= 1):
             raise ValueError(f"max_episode_steps must be an integer >= 1, got "
                              f"{max_episode_steps!r}")
@@ -85,6 +96,30 @@ class RobotEnv(gym.Env):
         lo, hi = spec.t_step_range
         self._t_mid, self._t_half = (hi + lo) / 2, (hi - lo) / 2
         self._steps, self._obs = 0, None
+
+    def _fit_policy(self, policy, spec, case, plant_options):
+        from ferl_drake.control.policy import NeuralPolicy, PolicyFile, PolicyFileError
+
+        pf = policy if isinstance(policy, PolicyFile) else PolicyFile.load(policy)
+        trained = pf.robot_spec
+        if trained is None:
+            raise PolicyFileError("this policy was trained on Ranger Max: run it in "
+                                  "ferl_drake/RangerMax-v0 (gymnasium.make(..., policy=...))")
+        if spec is not None:
+            given = spec if isinstance(spec, RobotSpec) else load_spec(spec)
+            if given != trained:
+                raise ValueError(f"the policy was trained on the spec it carries "
+                                 f"({trained.name!r}); a different spec was given")
+        if case is not None and case != pf.case:
+            raise ValueError(f"the policy was trained for case {pf.case!r}, not {case!r}")
+        self.policy, self._policy_system = pf, NeuralPolicy(pf)
+        return trained, pf.case, plant_options or pf.plant_options
+
+    def policy_action(self, obs) -> np.ndarray:
+        """The deterministic action of the policy given as ``policy=``."""
+        if self.policy is None:
+            raise RuntimeError("no policy: make the env with policy=FILE")
+        return self._policy_system.act(np.asarray(obs, dtype=float)).astype(np.float32)
 
     def _index(self, name):
         return self.obs_names.index(name) if name in self.obs_names else None

@@ -91,10 +91,30 @@ class PolicyFile:
     # before it, whose setting is assembled from the fields above. When present it must agree
     # with them (validate checks), and it is what `setting` returns.
     setting: dict = dataclasses.field(default_factory=dict)
+    # Another robot's spec (ferl_drake.robot.spec_to_dict) for a policy trained on it
+    # (ferl_drake/Robot-v0); {}: Ranger Max. With it, the Ranger Max fields above (model,
+    # feedforward, action_scale, setting) are unused and must be empty or default.
+    robot: dict = dataclasses.field(default_factory=dict)
+
+    @property
+    def robot_spec(self):
+        """The RobotSpec of a policy trained on another robot, else None."""
+        if not self.robot:
+            return None
+        from ferl_drake.robot import SpecError, spec_from_dict
+
+        try:
+            return spec_from_dict(self.robot, "the policy's robot")
+        except SpecError as e:
+            raise PolicyFileError(str(e)) from None
 
     @property
     def trained_setting(self):
         """The Setting it was trained in: the stored one, else assembled from the fields."""
+        if self.robot:
+            raise PolicyFileError(f"this policy was trained on the robot "
+                                  f"{self.robot.get('name')!r}, not Ranger Max: run it in "
+                                  f"ferl_drake/Robot-v0 (RobotEnv(policy=...))")
         from ferl_drake.diagram import ActionScale
         from ferl_drake.setting import Setting, SettingError
 
@@ -170,7 +190,7 @@ class PolicyFile:
             "case": str(self.case), "action_scale": _plain(self.action_scale),
             "meta": _plain(self.meta), "model": resolve_model(str(self.model)),
             "feedforward": _plain(self.feedforward), "plant": _plain(self.plant),
-            "setting": _plain(self.setting),
+            "setting": _plain(self.setting), "robot": _plain(self.robot),
         }
         with atomic.atomic_path(path) as tmp:
             torch.save(payload, tmp)
@@ -252,15 +272,20 @@ class PolicyFile:
             ActionScale.from_dict(self.action_scale or None)
         except (TypeError, ValueError) as e:
             raise PolicyFileError(f"{where}: action_scale: {e}") from None
-        if self.act_dim not in (8, 9):
-            raise PolicyFileError(f"{where}: {self.act_dim} actions; ferl_drake policies have "
-                                  f"8 (rl, ferl_fixed) or 9 (ferl_varied)")
-        if self.obs_dim != OBS_DIM:
+        if not isinstance(self.robot, dict):
+            raise PolicyFileError(f"{where}: robot must be a mapping (a robot spec)")
+        spec = self.robot_spec
+        n_obs = OBS_DIM if spec is None else spec.observation_size
+        n_act = 8 if spec is None else len(spec.joints)
+        if self.act_dim not in (n_act, n_act + 1):
+            raise PolicyFileError(f"{where}: {self.act_dim} actions; its robot's policies have "
+                                  f"{n_act} (rl, ferl_fixed) or {n_act + 1} (ferl_varied)")
+        if self.obs_dim != n_obs:
             raise PolicyFileError(
-                f"{where}: observation size {self.obs_dim} does not match the env's {OBS_DIM}")
-        if self.obs_mean.shape != (OBS_DIM,) or self.obs_var.shape != (OBS_DIM,):
+                f"{where}: observation size {self.obs_dim} does not match the env's {n_obs}")
+        if self.obs_mean.shape != (n_obs,) or self.obs_var.shape != (n_obs,):
             raise PolicyFileError(
-                f"{where}: normalization statistics must have shape ({OBS_DIM},), got "
+                f"{where}: normalization statistics must have shape ({n_obs},), got "
                 f"{self.obs_mean.shape} and {self.obs_var.shape}")
         if not (np.all(np.isfinite(self.obs_mean)) and np.all(np.isfinite(self.obs_var))
                 and np.all(self.obs_var >= 0)):
@@ -281,7 +306,14 @@ class PolicyFile:
         if not (self.clip_obs > 0 and self.epsilon >= 0 and not math.isnan(self.clip_obs)):
             raise PolicyFileError(f"{where}: clip_obs must be > 0 and epsilon >= 0, got "
                                   f"{self.clip_obs} and {self.epsilon}")
-        _ = self.model_path  # a shipped robot model, else a PolicyFileError naming it
+        if spec is not None:
+            if self.setting or self.feedforward or self.action_scale:
+                raise PolicyFileError(f"{where}: a policy of robot {spec.name!r} has no Ranger "
+                                      f"Max setting, feedforward or action_scale")
+            if not self.case:
+                raise PolicyFileError(f"{where}: a policy of robot {spec.name!r} names its case")
+        else:
+            _ = self.model_path  # a shipped robot model, else a PolicyFileError naming it
         if not isinstance(self.feedforward, dict):
             raise PolicyFileError(f"{where}: feedforward must be a mapping of "
                                   f"FeedforwardParams fields")
@@ -291,7 +323,7 @@ class PolicyFile:
         _ = self.plant_options
         if not isinstance(self.setting, dict):
             raise PolicyFileError(f"{where}: setting must be a mapping (Setting.to_dict)")
-        s = self.trained_setting
+        s = self.trained_setting if spec is None else None
         if self.setting:
             from ferl_drake.diagram import ActionScale
 
@@ -307,7 +339,7 @@ class PolicyFile:
                 raise PolicyFileError(f"{where}: its setting disagrees with its fields {wrong}")
         if self.case and self.case not in ("rl", "ferl_fixed", "ferl_varied"):
             raise PolicyFileError(f"{where}: unknown case {self.case!r}")
-        if self.case and (self.act_dim == 9) != (self.case == "ferl_varied"):
+        if self.case and (self.act_dim == n_act + 1) != (self.case == "ferl_varied"):
             raise PolicyFileError(f"{where}: case {self.case!r} does not have {self.act_dim} "
                                   f"actions")
         try:
@@ -356,7 +388,7 @@ class NeuralPolicy(LeafSystem):
         policy.validate()
         self.policy = policy
         self._net = policy.build_mlp()
-        self._obs = self.DeclareVectorInputPort("observation", OBS_DIM)
+        self._obs = self.DeclareVectorInputPort("observation", policy.obs_dim)
         self.DeclareVectorOutputPort("action", policy.act_dim, self._calc_action)
 
     def observation(self, context) -> np.ndarray:

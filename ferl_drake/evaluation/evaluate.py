@@ -292,6 +292,7 @@ def main(argv=None):
     if 0 <= args.seed < 16:
         print(f"note: seed {args.seed} is one of the training seeds (0–15)", file=sys.stderr)
     pf = PolicyFile.load(args.policy)
+    _ = pf.trained_setting  # a policy of another robot is named here, before any episode
     base = dataclasses.replace(pf.plant_options, unit_quaternion=False) \
         if args.drifting_quaternion else None
     bar = None

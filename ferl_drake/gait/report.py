@@ -273,6 +273,7 @@ def analyze(policy, out, *, case: str | None = None, seconds: float = 10.0, run=
     name = str(policy)
     if isinstance(policy, (str, Path)):
         policy = PolicyFile.load(policy)  # checked before anything is written
+    _ = policy.trained_setting  # another robot's policy is named here, before any file
     if not (isinstance(seconds, (int, float)) and math.isfinite(seconds) and seconds > 0):
         raise ValueError(f"seconds must be a positive number, got {seconds!r}")
     out.mkdir(parents=True, exist_ok=True)

@@ -61,6 +61,11 @@ class EnvSettings:
     # version by default; ranger_max_v1 is the stiff soles of the first runs
     # (docs/stance_bounce.md); the alias "ranger_max" names the current version.
     model: str = CURRENT_MODEL
+    # Another robot: a shipped robot spec's name (models/robots/<name>.yaml, e.g. "quadruped")
+    # or a spec file's path (docs/robots.md). Empty: Ranger Max. A spec holds its own model,
+    # feedforward and joint scales, so model, joint_scale and the feedforward section stay
+    # at their defaults with it.
+    robot: str = ""
 
 
 _FF = FeedforwardParams()
@@ -173,6 +178,16 @@ class TrainConfig:
             model_file(e.model)
         except (ValueError, FileNotFoundError) as err:
             raise ConfigError(f"env.model: {err}") from None
+        if e.robot:
+            given = [k for k, v in (("env.model", e.model != CURRENT_MODEL),
+                                    ("env.joint_scale", bool(e.joint_scale)),
+                                    ("feedforward", self.feedforward != FeedforwardSettings()))
+                     if v]
+            if given:
+                raise ConfigError(f"env.robot {e.robot!r} brings its own model, joint scales "
+                                  f"and feedforward: leave {given} at their defaults (edit "
+                                  f"the spec instead)")
+            self.robot_spec()  # a ConfigError naming the spec's problem
         try:
             self.feedforward.params()
         except ValueError as err:
@@ -182,6 +197,25 @@ class TrainConfig:
     def joint_scale(self) -> tuple[float, float, float, float]:
         """env.joint_scale, or the case's default when it is empty."""
         return tuple(self.env.joint_scale) or CASE_JOINT_SCALE[self.case]
+
+    def robot_spec(self):
+        """The RobotSpec of env.robot (None for Ranger Max): a shipped spec's name, else a
+        path."""
+        from ferl_drake.robot import SpecError, load_spec
+        from ferl_drake.resources import robot_spec
+
+        name = self.env.robot
+        if not name:
+            return None
+        try:
+            path = Path(name)
+            spec = load_spec(path) if path.suffix else robot_spec(name)
+            from ferl_drake.robot import check
+
+            check(spec)
+        except SpecError as err:
+            raise ConfigError(f"env.robot: {err}") from None
+        return spec
 
     def setting(self):
         """The Setting this config trains in (ferl_drake.setting): what the policy file stores."""

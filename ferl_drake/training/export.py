@@ -62,10 +62,24 @@ def export_checkpoint(checkpoint: str | Path, out: str | Path) -> PolicyFile:
             "obs_rms_count": float(norm["count"])}
     if (run / "run.json").is_file():
         meta["run"] = json.loads((run / "run.json").read_text())
+    spec = config.robot_spec() if config.env.robot else None
+    n_obs = OBS_DIM if spec is None else spec.observation_size
     mean, var, clip = norm["mean"], norm["var"], n.clip_obs
     if not n.normalize:  # normalization off: identity, no clipping
-        mean, var, clip = np.zeros(OBS_DIM), np.full(OBS_DIM, 1.0 - VEC_NORMALIZE_EPSILON), \
+        mean, var, clip = np.zeros(n_obs), np.full(n_obs, 1.0 - VEC_NORMALIZE_EPSILON), \
             float("inf")
+    if spec is not None:  # another robot: its spec is its setting
+        from ferl_drake.robot import spec_to_dict
+
+        pf = PolicyFile(
+            state_dict=weights, hidden=(n.hidden_units,) * n.num_layers, obs_dim=n_obs,
+            act_dim=int(last.shape[0]), obs_mean=np.asarray(mean, float),
+            obs_var=np.asarray(var, float), clip_obs=float(clip),
+            epsilon=VEC_NORMALIZE_EPSILON, activation=n.activation, case=config.case,
+            model=spec.model, meta=meta, plant=dataclasses.asdict(PlantOptions()),
+            robot=spec_to_dict(spec))
+        pf.save(out)
+        return pf
     pf = PolicyFile(
         state_dict=weights, hidden=(n.hidden_units,) * n.num_layers, obs_dim=OBS_DIM,
         act_dim=int(last.shape[0]), obs_mean=np.asarray(mean, float),
@@ -107,7 +121,9 @@ def export_program(policy: str | Path | PolicyFile, out: str | Path) -> Path:
     # scale and plant the policy was trained with, not only its case.
     extra = {"ferl_drake.json": json.dumps({"case": pf.default_case,
                                             "action_scale": pf.action_scale,
-                                            "setting": pf.trained_setting.to_dict(),
+                                            "setting": {} if pf.robot else
+                                            pf.trained_setting.to_dict(),
+                                            "robot": pf.robot,
                                             "obs_dim": pf.obs_dim, "act_dim": pf.act_dim,
                                             "meta": pf.meta})}
     out = Path(out)

@@ -94,14 +94,27 @@ def _linear(initial: float, progress_remaining: float) -> float:
     return initial * progress_remaining
 
 
+def make_robot_env(case: str, spec, env_kwargs: dict):
+    """A spec robot's env (ferl_drake/Robot-v0) with the training wrappers of make_env."""
+    env = gym.make(ferl_drake.ROBOT_ENV_ID, spec=spec, case=case, disable_env_checker=True,
+                   **env_kwargs)
+    return Monitor(EpisodeVelocity(env), info_keywords=("episode_vx",))
+
+
 def build_venv(config: TrainConfig, seed: int) -> VecNormalize:
     env_kwargs = dataclasses.asdict(config.env)
-    del env_kwargs["joint_scale"]
-    env_kwargs["model_path"] = model_file(env_kwargs.pop("model"))
-    env_kwargs["feedforward"] = config.feedforward.params()
-    env_kwargs["action_scale"] = ActionScale(joint=config.joint_scale)
-    fns = [functools.partial(make_env, config.case, env_kwargs)
-           for _ in range(config.runtime.n_envs)]
+    del env_kwargs["joint_scale"], env_kwargs["robot"]
+    spec = config.robot_spec()
+    if spec is not None:  # another robot: its spec carries model, feedforward and scales
+        del env_kwargs["model"]
+        fns = [functools.partial(make_robot_env, config.case, spec, env_kwargs)
+               for _ in range(config.runtime.n_envs)]
+    else:
+        env_kwargs["model_path"] = model_file(env_kwargs.pop("model"))
+        env_kwargs["feedforward"] = config.feedforward.params()
+        env_kwargs["action_scale"] = ActionScale(joint=config.joint_scale)
+        fns = [functools.partial(make_env, config.case, env_kwargs)
+               for _ in range(config.runtime.n_envs)]
     venv = SplitVecEnv(fns, processes=config.runtime.env_processes,
                        local=not config.runtime.fast_path)
     venv.seed(seed)

@@ -1,0 +1,108 @@
+"""Training another robot with the project's trainer: `ferl train` with env.robot, its policy
+file carrying the spec, and the errors a mixed-up config or policy gets."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ferl_drake.control.policy import PolicyFile, PolicyFileError
+from ferl_drake.resources import robot_spec
+from ferl_drake.robot_env import RobotEnv
+from ferl_drake.training.config import ConfigError, TrainConfig, load_config
+from ferl_drake.training.train import train
+
+CONFIGS = Path(__file__).parents[1] / "configs"
+
+
+def tiny_robot(case="ferl_varied", **more):
+    changes = {"case": case, "max_steps": 512, "env.robot": "quadruped", "env.joint_scale": [],
+               "runtime.n_envs": 4, "runtime.env_processes": 2, "runtime.torch_threads": 1,
+               "runtime.checkpoint_interval": 256, "hyperparameters.buffer_size": 256,
+               "hyperparameters.batch_size": 64, "network_settings.hidden_units": 32,
+               "network_settings.num_layers": 2}
+    changes.update(more)
+    return TrainConfig().replace(**changes)
+
+
+@pytest.fixture(scope="module")
+def quadruped_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("q") / "run"
+    train(tiny_robot(), out, progress=False, quiet=True)
+    return out
+
+
+def test_the_quadruped_trains_and_its_policy_runs_where_it_was_trained(quadruped_run):
+    pf = PolicyFile.load(quadruped_run / "policy.pt")
+    spec = robot_spec("quadruped")
+    assert pf.robot_spec == spec and pf.case == "ferl_varied"
+    assert (pf.obs_dim, pf.act_dim) == (spec.observation_size, len(spec.joints) + 1)
+    env = RobotEnv(policy=pf)
+    assert env.spec_ == spec and env.case.name == "ferl_varied"
+    obs, _ = env.reset(seed=0)
+    for _ in range(20):
+        a = env.policy_action(obs)
+        assert a.shape == (13,) and np.all(np.abs(a) <= 1)
+        obs, *_ = env.step(a)
+    # the file's actor is the trained network: the same action from a rebuilt MLP
+    with __import__("torch").inference_mode():
+        want = pf.build_mlp()(__import__("torch").from_numpy(pf.normalize(obs))).numpy()
+    assert np.allclose(env.policy_action(obs), np.clip(want, -1, 1), atol=1e-6)
+
+
+def test_a_quadruped_policy_is_refused_by_the_ranger_max_env(quadruped_run):
+    from ferl_drake.env import RangerMaxEnv
+
+    with pytest.raises(PolicyFileError, match="trained on the robot 'quadruped'"):
+        RangerMaxEnv(policy=quadruped_run / "policy.pt")
+    with pytest.raises(ValueError, match="case 'ferl_varied', not 'rl'"):
+        RobotEnv(policy=quadruped_run / "policy.pt", case="rl")
+
+@pytest.mark.parametrize("command", [["evaluate", "POLICY", "--episodes", "1"],
+                                     ["analyze", "POLICY", "--out", "OUT"],
+                                     ["demo", "--policy", "POLICY", "--out", "OUT"]])
+def test_the_ranger_max_commands_name_a_quadruped_policy_and_write_nothing(
+        quadruped_run, tmp_path, command):
+    out = tmp_path / "out"
+    args = [str(quadruped_run / "policy.pt") if a == "POLICY" else str(out) if a == "OUT"
+            else a for a in command]
+    r = subprocess.run([sys.executable, "-m", "ferl_drake.cli", *args], capture_output=True,
+                       text=True, timeout=120)
+    lines = [x for x in r.stderr.strip().splitlines() if not x.startswith("INFO:drake")]
+    assert r.returncode == 2 and len(lines) == 1, r.stderr
+    assert "trained on the robot 'quadruped'" in lines[0]
+    assert not out.exists()
+
+
+def test_the_shipped_quadruped_configs_are_table_1_on_the_quadruped():
+    for case in ("rl", "ferl_fixed", "ferl_varied"):
+        c = load_config(CONFIGS / f"quadruped_{case}.yaml")
+        assert c.case == case and c.env.robot == "quadruped" and c.max_steps == 8e6
+        assert c.hyperparameters == TrainConfig().hyperparameters
+        assert c.robot_spec() == robot_spec("quadruped")
+
+
+@pytest.mark.parametrize("changes, match", [
+    ({"env.joint_scale": [0.3] * 4}, r"leave \['env.joint_scale'\] at their defaults"),
+    ({"feedforward.double_stance_fraction": 0.0}, r"leave \['feedforward'\]"),
+    ({"env.robot": "hexapod"}, "no shipped robot spec 'hexapod'"),
+    ({"env.robot": "/nonexistent/robot.yaml"}, "robot spec not found"),
+])
+def test_a_robot_config_that_mixes_in_ranger_max_settings_is_named(changes, match):
+    with pytest.raises(ConfigError, match=match):
+        tiny_robot(**changes)
+
+
+def test_a_robot_policy_whose_sizes_do_not_fit_its_spec_is_refused(quadruped_run, tmp_path):
+    import dataclasses
+
+    pf = PolicyFile.load(quadruped_run / "policy.pt")
+    bad = dataclasses.replace(pf, robot=dict(pf.robot, joints=pf.robot["joints"][:-1]))
+    with pytest.raises(PolicyFileError):
+        bad.save(tmp_path / "bad.pt")
+    bad = dataclasses.replace(pf, setting={"case": "ferl_varied"})
+    with pytest.raises(PolicyFileError, match="no Ranger Max setting"):
+        bad.save(tmp_path / "bad.pt")
+    assert not (tmp_path / "bad.pt").exists()
