@@ -60,7 +60,8 @@ def test_a_quadruped_policy_is_refused_by_the_ranger_max_env(quadruped_run):
     with pytest.raises(ValueError, match="case 'ferl_varied', not 'rl'"):
         RobotEnv(policy=quadruped_run / "policy.pt", case="rl")
 
-@pytest.mark.parametrize("command", [["evaluate", "POLICY", "--episodes", "1"],
+@pytest.mark.parametrize("command", [["evaluate", "POLICY", "--episodes", "1", "--variant",
+                                      "sap"],
                                      ["analyze", "POLICY", "--out", "OUT"],
                                      ["demo", "--policy", "POLICY", "--out", "OUT"]])
 def test_the_ranger_max_commands_name_a_quadruped_policy_and_write_nothing(
@@ -72,8 +73,42 @@ def test_the_ranger_max_commands_name_a_quadruped_policy_and_write_nothing(
                        text=True, timeout=120)
     lines = [x for x in r.stderr.strip().splitlines() if not x.startswith("INFO:drake")]
     assert r.returncode == 2 and len(lines) == 1, r.stderr
-    assert "trained on the robot 'quadruped'" in lines[0]
+    assert "quadruped" in lines[0] and "Ranger Max" in lines[0]
     assert not out.exists()
+
+
+def test_ferl_evaluate_runs_the_protocol_on_a_quadruped_policy(quadruped_run, tmp_path):
+    import json
+
+    out = tmp_path / "ev.json"
+    r = subprocess.run([sys.executable, "-m", "ferl_drake.cli", "evaluate",
+                        str(quadruped_run / "policy.pt"), "--episodes", "2", "--no-progress",
+                        "--json", str(out)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    ev = json.loads(out.read_text())
+    assert ev["robot"] == "quadruped" and ev["episodes"] == 2 and ev["seed"] == 10_000
+    assert sum(ev["gaits"].values()) == 2 and 0 <= ev["falls"] <= 2
+    assert ev["falls_ci"][0] <= ev["falls"] / 2 <= ev["falls_ci"][1]
+    assert 0.12 <= ev["mean_t_step"] <= 0.4  # the spec's T_step range
+    assert "falls" in r.stdout and "quadruped" in r.stdout
+
+
+def test_the_episode_gait_of_four_feet_is_hildebrands_class():
+    from ferl_drake.evaluation.robot import episode_gait
+
+    t = np.arange(600) * 0.01
+    phase = (t / 0.5) % 1.0  # a 0.5 s stride
+
+    def foot(offset, duty=0.6):
+        return ((phase - offset) % 1.0) < duty
+
+    trot = np.stack([foot(0.0), foot(0.5), foot(0.5), foot(0.0)], axis=1)
+    pace = np.stack([foot(0.0), foot(0.5), foot(0.0), foot(0.5)], axis=1)
+    vx = np.full(600, 1.0)
+    assert episode_gait(trot, vx, fell=False) == "trot"
+    assert episode_gait(pace, vx, fell=False) == "pace"
+    assert episode_gait(trot, vx, fell=True) == "fall"
+    assert episode_gait(trot[:150], vx[:150], fell=False) == "too short"
 
 
 def test_the_shipped_quadruped_configs_are_table_1_on_the_quadruped():

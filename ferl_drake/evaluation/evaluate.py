@@ -267,6 +267,33 @@ def summary_table(ev: Evaluation, name: str = "") -> str:
     return "\n".join(f"{k.ljust(width)}  {v}" for k, v in rows)
 
 
+def _main_robot(pf: PolicyFile, args) -> dict:
+    from ferl_drake.evaluation.robot import evaluate_robot, summary
+
+    bar = None
+    if not args.no_progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=args.episodes, unit="episode", desc="evaluating", file=sys.stderr,
+                   leave=False)
+    try:
+        ev = evaluate_robot(pf, args.episodes, args.seed,
+                            on_episode=lambda i, fell: bar is not None and bar.update(1))
+    finally:
+        if bar is not None:
+            bar.close()
+    text = json.dumps(ev, indent=2)
+    if args.json == "-":
+        print(text)
+    else:
+        print(summary(ev, str(args.policy)))
+        if args.json:
+            from ferl_drake import atomic
+
+            atomic.write_text(args.json, text + "\n")
+    return ev
+
+
 def main(argv=None):
     from ferl_drake.cli import OneLineParser, _whole
 
@@ -292,7 +319,11 @@ def main(argv=None):
     if 0 <= args.seed < 16:
         print(f"note: seed {args.seed} is one of the training seeds (0–15)", file=sys.stderr)
     pf = PolicyFile.load(args.policy)
-    _ = pf.trained_setting  # a policy of another robot is named here, before any episode
+    if pf.robot:  # another robot's policy: its protocol (evaluation/robot.py)
+        if args.variant or args.drifting_quaternion:
+            ap.error("--variant and --drifting-quaternion are Ranger Max's; this policy is "
+                     f"the robot {pf.robot.get('name')!r}'s")
+        return _main_robot(pf, args)
     base = dataclasses.replace(pf.plant_options, unit_quaternion=False) \
         if args.drifting_quaternion else None
     bar = None
