@@ -3,10 +3,10 @@
     python examples/bring_your_own_robot.py --out runs/byo --steps 200000
 
 docs/robots.md walks through it. The robot is written here (``write_biped``): a 7 kg biped
-with four joints a leg (hip roll, hip pitch, knee, ankle) and flat feet with four contact spheres each;
-its spec (``biped_spec``) gives it the paper's stepping feedforward (left lift, double stance,
-right lift, double stance; the cosine lift of Eq. 1 on hip and knee). The run trains the
-Table-1 PPO (configs/ferl_fixed.yaml's hyper-parameters, SB3) through
+with four joints a leg (hip roll, hip pitch, knee, ankle) and flat feet with four contact
+spheres each; its spec (``biped_spec``) gives it the paper's stepping feedforward (left
+lift, double stance, right lift, double stance; the cosine lift of Eq. 1 on hip and knee).
+The run trains the Table-1 PPO (configs/ferl_fixed.yaml's hyper-parameters, SB3) through
 ``gymnasium.make("ferl_drake/Robot-v0", spec=...)``, then rolls the policy out and names the
 gait from its footfalls (Hildebrand's duty factors and phases, the biped classifier).
 tests/test_bring_your_own_robot.py runs it in seconds.
@@ -133,10 +133,10 @@ def write_biped(folder: str | Path) -> Path:
 
 def ppo_kwargs(n_steps: int) -> dict:
     """SB3 PPO arguments from the shipped Table-1 config (configs/ferl_fixed.yaml)."""
+    import torch
+
     from ferl_drake.resources import case_config
     from ferl_drake.training.config import load_config
-
-    import torch
 
     c = load_config(case_config("ferl_fixed"))
     h, net = c.hyperparameters, c.network_settings

@@ -227,6 +227,10 @@ def main(argv=None) -> int:
 
             s = analyze(args.policy, args.out, seconds=args.seconds, run=args.run,
                         push=not args.no_push, limit_cycle=not args.no_limit_cycle)
+            if "robot" in s:  # another robot's policy (gait/robot_dynamics.py)
+                print(f"{s['robot']} {s['case']}: gait {s['gait']}; dynamics: {s['verdict']}; "
+                      f"wrote {args.out}/analysis.json and gait_diagram.png")
+                return 0
             g, lc = s["gait"], s["limit_cycle"]
             cycle = (f"max |λ| = {lc['max_multiplier']:.2f}" if lc["found"] else lc["reason"])
             print(f"gait: {g['gait']} ({g['reason']}); speed {g['speed']:.2f} m/s; limit "

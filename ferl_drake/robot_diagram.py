@@ -185,10 +185,15 @@ def _model_path(spec: RobotSpec) -> Path:
 def build_robot_diagram(spec: RobotSpec, case: str = "ferl_fixed", *,
                         plant_options: PlantOptions | None = None,
                         joint_scale: tuple[float, ...] | None = None,
-                        control_period: float = 0.01) -> RobotDiagram:
+                        control_period: float = 0.01, feedback=None) -> RobotDiagram:
     """The FERL diagram of any legged robot a spec describes, exporting the ``action`` input
     (|a| ≤ 1: one offset per joint, and T_step last in the varied case), the ``observation``
     and ``base_height`` outputs and the plant's ``applied_spatial_force`` input.
+
+    With `feedback` (a PolicyFile of this robot, or any system with an ``observation`` input
+    and an ``action`` output) the loop is closed inside the diagram: no ``action`` input; in
+    the varied case an ActionLatch hands the feedforward the period the plant stepped with (as
+    in ferl_drake.diagram).
 
     :param spec: the robot (checked against its model first: a SpecError names a bad field)
     :param case: "rl" (no feedforward), "ferl_fixed" (T = spec.fixed_t_step) or "ferl_varied"
@@ -244,8 +249,6 @@ def build_robot_diagram(spec: RobotSpec, case: str = "ferl_fixed", *,
     builder.Connect(split.get_output_port(0), adder.get_input_port(1))
     builder.Connect(adder.get_output_port(), desired.get_input_port())
     builder.Connect(desired.get_output_port(), plant.get_desired_state_input_port(instance))
-    if case_.varied_period:
-        builder.Connect(split.get_output_port(1), ff.get_input_port())
 
     # observation (the spec's parts) and base height: one C++ system, one Eval per step
     obs_in = builder.AddNamedSystem("observation_input", Multiplexer(
@@ -263,7 +266,27 @@ def build_robot_diagram(spec: RobotSpec, case: str = "ferl_fixed", *,
     builder.ExportOutput(obs_split.get_output_port(0), "observation")
     builder.ExportOutput(obs_split.get_output_port(1), "base_height")
     builder.ExportInput(plant.get_applied_spatial_force_input_port(), "applied_spatial_force")
-    builder.ExportInput(clip.get_input_port(), "action")
+    if feedback is None:
+        builder.ExportInput(clip.get_input_port(), "action")
+        if case_.varied_period:
+            builder.Connect(split.get_output_port(1), ff.get_input_port())
+    else:
+        from ferl_drake.control.latch import ActionLatch
+        from ferl_drake.control.policy import NeuralPolicy, PolicyFile
+
+        if isinstance(feedback, PolicyFile):
+            if feedback.robot_spec != spec or feedback.case != case_.name:
+                raise ValueError(f"the policy was trained on {feedback.robot.get('name')!r} "
+                                 f"in case {feedback.case!r}, not {spec.name!r} in "
+                                 f"{case_.name!r}")
+            feedback = NeuralPolicy(feedback)
+        builder.AddNamedSystem("feedback", feedback)
+        builder.Connect(obs_split.get_output_port(0), feedback.GetInputPort("observation"))
+        builder.Connect(feedback.GetOutputPort("action"), clip.get_input_port())
+        if case_.varied_period:
+            latch = builder.AddNamedSystem("t_step_latch", ActionLatch(1, control_period))
+            builder.Connect(split.get_output_port(1), latch.get_input_port())
+            builder.Connect(latch.get_output_port(), ff.get_input_port())
     diagram = builder.Build()
     diagram.set_name(f"{spec.name}_{case_.name}")
     initial = np.array([0.0, 0.0, spec.fixed_t_step])

@@ -62,7 +62,6 @@ def test_a_quadruped_policy_is_refused_by_the_ranger_max_env(quadruped_run):
 
 @pytest.mark.parametrize("command", [["evaluate", "POLICY", "--episodes", "1", "--variant",
                                       "sap"],
-                                     ["analyze", "POLICY", "--out", "OUT"],
                                      ["demo", "--policy", "POLICY", "--out", "OUT"]])
 def test_the_ranger_max_commands_name_a_quadruped_policy_and_write_nothing(
         quadruped_run, tmp_path, command):
@@ -141,3 +140,42 @@ def test_a_robot_policy_whose_sizes_do_not_fit_its_spec_is_refused(quadruped_run
     with pytest.raises(PolicyFileError, match="no Ranger Max setting"):
         bad.save(tmp_path / "bad.pt")
     assert not (tmp_path / "bad.pt").exists()
+
+
+def test_the_quadruped_return_map_is_its_recorded_loop(quadruped_run):
+    """The map from recorded section k gives recorded section k + 1 to ≤ 1e-9, in the
+    recorded time, with the tick counts of the four feedforward states."""
+    from ferl_drake.gait.robot_dynamics import RobotReturnMap, closed_loop, record_robot
+
+    rd = closed_loop(quadruped_run / "policy.pt")
+    r = record_robot(rd, 4.0, seed=1)
+    P = RobotReturnMap(rd)
+    states, enter = P.section_states_from_record(r, after=1.0)
+    assert states.shape[1] == P.size == 4 + 12 + 18
+    for i in range(3):
+        x1, T = P(states[i])
+        assert np.abs(x1 - states[i + 1]).max() <= 1e-9
+        assert T == pytest.approx(r.t[enter[i + 1]] - r.t[enter[i]], abs=1e-9)
+        assert len(P.last_piece) == 4 and sum(P.last_piece) == round(T / 0.01)
+
+
+def test_ferl_analyze_answers_for_a_quadruped_policy(quadruped_run, tmp_path):
+    """A short rollout: the gait from four feet, an orbit or each period's named outcome,
+    the Lyapunov exponent with its interval, and the gait diagram."""
+    import json
+
+    from ferl_drake.gait.robot_dynamics import analyze_robot
+
+    s = analyze_robot(quadruped_run / "policy.pt", tmp_path / "a", seconds=8.0, ks=(1, 2),
+                      orbit_seconds=5.0)
+    saved = json.loads((tmp_path / "a" / "analysis.json").read_text())
+    assert saved["robot"] == "quadruped" and saved["gait"] == s["gait"]
+    assert (tmp_path / "a" / "gait_diagram.png").stat().st_size > 5000
+    assert s["sections"] >= 8 and len(s["footfalls"]["duty"]) == 4
+    for o in s["orbits"]:
+        assert o["outcome"] in ("found", "NoCrossing", "BudgetExhausted", "PieceChanged",
+                                "Stalled")
+        assert o["found"] == (o["outcome"] == "found") and np.isfinite(o["residual"])
+    lam = s["lyapunov"]
+    assert "error" in lam or lam["interval"][0] <= lam["per_second"] <= lam["interval"][1]
+    assert s["verdict"] in ("periodic orbit", "chaotic", "no orbit")

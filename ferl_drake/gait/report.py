@@ -273,9 +273,12 @@ def analyze(policy, out, *, case: str | None = None, seconds: float = 10.0, run=
     name = str(policy)
     if isinstance(policy, (str, Path)):
         policy = PolicyFile.load(policy)  # checked before anything is written
-    _ = policy.trained_setting  # another robot's policy is named here, before any file
     if not (isinstance(seconds, (int, float)) and math.isfinite(seconds) and seconds > 0):
         raise ValueError(f"seconds must be a positive number, got {seconds!r}")
+    if isinstance(policy, PolicyFile) and policy.robot:  # another robot: its analysis
+        from ferl_drake.gait.robot_dynamics import analyze_robot
+
+        return analyze_robot(policy, out, seconds, limit_cycle=limit_cycle)
     out.mkdir(parents=True, exist_ok=True)
     if isinstance(policy, PolicyFile):
         case = case or policy.default_case

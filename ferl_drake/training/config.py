@@ -201,8 +201,8 @@ class TrainConfig:
     def robot_spec(self):
         """The RobotSpec of env.robot (None for Ranger Max): a shipped spec's name, else a
         path."""
-        from ferl_drake.robot import SpecError, load_spec
         from ferl_drake.resources import robot_spec
+        from ferl_drake.robot import SpecError, load_spec
 
         name = self.env.robot
         if not name:
