@@ -55,3 +55,24 @@ def test_contact_threshold_block_is_up_to_date_with_its_json():
     want = m.table(json.loads(m.CACHE.read_text()))
     assert _blocks(ROOT / "docs" / "evaluation.md").get("contact-threshold", "").strip() == \
         want.strip()
+
+
+def test_fall_blocks_block_is_up_to_date_with_its_json():
+    import json
+
+    m = _script("fall_blocks")
+    if not m.CACHE.is_file():
+        pytest.skip("no fall_blocks.json yet")
+    want = m.table(json.loads(m.CACHE.read_text()))
+    assert _blocks(ROOT / "docs" / "evaluation.md").get("fall-blocks", "").strip() == \
+        want.strip()
+
+
+def test_byo_robot_block_is_up_to_date_with_its_json():
+    import json
+
+    m = _script("byo_robot")
+    if not m.CACHE.is_file():
+        pytest.skip("no byo_robot.json yet")
+    want = m.table(json.loads(m.CACHE.read_text()))
+    assert _blocks(ROOT / "docs" / "robots.md").get("byo-robot", "").strip() == want.strip()

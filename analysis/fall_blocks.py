@@ -1,0 +1,142 @@
+"""Falls over disjoint blocks of evaluation seeds, with a test of their agreement.
+
+    python analysis/fall_blocks.py [--only GLOB] [--processes 1]
+
+Each current 8 M policy of the three cases (the manifest's) runs BLOCKS × 100 deterministic
+10-s episodes from rest, the blocks on disjoint seeds (10,000–10,099, 20,000–20,099,
+30,000–30,099; the protocol's 50 are the first half of the first). Per block: falls with the
+Wilson 95 % interval; pooled over the blocks: the rate and its interval; agreement: Pearson's
+χ² test of homogeneity of the blocks × (fell, stood) table (df = blocks − 1), its p-value
+(p < 0.05: the blocks disagree beyond chance). Cached in docs/figures/fall_blocks.json; the
+block ``fall-blocks`` in docs/evaluation.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import fnmatch
+import json
+import math
+from pathlib import Path
+
+ROOT = Path(__file__).parents[1]
+CACHE = ROOT / "docs" / "figures" / "fall_blocks.json"
+DOC = ROOT / "docs" / "evaluation.md"
+BLOCKS = (10_000, 20_000, 30_000)
+EPISODES = 100
+
+
+def chi2_sf(x: float, df: int) -> float:
+    """P(χ²_df ≥ x): the regularized upper incomplete gamma Q(df/2, x/2) (series and
+    continued fraction, Numerical Recipes §6.2)."""
+    a, z = df / 2.0, x / 2.0
+    if z <= 0:
+        return 1.0
+    if z < a + 1:  # series for P, Q = 1 − P
+        term = total = 1.0 / a
+        n = a
+        for _ in range(1000):
+            n += 1
+            term *= z / n
+            total += term
+            if abs(term) < abs(total) * 1e-15:
+                break
+        return max(0.0, 1.0 - total * math.exp(-z + a * math.log(z) - math.lgamma(a)))
+    b, c, d = z + 1 - a, 1e300, 1 / (z + 1 - a)  # Lentz's continued fraction for Q
+    h = d
+    for i in range(1, 1000):
+        an = -i * (i - a)
+        b += 2
+        d = an * d + b
+        d = 1e-300 if abs(d) < 1e-300 else d
+        c = b + an / c
+        c = 1e-300 if abs(c) < 1e-300 else c
+        d = 1 / d
+        delta = d * c
+        h *= delta
+        if abs(delta - 1) < 1e-15:
+            break
+    return math.exp(-z + a * math.log(z) - math.lgamma(a)) * h
+
+
+def homogeneity(falls: list[int], n: list[int]) -> tuple[float, int, float]:
+    """Pearson's χ² of a blocks × (fell, stood) table: (χ², df, p). All or no falls: (0, df,
+    1): nothing to disagree on."""
+    total, N = sum(falls), sum(n)
+    df = len(falls) - 1
+    if total in (0, N):
+        return 0.0, df, 1.0
+    chi2 = 0.0
+    for k, m in zip(falls, n):
+        for observed, share in ((k, total / N), (m - k, 1 - total / N)):
+            expected = m * share
+            chi2 += (observed - expected) ** 2 / expected
+    return chi2, df, chi2_sf(chi2, df)
+
+
+def policies() -> list[str]:
+    from ferl_drake.manifest import current
+
+    return sorted(e.name for e in current(milestone="8M")
+                  if e.group in ("v2", "v2 ds0") and not e.name.startswith("ferl_fixed_v2_ds0"))
+
+
+def run(name: str) -> dict:
+    from ferl_drake.evaluation.evaluate import evaluate
+    from ferl_drake.resources import shipped_policy
+
+    blocks = []
+    for seed in BLOCKS:
+        ev = evaluate(shipped_policy(name), EPISODES, seed)
+        blocks.append({"seed": seed, "episodes": ev.episodes,
+                       "falls": int(round(ev.fall_rate * ev.episodes)),
+                       "sim_errors": ev.sim_errors})
+    return {"blocks": blocks}
+
+
+def table(results: dict) -> str:
+    from ferl_drake.evaluation.evaluate import wilson
+
+    head = " | ".join(f"seeds {b:,}–{b + EPISODES - 1:,}" for b in BLOCKS)
+    rows = [f"| policy | {head} | pooled | χ² (df), p | blocks agree |",
+            "|---|" + "---|" * len(BLOCKS) + "---|---|---|"]
+    for name, r in sorted(results.items()):
+        cells = []
+        for b in r["blocks"]:
+            lo, hi = wilson(b["falls"], b["episodes"])
+            cells.append(f"{100 * b['falls'] / b['episodes']:.0f} % ({100 * lo:.0f}–"
+                         f"{100 * hi:.0f})")
+        k = sum(b["falls"] for b in r["blocks"])
+        n = sum(b["episodes"] for b in r["blocks"])
+        lo, hi = wilson(k, n)
+        chi2, df, p = homogeneity([b["falls"] for b in r["blocks"]],
+                                  [b["episodes"] for b in r["blocks"]])
+        rows.append(f"| {name} | {' | '.join(cells)} | {100 * k / n:.1f} % ({100 * lo:.1f}–"
+                    f"{100 * hi:.1f}) | {chi2:.2f} ({df}), p = {p:.2f} | "
+                    f"{'yes' if p >= 0.05 else '**no**'} |")
+    return "\n".join(rows)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--only", help="glob of policy names to (re)run; default: those not cached")
+    args = ap.parse_args()
+    cached = json.loads(CACHE.read_text()) if CACHE.is_file() else {}
+    names = policies()
+    results = {n: cached[n] for n in names if n in cached}
+    todo = [n for n in names if (fnmatch.fnmatch(n, args.only) if args.only
+                                 else n not in results)]
+    from ferl_drake import atomic
+    from ferl_drake.figures import write_doc_blocks
+
+    for name in todo:
+        results[name] = run(name)
+        print(name, results[name], flush=True)
+        atomic.write_text(CACHE, json.dumps(results, indent=1) + "\n")  # resumable
+    if results:
+        write_doc_blocks(DOC, {"fall-blocks": table(results)})
+        print(f"wrote {DOC}")
+
+
+if __name__ == "__main__":
+    main()

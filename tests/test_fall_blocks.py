@@ -1,0 +1,45 @@
+"""The fall-block study's statistics: χ² tail probabilities and the homogeneity test."""
+
+import importlib.util
+import math
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).parents[1]
+
+
+@pytest.fixture(scope="module")
+def fb():
+    spec = importlib.util.spec_from_file_location("fall_blocks",
+                                                  ROOT / "analysis" / "fall_blocks.py")
+    m = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(m)
+    return m
+
+
+@pytest.mark.parametrize("x, df, p", [(3.841459, 1, 0.05), (5.991465, 2, 0.05),
+                                      (7.814728, 3, 0.05), (11.0705, 5, 0.05),
+                                      (6.634897, 1, 0.01), (0.4549364, 1, 0.5),
+                                      (30.57791, 15, 0.01)])
+def test_chi2_tail_matches_the_tables(fb, x, df, p):
+    assert fb.chi2_sf(x, df) == pytest.approx(p, rel=1e-5)
+
+
+def test_chi2_tail_of_two_degrees_is_the_exponential(fb):
+    for x in (0.1, 1.0, 4.0, 12.0, 40.0):
+        assert fb.chi2_sf(x, 2) == pytest.approx(math.exp(-x / 2), rel=1e-12)
+
+
+def test_homogeneity_of_blocks(fb):
+    chi2, df, p = fb.homogeneity([10, 10, 10], [100, 100, 100])
+    assert (chi2, df, p) == (0.0, 2, 1.0)
+    # the issue's ferl_varied_v2_ds0_s2_8M blocks: 9/100 (10,000+), 22/100, 12/100
+    chi2, df, p = fb.homogeneity([9, 22, 12], [100, 100, 100])
+    expected = 300 * (9 ** 2 / (100 * 43) + 22 ** 2 / (100 * 43) + 12 ** 2 / (100 * 43)
+                      + 91 ** 2 / (100 * 257) + 78 ** 2 / (100 * 257) + 88 ** 2 / (100 * 257)
+                      - 1)
+    assert chi2 == pytest.approx(expected) and df == 2 and p == pytest.approx(
+        math.exp(-expected / 2))
+    assert p < 0.05
+    assert fb.homogeneity([0, 0, 0], [100, 100, 100])[2] == 1.0
