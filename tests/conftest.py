@@ -21,15 +21,11 @@ def random_policy(act_dim=9, hidden=(32, 32), seed=0, case="ferl_varied"):
     """An untrained MLP in the policy-file format (weights from torch's default init)."""
     import torch
 
+    from ferl_drake.control.actor import build_mlp
     from ferl_drake.control.policy import PolicyFile
 
     torch.manual_seed(seed)
-    layers, width = [], 28
-    for h in hidden:
-        layers += [torch.nn.Linear(width, h), torch.nn.Tanh()]
-        width = h
-    layers.append(torch.nn.Linear(width, act_dim))
-    net = torch.nn.Sequential(*layers)
+    net = build_mlp(28, hidden, act_dim, "tanh")
     rng = np.random.default_rng(seed)
     return PolicyFile(
         state_dict={k: v.detach().numpy().copy() for k, v in net.state_dict().items()},

@@ -12,6 +12,7 @@ import torch
 from pydrake.systems.framework import LeafSystem
 
 from ferl_drake import atomic
+from ferl_drake.control.actor import ACTIVATIONS, build_mlp, normalize
 from ferl_drake.control.feedforward import FeedforwardParams
 from ferl_drake.control.observation import OBS_DIM
 from ferl_drake.resources import CURRENT_MODEL, model_file, resolve_model
@@ -25,7 +26,6 @@ POLICY_FORMAT_V1 = "ferl_drake.policy.v1"
 # case's own default (ActionScale.for_case).
 V1_DEFAULT_ACTION_SCALE = {"joint": [0.3, 1.0, 1.0, 0.6], "fixed_t_step": 0.4,
                            "t_step_range": [0.2, 0.6]}
-ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "silu": torch.nn.SiLU}
 # What a file's `model` named before the models were versioned (2026-12-16): a fixed
 # record, not the moving alias resources.MODEL_ALIASES.
 LEGACY_MODEL_NAMES = {"ranger_max": "ranger_max_v2"}
@@ -129,16 +129,11 @@ class PolicyFile:
             raise PolicyFileError(f"the policy's setting: {e}") from None
 
     def build_mlp(self) -> torch.nn.Sequential:
-        if self.activation not in ACTIVATIONS:
-            raise PolicyFileError(f"unknown activation {self.activation!r}; known: "
-                                  f"{sorted(ACTIVATIONS)}")
-        act = ACTIVATIONS[self.activation]
-        layers, width = [], self.obs_dim
-        for h in self.hidden:
-            layers += [torch.nn.Linear(width, h), act()]
-            width = h
-        layers.append(torch.nn.Linear(width, self.act_dim))
-        net = torch.nn.Sequential(*layers).double()
+        """The actor (control/actor.py) with the file's weights, in float64."""
+        try:
+            net = build_mlp(self.obs_dim, self.hidden, self.act_dim, self.activation).double()
+        except ValueError as e:
+            raise PolicyFileError(str(e)) from None
         net.load_state_dict({k: torch.as_tensor(v, dtype=torch.float64)
                              for k, v in self.state_dict.items()})
         return net.eval()
@@ -350,8 +345,7 @@ class PolicyFile:
             raise PolicyFileError(f"{where}: the network's weights contain NaN or inf")
 
     def normalize(self, obs: np.ndarray) -> np.ndarray:
-        return np.clip((obs - self.obs_mean) / np.sqrt(self.obs_var + self.epsilon),
-                       -self.clip_obs, self.clip_obs)
+        return normalize(obs, self.obs_mean, self.obs_var, self.epsilon, self.clip_obs)
 
 
 def _check_archive_size(path: Path) -> None:

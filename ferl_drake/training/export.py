@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from ferl_drake.control.actor import actor_state, normalize
 from ferl_drake.control.observation import OBS_DIM
 from ferl_drake.control.policy import PolicyFile, PolicyFileError
 from ferl_drake.diagram import ActionScale
@@ -20,18 +21,6 @@ from ferl_drake.training.checkpoint import CheckpointError, read_checkpoint
 from ferl_drake.training.config import ConfigError, from_dict, load_config
 
 VEC_NORMALIZE_EPSILON = 1e-8  # SB3's VecNormalize default, which build_venv keeps
-
-
-def actor_state(policy_state: dict, num_layers: int) -> dict:
-    """SB3's actor (mlp_extractor.policy_net, action_net) as one Sequential's state dict."""
-    out = {}
-    for key, value in policy_state.items():
-        if key.startswith("mlp_extractor.policy_net."):
-            out[key[len("mlp_extractor.policy_net."):]] = value
-        elif key.startswith("action_net."):
-            out[f"{2 * num_layers}.{key[len('action_net.'):]}"] = value
-    return {k: np.asarray(v.detach().cpu().numpy() if hasattr(v, "detach") else v,
-                          dtype=np.float32) for k, v in out.items()}
 
 
 def export_checkpoint(checkpoint: str | Path, out: str | Path) -> PolicyFile:
@@ -99,12 +88,12 @@ class _Deployed(torch.nn.Module):
         super().__init__()
         self.net = pf.build_mlp().float()
         self.register_buffer("mean", torch.as_tensor(pf.obs_mean, dtype=torch.float32))
-        self.register_buffer("scale", torch.as_tensor(
-            1.0 / np.sqrt(pf.obs_var + pf.epsilon), dtype=torch.float32))
+        self.register_buffer("var", torch.as_tensor(pf.obs_var, dtype=torch.float32))
+        self.epsilon = float(pf.epsilon)
         self.clip_obs = float(min(pf.clip_obs, 3.0e38))
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        x = torch.clamp((obs - self.mean) * self.scale, -self.clip_obs, self.clip_obs)
+        x = normalize(obs, self.mean, self.var, self.epsilon, self.clip_obs)
         return torch.clamp(self.net(x), -1.0, 1.0)
 
 

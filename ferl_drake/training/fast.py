@@ -32,7 +32,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import MlpExtractor
 from stable_baselines3.common.utils import obs_as_tensor
 
-from ferl_drake.control.policy import ACTIVATIONS
+from ferl_drake.control.actor import ActorSpec, activation_name
 
 # bf16: the hidden layers of both nets; bf16-actor: the actor's only (the critic's value
 # regression keeps fp32); auto: bf16-actor where the CPU has native bf16, else fp32.
@@ -160,19 +160,19 @@ class FastPPO(PPO):
                                     f"(runtime.fast_path: false)")
         return inner
 
-    def actor_spec(self, env) -> dict:
+    def actor_spec(self, env) -> ActorSpec:
         """What a worker needs to act as this policy does (ChunkRunner.load)."""
         p = self.policy
         layers = list(p.mlp_extractor.policy_net) + [p.action_net]
         net = torch.nn.Sequential(*layers)
         linear = [m for m in layers if isinstance(m, torch.nn.Linear)]
-        act = {cls: name for name, cls in ACTIVATIONS.items()}[type(layers[1])]
-        return {"state": {k: v.detach().numpy().copy() for k, v in net.state_dict().items()},
-                "hidden": [m.out_features for m in linear[:-1]], "activation": act,
-                "obs_dim": linear[0].in_features, "act_dim": linear[-1].out_features,
-                "log_std": p.log_std.detach().numpy().copy(), "norm_obs": env.norm_obs,
-                "clip_obs": env.clip_obs, "epsilon": env.epsilon,
-                "bf16": bool(getattr(p.mlp_extractor, "bf16_actor", False))}
+        return ActorSpec(
+            state={k: v.detach().numpy().copy() for k, v in net.state_dict().items()},
+            hidden=[m.out_features for m in linear[:-1]], activation=activation_name(layers[1]),
+            obs_dim=linear[0].in_features, act_dim=linear[-1].out_features,
+            log_std=p.log_std.detach().numpy().copy(), norm_obs=env.norm_obs,
+            clip_obs=env.clip_obs, epsilon=env.epsilon,
+            bf16=bool(getattr(p.mlp_extractor, "bf16_actor", False)))
 
     def collect_rollouts(self, env, callback, rollout_buffer, n_rollout_steps) -> bool:
         """SB3's rollout, with the envs' steps and the actor's inference in the workers.

@@ -33,7 +33,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 import ferl_drake
 from ferl_drake import atomic
-from ferl_drake.control.policy import ACTIVATIONS
+from ferl_drake.control.actor import ACTIVATIONS
 from ferl_drake.diagram import ActionScale
 from ferl_drake.resources import model_file
 from ferl_drake.training.checkpoint import (

@@ -14,9 +14,11 @@ given, samples with the noise it is given, and returns what the rollout buffer n
 
 from __future__ import annotations
 
+import dataclasses
 import multiprocessing as mp
 import os
 import time
+from typing import Any
 
 import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
@@ -55,31 +57,25 @@ class ChunkRunner:
         self.env_time = 0.0  # seconds inside the envs' steps, for the profile
         self.low, self.high = venv.action_space.low, venv.action_space.high
 
-    def load(self, spec: dict) -> None:
+    def load(self, spec) -> None:
+        """Takes the trainer's actor (control/actor.py's ActorSpec)."""
         import torch
 
-        from ferl_drake.control.policy import ACTIVATIONS
-
-        layers, width = [], spec["obs_dim"]
-        for h in spec["hidden"]:
-            layers += [torch.nn.Linear(width, h), ACTIVATIONS[spec["activation"]]()]
-            width = h
-        layers.append(torch.nn.Linear(width, spec["act_dim"]))
-        net = torch.nn.Sequential(*layers)
-        net.load_state_dict({k: torch.from_numpy(v) for k, v in spec["state"].items()})
+        net = spec.build()
         # bf16: the hidden layers in bf16 (half the weights to stream through the caches the
         # envs use), the head in fp32, as the trainer's autocast computes it.
-        self.bf16 = spec.get("bf16", False)
+        self.bf16 = spec.bf16
         self.hidden = net[:-1].to(torch.bfloat16) if self.bf16 else net[:-1]
         self.head = net[-1]
-        self.std = torch.from_numpy(spec["log_std"]).exp()
-        self.norm, self.clip_obs, self.eps = spec["norm_obs"], spec["clip_obs"], spec["epsilon"]
+        self.std = torch.from_numpy(spec.log_std).exp()
+        self.norm, self.clip_obs, self.eps = spec.norm_obs, spec.clip_obs, spec.epsilon
 
     def normalize(self, obs, mean, var):
+        from ferl_drake.control.actor import normalize
+
         if not self.norm:
             return obs.astype(np.float32)
-        return np.clip((obs - mean) / np.sqrt(var + self.eps), -self.clip_obs,
-                       self.clip_obs).astype(np.float32)
+        return normalize(obs, mean, var, self.eps, self.clip_obs).astype(np.float32)
 
     def run(self, mean, var, noise):
         import torch
@@ -122,6 +118,115 @@ def _die_with_parent() -> None:
         pass  # elsewhere the closed pipe ends the worker at its next message
 
 
+# -- the messages a worker takes (one dataclass each; the reply is the handler's value) --------
+@dataclasses.dataclass
+class Step:
+    actions: np.ndarray  # one row per env of the group
+
+
+@dataclasses.dataclass
+class Reset:
+    seeds: list
+    options: list
+
+
+@dataclasses.dataclass
+class LoadActor:
+    spec: Any  # control/actor.py's ActorSpec
+
+
+@dataclasses.dataclass
+class RunChunk:  # k steps of the group's envs by the worker's actor (ChunkRunner.run)
+    mean: np.ndarray
+    var: np.ndarray
+    noise: np.ndarray  # (k, envs, actions)
+
+
+@dataclasses.dataclass
+class Busy:  # seconds busy and inside the envs since the last Busy
+    pass
+
+
+@dataclasses.dataclass
+class GetAttr:
+    name: str
+    indices: list
+
+
+@dataclasses.dataclass
+class SetAttr:
+    name: str
+    value: Any
+    indices: list
+
+
+@dataclasses.dataclass
+class EnvMethod:
+    name: str
+    args: tuple
+    kwargs: dict
+    indices: list
+
+
+@dataclasses.dataclass
+class IsWrapped:
+    wrapper: type
+    indices: list
+
+
+@dataclasses.dataclass
+class Spaces:
+    pass
+
+
+@dataclasses.dataclass
+class Close:
+    pass
+
+
+class _Group:
+    """A group of envs and what one message does to it (a worker's, or the local group's)."""
+
+    def __init__(self, venv: EnvGroup):
+        self.venv, self.runner, self.busy = venv, ChunkRunner(venv), 0.0
+
+    def handle(self, msg):
+        venv = self.venv
+        match msg:
+            case RunChunk(mean, var, noise):
+                t0 = time.perf_counter()
+                out = self.runner.run(mean, var, noise)
+                self.busy += time.perf_counter() - t0
+                return out
+            case Step(actions):
+                t0 = time.perf_counter()
+                venv.step_async(actions)
+                out = venv.step_wait()
+                self.busy += time.perf_counter() - t0
+                return out
+            case LoadActor(spec):
+                return self.runner.load(spec)
+            case Busy():
+                out = (self.busy, self.runner.env_time)
+                self.busy = self.runner.env_time = 0.0
+                return out
+            case Reset(seeds, options):
+                venv._seeds, venv._options = seeds, options
+                obs = self.runner.last_obs = venv.reset()
+                return obs, venv.reset_infos
+            case GetAttr(name, indices):
+                return venv.get_attr(name, indices)
+            case SetAttr(name, value, indices):
+                return venv.set_attr(name, value, indices)
+            case EnvMethod(name, args, kwargs, indices):
+                return venv.env_method(name, *args, indices=indices, **kwargs)
+            case IsWrapped(wrapper, indices):
+                return venv.env_is_wrapped(wrapper, indices)
+            case Spaces():
+                return venv.observation_space, venv.action_space
+        raise TypeError(f"a worker takes the messages of training/vec_env.py, got {msg!r}")
+
+
 def _worker(remote, parent_remote, env_fns_wrapper, parent_pid):
     parent_remote.close()
     _die_with_parent()
@@ -130,50 +235,15 @@ def _worker(remote, parent_remote, env_fns_wrapper, parent_pid):
     import torch
 
     torch.set_num_threads(1)
-    venv = EnvGroup(env_fns_wrapper.var)
-    runner = ChunkRunner(venv)
-    busy = 0.0  # seconds spent stepping envs, for the profile (bench/train_throughput.py)
+    group = _Group(EnvGroup(env_fns_wrapper.var))
     try:
         while True:
-            cmd, data = remote.recv()
-            if cmd == "run":
-                t0 = time.perf_counter()
-                out = runner.run(*data)
-                busy += time.perf_counter() - t0
-                remote.send(out)
-            elif cmd == "actor":
-                runner.load(data)
-                remote.send(None)
-            elif cmd == "step":
-                t0 = time.perf_counter()
-                venv.step_async(data)
-                out = venv.step_wait()
-                busy += time.perf_counter() - t0
-                remote.send(out)
-            elif cmd == "busy":
-                remote.send((busy, runner.env_time))
-                busy = runner.env_time = 0.0
-            elif cmd == "reset":
-                venv._seeds, venv._options = data
-                obs = runner.last_obs = venv.reset()
-                remote.send((obs, venv.reset_infos))
-            elif cmd == "get_attr":
-                remote.send(venv.get_attr(*data))
-            elif cmd == "set_attr":
-                remote.send(venv.set_attr(*data))
-            elif cmd == "env_method":
-                name, args, kwargs, indices = data
-                remote.send(venv.env_method(name, *args, indices=indices, **kwargs))
-            elif cmd == "is_wrapped":
-                remote.send(venv.env_is_wrapped(*data))
-            elif cmd == "spaces":
-                remote.send((venv.observation_space, venv.action_space))
-            elif cmd == "close":
-                venv.close()
+            msg = remote.recv()
+            if isinstance(msg, Close):
+                group.venv.close()
                 remote.close()
                 return
-            else:
-                raise NotImplementedError(cmd)
+            remote.send(group.handle(msg))
     except (EOFError, KeyboardInterrupt, BrokenPipeError, ConnectionResetError):
         pass  # the trainer is gone
 
@@ -213,14 +283,14 @@ class SplitVecEnv(VecEnv):
         if self.local is not None:
             spaces = self.local.observation_space, self.local.action_space
         else:
-            self.remotes[0].send(("spaces", None))
+            self.remotes[0].send(Spaces())
             spaces = self.remotes[0].recv()
         super().__init__(n, *spaces)
 
     # -- stepping ---------------------------------------------------------------------------
     def step_async(self, actions):
         for remote, group in zip(self.remotes, self.groups[1:]):
-            remote.send(("step", actions[group]))
+            remote.send(Step(actions[group]))
         self._local_actions = actions[self.groups[0]]
 
     def step_wait(self):
@@ -238,7 +308,7 @@ class SplitVecEnv(VecEnv):
     def reset(self):
         seeds, options = list(self._seeds), list(self._options)
         for remote, group in zip(self.remotes, self.groups[1:]):
-            remote.send(("reset", ([seeds[i] for i in group], [options[i] for i in group])))
+            remote.send(Reset([seeds[i] for i in group], [options[i] for i in group]))
         parts = []
         if self.local is not None:
             self.local._seeds = [seeds[i] for i in self.groups[0]]
@@ -251,12 +321,13 @@ class SplitVecEnv(VecEnv):
         return np.concatenate([p[0] for p in parts])
 
     # -- the fast path: workers that infer ---------------------------------------------------
-    def load_actor(self, spec: dict) -> None:
-        """Gives every worker the actor (ChunkRunner.load's spec); needs ``local=False``."""
+    def load_actor(self, spec) -> None:
+        """Gives every worker the actor (an ActorSpec, control/actor.py); needs
+        ``local=False``."""
         if self.local is not None:
             raise RuntimeError("load_actor needs SplitVecEnv(local=False)")
         for remote in self.remotes:
-            remote.send(("actor", spec))
+            remote.send(LoadActor(spec))
         for remote in self.remotes:
             remote.recv()
 
@@ -264,7 +335,7 @@ class SplitVecEnv(VecEnv):
         """Starts ``noise.shape[0]`` steps of every env by the workers' actors, in parallel;
         ``recv_chunk`` collects them (the trainer may work in between)."""
         for remote, group in zip(self.remotes, self.groups[1:]):
-            remote.send(("run", (mean, var, noise[:, group])))
+            remote.send(RunChunk(mean, var, noise[:, group]))
         self._chunk_len = noise.shape[0]
 
     def recv_chunk(self):
@@ -284,14 +355,14 @@ class SplitVecEnv(VecEnv):
         """Per worker since the last call (then reset): seconds busy (stepping, or running
         chunks), and of those the seconds inside the envs' own steps (run_chunk only)."""
         for remote in self.remotes:
-            remote.send(("busy", None))
+            remote.send(Busy())
         return [remote.recv() for remote in self.remotes]
 
     def close(self):
         if self.closed:
             return
         for remote in self.remotes:
-            remote.send(("close", None))
+            remote.send(Close())
         for proc in self.processes:
             proc.join(timeout=10)
             if proc.is_alive():
@@ -309,36 +380,30 @@ class SplitVecEnv(VecEnv):
             if local:
                 yield g, local
 
-    def _call(self, g, cmd, data):
+    def _call(self, g, msg):
         if g == 0:
-            return {
-                "get_attr": lambda: self.local.get_attr(*data),
-                "set_attr": lambda: self.local.set_attr(*data),
-                "env_method": lambda: self.local.env_method(
-                    data[0], *data[1], indices=data[3], **data[2]),
-                "is_wrapped": lambda: self.local.env_is_wrapped(*data),
-            }[cmd]()
-        self.remotes[g - 1].send((cmd, data))
+            return _Group(self.local).handle(msg)
+        self.remotes[g - 1].send(msg)
         return self.remotes[g - 1].recv()
 
     def get_attr(self, attr_name, indices=None):
         out = []
         for g, local in self._route(indices):
-            out += self._call(g, "get_attr", (attr_name, local))
+            out += self._call(g, GetAttr(attr_name, local))
         return out
 
     def set_attr(self, attr_name, value, indices=None):
         for g, local in self._route(indices):
-            self._call(g, "set_attr", (attr_name, value, local))
+            self._call(g, SetAttr(attr_name, value, local))
 
     def env_method(self, method_name, *method_args, indices=None, **method_kwargs):
         out = []
         for g, local in self._route(indices):
-            out += self._call(g, "env_method", (method_name, method_args, method_kwargs, local))
+            out += self._call(g, EnvMethod(method_name, method_args, method_kwargs, local))
         return out
 
     def env_is_wrapped(self, wrapper_class, indices=None):
         out = []
         for g, local in self._route(indices):
-            out += self._call(g, "is_wrapped", (wrapper_class, local))
+            out += self._call(g, IsWrapped(wrapper_class, local))
         return out
