@@ -123,3 +123,71 @@ class DomainApplier:
         f.p_BoBq_B = np.array(TORSO_COM)
         f.F_Bq_W = SpatialForce(np.zeros(3), np.array(p.force, float))
         return [f]
+
+
+@dataclasses.dataclass(frozen=True)
+class Randomization:
+    """Domain randomization during training: each reset draws a DomainOptions (uniform, from
+    the env's own seeded generator, so a seeded reset is reproducible). ``mass``,
+    ``torso_mass``: ± fraction of every link's / the torso's mass; ``push_probability``: the
+    chance of a push in an episode, of a horizontal force up to ``push_force`` N in a uniform
+    direction for ``push_duration`` s, starting uniformly in ``push_window`` s. All zero (the
+    default): no randomization, the paper's setting."""
+
+    mass: float = 0.0
+    torso_mass: float = 0.0
+    push_probability: float = 0.0
+    push_force: float = 0.0
+    push_duration: float = 0.1
+    push_window: tuple[float, float] = (1.0, 8.0)
+
+    def __post_init__(self):
+        for name, hi in (("mass", 0.5), ("torso_mass", 0.5), ("push_probability", 1.0)):
+            v = getattr(self, name)
+            if not (_number(v) and 0 <= v <= hi):
+                raise ValueError(f"randomization.{name} must be in [0, {hi}], got {v!r}")
+        if not (_number(self.push_force) and 0 <= self.push_force <= 2000):
+            raise ValueError(f"randomization.push_force must be in [0, 2000] N, got "
+                             f"{self.push_force!r}")
+        if not (_number(self.push_duration) and 0 < self.push_duration <= 1):
+            raise ValueError(f"randomization.push_duration must be in (0, 1] s, got "
+                             f"{self.push_duration!r}")
+        w = self.push_window
+        if not (len(w) == 2 and all(_number(x) for x in w) and 0 <= w[0] <= w[1]):
+            raise ValueError(f"randomization.push_window must be (start, end) s with "
+                             f"0 <= start <= end, got {w!r}")
+
+    @property
+    def active(self) -> bool:
+        return bool(self.mass or self.torso_mass or (self.push_probability and self.push_force))
+
+    def sample(self, rng: np.random.Generator) -> DomainOptions:
+        """One episode's DomainOptions."""
+        mass = 1.0 + rng.uniform(-self.mass, self.mass)
+        torso = 1.0 + rng.uniform(-self.torso_mass, self.torso_mass)
+        push = None
+        if self.push_force and rng.uniform() < self.push_probability:
+            angle, size = rng.uniform(0, 2 * math.pi), rng.uniform(0, self.push_force)
+            push = Push(force=(size * math.cos(angle), size * math.sin(angle), 0.0),
+                        start=float(rng.uniform(*self.push_window)),
+                        duration=self.push_duration)
+        return DomainOptions(mass_scale=mass, torso_mass_scale=torso, push=push)
+
+
+def randomized(env, randomization: Randomization):
+    """`env` (RangerMaxEnv, possibly wrapped) with a DomainOptions drawn at every reset, from
+    the env's generator after the reset's seeding; the draw is ``info["domain"]``."""
+    import gymnasium as gym
+
+    class DomainRandomization(gym.Wrapper):
+        def reset(self, *, seed=None, options=None):
+            if seed is not None:  # seed the generator the draw uses, as the env's reset would
+                self.unwrapped._np_random, _ = gym.utils.seeding.np_random(seed)
+            domain = randomization.sample(self.unwrapped.np_random)
+            options = dict(options or {})
+            options.setdefault("domain", domain)
+            obs, info = self.env.reset(seed=None, options=options)
+            info["domain"] = options["domain"]
+            return obs, info
+
+    return DomainRandomization(env)

@@ -11,6 +11,7 @@ import yaml
 
 from ferl_drake.control.feedforward import FeedforwardParams
 from ferl_drake.diagram import CASES
+from ferl_drake.domain import Randomization
 from ferl_drake.resources import CURRENT_MODEL, model_file
 
 # The per-case feedback range lives with the case (diagram.Case.default_joint_scale).
@@ -115,6 +116,9 @@ class TrainConfig:
     network_settings: NetworkSettings = NetworkSettings()
     env: EnvSettings = EnvSettings()
     feedforward: FeedforwardSettings = FeedforwardSettings()
+    # Domain randomization (ferl_drake.domain.Randomization: masses, pushes), drawn at each
+    # training reset; all zero by default, the paper's setting.
+    randomization: Randomization = Randomization()
     runtime: Runtime = Runtime()
 
     def __post_init__(self):
@@ -178,6 +182,9 @@ class TrainConfig:
             model_file(e.model)
         except (ValueError, FileNotFoundError) as err:
             raise ConfigError(f"env.model: {err}") from None
+        if e.robot and self.randomization.active:
+            raise ConfigError("randomization is Ranger Max's (its torso and links); leave it "
+                              "at zero with env.robot")
         if e.robot:
             given = [k for k, v in (("env.model", e.model != CURRENT_MODEL),
                                     ("env.joint_scale", bool(e.joint_scale)),
@@ -313,7 +320,12 @@ def _build(cls, data, prefix: str):
             kwargs[name] = _build(typ, value, where)
         else:
             kwargs[name] = _coerce(value, typ, where)
-    return cls(**kwargs)
+    try:
+        return cls(**kwargs)
+    except ConfigError:
+        raise
+    except ValueError as e:  # a section's own check (e.g. Randomization's ranges)
+        raise ConfigError(str(e)) from None
 
 
 def from_dict(data: dict) -> TrainConfig:

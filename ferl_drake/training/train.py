@@ -79,9 +79,13 @@ class EpisodeVelocity(gym.Wrapper):
         return obs, r, term, trunc, info
 
 
-def make_env(case: str, env_kwargs: dict):
+def make_env(case: str, env_kwargs: dict, randomization=None):
     # The env validates its own inputs; gymnasium's passive checker would only add cost.
     env = gym.make(ferl_drake.ENV_ID, case=case, disable_env_checker=True, **env_kwargs)
+    if randomization is not None and randomization.active:
+        from ferl_drake.domain import randomized
+
+        env = randomized(env, randomization)
     return Monitor(EpisodeVelocity(env), info_keywords=("episode_vx",))
 
 
@@ -113,7 +117,7 @@ def build_venv(config: TrainConfig, seed: int) -> VecNormalize:
         env_kwargs["model_path"] = model_file(env_kwargs.pop("model"))
         env_kwargs["feedforward"] = config.feedforward.params()
         env_kwargs["action_scale"] = ActionScale(joint=config.joint_scale)
-        fns = [functools.partial(make_env, config.case, env_kwargs)
+        fns = [functools.partial(make_env, config.case, env_kwargs, config.randomization)
                for _ in range(config.runtime.n_envs)]
     venv = SplitVecEnv(fns, processes=config.runtime.env_processes,
                        local=not config.runtime.fast_path)

@@ -1,0 +1,62 @@
+"""Domain randomization during training: the draws, their bounds, seeding, and the config."""
+
+import numpy as np
+import pytest
+
+from ferl_drake.domain import DomainOptions, Randomization, randomized
+from ferl_drake.training.config import ConfigError, TrainConfig
+
+
+def test_draws_stay_in_their_bounds_and_push_as_often_as_asked():
+    r = Randomization(mass=0.1, torso_mass=0.2, push_probability=0.3, push_force=150.0,
+                      push_window=(2.0, 6.0))
+    rng = np.random.default_rng(0)
+    draws = [r.sample(rng) for _ in range(2000)]
+    masses = np.array([d.mass_scale for d in draws])
+    torsos = np.array([d.torso_mass_scale for d in draws])
+    assert masses.min() >= 0.9 and masses.max() <= 1.1 and masses.std() > 0.05
+    assert torsos.min() >= 0.8 and torsos.max() <= 1.2
+    pushes = [d.push for d in draws if d.push is not None]
+    assert abs(len(pushes) / 2000 - 0.3) < 0.04
+    for p in pushes:
+        assert np.hypot(p.force[0], p.force[1]) <= 150.0 and p.force[2] == 0.0
+        assert 2.0 <= p.start <= 6.0 and p.duration == 0.1
+    assert not Randomization().active and Randomization().sample(rng) == DomainOptions()
+
+
+def test_a_randomized_env_draws_per_reset_reproducibly_and_applies_it():
+    from ferl_drake.env import RangerMaxEnv
+
+    env = randomized(RangerMaxEnv("ferl_fixed"), Randomization(torso_mass=0.3))
+    _, a = env.reset(seed=5)
+    _, b = env.reset(seed=5)
+    _, c = env.reset(seed=6)
+    assert a["domain"] == b["domain"] != c["domain"]
+    plant = env.unwrapped.fd.plant
+    torso = plant.GetBodyByName("torso")
+    mass = torso.CalcSpatialInertiaInBodyFrame(env.unwrapped.plant_context).get_mass()
+    assert mass == pytest.approx(torso.default_mass() * c["domain"].torso_mass_scale)
+    # an explicit domain of the caller wins over the draw
+    _, d = env.reset(seed=6, options={"domain": DomainOptions()})
+    assert d["domain"] == DomainOptions()
+
+
+def test_the_config_section_is_checked_and_reaches_the_training_envs():
+    from ferl_drake.training.train import make_env
+
+    c = TrainConfig().replace(**{"randomization.torso_mass": 0.1,
+                                 "randomization.push_probability": 0.5,
+                                 "randomization.push_force": 80})
+    assert c.randomization.active
+    env = make_env("ferl_fixed", {}, c.randomization)
+    _, info = env.reset(seed=1)
+    assert isinstance(info["domain"], DomainOptions)
+    for change, match in [({"randomization.mass": 0.9}, r"randomization.mass must be in"),
+                          ({"randomization.push_force": -1}, "push_force"),
+                          ({"randomization.push_window": [5, 1]}, "push_window"),
+                          ({"randomization.gravity": 1}, "unknown config key")]:
+        with pytest.raises(ConfigError, match=match):
+            TrainConfig().replace(**change)
+    with pytest.raises(ConfigError, match="randomization is Ranger Max's"):
+        TrainConfig().replace(**{"env.robot": "quadruped", "env.joint_scale": [],
+                                 "randomization.mass": 0.1})
