@@ -106,6 +106,26 @@ def load_manifest(path: str | Path | None = None) -> dict[str, Entry]:
     return out
 
 
+def load_groups(path: str | Path | None = None) -> tuple[dict, dict]:
+    """The manifest's two tables beside its entries: ``settings`` (a setting name → the config
+    changes, ``ferl train --set``, its runs were trained with beyond the shipped config of
+    their case, e.g. {"ds0": {"feedforward.double_stance_fraction": 0.0}}) and ``judged`` (a
+    case → the group its claims are judged on now, e.g. {"ferl_varied": "v2 ds0"})."""
+    path = Path(path) if path is not None else manifest_path()
+    load_manifest(path)  # the format and every entry checked
+    data = json.loads(path.read_text())
+    settings, judged = data.get("settings", {}), data.get("judged", {})
+    if not (isinstance(settings, dict) and all(
+            isinstance(k, str) and re.fullmatch(r"[a-z0-9]+", k) and isinstance(v, dict)
+            and all(isinstance(x, str) for x in v) for k, v in settings.items())):
+        raise ManifestError(f"policy manifest {path}: settings must map a lower-case name to "
+                            f"a mapping of config keys")
+    if not (isinstance(judged, dict) and all(isinstance(k, str) and isinstance(v, str)
+                                             for k, v in judged.items())):
+        raise ManifestError(f"policy manifest {path}: judged must map a case to a group")
+    return settings, judged
+
+
 def entry(name: str, manifest: dict[str, Entry] | None = None) -> Entry:
     manifest = load_manifest() if manifest is None else manifest
     name = name[:-3] if name.endswith(".pt") else name
@@ -203,11 +223,17 @@ def _download(url: str, dest: Path, e: Entry) -> None:
             os.unlink(tmp)
 
 
-def write_manifest(entries: dict[str, Entry], path: str | Path | None = None) -> None:
+def write_manifest(entries: dict[str, Entry], path: str | Path | None = None,
+                   settings: dict | None = None, judged: dict | None = None) -> None:
+    """Writes the manifest atomically; `settings` and `judged` None: the file's own kept."""
     from ferl_drake import atomic
 
     path = Path(path) if path is not None else manifest_path()
-    data = {"format": MANIFEST_FORMAT,
+    if (settings is None or judged is None) and path.is_file():
+        old = json.loads(path.read_text())
+        settings = old.get("settings", {}) if settings is None else settings
+        judged = old.get("judged", {}) if judged is None else judged
+    data = {"format": MANIFEST_FORMAT, "settings": settings or {}, "judged": judged or {},
             "policies": {n: {k: v for k, v in e.to_dict().items() if k != "name"}
                          for n, e in sorted(entries.items())}}
     atomic.write_text(path, json.dumps(data, indent=1) + "\n")

@@ -95,15 +95,22 @@ def shipped_policy(name: str) -> Path:
         raise FileNotFoundError(str(e)) from None
 
 
-# Settings a shipped policy's name may carry after its model: each the config changes
-# (`ferl train --set`) its runs were trained with beyond the shipped config of its case.
-POLICY_SETTINGS = {
-    # each double stance one control tick (docs/stance_bounce.md, the double-stance experiment)
-    "ds0": {"feedforward.double_stance_fraction": 0.0},
-}
-# The model and setting (a parse_policy_name group) each case is shipped and judged on now:
-# the analysis scripts' default policies and figures draw from it.
-SHIPPED_GROUPS = {"rl": "v2", "ferl_fixed": "v2", "ferl_varied": "v2 ds0"}
+def _manifest_groups() -> tuple[dict, dict]:
+    """The manifest's settings and judged tables (ferl_drake.manifest.load_groups); empty
+    when the manifest is missing or broken (loading a policy by name then names the problem)."""
+    from ferl_drake.manifest import ManifestError, load_groups
+
+    try:
+        return load_groups()
+    except ManifestError:
+        return {}, {}
+
+
+# Their one home is the policy manifest (models/policies/index.json): the settings a shipped
+# policy's name may carry after its model (each the config changes its runs were trained with
+# beyond the shipped config of its case), and the group each case is judged on now (the
+# analysis scripts' default policies and figures draw from it).
+POLICY_SETTINGS, SHIPPED_GROUPS = _manifest_groups()
 POLICY_NAME = re.compile(
     r"(rl|ferl_fixed|ferl_varied)(?:_(v\d+))?(?:_(" + "|".join(POLICY_SETTINGS) + r"))?"
     r"(?:_s(\d+))?(?:_(\d+(?:\.\d+)?M))?")

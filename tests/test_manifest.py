@@ -109,3 +109,29 @@ def test_the_shipped_manifest_matches_the_tree():
             assert mf.fetch(e.name, manifest=manifest) == folder / e.file
         else:
             assert e.commit and not (folder / e.file).exists()
+
+
+def test_settings_and_judged_groups_live_in_the_manifest_and_survive_a_rewrite(tmp_path):
+    import json
+
+    from ferl_drake.manifest import (
+        ManifestError,
+        load_groups,
+        load_manifest,
+        manifest_path,
+        write_manifest,
+    )
+    from ferl_drake.resources import POLICY_SETTINGS, SHIPPED_GROUPS
+
+    settings, judged = load_groups()
+    assert (settings, judged) == (POLICY_SETTINGS, SHIPPED_GROUPS)
+    assert set(judged) == {"rl", "ferl_fixed", "ferl_varied"}
+    copy = tmp_path / "index.json"
+    copy.write_text(manifest_path().read_text())
+    write_manifest(load_manifest(copy), copy)  # entries rewritten, the tables kept
+    assert load_groups(copy) == (settings, judged)
+    data = json.loads(copy.read_text())
+    data["settings"] = {"DS 0": {}}
+    copy.write_text(json.dumps(data))
+    with pytest.raises(ManifestError, match="settings must map"):
+        load_groups(copy)
