@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import re
 import tempfile
 import time
 from pathlib import Path
@@ -53,30 +52,21 @@ SEED = 20_000  # evaluation seeds, disjoint from training (0-15, >= 409,600) and
 
 
 def sdf_variant(changes: dict[str, float], base: Path = MODEL_PATH) -> Path:
-    """A copy of the model `base` with the soles' contact properties scaled (`stiffness`,
-    `dissipation`) or their sphere radius set (`sole_radius`, m); the torso and knee spheres
-    keep theirs."""
-    text = Path(base).read_text()
+    """The model version `base` (a shipped SDF) as the generator writes it with the soles'
+    contact properties scaled (`stiffness`, `dissipation`) or their sphere radius set
+    (`sole_radius`, m); the torso and knee spheres keep theirs (models/generate_ranger_max.py's
+    ``variant``, not an edit of the file)."""
+    import importlib.util
 
-    def edit(block: str) -> str:
-        if "stiffness" in changes:
-            block = re.sub(r"(<drake:point_contact_stiffness>)([^<]+)",
-                           lambda m: m[1] + repr(float(m[2]) * changes["stiffness"]), block)
-        if "dissipation" in changes:
-            block = re.sub(r"(<drake:hunt_crossley_dissipation>)([^<]+)",
-                           lambda m: m[1] + repr(float(m[2]) * changes["dissipation"]), block)
-        if "sole_radius" in changes:
-            old = float(re.search(r"<radius>([^<]+)</radius>", block)[1])
-            block = re.sub(r"<radius>[^<]+</radius>",
-                           f"<radius>{changes['sole_radius']}</radius>", block)
-            # The sphere's lowest point stays on the sole plane.
-            block = re.sub(r"<pose>(\S+) (\S+) (\S+)",
-                           lambda m: f"<pose>{m[1]} {m[2]} "
-                                     f"{float(m[3]) + changes['sole_radius'] - old!r}", block)
-        return block
-
-    text = re.sub(r'<collision name="(left|right)_sole[^"]*">.*?</collision>',
-                  lambda m: edit(m[0]), text, flags=re.S)
+    spec = importlib.util.spec_from_file_location(
+        "generate_ranger_max", ROOT / "models" / "generate_ranger_max.py")
+    gen = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(gen)
+    unknown = set(changes) - {"stiffness", "dissipation", "sole_radius"}
+    if unknown:
+        raise ValueError(f"unknown sole changes {sorted(unknown)}")
+    text = gen.variant(Path(base).stem, changes.get("stiffness", 1.0),
+                       changes.get("dissipation", 1.0), changes.get("sole_radius"))
     path = Path(tempfile.mkdtemp(prefix="ferl_bounce_")) / "ranger_max.sdf"
     path.write_text(text)
     return path

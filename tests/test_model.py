@@ -159,3 +159,42 @@ def test_physically_impossible_models_are_refused(tmp_path, old, new, match):
     bad.write_text(text.replace(old, new, 1))
     with pytest.raises(ModelError, match=match):
         add_ranger_max(DiagramBuilder(), model_path=bad)
+
+
+def test_sole_variants_come_from_the_generator_and_change_only_the_soles(tmp_path):
+    """The stance-bounce study's model variants: the soles' stiffness and dissipation scaled,
+    or their radius set with the lowest point kept; every other geometry as shipped."""
+    import importlib.util
+
+    gen_path = Path(MODEL_PATH).with_name("generate_ranger_max.py")
+    spec = importlib.util.spec_from_file_location("g", gen_path)
+    gen = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(gen)
+    assert gen.variant("ranger_max_v2") == Path(MODEL_PATH).read_text()
+
+    def props(text):
+        path = tmp_path / "m.sdf"
+        path.write_text(text)
+        plant, sg = build(model_path=path)
+        inspector, out = sg.model_inspector(), {}
+        ctx = plant.CreateDefaultContext()
+        for body in plant.GetBodyIndices(plant.GetModelInstanceByName("ranger_max")):
+            b = plant.get_body(body)
+            for g in plant.GetCollisionGeometriesForBody(b):
+                p = inspector.GetProximityProperties(g)
+                r = inspector.GetShape(g).radius()
+                z = (plant.EvalBodyPoseInWorld(ctx, b).multiply(
+                    inspector.GetPoseInFrame(g).translation()))[2] - r
+                out[inspector.GetName(g).split("::")[-1]] = (
+                    p.GetProperty("material", "point_contact_stiffness"),
+                    p.GetProperty("material", "hunt_crossley_dissipation"), r, round(z, 12))
+        return out
+
+    base = props(gen.variant("ranger_max_v2"))
+    soft = props(gen.variant("ranger_max_v2", stiffness=0.1, dissipation=2.0, sole_radius=0.02))
+    assert set(base) == set(soft)
+    for name, (k, d, r, z) in base.items():
+        if "_sole_" in name:
+            assert soft[name] == pytest.approx((0.1 * k, 2 * d, 0.02, z), abs=1e-9)
+        else:
+            assert soft[name] == (k, d, r, z)
