@@ -214,11 +214,18 @@ def _fields_of(cls, data, where: str) -> dict:
         if isinstance(v, list):
             v = tuple(v)
         if f.type.startswith("tuple") and not isinstance(v, tuple):
-            raise SpecError(f"{where}.{f.name} must be a list, got {v!r}")
+            raise SpecError(f"{where}.{f.name} must be a list, got {v!r}"[:300])
+        if f.type == "tuple[str, ...]" and not all(isinstance(x, str) for x in v):
+            raise SpecError(f"{where}.{f.name} must be a list of names, got {v!r}"[:300])
+        if f.type.startswith("tuple[float") and not all(_finite(x) for x in v):
+            raise SpecError(f"{where}.{f.name} must be a list of finite numbers, got "
+                            f"{v!r}"[:300])
+        if f.type.startswith("tuple[float"):
+            v = tuple(float(x) for x in v)
         if f.type in ("str",) and not isinstance(v, str):
-            raise SpecError(f"{where}.{f.name} must be a string, got {v!r}")
+            raise SpecError(f"{where}.{f.name} must be a string, got {v!r}"[:300])
         if f.type == "float" and not _finite(v):
-            raise SpecError(f"{where}.{f.name} must be a finite number, got {v!r}")
+            raise SpecError(f"{where}.{f.name} must be a finite number, got {v!r}"[:300])
         out[f.name] = float(v) if f.type == "float" else v
     return out
 
