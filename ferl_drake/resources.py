@@ -96,14 +96,19 @@ def shipped_policy(name: str) -> Path:
 
 
 def _manifest_groups() -> tuple[dict, dict]:
-    """The manifest's settings and judged tables (ferl_drake.manifest.load_groups); empty
-    when the manifest is missing or broken (loading a policy by name then names the problem)."""
-    from ferl_drake.manifest import ManifestError, load_groups
+    """The manifest's settings and judged tables (as ferl_drake.manifest.load_groups reads and
+    checks them; read here directly, manifest imports this module); empty when the manifest
+    is missing or broken (loading a policy by name then names the problem)."""
+    import json
 
     try:
-        return load_groups()
-    except ManifestError:
+        data = json.loads((data_dir() / "policies" / "index.json").read_text())
+        settings, judged = data.get("settings", {}), data.get("judged", {})
+    except (OSError, ValueError, AttributeError):
         return {}, {}
+    if not (isinstance(settings, dict) and isinstance(judged, dict)):
+        return {}, {}
+    return settings, judged
 
 
 # Their one home is the policy manifest (models/policies/index.json): the settings a shipped

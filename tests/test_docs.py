@@ -76,3 +76,9 @@ def test_byo_robot_block_is_up_to_date_with_its_json():
         pytest.skip("no byo_robot.json yet")
     want = m.table(json.loads(m.CACHE.read_text()))
     assert _blocks(ROOT / "docs" / "robots.md").get("byo-robot", "").strip() == want.strip()
+
+
+def test_training_runs_block_is_up_to_date_with_the_run_records():
+    m = _script("training_runs")
+    assert _blocks(ROOT / "docs" / "results.md").get("training-runs", "").strip() == \
+        m.table(m.runs()).strip()
