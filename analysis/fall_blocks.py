@@ -120,12 +120,14 @@ def table(results: dict) -> str:
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", help="glob of policy names to (re)run; default: those not cached")
+    ap.add_argument("--table-only", action="store_true", help="run nothing: the block from the "
+                                                              "cache")
     args = ap.parse_args()
     cached = json.loads(CACHE.read_text()) if CACHE.is_file() else {}
     names = policies()
     results = {n: cached[n] for n in names if n in cached}
-    todo = [n for n in names if (fnmatch.fnmatch(n, args.only) if args.only
-                                 else n not in results)]
+    todo = [] if args.table_only else [n for n in names if (
+        fnmatch.fnmatch(n, args.only) if args.only else n not in results)]
     from ferl_drake import atomic
     from ferl_drake.figures import write_doc_blocks
 
@@ -133,6 +135,7 @@ def main():
         results[name] = run(name)
         print(name, results[name], flush=True)
         atomic.write_text(CACHE, json.dumps(results, indent=1) + "\n")  # resumable
+        write_doc_blocks(DOC, {"fall-blocks": table(results)})  # the block follows the cache
     if results:
         write_doc_blocks(DOC, {"fall-blocks": table(results)})
         print(f"wrote {DOC}")
