@@ -41,7 +41,25 @@ def _shared_diagram(case, plant_options, feedforward, action_scale, model_path):
     return fd
 
 
-class RangerMaxEnv(gym.Env):
+class DiagramEnv(gym.Env):
+    """What an env over a FERL diagram shows of it (RangerMaxEnv, robot_env.RobotEnv)."""
+
+    @property
+    def start_height(self) -> float:
+        """The base height this episode started at (falls are measured from it)."""
+        return self._z0
+
+    @property
+    def context(self):
+        """The diagram's root context (the env's whole state)."""
+        return self._context
+
+    @property
+    def plant_context(self):
+        return self._plant_context
+
+
+class RangerMaxEnv(DiagramEnv):
     """Ranger Max under FERL control; one step = one 0.01 s control period.
 
     ``case``: "rl" (8 actions, no feedforward), "ferl_fixed" (8, T_step 0.4 s) or
@@ -320,20 +338,7 @@ class RangerMaxEnv(gym.Env):
                 self._plant_context)
         return info
 
-    @property
-    def start_height(self) -> float:
-        return self._z0
-
     # -- for scripts, benchmarks and analysis: the Drake objects behind the env ---------------
-    @property
-    def context(self):
-        """The diagram's root context (the env's whole state)."""
-        return self._context
-
-    @property
-    def plant_context(self):
-        return self._plant_context
-
     @property
     def simulator(self):
         """The Simulator that steps the diagram (replaceable by a wrapper with ``AdvanceTo``

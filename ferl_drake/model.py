@@ -245,6 +245,22 @@ class StateLayout:
         return cls(q, v, plant.num_positions(), plant.num_velocities(), np.array(order), floating)
 
 
+def lowest_foot_point(plant: MultibodyPlant, scene_graph, context, feet) -> float:
+    """The height of the lowest point of the feet's collision geometry (a sphere's bottom, or
+    another shape's origin) in a plant context; inf if they have none."""
+    inspector = scene_graph.model_inspector()
+    lowest = np.inf
+    for foot in feet:
+        body = plant.GetBodyByName(foot)
+        X_WF = plant.EvalBodyPoseInWorld(context, body)
+        for gid in plant.GetCollisionGeometriesForBody(body):
+            shape = inspector.GetShape(gid)
+            radius = shape.radius() if isinstance(shape, Sphere) else 0.0
+            p_W = X_WF.multiply(inspector.GetPoseInFrame(gid).translation())
+            lowest = min(lowest, p_W[2] - radius)
+    return lowest
+
+
 def standing_positions(plant: MultibodyPlant, scene_graph, joint_angles) -> np.ndarray:
     """Generalized positions with the given canonical joint angles, torso upright at the origin,
     lowered until the lowest foot collision sphere touches the ground (z = 0)."""
@@ -255,16 +271,7 @@ def standing_positions(plant: MultibodyPlant, scene_graph, joint_angles) -> np.n
     if layout.floating:
         q[6] = 0.0
     plant.SetPositions(context, q)
-    inspector = scene_graph.model_inspector()
-    lowest = np.inf
-    for foot in FOOT_BODIES:
-        body = plant.GetBodyByName(foot)
-        X_WF = plant.EvalBodyPoseInWorld(context, body)
-        for gid in plant.GetCollisionGeometriesForBody(body):
-            shape = inspector.GetShape(gid)
-            radius = shape.radius() if isinstance(shape, Sphere) else 0.0
-            p_W = X_WF.multiply(inspector.GetPoseInFrame(gid).translation())
-            lowest = min(lowest, p_W[2] - radius)
+    lowest = lowest_foot_point(plant, scene_graph, context, FOOT_BODIES)
     if not np.isfinite(lowest):
         raise ModelError("the feet have no collision geometry")
     if layout.floating:

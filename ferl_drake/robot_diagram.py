@@ -15,7 +15,7 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
-from pydrake.geometry import AddContactMaterial, Box, HalfSpace, ProximityProperties, Sphere
+from pydrake.geometry import AddContactMaterial, Box, HalfSpace, ProximityProperties
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction, MultibodyPlantConfig
@@ -31,7 +31,7 @@ from pydrake.systems.primitives import (
 )
 
 from ferl_drake.diagram import Case, get_case
-from ferl_drake.model import ModelError, PlantOptions
+from ferl_drake.model import ModelError, PlantOptions, lowest_foot_point
 from ferl_drake.robot import RobotSpec, SpecError, check, feedforward_system
 from ferl_drake.simulation import FerlSimulator
 
@@ -116,17 +116,7 @@ class RobotDiagram:
         q[layout.q_joints] = spec.stance if joint_angles is None else joint_angles
         q[layout.q_base + 6] = 0.0
         plant.SetPositions(context, q)
-        inspector = self.scene_graph.model_inspector()
-        lowest = np.inf
-        for foot in spec.feet:
-            body = plant.GetBodyByName(foot)
-            X_WF = plant.EvalBodyPoseInWorld(context, body)
-            for gid in plant.GetCollisionGeometriesForBody(body):
-                shape = inspector.GetShape(gid)
-                radius = shape.radius() if isinstance(shape, Sphere) else 0.0
-                p_W = X_WF.multiply(inspector.GetPoseInFrame(gid).translation())
-                lowest = min(lowest, p_W[2] - radius)
-        q[layout.q_base + 6] = -lowest
+        q[layout.q_base + 6] = -lowest_foot_point(plant, self.scene_graph, context, spec.feet)
         return q
 
     def reset_feedforward(self, root_context) -> None:

@@ -16,12 +16,13 @@ import numpy as np
 
 from ferl_drake.contacts import FootContacts
 from ferl_drake.control.observation import rpy
+from ferl_drake.env import DiagramEnv
 from ferl_drake.model import PlantOptions
 from ferl_drake.robot import RobotSpec, load_spec
 from ferl_drake.robot_diagram import build_robot_diagram, observation_names
 
 
-class RobotEnv(gym.Env):
+class RobotEnv(DiagramEnv):
     """A legged robot from a spec; one step = one 0.01 s control period.
 
     :param spec: a RobotSpec or the path of its YAML file
@@ -220,15 +221,3 @@ class RobotEnv(gym.Env):
             for foot, f in zip(self.spec_.feet, flags):
                 info[f"{foot}_contact"] = f
         return info
-
-    @property
-    def start_height(self) -> float:
-        return self._z0
-
-    @property
-    def context(self):
-        return self._context
-
-    @property
-    def plant_context(self):
-        return self._plant_context

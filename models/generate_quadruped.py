@@ -22,6 +22,9 @@ from models.generate_ranger_max import (  # noqa: E402
     rod_inertia,
     sphere_collision,
 )
+from models.generate_ranger_max import (
+    joint as ranger_joint,
+)
 
 # --- dimensions (m), masses (kg) ---------------------------------------------------------------
 TORSO = dict(mass=20.0, size=(0.60, 0.28, 0.14))
@@ -42,18 +45,7 @@ LEGS = {"lf": (HIP_X, HIP_Y), "rf": (HIP_X, -HIP_Y), "lh": (-HIP_X, HIP_Y),
 
 
 def joint(name, parent, child, axis, limits):
-    lo, hi = limits
-    return f"""    <joint name="{name}" type="revolute">
-      <parent>{parent}</parent>
-      <child>{child}</child>
-      <axis>
-        <xyz expressed_in="__model__">{axis}</xyz>
-        <limit><lower>{lo}</lower><upper>{hi}</upper><effort>{EFFORT:g}</effort><velocity>{VELOCITY:g}</velocity></limit>
-        <dynamics><damping>0</damping></dynamics>
-      </axis>
-      <drake:rotor_inertia>{ROTOR_INERTIA:g}</drake:rotor_inertia>
-      <drake:gear_ratio>1</drake:gear_ratio>
-    </joint>"""
+    return ranger_joint(name, parent, child, axis, limits, EFFORT, VELOCITY, ROTOR_INERTIA)
 
 
 def torso():

@@ -91,17 +91,18 @@ def link(name, pose, body):
     </link>"""
 
 
-def joint(name, parent, child, axis, limits):
+def joint(name, parent, child, axis, limits, effort=EFFORT, velocity=VELOCITY,
+          rotor_inertia=ROTOR_INERTIA):
     lo, hi = limits
     return f"""    <joint name="{name}" type="revolute">
       <parent>{parent}</parent>
       <child>{child}</child>
       <axis>
         <xyz expressed_in="__model__">{axis}</xyz>
-        <limit><lower>{lo}</lower><upper>{hi}</upper><effort>{EFFORT:g}</effort><velocity>{VELOCITY:g}</velocity></limit>
+        <limit><lower>{lo}</lower><upper>{hi}</upper><effort>{effort:g}</effort><velocity>{velocity:g}</velocity></limit>
         <dynamics><damping>0</damping></dynamics>
       </axis>
-      <drake:rotor_inertia>{ROTOR_INERTIA:g}</drake:rotor_inertia>
+      <drake:rotor_inertia>{rotor_inertia:g}</drake:rotor_inertia>
       <drake:gear_ratio>1</drake:gear_ratio>
     </joint>"""
 

@@ -267,15 +267,20 @@ def summary_table(ev: Evaluation, name: str = "") -> str:
     return "\n".join(f"{k.ljust(width)}  {v}" for k, v in rows)
 
 
+def _progress(args):
+    """The episodes' progress bar on stderr (None with --no-progress)."""
+    if args.no_progress:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=args.episodes, unit="episode", desc="evaluating", file=sys.stderr,
+                leave=False)
+
+
 def _main_robot(pf: PolicyFile, args) -> dict:
     from ferl_drake.evaluation.robot import evaluate_robot, summary
 
-    bar = None
-    if not args.no_progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=args.episodes, unit="episode", desc="evaluating", file=sys.stderr,
-                   leave=False)
+    bar = _progress(args)
     try:
         ev = evaluate_robot(pf, args.episodes, args.seed,
                             on_episode=lambda i, fell: bar is not None and bar.update(1))
@@ -326,12 +331,7 @@ def main(argv=None):
         return _main_robot(pf, args)
     base = dataclasses.replace(pf.plant_options, unit_quaternion=False) \
         if args.drifting_quaternion else None
-    bar = None
-    if not args.no_progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=args.episodes, unit="episode", desc="evaluating", file=sys.stderr,
-                   leave=False)
+    bar = _progress(args)
 
     def on_episode(i, fell):
         if bar is not None:

@@ -251,6 +251,18 @@ def rimless_wheel_answer(slope=0.08, spokes=8, length=1.0, gravity=9.81):
 
 
 # -- the FERL diagram ---------------------------------------------------------------------------
+def tick_runs(ticks) -> tuple[int, ...]:
+    """A stride's piece: run lengths of the feedforward state over its ticks (the embedded
+    state's own tick first; the last tick is the next section's and is left out)."""
+    runs, ks = [], list(ticks)[:-1]
+    for i, k in enumerate(ks):
+        if i and k == ks[i - 1]:
+            runs[-1] += 1
+        else:
+            runs.append(1)
+    return tuple(runs)
+
+
 def section_indices(k_p: np.ndarray) -> np.ndarray:
     """Samples where the feedforward enters left lift (k_p goes 3 → 0): the FERL section."""
     k_p = np.asarray(k_p)
@@ -312,14 +324,7 @@ class FerlReturnMap:
         return 1.0 if k_p == 0 else -1.0
 
     def _piece(self) -> tuple[int, ...]:
-        """Run lengths of k_p over the stride's ticks (the embedded state's own tick first)."""
-        runs, ks = [], self._ticks[:-1]  # the last tick is the next section's
-        for i, k in enumerate(ks):
-            if i and k == ks[i - 1]:
-                runs[-1] += 1
-            else:
-                runs.append(1)
-        return tuple(runs)
+        return tick_runs(self._ticks)
 
     def _embed(self, x, context):
         q, v = self.to_state(x)

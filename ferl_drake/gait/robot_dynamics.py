@@ -17,7 +17,7 @@ import dataclasses
 
 import numpy as np
 
-from ferl_drake.gait.limit_cycle import _quat_to_rpy, _rpy_to_quat
+from ferl_drake.gait.limit_cycle import _quat_to_rpy, _rpy_to_quat, tick_runs
 from ferl_drake.gait.return_map import NoCrossing, ReturnMap
 
 START_FROM_REST = 2.5  # s left out of stride statistics (gait/stride.py's)
@@ -153,19 +153,10 @@ class RobotReturnMap:
             return f"the robot fell {context.get_time():.2f} s after the section"
         return None
 
-    def _piece(self):
-        runs, ks = [], self._ticks[:-1]
-        for i, k in enumerate(ks):
-            if i and k == ks[i - 1]:
-                runs[-1] += 1
-            else:
-                runs.append(1)
-        return tuple(runs)
-
     def __call__(self, x):
         self.last_piece = None
         out = self.map(x)
-        self.last_piece = self._piece()
+        self.last_piece = tick_runs(self._ticks)
         return out
 
     def section_states_from_record(self, rollout: RobotRollout, after: float = 2.0):
