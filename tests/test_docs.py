@@ -82,3 +82,12 @@ def test_training_runs_block_is_up_to_date_with_the_run_records():
     m = _script("training_runs")
     assert _blocks(ROOT / "docs" / "results.md").get("training-runs", "").strip() == \
         m.table(m.runs()).strip()
+
+
+def test_quadruped_block_is_up_to_date_with_its_json():
+    import json
+
+    m = _script("quadruped")
+    results = json.loads(m.CACHE.read_text()) if m.CACHE.is_file() else {}
+    want = m.table(results) if results else "(no quadruped policy trained yet)"
+    assert _blocks(ROOT / "docs" / "evaluation.md").get("quadruped", "").strip() == want.strip()

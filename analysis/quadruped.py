@@ -1,0 +1,119 @@
+"""The quadruped's claims Q1–Q3 judged on its shipped policies (docs/evaluation.md#the-quadruped).
+
+    python analysis/quadruped.py [--only GLOB]
+
+Every current quadruped policy of the manifest (``quadruped_<case>_s<seed>_<milestone>``) runs
+the protocol (ferl_drake/evaluation/robot.py: 50 episodes of 10 s on seeds 10,000+); the
+results are cached in docs/figures/quadruped.json and judged by the criteria written before
+the runs; block ``quadruped`` in docs/evaluation.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import fnmatch
+import json
+from pathlib import Path
+
+ROOT = Path(__file__).parents[1]
+CACHE = ROOT / "docs" / "figures" / "quadruped.json"
+DOC = ROOT / "docs" / "evaluation.md"
+FIXED_T_STEP = 0.25  # s, models/robots/quadruped.yaml
+TOO_MANY_FALLS = 0.5
+
+
+def share(ev: dict, gait: str) -> float:
+    return ev["gaits"].get(gait, 0) / ev["episodes"]
+
+
+def main_gait_without_falls(ev: dict) -> str:
+    rest = {g: k for g, k in ev["gaits"].items() if g != "fall"}
+    return max(rest, key=rest.get) if rest else "fall"
+
+
+def passes(claim: str, ev: dict, fixed: dict | None = None) -> bool | None:
+    """Q1/Q2/Q3 for one seed's 8 M evaluation (Q2 needs the same seed's ferl_fixed one); None:
+    the seed falls in more than half its episodes (no gait verdict)."""
+    if ev["falls"] / ev["episodes"] > TOO_MANY_FALLS:
+        return None
+    if claim == "Q1":
+        return share(ev, "trot") >= 0.5 and ev["mean_vx"] > 0.2
+    if claim == "Q2":
+        corr = ev.get("speed_period_correlation")
+        faster = fixed is not None and ev["mean_vx"] > fixed["mean_vx"]
+        shorter = ev["mean_t_step"] < FIXED_T_STEP and faster
+        return share(ev, "trot") >= 0.5 and (shorter or (corr is not None and corr <= -0.3))
+    if claim == "Q3":
+        return main_gait_without_falls(ev) != "trot"
+    raise ValueError(f"unknown claim {claim!r}")
+
+
+CLAIMS = {"Q1": ("ferl_fixed", "FERL fixed trots"),
+          "Q2": ("ferl_varied", "FERL varied trots and shortens its period with speed"),
+          "Q3": ("rl", "RL finds a gait that is not a trot")}
+
+
+def verdicts(results: dict) -> dict:
+    """Claim → (verdict, per-seed outcomes) over the 8 M policies in `results`."""
+    out = {}
+    for claim, (case, _) in CLAIMS.items():
+        seeds = sorted(int(n.split("_s")[-1].split("_")[0]) for n in results
+                       if n.startswith(f"quadruped_{case}_s") and n.endswith("_8M"))
+        outcome = []
+        for s in seeds:
+            fixed = results.get(f"quadruped_ferl_fixed_s{s}_8M")
+            outcome.append(passes(claim, results[f"quadruped_{case}_s{s}_8M"], fixed))
+        held = sum(o is True for o in outcome)
+        verdict = ("open" if len(seeds) < 3 else "holds" if held >= 2 else "fails")
+        out[claim] = (verdict, outcome)
+    return out
+
+
+def table(results: dict) -> str:
+    rows = ["| policy | falls (95 % CI) | gaits | speed m/s | T_step s | speed–period r |",
+            "|---|---|---|---|---|---|"]
+    for name, ev in sorted(results.items()):
+        lo, hi = ev["falls_ci"]
+        gaits = ", ".join(f"{g} {100 * k / ev['episodes']:.0f} %" for g, k in ev["gaits"].items())
+        r = ev.get("speed_period_correlation")
+        rows.append(f"| {name} | {100 * ev['falls'] / ev['episodes']:.0f} % ({100 * lo:.0f}–"
+                    f"{100 * hi:.0f}) | {gaits} | {ev['mean_vx']:.2f} | "
+                    f"{ev['mean_t_step']:.3f} | {'—' if r is None else f'{r:+.2f}'} |")
+    rows += ["", "| claim | case | verdict | per seed |", "|---|---|---|---|"]
+    for claim, (verdict, outcome) in verdicts(results).items():
+        case, text = CLAIMS[claim]
+        per = ", ".join({True: "yes", False: "no", None: "falls"}[o] for o in outcome) or "—"
+        rows.append(f"| {claim}: {text} | {case} | **{verdict}** | {per} |")
+    return "\n".join(rows)
+
+
+def policies() -> list[str]:
+    from ferl_drake.manifest import current
+
+    return sorted(e.name for e in current() if e.name.startswith("quadruped_"))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--only", help="glob of policy names to (re)run; default: those not cached")
+    args = ap.parse_args()
+    from ferl_drake import atomic
+    from ferl_drake.evaluation.robot import evaluate_robot
+    from ferl_drake.figures import write_doc_blocks
+    from ferl_drake.resources import shipped_policy
+
+    cached = json.loads(CACHE.read_text()) if CACHE.is_file() else {}
+    names = policies()
+    results = {n: cached[n] for n in names if n in cached}
+    for name in names:
+        if (fnmatch.fnmatch(name, args.only) if args.only else name not in results):
+            results[name] = evaluate_robot(shipped_policy(name))
+            atomic.write_text(CACHE, json.dumps(results, indent=1) + "\n")
+            print(name, results[name], flush=True)
+    write_doc_blocks(DOC, {"quadruped": table(results) if results else
+                           "(no quadruped policy trained yet)"})
+    print(f"wrote {DOC}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,45 @@
+"""The quadruped's claims Q1–Q3 as written before its runs, on synthetic evaluations."""
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).parents[1]
+
+
+@pytest.fixture(scope="module")
+def q():
+    spec = importlib.util.spec_from_file_location("quadruped", ROOT / "analysis" / "quadruped.py")
+    m = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(m)
+    return m
+
+
+def ev(gaits, falls=0, vx=0.5, t_step=0.25, corr=None, n=50):
+    return {"episodes": n, "falls": falls, "falls_ci": [0, 0.1], "gaits": gaits,
+            "mean_vx": vx, "mean_t_step": t_step, "speed_period_correlation": corr}
+
+
+def test_each_claim_at_its_edges(q):
+    assert q.passes("Q1", ev({"trot": 25, "pace": 25}))  # 50 % trots is enough
+    assert not q.passes("Q1", ev({"trot": 24, "pace": 26}))
+    assert not q.passes("Q1", ev({"trot": 50}, vx=0.2))  # in place is not the claim
+    assert q.passes("Q1", ev({"fall": 26, "trot": 24}, falls=26)) is None  # mostly falls
+    fixed = ev({"trot": 50}, vx=0.5)
+    assert q.passes("Q2", ev({"trot": 50}, vx=0.6, t_step=0.2), fixed)
+    assert not q.passes("Q2", ev({"trot": 50}, vx=0.4, t_step=0.2), fixed)  # not faster
+    assert q.passes("Q2", ev({"trot": 50}, vx=0.4, t_step=0.3, corr=-0.3), fixed)
+    assert not q.passes("Q2", ev({"trot": 50}, vx=0.4, t_step=0.3, corr=-0.29), fixed)
+    assert q.passes("Q3", ev({"fall": 20, "bound": 16, "trot": 14}, falls=20))
+    assert not q.passes("Q3", ev({"trot": 30, "bound": 20}))
+
+
+def test_verdicts_need_three_seeds_and_two_passing(q):
+    results = {f"quadruped_ferl_fixed_s{s}_8M": ev({"trot": 50}) for s in range(2)}
+    assert q.verdicts(results)["Q1"][0] == "open"
+    results["quadruped_ferl_fixed_s2_8M"] = ev({"pace": 50})
+    assert q.verdicts(results)["Q1"] == ("holds", [True, True, False])
+    results["quadruped_ferl_fixed_s1_8M"] = ev({"fall": 40, "trot": 10}, falls=40)
+    assert q.verdicts(results)["Q1"] == ("fails", [True, None, False])
+    assert "Q1: FERL fixed trots" in q.table(results)
