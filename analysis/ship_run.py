@@ -47,7 +47,7 @@ def carry(run: Path, name: str) -> Path:
     (tmp / "checkpoints").mkdir(parents=True)
     for f in ("config.yaml", "run.json", "curves.csv"):
         shutil.copy2(run / f, tmp / f)
-    keep = {Path(newest).name, f"step_{MILESTONE}"}
+    keep = {Path(newest).name, f"step_{MILESTONE:09d}"}
     for step in keep:
         if (run / "checkpoints" / step).is_dir():
             shutil.copytree(run / "checkpoints" / step, tmp / "checkpoints" / step)
@@ -64,9 +64,9 @@ def ship(run: Path, name: str) -> None:
     final = run / "policy.pt"
     if not final.is_file():
         raise SystemExit(f"{run}: no policy.pt (the run has not finished); use --carry")
-    milestone = run / "checkpoints" / f"step_{MILESTONE}"
+    milestone = run / "checkpoints" / f"step_{MILESTONE:09d}"
     if not milestone.is_dir():
-        raise SystemExit(f"{run}: no milestone checkpoint step_{MILESTONE}")
+        raise SystemExit(f"{run}: no milestone checkpoint {milestone.name}")
     export_checkpoint(milestone, POLICIES / f"{name}_2.4M.pt")
     steps = int(PolicyFile.load(final).meta.get("timesteps", 0))
     shutil.copy2(final, POLICIES / f"{name}_{_milestone_name(round(steps, -6))}.pt")
