@@ -23,6 +23,7 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(PY) bench/env_throughput.py
 	$(PY) bench/train_throughput.py --iterations 4 --variant runtime.precision=bf16,runtime.n_envs=32
+	$(PY) bench/worker_overhead.py
 
 # Regenerates the committed pictures in docs/ (needs Debian's graphviz for the diagram).
 docs-figures: $(STAMP)

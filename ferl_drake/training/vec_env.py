@@ -14,15 +14,16 @@ given, samples with the noise it is given, and returns what the rollout buffer n
 
 from __future__ import annotations
 
-import dataclasses
 import multiprocessing as mp
 import os
 import time
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import CloudpickleWrapper
+
+from ferl_drake.control.actor import normalize
 
 
 class EnvGroup(DummyVecEnv):
@@ -71,8 +72,6 @@ class ChunkRunner:
         self.norm, self.clip_obs, self.eps = spec.norm_obs, spec.clip_obs, spec.epsilon
 
     def normalize(self, obs, mean, var):
-        from ferl_drake.control.actor import normalize
-
         if not self.norm:
             return obs.astype(np.float32)
         return normalize(obs, mean, var, self.eps, self.clip_obs).astype(np.float32)
@@ -118,69 +117,59 @@ def _die_with_parent() -> None:
         pass  # elsewhere the closed pipe ends the worker at its next message
 
 
-# -- the messages a worker takes (one dataclass each; the reply is the handler's value) --------
-@dataclasses.dataclass
-class Step:
+# -- the messages a worker takes (one NamedTuple each: typed, and pickled as cheaply as a
+# tuple; the reply is the handler's value) -------------------------------------------------
+class Step(NamedTuple):
     actions: np.ndarray  # one row per env of the group
 
 
-@dataclasses.dataclass
-class Reset:
+class Reset(NamedTuple):
     seeds: list
     options: list
 
 
-@dataclasses.dataclass
-class LoadActor:
+class LoadActor(NamedTuple):
     spec: Any  # control/actor.py's ActorSpec
 
 
-@dataclasses.dataclass
-class RunChunk:  # k steps of the group's envs by the worker's actor (ChunkRunner.run)
+class RunChunk(NamedTuple):  # k steps of the group's envs by the worker's actor (ChunkRunner.run)
     mean: np.ndarray
     var: np.ndarray
     noise: np.ndarray  # (k, envs, actions)
 
 
-@dataclasses.dataclass
-class Busy:  # seconds busy and inside the envs since the last Busy
+class Busy(NamedTuple):  # seconds busy and inside the envs since the last Busy
     pass
 
 
-@dataclasses.dataclass
-class GetAttr:
+class GetAttr(NamedTuple):
     name: str
     indices: list
 
 
-@dataclasses.dataclass
-class SetAttr:
+class SetAttr(NamedTuple):
     name: str
     value: Any
     indices: list
 
 
-@dataclasses.dataclass
-class EnvMethod:
+class EnvMethod(NamedTuple):
     name: str
     args: tuple
     kwargs: dict
     indices: list
 
 
-@dataclasses.dataclass
-class IsWrapped:
+class IsWrapped(NamedTuple):
     wrapper: type
     indices: list
 
 
-@dataclasses.dataclass
-class Spaces:
+class Spaces(NamedTuple):
     pass
 
 
-@dataclasses.dataclass
-class Close:
+class Close(NamedTuple):
     pass
 
 
