@@ -72,7 +72,7 @@ def verdicts(results: dict) -> dict:
 def table(results: dict) -> str:
     rows = ["| policy | falls (95 % CI) | gaits | speed m/s | T_step s | speed–period r |",
             "|---|---|---|---|---|---|"]
-    for name, ev in sorted(results.items()):
+    for name, ev in sorted(results.items(), key=lambda x: (x[0] != PEER, x[0])):
         lo, hi = ev["falls_ci"]
         gaits = ", ".join(f"{g} {100 * k / ev['episodes']:.0f} %" for g, k in ev["gaits"].items())
         r = ev.get("speed_period_correlation")
@@ -80,11 +80,39 @@ def table(results: dict) -> str:
                     f"{100 * hi:.0f}) | {gaits} | {ev['mean_vx']:.2f} | "
                     f"{ev['mean_t_step']:.3f} | {'—' if r is None else f'{r:+.2f}'} |")
     rows += ["", "| claim | case | verdict | per seed |", "|---|---|---|---|"]
-    for claim, (verdict, outcome) in verdicts(results).items():
+    for claim, (verdict, outcome) in verdicts({k: v for k, v in results.items()
+                                               if k != PEER}).items():
         case, text = CLAIMS[claim]
         per = ", ".join({True: "yes", False: "no", None: "falls"}[o] for o in outcome) or "—"
         rows.append(f"| {claim}: {text} | {case} | **{verdict}** | {per} |")
     return "\n".join(rows)
+
+
+PEER = "feedforward alone (zero feedback), ferl_fixed"
+
+
+def zero_policy(case: str = "ferl_fixed"):
+    """A policy file of the quadruped whose feedback is exactly zero (all weights 0): the
+    feedforward alone, the peer every trained policy is read against."""
+    import dataclasses
+
+    import numpy as np
+
+    from ferl_drake.control.actor import build_mlp
+    from ferl_drake.control.policy import PolicyFile
+    from ferl_drake.model import PlantOptions
+    from ferl_drake.resources import robot_spec
+    from ferl_drake.robot import spec_to_dict
+
+    spec = robot_spec("quadruped")
+    n_obs, n_act = spec.observation_size, len(spec.joints) + (case == "ferl_varied")
+    net = build_mlp(n_obs, (8,), n_act, "tanh")
+    return PolicyFile(state_dict={k: np.zeros(tuple(v.shape), np.float32)
+                                  for k, v in net.state_dict().items()},
+                      hidden=(8,), obs_dim=n_obs, act_dim=n_act, obs_mean=np.zeros(n_obs),
+                      obs_var=np.ones(n_obs), activation="tanh", case=case,
+                      model=spec.model, plant=dataclasses.asdict(PlantOptions()),
+                      robot=spec_to_dict(spec))
 
 
 def policies() -> list[str]:
@@ -104,14 +132,16 @@ def main():
 
     cached = json.loads(CACHE.read_text()) if CACHE.is_file() else {}
     names = policies()
-    results = {n: cached[n] for n in names if n in cached}
+    results = {n: cached[n] for n in [*names, PEER] if n in cached}
+    if PEER not in results:  # the peer, measured once with the same protocol
+        results[PEER] = evaluate_robot(zero_policy())
+        atomic.write_text(CACHE, json.dumps(results, indent=1) + "\n")
     for name in names:
         if (fnmatch.fnmatch(name, args.only) if args.only else name not in results):
             results[name] = evaluate_robot(shipped_policy(name))
             atomic.write_text(CACHE, json.dumps(results, indent=1) + "\n")
             print(name, results[name], flush=True)
-    write_doc_blocks(DOC, {"quadruped": table(results) if results else
-                           "(no quadruped policy trained yet)"})
+    write_doc_blocks(DOC, {"quadruped": table(results)})
     print(f"wrote {DOC}")
 
 

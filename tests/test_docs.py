@@ -88,6 +88,7 @@ def test_quadruped_block_is_up_to_date_with_its_json():
     import json
 
     m = _script("quadruped")
-    results = json.loads(m.CACHE.read_text()) if m.CACHE.is_file() else {}
-    want = m.table(results) if results else "(no quadruped policy trained yet)"
+    if not m.CACHE.is_file():
+        pytest.skip("no quadruped.json yet")
+    want = m.table(json.loads(m.CACHE.read_text()))
     assert _blocks(ROOT / "docs" / "evaluation.md").get("quadruped", "").strip() == want.strip()

@@ -43,3 +43,20 @@ def test_verdicts_need_three_seeds_and_two_passing(q):
     results["quadruped_ferl_fixed_s1_8M"] = ev({"fall": 40, "trot": 10}, falls=40)
     assert q.verdicts(results)["Q1"] == ("fails", [True, None, False])
     assert "Q1: FERL fixed trots" in q.table(results)
+
+
+def test_the_peer_policy_is_the_feedforward_alone(q):
+    import numpy as np
+
+    from ferl_drake.robot_env import RobotEnv
+
+    pf = q.zero_policy()
+    a, b = RobotEnv(policy=pf), RobotEnv(pf.robot_spec, "ferl_fixed")
+    oa, _ = a.reset(seed=4)
+    ob, _ = b.reset(seed=4)
+    for _ in range(60):
+        act = a.policy_action(oa)
+        assert not act.any()
+        oa, ra, *_ = a.step(act)
+        ob, rb, *_ = b.step(np.zeros(12))
+        assert np.array_equal(oa, ob) and ra == rb
