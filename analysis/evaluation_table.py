@@ -205,10 +205,13 @@ def ablation_table(results: dict, names: dict) -> str:
                      f"{n_run} of {len(seeds)} | {speeds} | {falls} | {t_steps} |")
 
     def cell_runs(key):
+        """A cell of 3 seeds runs with ≥ 2 running seeds and does not with ≤ 1: decided as
+        soon as 2 seeds run, or 2 do not (the third cannot change it); None: open."""
         n, m = runs.get(key, (0, 0))
-        return None if m < 3 else n >= 2
+        return True if n >= 2 else False if m - n >= 2 else None
     vf, vt = cell_runs(("varied", "one tick")), cell_runs(("varied", "0.25 T_step"))
     ff = cell_runs(("fixed", "one tick"))
+    short = [f"{p} × {d}" for p, d in ABLATION if runs.get((p, d), (0, 0))[1] < 3]
     if None in (vf, vt, ff):
         verdict = ("**open**: the criteria judge cells of 3 seeds; "
                    + ", ".join(f"{p} × {d}: {runs.get((p, d), (0, 0))[1]} seeds"
@@ -222,6 +225,9 @@ def ablation_table(results: dict, names: dict) -> str:
         verdict = "**the double stance explains the run** (fixed × one tick runs)"
     else:
         verdict = "**neither**: no cell runs"
+    if short and None not in (vf, vt, ff):
+        verdict += (f" — decided before every cell has 3 seeds ({', '.join(short)}: the "
+                    f"missing seeds cannot change any cell's outcome; they complete the table)")
     return "\n".join(lines) + f"\n\nVerdict: {verdict}."
 
 
