@@ -18,7 +18,6 @@ from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.multibody.tree import SpatialInertia
 
 TORSO = "torso"
-TORSO_COM = (0.0, 0.0, 0.25)  # m in the torso frame (docs/model.md)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -92,15 +91,18 @@ def _number(x) -> bool:
 
 class DomainApplier:
     """Applies DomainOptions to a context of one FERL diagram (what it changes, it restores
-    from the plant's defaults, so options never accumulate over resets)."""
+    from the plant's defaults, so options never accumulate over resets). `base`: the body
+    ``torso_mass_scale`` and pushes act on (Ranger Max's torso, or a spec robot's base body),
+    pushed at its centre of mass; the bodies scaled are those of its model instance."""
 
-    def __init__(self, fd):
+    def __init__(self, fd, base: str = TORSO):
         plant = self.plant = fd.plant
-        self.bodies = [plant.get_body(i) for i in plant.GetBodyIndices(
-            plant.GetModelInstanceByName("ranger_max"))]
+        body = plant.GetBodyByName(base)
+        self.bodies = [plant.get_body(i) for i in plant.GetBodyIndices(body.model_instance())]
         self.defaults = {b.index(): b.default_spatial_inertia() for b in self.bodies}
         self.force_port = fd.diagram.GetInputPort("applied_spatial_force")
-        self.torso = plant.GetBodyByName(TORSO).index()
+        self.torso = body.index()
+        self.com = np.array(self.defaults[self.torso].get_com())
 
     def apply(self, root_context, options: DomainOptions) -> None:
         pc = self.plant.GetMyMutableContextFromRoot(root_context)
@@ -120,7 +122,7 @@ class DomainApplier:
             return []
         f = ExternallyAppliedSpatialForce()
         f.body_index = self.torso
-        f.p_BoBq_B = np.array(TORSO_COM)
+        f.p_BoBq_B = self.com
         f.F_Bq_W = SpatialForce(np.zeros(3), np.array(p.force, float))
         return [f]
 

@@ -3,7 +3,7 @@
 ``gymnasium.make("ferl_drake/Robot-v0", spec=SPEC_OR_YAML, case="ferl_fixed")``. Built from a
 ``RobotSpec`` (ferl_drake.robot) by ferl_drake.robot_diagram; with ``RANGER_MAX`` it steps bit
 for bit as ``ferl_drake/RangerMax-v0`` (tests/test_robot_env.py). What RangerMax-v0 adds on
-top (pushes and domain randomization, policy files, rendering) is Ranger Max's only.
+top (rendering, ``ferl demo``, sim-to-sim variants) is Ranger Max's only.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ import numpy as np
 
 from ferl_drake.contacts import FootContacts
 from ferl_drake.control.observation import rpy
+from ferl_drake.domain import DomainApplier, DomainOptions
 from ferl_drake.env import DiagramEnv
 from ferl_drake.model import PlantOptions
 from ferl_drake.robot import RobotSpec, load_spec
@@ -41,7 +42,8 @@ class RobotEnv(DiagramEnv):
     time limit, or a diverged simulation (``info["sim_error"]``). The reward is the spec's
     terms: alive 1, upright −w(|pitch| + |roll| + |yaw|), forward_velocity v_x (the paper's).
     ``info``: vx, base_height, t_step, k_p, ``contacts`` (one flag per foot, spec order) and
-    ``<foot>_contact`` per foot.
+    ``<foot>_contact`` per foot. ``domain`` (and the reset option of that name): DomainOptions
+    — link masses, the base body's mass (``torso_mass_scale``), pushes on the base body.
     """
 
     metadata = {"render_modes": []}
@@ -51,7 +53,7 @@ class RobotEnv(DiagramEnv):
                  plant_options: PlantOptions | None = None,
                  joint_scale: tuple[float, ...] | None = None,
                  max_episode_steps: int = 1000, init_noise: float = 0.01,
-                 contact_info: bool = True):
+                 contact_info: bool = True, domain=None):
         super().__init__()
         self.policy = None
         if policy is not None:  # the robot, case and physics it was trained with
@@ -97,6 +99,11 @@ class RobotEnv(DiagramEnv):
         lo, hi = spec.t_step_range
         self._t_mid, self._t_half = (hi + lo) / 2, (hi - lo) / 2
         self._steps, self._obs = 0, None
+        # domain options (masses, pushes on the base body), as RangerMax-v0's
+        self.domain = DomainOptions.coerce(domain)
+        self._episode_domain = self.domain
+        self._domain = DomainApplier(self.rd, base=spec.base_body)
+        self._forces = None
 
     def _fit_policy(self, policy, spec, case, plant_options):
         from ferl_drake.control.policy import NeuralPolicy, PolicyFile, PolicyFileError
@@ -131,12 +138,13 @@ class RobotEnv(DiagramEnv):
             raise ValueError(f"reset options must be a mapping, got {type(options).__name__}")
         options = dict(options or {})
         angles = options.pop("joint_angles", None)
+        episode_domain = DomainOptions.coerce(options.pop("domain", self.domain))
         noise = options.pop("init_noise", self.init_noise)
         if not (isinstance(noise, (int, float)) and 0 <= noise <= 0.5):
             raise ValueError(f"reset option init_noise must be in [0, 0.5] rad, got {noise!r}")
         if options:
             raise ValueError(f"unknown reset options {sorted(options)}; known: joint_angles, "
-                             f"init_noise")
+                             f"init_noise, domain")
         n = len(self.spec_.joints)
         if angles is None:
             q = self._q_start.copy()
@@ -147,6 +155,11 @@ class RobotEnv(DiagramEnv):
                                  f"{angles}")
             q = self.rd.start_positions(angles)
         self._context.SetTimeStateAndParametersFrom(self._default_context)
+        self._episode_domain = episode_domain
+        if episode_domain != DomainOptions():
+            self._domain.apply(self._context, episode_domain)
+        if episode_domain.push is not None or self._forces is not None:
+            self._set_forces(0.0)
         self.rd.reset_feedforward(self._context)
         q[self.rd.layout.q_joints] += self.np_random.uniform(-noise, noise, n)
         self.rd.plant.SetPositions(self._plant_context, q)
@@ -168,6 +181,8 @@ class RobotEnv(DiagramEnv):
         if not np.isfinite(a).all():
             raise ValueError(f"action contains NaN or inf: {a}")
         self._action.GetMutableData().get_mutable_value().SetFromVector(a)
+        if self._forces is not None:
+            self._set_forces(self._steps * 0.01)
         self._steps += 1
         sim_error = None
         try:
@@ -184,6 +199,13 @@ class RobotEnv(DiagramEnv):
         terminated = values[self._n_obs] < self._z0 - self.spec_.fall_drop
         truncated = (not terminated) and self._steps >= self.max_episode_steps
         return obs, self._reward(values), bool(terminated), truncated, dict(info)
+
+    def _set_forces(self, t: float) -> None:
+        forces = self._domain.push_forces(self._episode_domain, t)
+        if self._forces is None:
+            self._forces = self._domain.force_port.FixValue(self._context, forces)
+        else:
+            self._forces.GetMutableData().set_value(forces)
 
     def _reward(self, values) -> float:
         q = self.rd.plant.GetPositions(self._plant_context) if self._quat is None else None

@@ -57,6 +57,31 @@ def test_the_config_section_is_checked_and_reaches_the_training_envs():
                           ({"randomization.gravity": 1}, "unknown config key")]:
         with pytest.raises(ConfigError, match=match):
             TrainConfig().replace(**change)
-    with pytest.raises(ConfigError, match="randomization is Ranger Max's"):
-        TrainConfig().replace(**{"env.robot": "quadruped", "env.joint_scale": [],
+
+
+
+def test_a_spec_robot_takes_domain_options_and_randomization():
+    """The quadruped: its base body's mass scaled, a push on it, randomized per reset."""
+    from ferl_drake.domain import Push
+    from ferl_drake.resources import robot_spec
+    from ferl_drake.robot_env import RobotEnv
+
+    spec = robot_spec("quadruped")
+    env = RobotEnv(spec, "ferl_fixed")
+    torso = env.rd.plant.GetBodyByName("torso")
+    env.reset(seed=0, options={"domain": {"torso_mass_scale": 1.2}})
+    assert torso.CalcSpatialInertiaInBodyFrame(env.plant_context).get_mass() == \
+        pytest.approx(1.2 * torso.default_mass())
+    push = DomainOptions(push=Push(force=(0.0, 300.0, 0.0), start=0.2, duration=0.2))
+    vy = {}
+    for name, domain in (("calm", DomainOptions()), ("pushed", push)):
+        env.reset(seed=0, options={"domain": domain})
+        for _ in range(50):
+            obs, *_ = env.step(np.zeros(12))
+        vy[name] = obs[8]  # base v_y (world)
+    assert vy["pushed"] > vy["calm"] + 0.3  # 60 N·s sideways into 30 kg
+    c = TrainConfig().replace(**{"env.robot": "quadruped", "env.joint_scale": [],
                                  "randomization.mass": 0.1})
+    r = randomized(RobotEnv(spec), c.randomization)
+    _, info = r.reset(seed=3)
+    assert 0.9 <= info["domain"].mass_scale <= 1.1

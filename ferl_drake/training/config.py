@@ -182,9 +182,6 @@ class TrainConfig:
             model_file(e.model)
         except (ValueError, FileNotFoundError) as err:
             raise ConfigError(f"env.model: {err}") from None
-        if e.robot and self.randomization.active:
-            raise ConfigError("randomization is Ranger Max's (its torso and links); leave it "
-                              "at zero with env.robot")
         if e.robot:
             given = [k for k, v in (("env.model", e.model != CURRENT_MODEL),
                                     ("env.joint_scale", bool(e.joint_scale)),

@@ -98,10 +98,14 @@ def _linear(initial: float, progress_remaining: float) -> float:
     return initial * progress_remaining
 
 
-def make_robot_env(case: str, spec, env_kwargs: dict):
+def make_robot_env(case: str, spec, env_kwargs: dict, randomization=None):
     """A spec robot's env (ferl_drake/Robot-v0) with the training wrappers of make_env."""
     env = gym.make(ferl_drake.ROBOT_ENV_ID, spec=spec, case=case, disable_env_checker=True,
                    **env_kwargs)
+    if randomization is not None and randomization.active:
+        from ferl_drake.domain import randomized
+
+        env = randomized(env, randomization)
     return Monitor(EpisodeVelocity(env), info_keywords=("episode_vx",))
 
 
@@ -111,8 +115,8 @@ def build_venv(config: TrainConfig, seed: int) -> VecNormalize:
     spec = config.robot_spec()
     if spec is not None:  # another robot: its spec carries model, feedforward and scales
         del env_kwargs["model"]
-        fns = [functools.partial(make_robot_env, config.case, spec, env_kwargs)
-               for _ in range(config.runtime.n_envs)]
+        fns = [functools.partial(make_robot_env, config.case, spec, env_kwargs,
+                                 config.randomization) for _ in range(config.runtime.n_envs)]
     else:
         env_kwargs["model_path"] = model_file(env_kwargs.pop("model"))
         env_kwargs["feedforward"] = config.feedforward.params()
