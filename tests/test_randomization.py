@@ -85,3 +85,18 @@ def test_a_spec_robot_takes_domain_options_and_randomization():
     r = randomized(RobotEnv(spec), c.randomization)
     _, info = r.reset(seed=3)
     assert 0.9 <= info["domain"].mass_scale <= 1.1
+
+
+@pytest.mark.parametrize("name, changes", [
+    ("pushes", {"randomization.mass": 0.1, "randomization.torso_mass": 0.1,
+                "randomization.push_probability": 0.3, "randomization.push_force": 150.0}),
+    ("long", {"env.max_episode_steps": 3000}),
+])
+def test_the_robust_candidates_are_the_shipped_runner_plus_their_change(name, changes):
+    from pathlib import Path
+
+    from ferl_drake.training.config import load_config
+
+    configs = Path(__file__).parents[1] / "configs"
+    candidate = load_config(configs / f"ferl_varied_robust_{name}.yaml")
+    assert candidate == load_config(configs / "ferl_varied.yaml").replace(**changes)
