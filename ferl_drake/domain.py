@@ -193,3 +193,74 @@ def randomized(env, randomization: Randomization):
             return obs, info
 
     return DomainRandomization(env)
+
+
+@dataclasses.dataclass(frozen=True)
+class Starts:
+    """Episodes that start along recorded gaits (a curriculum of starts at speed): with
+    ``probability`` a reset begins at a state drawn uniformly from the ``rollouts`` (rollout.npz
+    files of gait/record.Rollout, e.g. ``ferl analyze``'s), their first ``after`` s (the start
+    from rest) and anything after a fall left out; else from rest. None of it by default."""
+
+    rollouts: tuple[str, ...] = ()
+    probability: float = 0.0
+    after: float = 2.5
+
+    def __post_init__(self):
+        if not (_number(self.probability) and 0 <= self.probability <= 1):
+            raise ValueError(f"starts.probability must be in [0, 1], got {self.probability!r}")
+        if not (_number(self.after) and self.after >= 0):
+            raise ValueError(f"starts.after must be >= 0 s, got {self.after!r}")
+        if self.probability > 0 and not self.rollouts:
+            raise ValueError("starts.probability > 0 needs starts.rollouts (rollout.npz files)")
+
+    @property
+    def active(self) -> bool:
+        return self.probability > 0
+
+    def states(self) -> list[dict]:
+        """Every usable recorded state, as the env's reset option ``start``; ValueError naming
+        a file that is not a rollout."""
+        from ferl_drake.gait.record import Rollout, RolloutSchemaError
+
+        out = []
+        for path in self.rollouts:
+            try:
+                r = Rollout.load(path)
+            except RolloutSchemaError as e:
+                raise ValueError(f"starts.rollouts: {e}") from None
+            keep = r.t >= self.after
+            if r.fell:
+                keep &= r.t < r.fell_at - 1.0  # a second before a fall is already falling
+            for i in np.flatnonzero(keep):
+                out.append({"base_pose": r.base_pose[i], "base_velocity": r.base_velocity[i],
+                            "joint_angles": r.joint_angles[i],
+                            "joint_velocities": r.joint_velocities[i], "k_p": int(r.k_p[i]),
+                            "t_p": float(r.t_p[i]), "t_step": float(r.t_step[i])})
+        if self.active and not out:
+            raise ValueError(f"starts.rollouts hold no state after {self.after} s")
+        return out
+
+
+def started_from_records(env, starts: Starts):
+    """`env` (RangerMaxEnv, possibly wrapped) whose resets begin, with starts.probability, at
+    a recorded state (the reset option ``start``); ``info["start"]`` says which (or None)."""
+    import gymnasium as gym
+
+    states = starts.states()
+
+    class RecordedStarts(gym.Wrapper):
+        def reset(self, *, seed=None, options=None):
+            if seed is not None:
+                self.unwrapped._np_random, _ = gym.utils.seeding.np_random(seed)
+            rng = self.unwrapped.np_random
+            options = dict(options or {})
+            index = None
+            if rng.uniform() < starts.probability:
+                index = int(rng.integers(len(states)))
+                options.setdefault("start", states[index])
+            obs, info = self.env.reset(seed=None, options=options)
+            info["start"] = index
+            return obs, info
+
+    return RecordedStarts(env)

@@ -214,6 +214,7 @@ class RangerMaxEnv(DiagramEnv):
             raise ValueError(f"reset options must be a mapping, got {type(options).__name__}")
         options = dict(options or {})
         angles = options.pop("joint_angles", None)
+        start = options.pop("start", None)
         episode_domain = DomainOptions.coerce(options.pop("domain", self.domain))
         noise = options.pop("init_noise", self.init_noise)
         if not (isinstance(noise, (int, float, np.floating)) and 0 <= noise <= 0.5):
@@ -222,7 +223,9 @@ class RangerMaxEnv(DiagramEnv):
         noise = float(noise)
         if options:
             raise ValueError(f"unknown reset options {sorted(options)}; "
-                             "known: joint_angles, init_noise, domain")
+                             "known: joint_angles, init_noise, domain, start")
+        if start is not None and angles is not None:
+            raise ValueError("reset options start and joint_angles exclude each other")
         plant = self.fd.plant
         if angles is None:
             q = self._q_start.copy()
@@ -242,6 +245,8 @@ class RangerMaxEnv(DiagramEnv):
         q[self.fd.layout.q_joints] += self.np_random.uniform(-noise, noise, 8)
         plant.SetPositions(self._plant_context, q)
         self._z0 = float(q[6])
+        if start is not None:  # a recorded state: falls still count from the stance height
+            self._set_start(start)
         a = np.zeros(self.case.action_dim)
         self._action.GetMutableData().get_mutable_value().SetFromVector(a)
         self._simulator.Initialize()
@@ -286,6 +291,43 @@ class RangerMaxEnv(DiagramEnv):
         if self.render_mode == "human":
             self.render()
         return obs, upright_reward(*values[:4], values[_VX]), terminated, truncated, dict(info)
+
+    def _set_start(self, start) -> None:
+        """Writes a recorded state (reset option ``start``: base_pose 7 — its x, y set to 0 —,
+        base_velocity 6, joint_angles 8, joint_velocities 8, k_p, t_p, t_step) into the
+        context."""
+        if not isinstance(start, dict):
+            raise ValueError(f"reset option start must be a mapping, got {type(start).__name__}")
+        sizes = {"base_pose": 7, "base_velocity": 6, "joint_angles": 8, "joint_velocities": 8}
+        known = {*sizes, "k_p", "t_p", "t_step"}
+        if set(start) != known:
+            raise ValueError(f"reset option start needs exactly {sorted(known)}, got "
+                             f"{sorted(map(str, start))}")
+        parts = {}
+        for key, n in sizes.items():
+            a = np.asarray(start[key], dtype=float)
+            if a.shape != (n,) or not np.all(np.isfinite(a)):
+                raise ValueError(f"reset option start: {key} must be {n} finite numbers")
+            parts[key] = a
+        k_p, t_p, t_step = start["k_p"], start["t_p"], start["t_step"]
+        if not (isinstance(k_p, (int, np.integer)) and 0 <= k_p <= 3 and all(
+                isinstance(x, (int, float, np.floating)) and math.isfinite(x)
+                for x in (t_p, t_step)) and 0 <= t_p < 10 and 0.05 <= t_step <= 10):
+            raise ValueError(f"reset option start: k_p must be 0..3, t_p in [0, 10) s and "
+                             f"t_step in [0.05, 10] s, got {k_p!r}, {t_p!r}, {t_step!r}")
+        quat = parts["base_pose"][:4]
+        if abs(np.linalg.norm(quat) - 1.0) > 1e-6:
+            raise ValueError("reset option start: the base quaternion must be a unit one")
+        plant, layout = self.fd.plant, self.fd.layout
+        q = plant.GetPositions(self._plant_context)
+        v = np.zeros(plant.num_velocities())
+        q[:7], q[4:6] = parts["base_pose"], 0.0
+        q[layout.q_joints] = parts["joint_angles"]
+        v[:6], v[layout.v_joints] = parts["base_velocity"], parts["joint_velocities"]
+        plant.SetPositions(self._plant_context, q)
+        plant.SetVelocities(self._plant_context, v)
+        self.fd.feedforward.set_phase(self._context, int(k_p), float(t_p), float(t_step))
+        self._z0 = float(self._q_start[6])
 
     def render(self):
         """The frame of the current state (rgb_array), or an update of the Meshcat view

@@ -11,7 +11,7 @@ import yaml
 
 from ferl_drake.control.feedforward import FeedforwardParams
 from ferl_drake.diagram import CASES
-from ferl_drake.domain import Randomization
+from ferl_drake.domain import Randomization, Starts
 from ferl_drake.resources import CURRENT_MODEL, model_file
 
 # The per-case feedback range lives with the case (diagram.Case.default_joint_scale).
@@ -119,6 +119,8 @@ class TrainConfig:
     # Domain randomization (ferl_drake.domain.Randomization: masses, pushes), drawn at each
     # training reset; all zero by default, the paper's setting.
     randomization: Randomization = Randomization()
+    # Starts along recorded gaits (ferl_drake.domain.Starts), none by default.
+    starts: Starts = Starts()
     runtime: Runtime = Runtime()
 
     def __post_init__(self):
@@ -182,6 +184,14 @@ class TrainConfig:
             model_file(e.model)
         except (ValueError, FileNotFoundError) as err:
             raise ConfigError(f"env.model: {err}") from None
+        if self.starts.active:
+            if e.robot:
+                raise ConfigError("starts are Ranger Max's recorded states; leave them off "
+                                  "with env.robot")
+            try:
+                self.starts.states()
+            except ValueError as err:
+                raise ConfigError(str(err)) from None
         if e.robot:
             given = [k for k, v in (("env.model", e.model != CURRENT_MODEL),
                                     ("env.joint_scale", bool(e.joint_scale)),
@@ -259,6 +269,11 @@ class TrainConfig:
 def _coerce(value, typ, where: str):
     if typing.get_origin(typ) is tuple:
         items = typing.get_args(typ)
+        if len(items) == 2 and items[1] is Ellipsis:  # tuple[X, ...]: a list of any length
+            if not isinstance(value, (list, tuple)) or len(value) > 64:
+                raise ConfigError(f"{where} must be a list (at most 64 items), got "
+                                  f"{value!r}"[:300])
+            return tuple(_coerce(v, items[0], f"{where}[{i}]") for i, v in enumerate(value))
         if not isinstance(value, (list, tuple)) or len(value) not in (0, len(items)):
             raise ConfigError(f"{where} must be a list of {len(items)} numbers (or [] for the "
                               f"default), got {value!r}")

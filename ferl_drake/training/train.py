@@ -79,9 +79,13 @@ class EpisodeVelocity(gym.Wrapper):
         return obs, r, term, trunc, info
 
 
-def make_env(case: str, env_kwargs: dict, randomization=None):
+def make_env(case: str, env_kwargs: dict, randomization=None, starts=None):
     # The env validates its own inputs; gymnasium's passive checker would only add cost.
     env = gym.make(ferl_drake.ENV_ID, case=case, disable_env_checker=True, **env_kwargs)
+    if starts is not None and starts.active:
+        from ferl_drake.domain import started_from_records
+
+        env = started_from_records(env, starts)
     if randomization is not None and randomization.active:
         from ferl_drake.domain import randomized
 
@@ -121,8 +125,8 @@ def build_venv(config: TrainConfig, seed: int) -> VecNormalize:
         env_kwargs["model_path"] = model_file(env_kwargs.pop("model"))
         env_kwargs["feedforward"] = config.feedforward.params()
         env_kwargs["action_scale"] = ActionScale(joint=config.joint_scale)
-        fns = [functools.partial(make_env, config.case, env_kwargs, config.randomization)
-               for _ in range(config.runtime.n_envs)]
+        fns = [functools.partial(make_env, config.case, env_kwargs, config.randomization,
+                                 config.starts) for _ in range(config.runtime.n_envs)]
     venv = SplitVecEnv(fns, processes=config.runtime.env_processes,
                        local=not config.runtime.fast_path)
     venv.seed(seed)
