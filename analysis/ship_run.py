@@ -10,8 +10,9 @@ curves as ``NAME.config.yaml``, ``NAME.run.json``, ``NAME_curves.csv``, rewrites
 needed; it stays in history).
 
 Carrying copies into ``models/resume/NAME`` what a resume needs and no more: the config, run
-record, curves, the newest intact checkpoint and the 2.4 M milestone checkpoint once it
-exists (its policy is shipped from it). The next session resumes with::
+record, curves and the newest intact checkpoint; the 2.4 M milestone, once passed, travels as
+its exported policy file (``milestone_2.4M.pt``, shipped from there). The next session resumes
+with::
 
     cp -r models/resume/NAME runs/NAME && ferl train --resume runs/NAME
 """
@@ -28,6 +29,7 @@ ROOT = Path(__file__).parents[1]
 POLICIES = ROOT / "models" / "policies"
 RESUME = ROOT / "models" / "resume"
 MILESTONE = 2_457_600  # runtime.keep_every: the paper's 2.4 M
+MILESTONE_POLICY = "milestone_2.4M.pt"  # a carry's exported milestone
 
 
 def _milestone_name(steps: int) -> str:
@@ -47,10 +49,15 @@ def carry(run: Path, name: str) -> Path:
     (tmp / "checkpoints").mkdir(parents=True)
     for f in ("config.yaml", "run.json", "curves.csv"):
         shutil.copy2(run / f, tmp / f)
-    keep = {Path(newest).name, f"step_{MILESTONE:09d}"}
-    for step in keep:
-        if (run / "checkpoints" / step).is_dir():
-            shutil.copytree(run / "checkpoints" / step, tmp / "checkpoints" / step)
+    shutil.copytree(newest, tmp / "checkpoints" / Path(newest).name)
+    milestone = run / "checkpoints" / f"step_{MILESTONE:09d}"
+    if milestone.is_dir() and milestone.name != Path(newest).name:
+        # the 2.4 M milestone travels as its policy file, not as a checkpoint with optimizer
+        from ferl_drake.training.export import export_checkpoint
+
+        export_checkpoint(milestone, tmp / MILESTONE_POLICY)
+    elif (run / MILESTONE_POLICY).is_file():  # a carried run carried again
+        shutil.copy2(run / MILESTONE_POLICY, tmp / MILESTONE_POLICY)
     shutil.rmtree(dest, ignore_errors=True)
     tmp.rename(dest)
     print(f"carried {run} at {Path(newest).name} to {dest.relative_to(ROOT)}")
@@ -65,9 +72,13 @@ def ship(run: Path, name: str) -> None:
     if not final.is_file():
         raise SystemExit(f"{run}: no policy.pt (the run has not finished); use --carry")
     milestone = run / "checkpoints" / f"step_{MILESTONE:09d}"
-    if not milestone.is_dir():
-        raise SystemExit(f"{run}: no milestone checkpoint {milestone.name}")
-    export_checkpoint(milestone, POLICIES / f"{name}_2.4M.pt")
+    if milestone.is_dir():
+        export_checkpoint(milestone, POLICIES / f"{name}_2.4M.pt")
+    elif (run / MILESTONE_POLICY).is_file():  # exported when the run was carried
+        shutil.copy2(run / MILESTONE_POLICY, POLICIES / f"{name}_2.4M.pt")
+    else:
+        raise SystemExit(f"{run}: no milestone checkpoint {milestone.name} nor "
+                         f"{MILESTONE_POLICY}")
     steps = int(PolicyFile.load(final).meta.get("timesteps", 0))
     shutil.copy2(final, POLICIES / f"{name}_{_milestone_name(round(steps, -6))}.pt")
     shutil.copy2(run / "config.yaml", POLICIES / f"{name}.config.yaml")
