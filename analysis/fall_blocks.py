@@ -100,6 +100,7 @@ def table(results: dict) -> str:
     head = " | ".join(f"seeds {b:,}–{b + EPISODES - 1:,}" for b in BLOCKS)
     rows = [f"| policy | {head} | pooled | χ² (df), p | blocks agree |",
             "|---|" + "---|" * len(BLOCKS) + "---|---|---|"]
+    disagree, pooled = [], {}
     for name, r in sorted(results.items()):
         cells = []
         for b in r["blocks"]:
@@ -114,6 +115,17 @@ def table(results: dict) -> str:
         rows.append(f"| {name} | {' | '.join(cells)} | {100 * k / n:.1f} % ({100 * lo:.1f}–"
                     f"{100 * hi:.1f}) | {chi2:.2f} ({df}), p = {p:.2f} | "
                     f"{'yes' if p >= 0.05 else '**no**'} |")
+        pooled[name] = (k / n, hi)
+        if p < 0.05:
+            disagree.append(name)
+    best = min(pooled, key=lambda x: pooled[x][1])
+    goal = [x for x, (rate, hi) in pooled.items() if rate <= 0.02 and hi <= 0.05]
+    rows += ["", f"{len(results) - len(disagree)} of {len(results)} policies have blocks that "
+             f"agree" + (f"; {', '.join(disagree)} differ beyond chance (their pooled rate is "
+                         f"the figure to quote)" if disagree else "") + ". The robust goal "
+             f"(≤ 2 %, upper bound ≤ 5 %, pooled): " + (", ".join(goal) if goal else
+             f"met by none; the nearest, {best}, pools to {100 * pooled[best][0]:.1f} % "
+             f"(upper bound {100 * pooled[best][1]:.1f} %)") + "."]
     return "\n".join(rows)
 
 
