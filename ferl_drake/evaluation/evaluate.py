@@ -287,16 +287,20 @@ def _main_robot(pf: PolicyFile, args) -> dict:
     finally:
         if bar is not None:
             bar.close()
-    text = json.dumps(ev, indent=2)
+    _report(json.dumps(ev, indent=2), lambda: summary(ev, str(args.policy)), args)
+    return ev
+
+
+def _report(text: str, table, args) -> None:
+    """The figures as JSON on stdout (--json -), else the table, and --json FILE too."""
     if args.json == "-":
         print(text)
-    else:
-        print(summary(ev, str(args.policy)))
-        if args.json:
-            from ferl_drake import atomic
+        return
+    print(table())
+    if args.json:
+        from ferl_drake import atomic
 
-            atomic.write_text(args.json, text + "\n")
-    return ev
+        atomic.write_text(args.json, text + "\n")
 
 
 def main(argv=None):
@@ -344,13 +348,6 @@ def main(argv=None):
     finally:
         if bar is not None:
             bar.close()
-    text = json.dumps(ev.to_dict(), indent=2)
-    if args.json == "-":
-        print(text)
-    else:
-        print(summary_table(ev, str(args.policy)))
-        if args.json:
-            from ferl_drake import atomic
-
-            atomic.write_text(args.json, text + "\n")
+    _report(json.dumps(ev.to_dict(), indent=2), lambda: summary_table(ev, str(args.policy)),
+            args)
     return ev
