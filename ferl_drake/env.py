@@ -58,6 +58,15 @@ class DiagramEnv(gym.Env):
     def plant_context(self):
         return self._plant_context
 
+    def _set_forces(self, t: float) -> None:
+        """The episode's push at time t on the diagram's applied-force input (fixed only
+        once a push is asked for)."""
+        forces = self._domain.push_forces(self._episode_domain, t)
+        if self._forces is None:
+            self._forces = self._domain.force_port.FixValue(self._context, forces)
+        else:
+            self._forces.GetMutableData().set_value(forces)
+
 
 class RangerMaxEnv(DiagramEnv):
     """Ranger Max under FERL control; one step = one 0.01 s control period.
@@ -350,13 +359,6 @@ class RangerMaxEnv(DiagramEnv):
         return None
 
     # -- helpers ------------------------------------------------------------------------------
-    def _set_forces(self, t: float) -> None:
-        forces = self._domain.push_forces(self._episode_domain, t)
-        if self._forces is None:
-            self._forces = self._domain.force_port.FixValue(self._context, forces)
-        else:
-            self._forces.GetMutableData().set_value(forces)
-
     def _observation(self) -> tuple[np.ndarray, list[float]]:
         """The observation (a fresh array) and [obs; base height] as Python floats."""
         y = self._obs_port.Eval(self._obs_context)

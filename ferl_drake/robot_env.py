@@ -94,7 +94,6 @@ class RobotEnv(DiagramEnv):
         # where the reward's inputs sit in [observation; height] (None: the part is not observed)
         self._quat = self._index("quat_w")
         self._vx = self._index("v_x")
-        self._kp = self._index("k_p")
         self._terms = set(spec.reward)
         lo, hi = spec.t_step_range
         self._t_mid, self._t_half = (hi + lo) / 2, (hi - lo) / 2
@@ -200,16 +199,11 @@ class RobotEnv(DiagramEnv):
         truncated = (not terminated) and self._steps >= self.max_episode_steps
         return obs, self._reward(values), bool(terminated), truncated, dict(info)
 
-    def _set_forces(self, t: float) -> None:
-        forces = self._domain.push_forces(self._episode_domain, t)
-        if self._forces is None:
-            self._forces = self._domain.force_port.FixValue(self._context, forces)
-        else:
-            self._forces.GetMutableData().set_value(forces)
-
     def _reward(self, values) -> float:
-        q = self.rd.plant.GetPositions(self._plant_context) if self._quat is None else None
-        quat = values[self._quat:self._quat + 4] if q is None else q[self._q_base:self._q_base + 4]
+        if self._quat is not None:
+            quat = values[self._quat:self._quat + 4]
+        else:  # the quaternion is not observed: read it from the plant
+            quat = self.rd.plant.GetPositions(self._plant_context)[self._q_base:self._q_base + 4]
         r = 1.0 if "alive" in self._terms else 0.0
         if "upright" in self._terms:
             roll, pitch, yaw = rpy(*quat)
