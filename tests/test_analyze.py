@@ -61,25 +61,51 @@ def chromium():
     return shutil.which("chromium") or shutil.which("chromium-browser")
 
 
+def _screenshot(url: str, shot, profile, at_ms: int, timeout: float):
+    """One headless Chromium screenshot. Virtual time with Meshcat's render loop stalled 3 of
+    28 starts here (and twice running in CI); with every compositor stage run before each
+    draw, 0 of 36."""
+    return subprocess.run([
+        chromium(), "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+        "--run-all-compositor-stages-before-draw", "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update", "--disable-sync", f"--user-data-dir={profile}",
+        "--enable-logging=stderr", "--window-size=800,600",
+        f"--virtual-time-budget={at_ms}", f"--screenshot={shot}", url],
+        capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def browser(tmp_path_factory):
+    """Headless Chromium started once on a trivial page: a first start on a fresh machine
+    (font cache, profile) can be slow, and where the browser itself cannot start the
+    replay tests skip, naming it; a replay page that then hangs is the page's fault."""
+    tmp = tmp_path_factory.mktemp("browser")
+    page = tmp / "blank.html"
+    page.write_text("<html><body style='background:#3359a6'></body></html>")
+    for attempt in range(2):
+        try:
+            _screenshot(page.as_uri(), tmp / "blank.png", tmp / f"profile{attempt}", 100, 180)
+        except subprocess.TimeoutExpired:
+            continue
+        if (tmp / "blank.png").exists():
+            return
+    pytest.skip("headless Chromium does not render a blank page here within 180 s")
+
+
 def screenshot_robot_pixels(html, tmp_path, at_ms: int) -> int:
     """Renders a replay in headless Chromium `at_ms` of virtual time after loading (the
     recording autoplays) and counts the torso's blue (0.20, 0.35, 0.65) pixels."""
     import matplotlib.image
 
     shot = tmp_path / f"shot_{html.stem}_{at_ms}.png"
-    for attempt in range(2):  # a headless Chromium occasionally hangs at start-up: once more
+    for attempt in range(3):  # should a start still stall: again, on a fresh profile
         try:
-            r = subprocess.run([
-                chromium(), "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
-                "--no-first-run", "--disable-background-networking",
-                "--disable-component-update", "--disable-sync",
-                f"--user-data-dir={tmp_path / f'profile_{html.stem}_{at_ms}_{attempt}'}",
-                "--enable-logging=stderr", "--window-size=800,600",
-                f"--virtual-time-budget={at_ms}", f"--screenshot={shot}", html.as_uri()],
-                capture_output=True, text=True, timeout=90)
+            r = _screenshot(html.as_uri(), shot,
+                            tmp_path / f"profile_{html.stem}_{at_ms}_{attempt}", at_ms, 90)
             break
         except subprocess.TimeoutExpired:
-            if attempt == 1:
+            if attempt == 2:
                 raise
     assert shot.exists(), r.stderr[-2000:]
     console_errors = [line for line in r.stderr.splitlines()
@@ -96,14 +122,14 @@ needs_chromium = pytest.mark.skipif(chromium() is None, reason="Debian's chromiu
 
 
 @needs_chromium
-def test_meshcat_replay_renders_the_robot_in_headless_chromium(analyzed, tmp_path):
+def test_meshcat_replay_renders_the_robot_in_headless_chromium(browser, analyzed, tmp_path):
     out, _ = analyzed
     assert screenshot_robot_pixels(out / "replay.html", tmp_path, 8000) > 30, \
         "no robot pixels in the screenshot"
 
 
 @needs_chromium
-def test_a_replay_follows_the_robot_for_its_whole_length(tmp_path):
+def test_a_replay_follows_the_robot_for_its_whole_length(browser, tmp_path):
     """The shipped runner covers ~12 m in 5 s: in view at 1 s and at 4.8 s with the tracking
     replay; out of view at 4.8 s without it (so the check can fail)."""
     from ferl_drake.diagram import build_diagram
