@@ -123,7 +123,7 @@ def table(results: dict) -> str:
     rows += ["", f"{len(results) - len(disagree)} of {len(results)} policies have blocks that "
              f"agree" + (f"; {', '.join(disagree)} differ beyond chance (their pooled rate is "
                          f"the figure to quote)" if disagree else "") + ". The robust goal "
-             f"(≤ 2 %, upper bound ≤ 5 %, pooled): " + (", ".join(goal) if goal else
+             "(≤ 2 %, upper bound ≤ 5 %, pooled): " + (", ".join(goal) if goal else
              f"met by none; the nearest, {best}, pools to {100 * pooled[best][0]:.1f} % "
              f"(upper bound {100 * pooled[best][1]:.1f} %)") + "."]
     return "\n".join(rows)

@@ -152,13 +152,18 @@ def main():
     figure({n: r for n, r in results.items()
             if any(fnmatch.fnmatch(n, g) for g in args.figure)},
            ROOT / "docs" / "figures" / "humanlike_joints.png")
+    out = blocks(results)
+    write_doc_blocks(ROOT / "docs" / "humanlike.md", out)
+    print(out["humanlike-statements"])
+
+
+def blocks(results: dict) -> dict[str, str]:
+    """docs/humanlike.md's two blocks from the cached results (policy name → measure())."""
     statements = ["| policy | gait | mid-stance knee flexion | straight stance leg (≤ 25°) | "
                   "push-off plantarflexion | push-off (≥ 10°) |", "|---|---|---|---|---|---|"]
-    statements += [r["statement"] for r in results.values() if r["statement"]]
-    write_doc_blocks(ROOT / "docs" / "humanlike.md",
-                     {"humanlike-statements": "\n".join(statements),
-                      "humanlike-markers": "\n".join(r["table"] for r in results.values())})
-    print("\n".join(statements))
+    statements += [r["statement"] for _, r in sorted(results.items()) if r["statement"]]
+    return {"humanlike-statements": "\n".join(statements),
+            "humanlike-markers": "\n".join(r["table"] for _, r in sorted(results.items()))}
 
 
 if __name__ == "__main__":

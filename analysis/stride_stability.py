@@ -101,6 +101,16 @@ def figure(results: dict, path: Path):
     save_figure(fig, path, dpi=110)
 
 
+def block(results: dict) -> str:
+    """docs/gait.md's stride-stability block from the cached results (name → measure())."""
+    return "\n".join(["| policy | rollout, strides | max \\|λ\\| at φ 0 (95 % CI; baseline; "
+                      "halves) | φ 0.25 | φ 0.5 | φ 0.75 | stride-time CV | divergence "
+                      "exponent (1/stride) | periodic orbit k = 1–4: found, or the "
+                      "relative residual Newton stalled at |",
+                      "|---|---|---|---|---|---|---|---|---|"]
+                     + [table_row(n, s) for n, s in sorted(results.items())])
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=30.0)
@@ -121,12 +131,7 @@ def main():
         print(table_row(name, results[name]), flush=True)
     results = dict(sorted(results.items()))
     figure(results, ROOT / "docs" / "figures" / "stride_stability.png")
-    table = "\n".join(["| policy | rollout, strides | max \\|λ\\| at φ 0 (95 % CI; baseline; "
-                       "halves) | φ 0.25 | φ 0.5 | φ 0.75 | stride-time CV | divergence "
-                       "exponent (1/stride) | periodic orbit k = 1–4: found, or the "
-                       "relative residual Newton stalled at |",
-                       "|---|---|---|---|---|---|---|---|---|"]
-                      + [table_row(n, s) for n, s in results.items()])
+    table = block(results)
     write_doc_blocks(ROOT / "docs" / "gait.md", {"stride-stability": table})
     atomic.write_json(CACHE, results)
     print(table)

@@ -15,6 +15,7 @@ from pydrake.systems.primitives import (
     MatrixGain,
     Multiplexer,
     Saturation,
+    SymbolicVectorSystem,
 )
 
 from ferl_drake.control.feedforward import (
@@ -79,6 +80,10 @@ class ActionScale:
     joint: tuple[float, float, float, float] = (0.3, 1.0, 1.0, 0.6)
     fixed_t_step: float = FIXED_T_STEP  # s, the paper's fixed period
     t_step_range: tuple[float, float] = (0.2, 0.6)  # s, varied case
+    # s; varied case: over an episode's first t_step_ramp seconds the commanded T_step is
+    # blended linearly from fixed_t_step (the standing rhythm) to the policy's, because most
+    # falls begin while accelerating from rest (docs/falls.md). 0: off, the paper's.
+    t_step_ramp: float = 0.0
 
     @classmethod
     def from_dict(cls, data: dict | None) -> "ActionScale":
@@ -102,8 +107,9 @@ class ActionScale:
                 if not isinstance(data[key], (list, tuple)):
                     raise ValueError(f"action scale {key} must be a list, got {data[key]!r}")
                 data[key] = tuple(number(v) for v in data[key])
-        if "fixed_t_step" in data:
-            data["fixed_t_step"] = number(data["fixed_t_step"])
+        for key in ("fixed_t_step", "t_step_ramp"):
+            if key in data:
+                data[key] = number(data[key])
         scale = cls(**data)
         if len(scale.joint) != 4 or len(scale.t_step_range) != 2 or not all(
                 np.isfinite(v) and 0 < v <= 10 for v in (*scale.joint, scale.fixed_t_step,
@@ -111,6 +117,9 @@ class ActionScale:
                 or not scale.t_step_range[0] < scale.t_step_range[1]:
             raise ValueError(f"action scale needs 4 joint scales, a fixed_t_step and a (lo < "
                              f"hi) t_step_range, each in (0, 10], got {scale}")
+        if not (np.isfinite(scale.t_step_ramp) and 0 <= scale.t_step_ramp <= 60):
+            raise ValueError(f"action scale t_step_ramp must be in [0, 60] s, got "
+                             f"{scale.t_step_ramp}")
         return scale
 
     @classmethod
@@ -315,6 +324,9 @@ def _add_action_path(builder, plant, layout, ff, case: Case, action_scale: Actio
         -np.ones(case.action_dim), np.ones(case.action_dim)))
     builder.Connect(clip.get_output_port(), scale.get_input_port())
     split = builder.AddNamedSystem("split", Demultiplexer([8, 1]))  # offsets, T_step
+    t_step = split.get_output_port(1)
+    if case.varied_period and action_scale.t_step_ramp > 0:
+        t_step = _add_t_step_ramp(builder, t_step, action_scale)
     adder = builder.AddNamedSystem("adder", Adder(2, 8))
     # Canonical joint order -> the plant's actuator order, desired velocities zero.
     to_state = np.zeros((16, 8))
@@ -326,7 +338,22 @@ def _add_action_path(builder, plant, layout, ff, case: Case, action_scale: Actio
     builder.Connect(adder.get_output_port(), desired.get_input_port())
     builder.Connect(desired.get_output_port(), plant.get_desired_state_input_port(
         plant.GetModelInstanceByName("ranger_max")))
-    return clip, split.get_output_port(1)
+    return clip, t_step
+
+
+def _add_t_step_ramp(builder, t_step, action_scale: ActionScale):
+    """T = T_fixed + min(t / ramp, 1) (T_policy − T_fixed), t the context time (0 at an
+    episode's start), evaluated in C++ like the feedforward."""
+    from pydrake.symbolic import Variable
+    from pydrake.symbolic import min as sym_min
+
+    t, u = Variable("t"), Variable("t_step_policy")
+    fixed = action_scale.fixed_t_step
+    ramp = builder.AddNamedSystem("t_step_ramp", SymbolicVectorSystem(
+        time=t, input=[u], output=[fixed + sym_min(t / action_scale.t_step_ramp, 1.0)
+                                   * (u - fixed)]))
+    builder.Connect(t_step, ramp.get_input_port())
+    return ramp.get_output_port()
 
 
 def _add_observation(builder, plant, layout, ff, hang_height):

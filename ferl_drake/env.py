@@ -181,6 +181,7 @@ class RangerMaxEnv(DiagramEnv):
         lo, hi = action_scale.t_step_range
         self._t_step_mid, self._t_step_half = (hi + lo) / 2, (hi - lo) / 2
         self._fixed_t_step = action_scale.fixed_t_step
+        self._t_step_ramp = action_scale.t_step_ramp
         self._steps = 0
         self._obs = None
         self.domain = DomainOptions.coerce(domain)
@@ -365,10 +366,16 @@ class RangerMaxEnv(DiagramEnv):
         return y[:OBS_DIM], y.tolist()
 
     def _t_step(self, a) -> float:
-        """T_step the action commands (ActionScale.matrix's last row, without the matmul)."""
-        if self.case.varied_period:
-            return self._t_step_mid + self._t_step_half * min(max(float(a[8]), -1.0), 1.0)
-        return self._fixed_t_step
+        """T_step the action commands (ActionScale.matrix's last row, without the matmul;
+        with a ramp, blended as diagram._add_t_step_ramp does at the tick the action took
+        effect)."""
+        if not self.case.varied_period:
+            return self._fixed_t_step
+        t_step = self._t_step_mid + self._t_step_half * min(max(float(a[8]), -1.0), 1.0)
+        if self._t_step_ramp > 0:
+            w = min((self._steps - 1) * CONTROL_PERIOD / self._t_step_ramp, 1.0)
+            t_step = self._fixed_t_step + w * (t_step - self._fixed_t_step)
+        return t_step
 
     def _info(self, values: list[float], a) -> dict:
         info = {

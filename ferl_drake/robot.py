@@ -311,6 +311,9 @@ def ranger_max_spec(feedforward=None, action_scale=None, model: str | None = Non
               State("right_lift", "period", targets=lift("right")),
               State("double_stance_2", "period_fraction", fraction=ds))
     scale = action_scale or ActionScale()
+    if scale.t_step_ramp > 0:  # a spec's period is the policy's from the first tick
+        raise ValueError(f"a T_step ramp (action_scale.t_step_ramp {scale.t_step_ramp} s) has "
+                         f"no robot-spec form; run this policy with ferl_drake/RangerMax-v0")
     ferl = tuple(action_scale.joint if action_scale else CASES["ferl_fixed"].default_joint_scale)
     rl = tuple(action_scale.joint if action_scale else CASES["rl"].default_joint_scale)
     return RobotSpec(name="ranger_max", model=model or CURRENT_MODEL, base_body=BASE_BODY,

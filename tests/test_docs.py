@@ -92,3 +92,34 @@ def test_quadruped_block_is_up_to_date_with_its_json():
         pytest.skip("no quadruped.json yet")
     want = m.table(json.loads(m.CACHE.read_text()))
     assert _blocks(ROOT / "docs" / "evaluation.md").get("quadruped", "").strip() == want.strip()
+
+
+def _cached(name):
+    import json
+
+    m = _script(name)
+    if not m.CACHE.is_file():
+        pytest.skip(f"no {m.CACHE.name} yet")
+    return m, json.loads(m.CACHE.read_text())
+
+
+def test_falls_block_is_up_to_date_with_its_json():
+    m, results = _cached("falls")
+    assert _blocks(ROOT / "docs" / "falls.md").get("falls", "").strip() == \
+        m.table(dict(sorted(results.items()))).strip(), \
+        "docs/falls.md is stale; run python analysis/falls.py"
+
+
+def test_humanlike_blocks_are_up_to_date_with_their_json():
+    m, results = _cached("humanlike")
+    have = _blocks(ROOT / "docs" / "humanlike.md")
+    for key, want in m.blocks(results).items():
+        assert have.get(key, "").strip() == want.strip(), \
+            f"docs/humanlike.md: block {key} is stale; run python analysis/humanlike.py"
+
+
+def test_stride_stability_block_is_up_to_date_with_its_json():
+    m, results = _cached("stride_stability")
+    assert _blocks(ROOT / "docs" / "gait.md").get("stride-stability", "").strip() == \
+        m.block(results).strip(), "docs/gait.md is stale; run python analysis/stride_stability.py"
+

@@ -91,6 +91,7 @@ def test_a_spec_robot_takes_domain_options_and_randomization():
     ("pushes", {"randomization.mass": 0.1, "randomization.torso_mass": 0.1,
                 "randomization.push_probability": 0.3, "randomization.push_force": 150.0}),
     ("long", {"env.max_episode_steps": 3000}),
+    ("ramp", {"env.t_step_ramp": 2.0}),
 ])
 def test_the_robust_candidates_are_the_shipped_runner_plus_their_change(name, changes):
     from pathlib import Path

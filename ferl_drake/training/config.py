@@ -67,6 +67,10 @@ class EnvSettings:
     # feedforward and joint scales, so model, joint_scale and the feedforward section stay
     # at their defaults with it.
     robot: str = ""
+    # s, ferl_varied only: T_step blended from the fixed period to the policy's over each
+    # episode's first seconds (ActionScale.t_step_ramp; the robust setting's candidate D).
+    # 0: off, the paper's.
+    t_step_ramp: float = 0.0
 
 
 _FF = FeedforwardParams()
@@ -176,6 +180,10 @@ class TrainConfig:
             (r.keep_checkpoints >= 1 and r.keep_every >= 0,
              "runtime.keep_checkpoints must be >= 1 and runtime.keep_every >= 0"),
             (n.clip_obs > 0, f"network_settings.clip_obs must be positive, got {n.clip_obs}"),
+            (0 <= e.t_step_ramp <= 60,
+             f"env.t_step_ramp must be in [0, 60] s, got {e.t_step_ramp}"),
+            (e.t_step_ramp == 0 or self.case == "ferl_varied",
+             f"env.t_step_ramp ramps the policy's period: ferl_varied only, not {self.case}"),
         ]
         for ok, msg in checks:
             if not ok:
@@ -195,6 +203,7 @@ class TrainConfig:
         if e.robot:
             given = [k for k, v in (("env.model", e.model != CURRENT_MODEL),
                                     ("env.joint_scale", bool(e.joint_scale)),
+                                    ("env.t_step_ramp", e.t_step_ramp != 0),
                                     ("feedforward", self.feedforward != FeedforwardSettings()))
                      if v]
             if given:
@@ -231,13 +240,18 @@ class TrainConfig:
             raise ConfigError(f"env.robot: {err}") from None
         return spec
 
+    def action_scale(self):
+        """The ActionScale this config trains with: its joint scales and T_step ramp."""
+        from ferl_drake.diagram import ActionScale
+
+        return ActionScale(joint=self.joint_scale, t_step_ramp=float(self.env.t_step_ramp))
+
     def setting(self):
         """The Setting this config trains in (ferl_drake.setting): what the policy file stores."""
-        from ferl_drake.diagram import ActionScale
         from ferl_drake.setting import Setting
 
         return Setting(case=self.case, model=self.env.model, feedforward=self.feedforward.params(),
-                       action_scale=ActionScale(joint=self.joint_scale))
+                       action_scale=self.action_scale())
 
     @property
     def n_steps(self) -> int:

@@ -15,7 +15,6 @@ import torch
 from ferl_drake.control.actor import actor_state, normalize
 from ferl_drake.control.observation import OBS_DIM
 from ferl_drake.control.policy import PolicyFile, PolicyFileError
-from ferl_drake.diagram import ActionScale
 from ferl_drake.model import PlantOptions
 from ferl_drake.training.checkpoint import CheckpointError, read_checkpoint
 from ferl_drake.training.config import ConfigError, from_dict, load_config
@@ -75,7 +74,7 @@ def export_checkpoint(checkpoint: str | Path, out: str | Path) -> PolicyFile:
         obs_var=np.asarray(var, float), clip_obs=float(clip), epsilon=VEC_NORMALIZE_EPSILON,
         activation=n.activation, case=config.case, model=config.env.model,
         feedforward=dataclasses.asdict(config.feedforward.params()),
-        action_scale=ActionScale(joint=config.joint_scale).to_dict(), meta=meta,
+        action_scale=config.action_scale().to_dict(), meta=meta,
         plant=dataclasses.asdict(PlantOptions()), setting=config.setting().to_dict())
     pf.save(out)  # validates before writing
     return pf

@@ -34,7 +34,6 @@ from stable_baselines3.common.vec_env import VecNormalize
 import ferl_drake
 from ferl_drake import atomic
 from ferl_drake.control.actor import ACTIVATIONS
-from ferl_drake.diagram import ActionScale
 from ferl_drake.resources import model_file
 from ferl_drake.training.checkpoint import (
     CheckpointError,
@@ -115,7 +114,7 @@ def make_robot_env(case: str, spec, env_kwargs: dict, randomization=None):
 
 def build_venv(config: TrainConfig, seed: int) -> VecNormalize:
     env_kwargs = dataclasses.asdict(config.env)
-    del env_kwargs["joint_scale"], env_kwargs["robot"]
+    del env_kwargs["joint_scale"], env_kwargs["robot"], env_kwargs["t_step_ramp"]  # in the scale
     spec = config.robot_spec()
     if spec is not None:  # another robot: its spec carries model, feedforward and scales
         del env_kwargs["model"]
@@ -124,7 +123,7 @@ def build_venv(config: TrainConfig, seed: int) -> VecNormalize:
     else:
         env_kwargs["model_path"] = model_file(env_kwargs.pop("model"))
         env_kwargs["feedforward"] = config.feedforward.params()
-        env_kwargs["action_scale"] = ActionScale(joint=config.joint_scale)
+        env_kwargs["action_scale"] = config.action_scale()
         fns = [functools.partial(make_env, config.case, env_kwargs, config.randomization,
                                  config.starts) for _ in range(config.runtime.n_envs)]
     venv = SplitVecEnv(fns, processes=config.runtime.env_processes,
