@@ -31,3 +31,36 @@ def random_policy(act_dim=9, hidden=(32, 32), seed=0, case="ferl_varied"):
         state_dict={k: v.detach().numpy().copy() for k, v in net.state_dict().items()},
         hidden=tuple(hidden), obs_dim=28, act_dim=act_dim,
         obs_mean=rng.normal(0, 0.1, 28), obs_var=rng.uniform(0.5, 2.0, 28), case=case)
+
+
+def closed_loop_observations(case, pf, q_start, steps, control_period=0.01):
+    """The observations of `build_diagram(case, feedback=pf)` started at `q_start`, at each of
+    its first `steps` control ticks and before (steps + 1 rows): what an env driven by the same
+    policy must reproduce."""
+    from ferl_drake.diagram import build_diagram
+
+    fd = build_diagram(case, feedback=pf)
+    ctx = fd.diagram.CreateDefaultContext()
+    fd.plant.SetPositions(fd.plant.GetMyMutableContextFromRoot(ctx), q_start)
+    sim = fd.simulator(ctx)
+    sim.Initialize()
+    port = fd.diagram.GetOutputPort("observation")
+    out = [port.Eval(ctx).copy()]
+    for k in range(1, steps + 1):
+        sim.AdvanceTo(k * control_period)
+        out.append(port.Eval(ctx).copy())
+    return fd, np.array(out)
+
+
+def env_observations(env, pf, steps):
+    """The observations of `env` driven by policy file `pf` from a noise-free reset (seed 0):
+    steps + 1 rows, to set beside `closed_loop_observations`."""
+    from ferl_drake.control.policy import NeuralPolicy
+
+    policy = NeuralPolicy(pf)
+    obs, _ = env.reset(seed=0, options={"init_noise": 0.0})
+    out = [obs]
+    for _ in range(steps):
+        obs, *_ = env.step(policy.act(obs))
+        out.append(obs)
+    return np.array(out)

@@ -4,7 +4,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
-from conftest import random_policy
+from conftest import closed_loop_observations, env_observations, random_policy
 
 import ferl_drake
 from ferl_drake.control.feedforward import FeedforwardParams
@@ -38,25 +38,11 @@ def test_closed_loop_diagram_reproduces_the_env():
     """The policy inside the Drake diagram and the policy driving the Gymnasium env see the
     same observations and take the same actions."""
     pf = random_policy(seed=3)
-    policy = NeuralPolicy(pf)
     env = gym.make(ferl_drake.ENV_ID, case="ferl_varied").unwrapped
-    obs, _ = env.reset(seed=0, options={"init_noise": 0.0})
-    env_obs = [obs]
-    for _ in range(80):
-        obs, *_ = env.step(policy.act(obs))
-        env_obs.append(obs)
+    env_obs = env_observations(env, pf, 80)
 
-    fd = build_diagram("ferl_varied", feedback=pf)
-    ctx = fd.diagram.CreateDefaultContext()
-    fd.plant.SetPositions(fd.plant.GetMyMutableContextFromRoot(ctx), env._q_start)
-    sim = fd.simulator(ctx)
-    sim.Initialize()
-    port = fd.diagram.GetOutputPort("observation")
-    diag_obs = [port.Eval(ctx).copy()]
-    for k in range(1, 81):
-        sim.AdvanceTo(k * 0.01)
-        diag_obs.append(port.Eval(ctx).copy())
-    np.testing.assert_allclose(np.array(diag_obs), np.array(env_obs), atol=1e-9)
+    _, diag_obs = closed_loop_observations("ferl_varied", pf, env._q_start, 80)
+    np.testing.assert_allclose(diag_obs, env_obs, atol=1e-9)
 
 
 def test_policy_file_carries_the_action_scale_it_was_trained_with(tmp_path):

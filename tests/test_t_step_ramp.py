@@ -6,10 +6,10 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import random_policy
+from conftest import closed_loop_observations, env_observations, random_policy
 
-from ferl_drake.control.policy import NeuralPolicy, PolicyFile
-from ferl_drake.diagram import ActionScale, build_diagram
+from ferl_drake.control.policy import PolicyFile
+from ferl_drake.diagram import ActionScale
 from ferl_drake.env import CONTROL_PERIOD, RangerMaxEnv
 from ferl_drake.training.config import ConfigError, TrainConfig
 
@@ -69,27 +69,13 @@ def test_a_ramped_policy_runs_in_the_diagram_as_in_the_env(tmp_path):
     pf = PolicyFile.load(tmp_path / "p.pt")
     assert ActionScale.from_dict(pf.action_scale).t_step_ramp == RAMP  # it travels in the file
 
-    policy = NeuralPolicy(pf)
     env = RangerMaxEnv(case="ferl_varied", policy=pf)
     assert env.fd.action_scale.t_step_ramp == RAMP
-    obs, _ = env.reset(seed=0, options={"init_noise": 0.0})
-    env_obs = [obs]
-    for _ in range(80):
-        obs, *_ = env.step(policy.act(obs))
-        env_obs.append(obs)
+    env_obs = env_observations(env, pf, 80)
 
-    fd = build_diagram("ferl_varied", feedback=pf)
+    fd, diag_obs = closed_loop_observations("ferl_varied", pf, env._q_start, 80)
     assert fd.action_scale.t_step_ramp == RAMP
-    ctx = fd.diagram.CreateDefaultContext()
-    fd.plant.SetPositions(fd.plant.GetMyMutableContextFromRoot(ctx), env._q_start)
-    sim = fd.simulator(ctx)
-    sim.Initialize()
-    port = fd.diagram.GetOutputPort("observation")
-    diag_obs = [port.Eval(ctx).copy()]
-    for k in range(1, 81):
-        sim.AdvanceTo(k * CONTROL_PERIOD)
-        diag_obs.append(port.Eval(ctx).copy())
-    np.testing.assert_allclose(np.array(diag_obs), np.array(env_obs), atol=1e-9)
+    np.testing.assert_allclose(diag_obs, env_obs, atol=1e-9)
 
 
 @pytest.mark.parametrize("bad", [-0.1, float("inf"), float("nan"), 61.0, "1", True])
