@@ -67,6 +67,69 @@ class DiagramEnv(gym.Env):
         else:
             self._forces.GetMutableData().set_value(forces)
 
+    def _restart(self, episode_domain: DomainOptions) -> None:
+        """The context back to time 0 and its defaults, then the episode's domain (masses,
+        friction, a push) applied."""
+        self._context.SetTimeStateAndParametersFrom(self._default_context)
+        self._episode_domain = episode_domain
+        if episode_domain != DomainOptions():
+            self._domain.apply(self._context, episode_domain)
+        if episode_domain.push is not None or self._forces is not None:
+            self._set_forces(0.0)
+
+    def _reset_options(self, options, keys: tuple[str, ...]):
+        """Checks reset's options: ([the option of each key, or None], the episode's domain,
+        the joint-angle noise); anything else is an error naming what is known."""
+        if options is not None and not isinstance(options, dict):
+            raise ValueError(f"reset options must be a mapping, got {type(options).__name__}")
+        options = dict(options or {})
+        picked = [options.pop(k, None) for k in keys]
+        domain = DomainOptions.coerce(options.pop("domain", self.domain))
+        noise = options.pop("init_noise", self.init_noise)
+        if isinstance(noise, bool) or not (isinstance(noise, (int, float, np.floating))
+                                           and 0 <= noise <= 0.5):
+            raise ValueError(f"reset option init_noise must be a number in [0, 0.5] rad, got "
+                             f"{noise!r}")
+        if options:
+            raise ValueError(f"unknown reset options {sorted(map(str, options))}; known: "
+                             f"{', '.join([*keys, 'init_noise', 'domain'])}")
+        return picked, domain, float(noise)
+
+    def step(self, action):
+        if self._obs is None:
+            raise RuntimeError("call reset() before step()")
+        a = np.asarray(action, dtype=float)
+        if a.shape != self.action_space.shape:
+            raise ValueError(f"action must have shape {self.action_space.shape} for case "
+                             f"{self.case.name!r}, got {a.shape}")
+        # One reduction on the hot path; the element-wise test only when it fails.
+        if not math.isfinite(a.sum()) and not np.isfinite(a).all():
+            raise ValueError(f"action contains NaN or inf: {a}")
+        # The diagram's Saturation clips to [-1, 1] (in C++).
+        self._action.GetMutableData().get_mutable_value().SetFromVector(a)
+        if self._forces is not None:
+            self._set_forces(self._steps * CONTROL_PERIOD)
+        self._steps += 1
+        sim_error = None
+        try:
+            self._simulator.AdvanceTo(self._steps * CONTROL_PERIOD)
+            obs, values = self._observation()
+            if not math.isfinite(math.fsum(values)):
+                sim_error = "non-finite state after the step"
+        except RuntimeError as e:  # e.g. the contact solver failed to converge
+            sim_error = f"{type(e).__name__}: {e}"
+        if sim_error is not None:
+            # Diverged: end the episode as a truncation, keep the last finite observation.
+            info = dict(self._last_info, sim_error=sim_error)
+            return self._obs.copy(), 0.0, False, True, info
+        self._obs = obs
+        info = self._last_info = self._info(values, a)
+        terminated = self._terminated(values)
+        truncated = (not terminated) and self._steps >= self.max_episode_steps
+        if self.render_mode == "human":
+            self.render()
+        return obs, self._reward(values), terminated, truncated, dict(info)
+
 
 class RangerMaxEnv(DiagramEnv):
     """Ranger Max under FERL control; one step = one 0.01 s control period.
@@ -220,20 +283,8 @@ class RangerMaxEnv(DiagramEnv):
     # -- gymnasium API ------------------------------------------------------------------------
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
-        if options is not None and not isinstance(options, dict):
-            raise ValueError(f"reset options must be a mapping, got {type(options).__name__}")
-        options = dict(options or {})
-        angles = options.pop("joint_angles", None)
-        start = options.pop("start", None)
-        episode_domain = DomainOptions.coerce(options.pop("domain", self.domain))
-        noise = options.pop("init_noise", self.init_noise)
-        if not (isinstance(noise, (int, float, np.floating)) and 0 <= noise <= 0.5):
-            raise ValueError(f"reset option init_noise must be a number in [0, 0.5] rad, got "
-                             f"{noise!r}")
-        noise = float(noise)
-        if options:
-            raise ValueError(f"unknown reset options {sorted(options)}; "
-                             "known: joint_angles, init_noise, domain, start")
+        (angles, start), episode_domain, noise = self._reset_options(
+            options, ("joint_angles", "start"))
         if start is not None and angles is not None:
             raise ValueError("reset options start and joint_angles exclude each other")
         plant = self.fd.plant
@@ -245,12 +296,7 @@ class RangerMaxEnv(DiagramEnv):
                 raise ValueError(f"reset option joint_angles must be 8 finite angles, got "
                                  f"{angles}")
             q = standing_positions(plant, self.fd.scene_graph, angles)
-        self._context.SetTimeStateAndParametersFrom(self._default_context)
-        self._episode_domain = episode_domain
-        if episode_domain != DomainOptions():
-            self._domain.apply(self._context, episode_domain)
-        if episode_domain.push is not None or self._forces is not None:
-            self._set_forces(0.0)
+        self._restart(episode_domain)
         self.fd.feedforward.reset(self._context)
         q[self.fd.layout.q_joints] += self.np_random.uniform(-noise, noise, 8)
         plant.SetPositions(self._plant_context, q)
@@ -267,40 +313,11 @@ class RangerMaxEnv(DiagramEnv):
             self.render()
         return self._obs.copy(), dict(self._last_info)
 
-    def step(self, action):
-        if self._obs is None:
-            raise RuntimeError("call reset() before step()")
-        a = np.asarray(action, dtype=float)
-        if a.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape ({self.case.action_dim},) for case "
-                             f"{self.case.name!r}, got {a.shape}")
-        # One reduction on the hot path; the element-wise test only when it fails.
-        if not math.isfinite(a.sum()) and not np.isfinite(a).all():
-            raise ValueError(f"action contains NaN or inf: {a}")
-        # The diagram's Saturation clips to [-1, 1] (in C++).
-        self._action.GetMutableData().get_mutable_value().SetFromVector(a)
-        if self._forces is not None:
-            self._set_forces(self._steps * CONTROL_PERIOD)
-        self._steps += 1
-        sim_error = None
-        try:
-            self._simulator.AdvanceTo(self._steps * CONTROL_PERIOD)
-            obs, values = self._observation()
-            if not math.isfinite(math.fsum(values)):
-                sim_error = "non-finite state after the step"
-        except RuntimeError as e:  # e.g. the contact solver failed to converge
-            sim_error = f"{type(e).__name__}: {e}"
-        if sim_error is not None:
-            # Diverged: end the episode as a truncation, keep the last finite observation.
-            info = dict(self._last_info, sim_error=sim_error)
-            return self._obs.copy(), 0.0, False, True, info
-        self._obs = obs
-        info = self._last_info = self._info(values, a)
-        terminated = fell(values[OBS_DIM], self._z0)  # values[OBS_DIM]: the base height
-        truncated = (not terminated) and self._steps >= self.max_episode_steps
-        if self.render_mode == "human":
-            self.render()
-        return obs, upright_reward(*values[:4], values[_VX]), terminated, truncated, dict(info)
+    def _terminated(self, values: list[float]) -> bool:
+        return fell(values[OBS_DIM], self._z0)  # values[OBS_DIM]: the base height
+
+    def _reward(self, values: list[float]) -> float:
+        return upright_reward(*values[:4], values[_VX])
 
     def _set_start(self, start) -> None:
         """Writes a recorded state (reset option ``start``: base_pose 7 — its x, y set to 0 —,

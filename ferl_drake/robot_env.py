@@ -8,7 +8,6 @@ top (rendering, ``ferl demo``, sim-to-sim variants) is Ranger Max's only.
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import gymnasium as gym
@@ -133,17 +132,7 @@ class RobotEnv(DiagramEnv):
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
-        if options is not None and not isinstance(options, dict):
-            raise ValueError(f"reset options must be a mapping, got {type(options).__name__}")
-        options = dict(options or {})
-        angles = options.pop("joint_angles", None)
-        episode_domain = DomainOptions.coerce(options.pop("domain", self.domain))
-        noise = options.pop("init_noise", self.init_noise)
-        if not (isinstance(noise, (int, float)) and 0 <= noise <= 0.5):
-            raise ValueError(f"reset option init_noise must be in [0, 0.5] rad, got {noise!r}")
-        if options:
-            raise ValueError(f"unknown reset options {sorted(options)}; known: joint_angles, "
-                             f"init_noise, domain")
+        (angles,), episode_domain, noise = self._reset_options(options, ("joint_angles",))
         n = len(self.spec_.joints)
         if angles is None:
             q = self._q_start.copy()
@@ -153,12 +142,7 @@ class RobotEnv(DiagramEnv):
                 raise ValueError(f"reset option joint_angles must be {n} finite angles, got "
                                  f"{angles}")
             q = self.rd.start_positions(angles)
-        self._context.SetTimeStateAndParametersFrom(self._default_context)
-        self._episode_domain = episode_domain
-        if episode_domain != DomainOptions():
-            self._domain.apply(self._context, episode_domain)
-        if episode_domain.push is not None or self._forces is not None:
-            self._set_forces(0.0)
+        self._restart(episode_domain)
         self.rd.reset_feedforward(self._context)
         q[self.rd.layout.q_joints] += self.np_random.uniform(-noise, noise, n)
         self.rd.plant.SetPositions(self._plant_context, q)
@@ -171,33 +155,8 @@ class RobotEnv(DiagramEnv):
         self._last_info = self._info(values, a)
         return self._obs.copy(), dict(self._last_info)
 
-    def step(self, action):
-        if self._obs is None:
-            raise RuntimeError("call reset() before step()")
-        a = np.asarray(action, dtype=float)
-        if a.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
-        if not np.isfinite(a).all():
-            raise ValueError(f"action contains NaN or inf: {a}")
-        self._action.GetMutableData().get_mutable_value().SetFromVector(a)
-        if self._forces is not None:
-            self._set_forces(self._steps * 0.01)
-        self._steps += 1
-        sim_error = None
-        try:
-            self._simulator.AdvanceTo(self._steps * 0.01)
-            obs, values = self._observation()
-            if not math.isfinite(math.fsum(values)):
-                sim_error = "non-finite state after the step"
-        except RuntimeError as e:
-            sim_error = f"{type(e).__name__}: {e}"
-        if sim_error is not None:
-            return self._obs.copy(), 0.0, False, True, dict(self._last_info, sim_error=sim_error)
-        self._obs = obs
-        info = self._last_info = self._info(values, a)
-        terminated = values[self._n_obs] < self._z0 - self.spec_.fall_drop
-        truncated = (not terminated) and self._steps >= self.max_episode_steps
-        return obs, self._reward(values), bool(terminated), truncated, dict(info)
+    def _terminated(self, values) -> bool:
+        return bool(values[self._n_obs] < self._z0 - self.spec_.fall_drop)
 
     def _reward(self, values) -> float:
         if self._quat is not None:
