@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import collections
+import functools
 import math
 from pathlib import Path
 
@@ -14,7 +15,7 @@ from ferl_drake.control.feedforward import CONTROL_PERIOD, FeedforwardParams
 from ferl_drake.control.observation import OBS, OBS_DIM, fell, upright_reward
 from ferl_drake.diagram import ActionScale, build_diagram, get_case, trained_setting
 from ferl_drake.domain import DomainApplier, DomainOptions
-from ferl_drake.model import PlantOptions, standing_positions
+from ferl_drake.model import PlantOptions, add_ranger_max, standing_positions
 
 _VX, _KP = OBS["v_x"], OBS["k_p"]  # read on the hot path
 
@@ -66,6 +67,40 @@ class DiagramEnv(gym.Env):
             self._forces = self._domain.force_port.FixValue(self._context, forces)
         else:
             self._forces.GetMutableData().set_value(forces)
+
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 100}
+
+    def _init_render(self, render_mode, render_size) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or "
+                             f"None, got {render_mode!r}")
+        if not (isinstance(render_size, (tuple, list)) and len(render_size) == 2 and all(
+                isinstance(v, int) and 16 <= v <= 4096 for v in render_size)):
+            raise ValueError(f"render_size must be (width, height) in 16..4096 pixels, got "
+                             f"{render_size!r}")
+        self.render_mode, self.render_size = render_mode, tuple(render_size)
+        self._renderer = self.viewer = None
+
+    def render(self):
+        """The frame of the current state (rgb_array), or an update of the Meshcat view
+        (human); None without a render_mode (gymnasium's convention). Drawn by a visual-only
+        copy of the model: the simulated diagram is the same with or without it."""
+        if self.render_mode is None:
+            return None
+        q = self.plant.GetPositions(self._plant_context)
+        add_plant, base, height = self._render_scene()
+        if self.render_mode == "rgb_array":
+            if self._renderer is None:
+                from ferl_drake.gait.render import Renderer
+
+                self._renderer = Renderer(*self.render_size, add_plant=add_plant)
+            return self._renderer.render_following(q, base, height)
+        if self.viewer is None:
+            from ferl_drake.gait.render import Viewer
+
+            self.viewer = Viewer(add_plant=add_plant)
+        self.viewer.show(q)
+        return None
 
     def _restart(self, episode_domain: DomainOptions) -> None:
         """The context back to time 0 and its defaults, then the episode's domain (masses,
@@ -165,8 +200,6 @@ class RangerMaxEnv(DiagramEnv):
     model: the simulated diagram, and so the physics, are the same with or without it.
     """
 
-    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 100}
-
     def __init__(
         self,
         case: str | None = None,
@@ -185,15 +218,7 @@ class RangerMaxEnv(DiagramEnv):
         render_size: tuple[int, int] = (480, 360),
     ):
         super().__init__()
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or "
-                             f"None, got {render_mode!r}")
-        if not (isinstance(render_size, (tuple, list)) and len(render_size) == 2 and all(
-                isinstance(v, int) and 16 <= v <= 4096 for v in render_size)):
-            raise ValueError(f"render_size must be (width, height) in 16..4096 pixels, got "
-                             f"{render_size!r}")
-        self.render_mode, self.render_size = render_mode, tuple(render_size)
-        self._renderer = self.viewer = None
+        self._init_render(render_mode, render_size)
         self.policy = None
         if policy is not None:
             case, action_scale = self._fit_policy(policy, case, action_scale)
@@ -356,25 +381,13 @@ class RangerMaxEnv(DiagramEnv):
         self.fd.feedforward.set_phase(self._context, int(k_p), float(t_p), float(t_step))
         self._z0 = float(self._q_start[6])
 
-    def render(self):
-        """The frame of the current state (rgb_array), or an update of the Meshcat view
-        (human); None without a render_mode (gymnasium's convention)."""
-        if self.render_mode is None:
-            return None
-        q = self.fd.plant.GetPositions(self._plant_context)
-        model = self._model_path
-        if self.render_mode == "rgb_array":
-            if self._renderer is None:
-                from ferl_drake.gait.render import Renderer
+    @property
+    def plant(self):
+        return self.fd.plant
 
-                self._renderer = Renderer(*self.render_size, model_path=model)
-            return self._renderer.render_following(q)
-        if self.viewer is None:
-            from ferl_drake.gait.render import Viewer
-
-            self.viewer = Viewer(model_path=model)
-        self.viewer.show(q)
-        return None
+    def _render_scene(self):
+        """(add_plant for gait.render, q index of the base's x, camera aim height)."""
+        return functools.partial(add_ranger_max, model_path=self._model_path), 4, 0.65
 
     # -- helpers ------------------------------------------------------------------------------
     def _observation(self) -> tuple[np.ndarray, list[float]]:

@@ -43,17 +43,19 @@ class RobotEnv(DiagramEnv):
     ``info``: vx, base_height, t_step, k_p, ``contacts`` (one flag per foot, spec order) and
     ``<foot>_contact`` per foot. ``domain`` (and the reset option of that name): DomainOptions
     — link masses, the base body's mass (``torso_mass_scale``), pushes on the base body.
+    ``render_mode`` "rgb_array" / "human" and ``render_size``: as RangerMax-v0's (a camera
+    following the base body from the robot's left).
     """
-
-    metadata = {"render_modes": []}
 
     def __init__(self, spec: RobotSpec | str | Path | None = None,
                  case: str | None = None, *, policy=None,
                  plant_options: PlantOptions | None = None,
                  joint_scale: tuple[float, ...] | None = None,
                  max_episode_steps: int = 1000, init_noise: float = 0.01,
-                 contact_info: bool = True, domain=None):
+                 contact_info: bool = True, domain=None, render_mode: str | None = None,
+                 render_size: tuple[int, int] = (480, 360)):
         super().__init__()
+        self._init_render(render_mode, render_size)
         self.policy = None
         if policy is not None:  # the robot, case and physics it was trained with
             spec, case, plant_options = self._fit_policy(policy, spec, case, plant_options)
@@ -153,7 +155,20 @@ class RobotEnv(DiagramEnv):
         self._steps = 0
         self._obs, values = self._observation()
         self._last_info = self._info(values, a)
+        if self.render_mode == "human":
+            self.render()
         return self._obs.copy(), dict(self._last_info)
+
+    @property
+    def plant(self):
+        return self.rd.plant
+
+    def _render_scene(self):
+        from ferl_drake.robot_diagram import add_spec_plant
+
+        spec = self.spec_
+        return (lambda builder: add_spec_plant(builder, spec, PlantOptions())[:2],
+                self._q_base + 4, 0.8 * self._z0)
 
     def _terminated(self, values) -> bool:
         return bool(values[self._n_obs] < self._z0 - self.spec_.fall_drop)

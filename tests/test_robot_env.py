@@ -114,3 +114,48 @@ def test_a_model_that_actuates_joints_the_spec_leaves_out_is_refused():
     with pytest.raises(SpecError, match=r"actuates joints the spec does not name: "
                                         r"\['right_ankle'\]"):
         RobotEnv(spec)
+
+
+def test_a_spec_robot_renders_for_record_video_and_meshcat(tmp_path):
+    """Robot-v0 has gymnasium's render modes: rgb_array frames that show the robot (against the
+    same view with the robot moved away), an mp4 through RecordVideo, the physics unchanged;
+    human: a Meshcat view."""
+    from gymnasium.wrappers import RecordVideo
+
+    from ferl_drake.resources import robot_spec
+
+    spec = robot_spec("quadruped")
+    env = gym.make(ferl_drake.ROBOT_ENV_ID, spec=spec, render_mode="rgb_array",
+                   render_size=(160, 120))
+    plain = gym.make(ferl_drake.ROBOT_ENV_ID, spec=spec)
+    video = RecordVideo(env, str(tmp_path / "video"), episode_trigger=lambda e: True,
+                        disable_logger=True)
+    obs, _ = video.reset(seed=3)
+    plain.reset(seed=3)
+    a = np.full(env.action_space.shape, 0.2)
+    for _ in range(20):
+        obs, *_ = video.step(a)
+        obs_plain, *_ = plain.step(a)
+    np.testing.assert_array_equal(obs, obs_plain)
+    frame = env.render()
+    video.close()
+    files = list((tmp_path / "video").glob("*.mp4"))
+    assert len(files) == 1 and files[0].stat().st_size > 1000
+    assert frame.shape == (120, 160, 3) and frame.dtype == np.uint8
+
+    u = env.unwrapped
+    q = u.plant.GetPositions(u.plant_context)
+    add_plant, base, height = u._render_scene()
+    away = q.copy()
+    away[base + 1] += 50.0  # the robot 50 m to the side, the camera where it was
+    x, y = q[base], q[base + 1]
+    empty = u._renderer.render(away, eye=(x + 0.4, y - 3.4, 1.1), target=(x, y, height))
+    changed = np.abs(frame.astype(int) - empty.astype(int)).max(axis=2) > 30
+    assert changed[30:90, 50:110].mean() > 0.03  # the robot, in the middle of the view
+
+    human = gym.make(ferl_drake.ROBOT_ENV_ID, spec=spec, render_mode="human").unwrapped
+    human.reset(seed=0)
+    human.step(np.zeros(human.action_space.shape))
+    assert human.viewer.meshcat.HasPath("/drake/visualizer")
+    with pytest.raises(ValueError, match="render_mode must be one of"):
+        gym.make(ferl_drake.ROBOT_ENV_ID, spec=spec, render_mode="rgb")

@@ -1,6 +1,9 @@
-"""Headless snapshots of Ranger Max (Drake's RenderEngineVtk) for pictures and filmstrips."""
+"""Headless snapshots of Ranger Max or any spec robot (Drake's RenderEngineVtk) for pictures,
+filmstrips and the envs' render modes."""
 
 from __future__ import annotations
+
+import functools
 
 import numpy as np
 from pydrake.geometry import (
@@ -71,9 +74,11 @@ class Renderer:
     """Renders the robot at given generalized positions from a camera that can move."""
 
     def __init__(self, width=320, height=400, fov_y=np.pi / 4.5, model_path=MODEL_PATH,
-                 ground_marks: bool = True):
+                 ground_marks: bool = True, add_plant=None):
+        """:param add_plant: ``add_plant(builder) -> (plant, scene_graph)`` for another robot
+            (e.g. robot_diagram.add_spec_plant); None: Ranger Max from ``model_path``"""
         builder = DiagramBuilder()
-        self.plant, self.scene_graph = add_ranger_max(builder, model_path=model_path)
+        self.plant, self.scene_graph = _plant(builder, model_path, add_plant)
         # Light from above in the world frame, plus a weak headlight: the default headlight
         # alone grazes a horizontal ground and renders it nearly black.
         lights = [LightParameter(type="directional", frame="world", direction=[0.3, 0.4, -1.0],
@@ -104,21 +109,22 @@ class Renderer:
         img = self.sensor.color_image_output_port().Eval(self.sc)
         return np.array(img.data)[:, :, :3].copy()
 
-    def render_following(self, q) -> np.ndarray:
-        """The robot at `q` from its left side, the camera following the torso."""
-        x, y = float(q[4]), float(q[5])
-        return self.render(q, eye=(x + 0.4, y - 3.4, 1.1), target=(x, y, 0.65))
+    def render_following(self, q, base: int = 4, height: float = 0.65) -> np.ndarray:
+        """The robot at `q` from its left side, the camera following the base, whose x and y
+        are q[base], q[base + 1], aimed at `height` above the ground."""
+        x, y = float(q[base]), float(q[base + 1])
+        return self.render(q, eye=(x + 0.4, y - 3.4, 1.1), target=(x, y, height))
 
 
 class Viewer:
     """Meshcat showing the robot at given positions (gymnasium's "human" render mode): a
     visual-only copy of the model, so the simulated diagram is not changed."""
 
-    def __init__(self, model_path=MODEL_PATH, meshcat=None):
+    def __init__(self, model_path=MODEL_PATH, meshcat=None, add_plant=None):
         from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams
 
         builder = DiagramBuilder()
-        self.plant, scene_graph = add_ranger_max(builder, model_path=model_path)
+        self.plant, scene_graph = _plant(builder, model_path, add_plant)
         add_ground_marks(scene_graph, perception=False)
         self.meshcat = meshcat or Meshcat()
         self.visualizer = MeshcatVisualizer.AddToBuilder(
@@ -134,3 +140,8 @@ class Viewer:
     def show(self, q) -> None:
         self.plant.SetPositions(self.pc, q)
         self.diagram.ForcedPublish(self.context)
+
+
+def _plant(builder, model_path, add_plant):
+    """(plant, scene_graph) of the robot to draw: `add_plant`'s, or Ranger Max's."""
+    return (add_plant or functools.partial(add_ranger_max, model_path=model_path))(builder)
