@@ -212,18 +212,13 @@ def train(spec, case: str, steps: int, seed: int, n_envs: int = 4):
 
 
 def evaluate(env, act, episodes: int, seconds: float, seed: int = 10_000) -> dict:
-    """`episodes` rollouts on seeds seed, seed + 1, … (disjoint from training's): falls with
-    their Wilson 95 % interval, gait classes, speed."""
-    from ferl_drake.evaluation.evaluate import wilson
+    """`episodes` rollouts on seeds seed, seed + 1, … (disjoint from training's), by the
+    toolkit's protocol for spec robots (falls with their Wilson 95 % interval, gait classes,
+    speed), and the first episode's footfall pattern."""
+    from ferl_drake.evaluation.robot import robot_episodes
 
-    gaits = [gait_of(rollout(env, act, seconds, seed + i)) for i in range(episodes)]
-    falls = sum(g["fell"] for g in gaits)
-    classes = {}
-    for g in gaits:
-        classes[g["gait"]] = classes.get(g["gait"], 0) + 1
-    return {"episodes": episodes, "seconds": seconds, "falls": falls,
-            "falls_ci": list(wilson(falls, episodes)), "gaits": classes,
-            "mean_vx": float(np.mean([g["mean_vx"] for g in gaits])), "first": gaits[0]}
+    return {**robot_episodes(env, act, episodes, seed, seconds),
+            "first": gait_of(rollout(env, act, seconds, seed))}
 
 
 def main(argv=None):

@@ -53,27 +53,40 @@ def evaluate_robot(policy, episodes: int = 50, seed: int = EVAL_SEED, seconds: f
     """
     from ferl_drake.robot_env import RobotEnv
 
-    if not (isinstance(episodes, int) and episodes >= 1):
-        raise ValueError(f"episodes must be a whole number >= 1, got {episodes!r}")
-    if not (isinstance(seconds, (int, float)) and math.isfinite(seconds) and seconds >= 0.01):
-        raise ValueError(f"seconds must be >= 0.01, got {seconds!r}")
+    _check(episodes, seconds)
     pf = policy if isinstance(policy, PolicyFile) else PolicyFile.load(policy)
+    env = RobotEnv(policy=pf, max_episode_steps=int(round(seconds / 0.01)))
+    return {"robot": env.spec_.name, "case": pf.case,
+            **robot_episodes(env, env.policy_action, episodes, seed, seconds, on_episode)}
+
+
+def robot_episodes(env, act, episodes: int, seed: int = EVAL_SEED, seconds: float = 10.0,
+                   on_episode=None) -> dict:
+    """`episodes` episodes of a controller in a RobotEnv (one the user trained with any
+    library, e.g. SB3's ``model.predict``): falls with their Wilson 95 % interval, each
+    episode's gait class, speeds, periods.
+
+    :param env: a RobotEnv (or gymnasium.make's wrapper of one) whose time limit is at least
+        `seconds`
+    :param act: ``act(obs) -> action``
+    """
+    _check(episodes, seconds)
+    feet = len(env.unwrapped.spec_.feet)
     steps = int(round(seconds / 0.01))
-    env = RobotEnv(policy=pf, max_episode_steps=steps)
     gaits, speeds, periods, lengths = [], [], [], []
     falls = 0
     for i in range(episodes):
         obs, info = env.reset(seed=seed + i)
         contact, vx, t_step, fell = [], [], [], False
         for _ in range(steps):
-            obs, _, terminated, truncated, info = env.step(env.policy_action(obs))
+            obs, _, terminated, truncated, info = env.step(act(obs))
             contact.append(info["contacts"])
             vx.append(info["vx"])
             t_step.append(info["t_step"])
             if terminated or truncated:
                 fell = bool(terminated)
                 break
-        contact = np.array(contact, bool).reshape(-1, len(env.spec_.feet))
+        contact = np.array(contact, bool).reshape(-1, feet)
         falls += fell
         gaits.append(episode_gait(contact, np.array(vx), fell))
         speeds.append(float(np.mean(vx)))
@@ -84,11 +97,17 @@ def evaluate_robot(policy, episodes: int = 50, seed: int = EVAL_SEED, seconds: f
     lo, hi = wilson(falls, episodes)
     corr = float(np.corrcoef(speeds, periods)[0, 1]) if np.std(periods) > 1e-12 and \
         np.std(speeds) > 1e-12 else None
-    return {"robot": env.spec_.name, "case": pf.case, "episodes": episodes, "seed": seed,
-            "seconds": seconds, "falls": falls, "falls_ci": [lo, hi],
-            "gaits": dict(collections.Counter(gaits).most_common()),
+    return {"episodes": episodes, "seed": seed, "seconds": seconds, "falls": falls,
+            "falls_ci": [lo, hi], "gaits": dict(collections.Counter(gaits).most_common()),
             "mean_vx": float(np.mean(speeds)), "mean_t_step": float(np.mean(periods)),
             "speed_period_correlation": corr, "mean_episode_s": float(np.mean(lengths))}
+
+
+def _check(episodes, seconds) -> None:
+    if not (isinstance(episodes, int) and episodes >= 1):
+        raise ValueError(f"episodes must be a whole number >= 1, got {episodes!r}")
+    if not (isinstance(seconds, (int, float)) and math.isfinite(seconds) and seconds >= 0.01):
+        raise ValueError(f"seconds must be >= 0.01, got {seconds!r}")
 
 
 def summary(ev: dict, name: str) -> str:
