@@ -19,7 +19,6 @@ from ferl_drake.gait.record import record
 
 DIRECTIONS = {"forward": (1, 0, 0), "backward": (-1, 0, 0), "left": (0, 1, 0),
               "right": (0, -1, 0)}
-TORSO_COM = (0.0, 0.0, 0.25)  # m in the torso frame (docs/model.md)
 
 
 @dataclasses.dataclass
@@ -38,8 +37,9 @@ class Pusher:
         self.fd, self.phase, self.warmup, self.duration = fd, phase, warmup, duration
         f = np.array(DIRECTIONS[direction], float) * impulse / duration
         push = ExternallyAppliedSpatialForce()
-        push.body_index = fd.plant.GetBodyByName("torso").index()
-        push.p_BoBq_B = np.array(TORSO_COM)
+        torso = fd.plant.GetBodyByName("torso")
+        push.body_index = torso.index()
+        push.p_BoBq_B = np.array(torso.default_com())  # at the model's centre of mass
         push.F_Bq_W = SpatialForce(np.zeros(3), f)
         self.push, self.start, self.done = push, None, False
         self.port = fd.diagram.GetInputPort("applied_spatial_force")
