@@ -10,7 +10,7 @@ from pathlib import Path
 import yaml
 
 from ferl_drake.control.feedforward import FeedforwardParams
-from ferl_drake.diagram import CASES
+from ferl_drake.diagram import CASES, ActionScale
 from ferl_drake.domain import Randomization, Starts
 from ferl_drake.resources import CURRENT_MODEL, model_file
 
@@ -70,7 +70,7 @@ class EnvSettings:
     # s, ferl_varied only: T_step blended from the fixed period to the policy's over each
     # episode's first seconds (ActionScale.t_step_ramp; the robust setting's candidate D).
     # 0: off, the paper's.
-    t_step_ramp: float = 0.0
+    t_step_ramp: float = ActionScale.t_step_ramp
 
 
 _FF = FeedforwardParams()
@@ -242,8 +242,6 @@ class TrainConfig:
 
     def action_scale(self):
         """The ActionScale this config trains with: its joint scales and T_step ramp."""
-        from ferl_drake.diagram import ActionScale
-
         return ActionScale(joint=self.joint_scale, t_step_ramp=float(self.env.t_step_ramp))
 
     def setting(self):
