@@ -105,3 +105,24 @@ def test_the_one_episode_loop_is_what_evaluate_counts():
     falls_300 = [e.terminated for e in eps]
     assert sum(falls_300) <= round(ev.fall_rate * 3)  # a fall within 3 s is a fall within 10 s
     assert all(e.steps == 300 or e.terminated for e in eps)
+
+
+def test_episodes_of_another_length_for_the_long_run_criterion(capsys):
+    """--seconds sets each episode's length (the robust setting's 60-s episodes): a runner's
+    episodes last up to that and no longer; a bad length is one line, rc 2."""
+    from ferl_drake import cli
+    from ferl_drake.resources import shipped_policy
+
+    ev = evaluate(shipped_policy("ferl_varied_v2_ds0_s0_8M"), episodes=2, seconds=0.5)
+    assert ev.seconds == 0.5 and ev.mean_length <= 50 and ev.fall_rate == 0.0
+    assert ev.steady_episodes == 0  # none lasts 2.5 s
+    with pytest.raises(ValueError, match="seconds must be"):
+        evaluate(shipped_policy("ferl_varied_v2_ds0_s0_8M"), episodes=1, seconds=0.0)
+    assert cli.main(["evaluate", "ferl_varied_v2_ds0_s0_8M", "--episodes", "1", "--seconds",
+                     "0.3", "--no-progress", "--json", "-"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["seconds"] == 0.3 and d["mean_length"] == 30
+    with pytest.raises(SystemExit) as e:
+        cli.main(["evaluate", "ferl_varied_v2_ds0_s0_8M", "--seconds", "-1"])
+    assert e.value.code == 2
+    assert "--seconds must be in" in capsys.readouterr().err

@@ -88,6 +88,7 @@ class Evaluation:
     # episodes cut short by a simulation error (the env's info["sim_error"]): neither a fall
     # nor a finished episode; a policy with any is reported as not evaluable
     sim_errors: int = 0
+    seconds: float = 10.0  # each episode's length (a fall ends it early); the protocol's 10
 
     def to_dict(self):
         return dataclasses.asdict(self)
@@ -99,12 +100,17 @@ class Evaluation:
 
 def evaluate(policy: str | Path | PolicyFile, episodes: int = 50, seed: int = EVAL_SEED,
              case: str | None = None, plant_options: PlantOptions | None = None,
-             domain=None, variant: dict | None = None, on_episode=None) -> Evaluation:
-    """`episodes` deterministic episodes of the policy in the env it was trained in (its case
-    and action scale), in the plant `plant_options` describes (None: the policy's own) and the
-    `domain` given. `on_episode(i, fell)` runs after each episode (progress)."""
+             domain=None, variant: dict | None = None, on_episode=None,
+             seconds: float = 10.0) -> Evaluation:
+    """`episodes` deterministic episodes of `seconds` each (a fall ends one early) of the policy
+    in the env it was trained in (its case and action scale), in the plant `plant_options`
+    describes (None: the policy's own) and the `domain` given. `on_episode(i, fell)` runs
+    after each episode (progress)."""
     if not (isinstance(episodes, int) and episodes >= 1):
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
+    if isinstance(seconds, bool) or not (isinstance(seconds, (int, float))
+                                         and math.isfinite(seconds) and seconds >= 0.01):
+        raise ValueError(f"seconds must be >= 0.01, got {seconds!r}")
     pf = policy if isinstance(policy, PolicyFile) else PolicyFile.load(policy)
     if case is not None and case != pf.default_case:
         raise ValueError(f"the policy was trained for case {pf.default_case!r}, not {case!r}")
@@ -133,7 +139,8 @@ def evaluate(policy: str | Path | PolicyFile, episodes: int = 50, seed: int = EV
         series["body_x"].append(plant.GetPositions(pc)[4])
 
     runs = run_episodes(pf, range(seed, seed + episodes), on_step=on_step, on_reset=on_reset,
-                        plant_options=plant_options, domain=domain)
+                        plant_options=plant_options, domain=domain,
+                        max_episode_steps=max(1, int(round(seconds / CONTROL_PERIOD))))
     for ep, e in enumerate(runs):
         n, term = e.steps, e.terminated
         if term:
@@ -177,7 +184,8 @@ def evaluate(policy: str | Path | PolicyFile, episodes: int = 50, seed: int = EV
         mean_t_step=float(np.mean(t_steps)),
         t_step_percentiles=tuple(float(x) for x in np.percentile(t_steps, [5, 25, 50, 75, 95])),
         variant=dict(variant or {}), fall_times=tuple(fall_times),
-        plant=dataclasses.asdict(used["plant_options"]), sim_errors=sim_errors)
+        plant=dataclasses.asdict(used["plant_options"]), sim_errors=sim_errors,
+        seconds=float(seconds))
 
 
 # -- sim-to-sim variants ---------------------------------------------------------------------
@@ -201,7 +209,7 @@ VARIANT_SLUGS = {"nominal": "nominal (lagged, 0.01 s)", "sap": "sap", "similar":
 
 
 def evaluate_variant(policy, name: str, episodes: int = 50, seed: int = EVAL_SEED,
-                     base: PlantOptions | None = None, on_episode=None):
+                     base: PlantOptions | None = None, on_episode=None, seconds: float = 10.0):
     """One sim-to-sim variant of SIM_TO_SIM (the 0.01 s control period is always kept),
     applied to ``base`` (None: the plant the policy was trained in)."""
     name = VARIANT_SLUGS.get(name, name)
@@ -211,7 +219,7 @@ def evaluate_variant(policy, name: str, episodes: int = 50, seed: int = EVAL_SEE
     pf = policy if isinstance(policy, PolicyFile) else PolicyFile.load(policy)
     base = base if base is not None else pf.plant_options
     return evaluate(pf, episodes, seed, plant_options=dataclasses.replace(base, **plant_changes),
-                    on_episode=on_episode,
+                    on_episode=on_episode, seconds=seconds,
                     domain=domain, variant={"name": name, **plant_changes, "domain": domain})
 
 
@@ -222,7 +230,7 @@ def summary_line(ev: Evaluation) -> str:
     slo, shi = ev.steady_vx_ci
     when = f" (at {', '.join(f'{t:.1f}' for t in sorted(ev.fall_times))} s)" \
         if 0 < len(ev.fall_times) <= 10 else ""
-    return (f"{ev.episodes} episodes: falls {ev.fall_rate:.0%} [{lo:.0%}, {hi:.0%}]{when}, speed "
+    return (f"{ev.episodes} episodes of {ev.seconds:g} s: falls {ev.fall_rate:.0%} [{lo:.0%}, {hi:.0%}]{when}, speed "
             f"{ev.mean_vx:.2f} m/s [{vlo:.2f}, {vhi:.2f}], after {STEADY_AFTER:.0f} s "
             f"{ev.steady_vx:.2f} m/s [{slo:.2f}, {shi:.2f}] ({ev.steady_episodes} episodes), "
             f"return {ev.mean_return:.0f}, "
@@ -282,7 +290,7 @@ def _main_robot(pf: PolicyFile, args) -> dict:
 
     bar = _progress(args)
     try:
-        ev = evaluate_robot(pf, args.episodes, args.seed,
+        ev = evaluate_robot(pf, args.episodes, args.seed, seconds=args.seconds,
                             on_episode=lambda i, fell: bar is not None and bar.update(1))
     finally:
         if bar is not None:
@@ -304,7 +312,7 @@ def _report(text: str, table, args) -> None:
 
 
 def main(argv=None):
-    from ferl_drake.cli import OneLineParser, _whole
+    from ferl_drake.cli import OneLineParser, _whole, positive_seconds
 
     ap = OneLineParser(prog="ferl evaluate", description=__doc__.splitlines()[0])
     ap.add_argument("policy", help="policy file (.pt), or a policy's name in the manifest "
@@ -313,6 +321,9 @@ def main(argv=None):
                     help="deterministic episodes (default 50, the protocol's)")
     ap.add_argument("--seed", type=_whole("--seed", 0), default=EVAL_SEED,
                     help=f"seed of the first episode (default {EVAL_SEED}: not a training seed)")
+    ap.add_argument("--seconds", type=positive_seconds("--seconds"), default=10.0,
+                    help="each episode's length (default 10 s, the protocol's; a fall ends one "
+                         "early)")
     ap.add_argument("--variant", choices=list(VARIANT_SLUGS), metavar="VARIANT",
                     help=f"a sim-to-sim variant: {', '.join(VARIANT_SLUGS)}")
     ap.add_argument("--json", metavar="FILE", help="also write the figures to FILE as JSON "
@@ -343,8 +354,9 @@ def main(argv=None):
 
     try:
         ev = evaluate_variant(pf, args.variant, args.episodes, args.seed, base=base,
-                              on_episode=on_episode) if args.variant else \
-            evaluate(pf, args.episodes, args.seed, plant_options=base, on_episode=on_episode)
+                              on_episode=on_episode, seconds=args.seconds) if args.variant else \
+            evaluate(pf, args.episodes, args.seed, plant_options=base, on_episode=on_episode,
+                     seconds=args.seconds)
     finally:
         if bar is not None:
             bar.close()
