@@ -116,10 +116,11 @@ def load_groups(path: str | Path | None = None) -> tuple[dict, dict]:
     data = json.loads(path.read_text())
     settings, judged = data.get("settings", {}), data.get("judged", {})
     if not (isinstance(settings, dict) and all(
-            isinstance(k, str) and re.fullmatch(r"[a-z0-9]+", k) and isinstance(v, dict)
+            isinstance(k, str) and re.fullmatch(r"[a-z0-9]+(_[a-z0-9]+)*", k)
+            and isinstance(v, dict)
             and all(isinstance(x, str) for x in v) for k, v in settings.items())):
-        raise ManifestError(f"policy manifest {path}: settings must map a lower-case name to "
-                            f"a mapping of config keys")
+        raise ManifestError(f"policy manifest {path}: settings must map a lower-case name "
+                            f"(words joined by _) to a mapping of config keys")
     if not (isinstance(judged, dict) and all(isinstance(k, str) and isinstance(v, str)
                                              for k, v in judged.items())):
         raise ManifestError(f"policy manifest {path}: judged must map a case to a group")

@@ -123,3 +123,12 @@ def test_stride_stability_block_is_up_to_date_with_its_json():
     assert _blocks(ROOT / "docs" / "gait.md").get("stride-stability", "").strip() == \
         m.block(results).strip(), "docs/gait.md is stale; run python analysis/stride_stability.py"
 
+
+
+def test_robust_block_is_up_to_date_with_its_json():
+    import json
+
+    m = _script("robust")
+    results = json.loads(m.CACHE.read_text()) if m.CACHE.is_file() else {}
+    assert _blocks(ROOT / "docs" / "evaluation.md").get("robust", "").strip() == \
+        m.table(results).strip(), "docs/evaluation.md is stale; run python analysis/robust.py"

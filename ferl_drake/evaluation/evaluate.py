@@ -230,7 +230,8 @@ def summary_line(ev: Evaluation) -> str:
     slo, shi = ev.steady_vx_ci
     when = f" (at {', '.join(f'{t:.1f}' for t in sorted(ev.fall_times))} s)" \
         if 0 < len(ev.fall_times) <= 10 else ""
-    return (f"{ev.episodes} episodes of {ev.seconds:g} s: falls {ev.fall_rate:.0%} [{lo:.0%}, {hi:.0%}]{when}, speed "
+    return (f"{ev.episodes} episodes of {ev.seconds:g} s: falls {ev.fall_rate:.0%} "
+            f"[{lo:.0%}, {hi:.0%}]{when}, speed "
             f"{ev.mean_vx:.2f} m/s [{vlo:.2f}, {vhi:.2f}], after {STEADY_AFTER:.0f} s "
             f"{ev.steady_vx:.2f} m/s [{slo:.2f}, {shi:.2f}] ({ev.steady_episodes} episodes), "
             f"return {ev.mean_return:.0f}, "

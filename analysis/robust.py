@@ -1,0 +1,185 @@
+"""The robust setting's judge: its criteria (docs/evaluation.md#the-robust-setting…, written
+before any run) as code, over the candidates' shipped policies.
+
+    python analysis/robust.py [--only GLOB]
+
+Screening: each candidate's seed-0 runner (`ferl_varied_v2_robust_<name>_s0_8M`, trained from
+`configs/ferl_varied_robust_<name>.yaml`) against the shipped one-tick runner of seed 0, both
+on the three disjoint blocks of 100 ten-second episodes (analysis/fall_blocks.py's seeds). A
+candidate is kept when its pooled falls are lower with non-overlapping Wilson intervals, "run"
+stays its main gait (≥ 50 % of the episodes) and its steady speed is within 10 % of the
+peer's. The goal, for a recipe's 3 seeds: pooled falls ≤ 2 % with the upper bound ≤ 5 % and the
+blocks agreeing (χ² p ≥ 0.05), ≥ 95 % of 100 sixty-second episodes (seeds 40,000+) without a
+fall, and ≤ 10 % falls under every sim-to-sim variant. Cached in docs/figures/robust.json;
+the block ``robust`` in docs/evaluation.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import fnmatch
+import importlib.util
+import json
+from pathlib import Path
+
+ROOT = Path(__file__).parents[1]
+CACHE = ROOT / "docs" / "figures" / "robust.json"
+DOC = ROOT / "docs" / "evaluation.md"
+# configs/ferl_varied_robust_<suffix>.yaml; the manifest's settings robust_<suffix>
+CANDIDATES = {"A": "pushes", "B": "long", "C": "starts", "D": "ramp"}
+PEER = "ferl_varied_v2_ds0_s0_8M"
+LONG_SEED, LONG_EPISODES, LONG_SECONDS = 40_000, 100, 60.0
+GOAL_RATE, GOAL_UPPER, GOAL_LONG, GOAL_VARIANT = 0.02, 0.05, 0.95, 0.10
+
+
+def _blocks_module():
+    spec = importlib.util.spec_from_file_location("fall_blocks", ROOT / "analysis" /
+                                                  "fall_blocks.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def policy_name(candidate: str, seed: int) -> str:
+    return f"ferl_varied_v2_robust_{CANDIDATES[candidate]}_s{seed}_8M"
+
+
+def pooled(m: dict) -> tuple[float, float, float, float]:
+    """(rate, Wilson low, Wilson high, χ² p) of a measurement's blocks."""
+    from ferl_drake.evaluation.evaluate import wilson
+
+    fb = _blocks_module()
+    k = sum(b["falls"] for b in m["blocks"])
+    n = sum(b["episodes"] for b in m["blocks"])
+    lo, hi = wilson(k, n)
+    _, _, p = fb.homogeneity([b["falls"] for b in m["blocks"]],
+                             [b["episodes"] for b in m["blocks"]])
+    return k / n, lo, hi, p
+
+
+def kept(candidate: dict, peer: dict) -> tuple[bool, str]:
+    """The screening rule: (kept, why)."""
+    rate, _, hi, _ = pooled(candidate)
+    peer_rate, peer_lo, _, _ = pooled(peer)
+    if not (rate < peer_rate and hi < peer_lo):  # lower, the intervals not overlapping
+        return False, "falls not lower beyond their intervals"
+    if candidate["gaits"].get("run", 0.0) < 0.5:
+        return False, "run is not its main gait"
+    if abs(candidate["steady_vx"] / peer["steady_vx"] - 1) > 0.10:
+        return False, "steady speed more than 10 % from the peer's"
+    return True, "kept"
+
+
+def meets_goal(m: dict) -> tuple[bool, str]:
+    """One seed against the goal: (met, why)."""
+    rate, _, hi, p = pooled(m)
+    if not (rate <= GOAL_RATE and hi <= GOAL_UPPER):
+        return False, "pooled falls above 2 % or its upper bound above 5 %"
+    if p < 0.05:
+        return False, "its seed blocks disagree"
+    if m.get("long") is None:
+        return False, "no 60-s episodes yet"
+    if 1 - m["long"]["falls"] / m["long"]["episodes"] < GOAL_LONG:
+        return False, "fewer than 95 % of the 60-s episodes without a fall"
+    variants = m.get("variants")
+    if not variants:
+        return False, "no sim-to-sim yet"
+    if any(v > GOAL_VARIANT for v in variants.values()):
+        return False, "falls above 10 % under a sim-to-sim variant"
+    return True, "met"
+
+
+def recipe_verdict(seeds: dict[int, dict]) -> str:
+    """A recipe meets the goal when 3 seeds (at least) each do."""
+    if len(seeds) < 3:
+        return f"open ({len(seeds)} of 3 seeds)"
+    met = [s for s, m in seeds.items() if meets_goal(m)[0]]
+    return "meets the goal" if len(met) == len(seeds) else \
+        f"does not meet the goal ({len(met)} of {len(seeds)} seeds do)"
+
+
+def measure(name: str, final: bool) -> dict:
+    """3 × 100 ten-second episodes (gaits and steady speed pooled); with `final` (every
+    candidate, not the peer) also the 100 sixty-second episodes and every sim-to-sim variant's
+    falls (50 episodes)."""
+    from ferl_drake.evaluation.evaluate import SIM_TO_SIM, evaluate, evaluate_variant
+    from ferl_drake.resources import shipped_policy
+
+    fb = _blocks_module()
+    pf = shipped_policy(name)
+    blocks, gaits, steady = [], {}, []
+    for seed in fb.BLOCKS:
+        ev = evaluate(pf, fb.EPISODES, seed)
+        blocks.append({"seed": seed, "episodes": ev.episodes,
+                       "falls": int(round(ev.fall_rate * ev.episodes))})
+        for g, share in ev.gait_share.items():
+            gaits[g] = gaits.get(g, 0.0) + share / len(fb.BLOCKS)
+        steady.append(ev.steady_vx)
+    out = {"blocks": blocks, "gaits": gaits, "steady_vx": sum(steady) / len(steady)}
+    if final:
+        ev = evaluate(pf, LONG_EPISODES, LONG_SEED, seconds=LONG_SECONDS)
+        out["long"] = {"episodes": ev.episodes, "falls": int(round(ev.fall_rate * ev.episodes))}
+        out["variants"] = {v: evaluate_variant(pf, v, 50).fall_rate for v in SIM_TO_SIM
+                           if not v.startswith("nominal")}
+    return out
+
+
+def table(results: dict) -> str:
+    peer = results.get(PEER)
+    rows = ["| candidate | policy | pooled falls (95 % CI), blocks agree | main gait | steady "
+            "m/s | screening |", "|---|---|---|---|---|---|"]
+
+    def cells(m):
+        rate, lo, hi, p = pooled(m)
+        main = max(m["gaits"], key=m["gaits"].get)
+        return (f"{100 * rate:.1f} % ({100 * lo:.1f}–{100 * hi:.1f}), "
+                f"{'yes' if p >= 0.05 else 'no'}", f"{main} {100 * m['gaits'][main]:.0f} %",
+                f"{m['steady_vx']:.2f}")
+
+    if peer is not None:
+        rows.append(f"| peer (shipped) | {PEER} | " + " | ".join(cells(peer)) + " | — |")
+    for c in CANDIDATES:
+        name = policy_name(c, 0)
+        if name not in results:
+            rows.append(f"| {c}: {CANDIDATES[c]} | {name} | not trained | | | open |")
+            continue
+        why = kept(results[name], peer)[1] if peer is not None else "no peer measured"
+        rows.append(f"| {c}: {CANDIDATES[c]} | {name} | " + " | ".join(cells(results[name]))
+                    + f" | {why} |")
+    recipes = []
+    for c in CANDIDATES:
+        seeds = {s: results[policy_name(c, s)] for s in range(10)
+                 if policy_name(c, s) in results and "long" in results[policy_name(c, s)]}
+        if seeds:
+            recipes.append(f"{c}: {recipe_verdict(seeds)}")
+    rows += ["", "The goal (3 seeds, pooled ≤ 2 % with upper bound ≤ 5 %, 60-s episodes, "
+             "sim-to-sim): " + ("; ".join(recipes) if recipes else "no recipe has its 3 seeds "
+                                "measured yet") + "."]
+    return "\n".join(rows)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--only", help="glob of policy names to (re)measure; default: missing ones")
+    ap.add_argument("--table-only", action="store_true", help="measure nothing: the block from "
+                                                              "the cache")
+    args = ap.parse_args()
+    from ferl_drake import atomic
+    from ferl_drake.figures import write_doc_blocks
+    from ferl_drake.manifest import current
+
+    shipped = {e.name for e in current(milestone="8M")}
+    wanted = [PEER] + [policy_name(c, s) for c in CANDIDATES for s in range(10)
+                       if policy_name(c, s) in shipped]
+    results = json.loads(CACHE.read_text()) if CACHE.is_file() else {}
+    for name in [] if args.table_only else wanted:
+        if fnmatch.fnmatch(name, args.only) if args.only else name not in results:
+            results[name] = measure(name, final=name != PEER)
+            atomic.write_text(CACHE, json.dumps(results, indent=1) + "\n")  # resumable
+            print(name, results[name], flush=True)
+    write_doc_blocks(DOC, {"robust": table(results)})
+    print(table(results))
+
+
+if __name__ == "__main__":
+    main()

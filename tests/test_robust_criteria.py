@@ -1,0 +1,57 @@
+"""The robust setting's criteria (analysis/robust.py, written before its runs) at their edges."""
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).parents[1]
+
+
+@pytest.fixture(scope="module")
+def robust():
+    spec = importlib.util.spec_from_file_location("robust", ROOT / "analysis" / "robust.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def m(falls, gaits=None, steady=4.0, long=None, variants=None):
+    out = {"blocks": [{"episodes": 100, "falls": k} for k in falls],
+           "gaits": gaits or {"run": 0.9, "skip": 0.1}, "steady_vx": steady}
+    if long is not None:
+        out["long"] = {"episodes": 100, "falls": long}
+    if variants is not None:
+        out["variants"] = variants
+    return out
+
+
+def test_screening_keeps_fewer_falls_only_beyond_the_intervals(robust):
+    peer = m([10, 10, 10])  # 10 %, Wilson 7.1–13.9 %
+    assert robust.kept(m([1, 1, 2]), peer) == (True, "kept")  # 1.3 %, upper bound 3.4 %
+    ok, why = robust.kept(m([6, 6, 6]), peer)  # 6 %, upper 9.1 %: overlaps the peer's low end
+    assert not ok and "intervals" in why
+    assert not robust.kept(m([1, 1, 2], gaits={"skip": 0.6, "run": 0.4}), peer)[0]
+    assert robust.kept(m([1, 1, 2], steady=3.61), peer)[0]  # −9.75 %: within 10 %
+    ok, why = robust.kept(m([1, 1, 2], steady=3.5), peer)  # −12.5 %
+    assert not ok and "speed" in why
+
+
+def test_the_goal_needs_every_part(robust):
+    good = dict(long=3, variants={"sap": 0.06, "similar": 0.1})
+    assert robust.meets_goal(m([2, 1, 3], **good)) == (True, "met")  # 2.0 %, upper 4.3 %
+    assert "2 %" in robust.meets_goal(m([3, 2, 3], **good))[1]  # 2.7 %
+    assert "disagree" in robust.meets_goal(m([0, 0, 6], **good))[1]  # 2 %, blocks differ
+    assert "60-s" in robust.meets_goal(m([2, 1, 3], long=6, variants={"sap": 0.0}))[1]
+    assert "sim-to-sim" in robust.meets_goal(m([2, 1, 3], long=5, variants={"sap": 0.12}))[1]
+    assert "no 60-s" in robust.meets_goal(m([2, 1, 3]))[1]
+
+
+def test_a_recipe_needs_three_seeds_that_each_meet_it(robust):
+    good = m([1, 1, 1], long=0, variants={"sap": 0.0})
+    bad = m([5, 5, 5], long=0, variants={"sap": 0.0})
+    assert robust.recipe_verdict({0: good, 1: good}).startswith("open")
+    assert robust.recipe_verdict({0: good, 1: good, 2: good}) == "meets the goal"
+    assert "2 of 3" in robust.recipe_verdict({0: good, 1: good, 2: bad})
+    table = robust.table({robust.PEER: m([10, 9, 11]), robust.policy_name("D", 0): good})
+    assert "not trained" in table and "ramp" in table and "kept" in table
