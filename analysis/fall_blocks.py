@@ -7,8 +7,10 @@ Each current 8 M policy of the three cases (the manifest's) runs BLOCKS × 100 d
 30,000–30,099; the protocol's 50 are the first half of the first). Per block: falls with the
 Wilson 95 % interval; pooled over the blocks: the rate and its interval; agreement: Pearson's
 χ² test of homogeneity of the blocks × (fell, stood) table (df = blocks − 1), its p-value
-(p < 0.05: the blocks disagree beyond chance). Cached in docs/figures/fall_blocks.json; the
-block ``fall-blocks`` in docs/evaluation.md.
+(p < 0.05: the blocks disagree beyond chance). A policy whose pooled rate meets the robust
+goal (≤ 2 %, upper bound ≤ 5 %) also runs the goal's 100 sixty-second episodes (seeds
+40,000+). Cached in docs/figures/fall_blocks.json; the block ``fall-blocks`` in
+docs/evaluation.md.
 """
 
 from __future__ import annotations
@@ -24,6 +26,9 @@ CACHE = ROOT / "docs" / "figures" / "fall_blocks.json"
 DOC = ROOT / "docs" / "evaluation.md"
 BLOCKS = (10_000, 20_000, 30_000)
 EPISODES = 100
+# The robust goal's second part (docs/evaluation.md#the-robust-setting…), run for a policy
+# whose pooled rate meets the first: 100 sixty-second episodes on seeds 40,000+.
+LONG_SEED, LONG_EPISODES, LONG_SECONDS = 40_000, 100, 60.0
 
 
 def chi2_sf(x: float, df: int) -> float:
@@ -94,6 +99,23 @@ def run(name: str) -> dict:
     return {"blocks": blocks}
 
 
+def run_long(name: str) -> dict:
+    from ferl_drake.evaluation.evaluate import evaluate
+    from ferl_drake.resources import shipped_policy
+
+    ev = evaluate(shipped_policy(name), LONG_EPISODES, LONG_SEED, seconds=LONG_SECONDS)
+    return {"seed": LONG_SEED, "episodes": ev.episodes, "seconds": LONG_SECONDS,
+            "falls": int(round(ev.fall_rate * ev.episodes)), "main_gait": ev.main_gait}
+
+
+def meets_rate_goal(r: dict) -> bool:
+    from ferl_drake.evaluation.evaluate import wilson
+
+    k = sum(b["falls"] for b in r["blocks"])
+    n = sum(b["episodes"] for b in r["blocks"])
+    return k / n <= 0.02 and wilson(k, n)[1] <= 0.05
+
+
 def table(results: dict) -> str:
     from ferl_drake.evaluation.evaluate import wilson
 
@@ -126,6 +148,12 @@ def table(results: dict) -> str:
              "(≤ 2 %, upper bound ≤ 5 %, pooled): " + (", ".join(goal) if goal else
              f"met by none; the nearest, {best}, pools to {100 * pooled[best][0]:.1f} % "
              f"(upper bound {100 * pooled[best][1]:.1f} %)") + "."]
+    for name in goal:
+        long = results[name].get("long")
+        if long is not None:
+            rows.append(f"{name} over {long['episodes']} episodes of {long['seconds']:g} s "
+                        f"(seeds {long['seed']:,}+): {long['episodes'] - long['falls']} without "
+                        f"a fall (goal ≥ 95), main gait {long['main_gait']}.")
     return "\n".join(rows)
 
 
@@ -148,6 +176,11 @@ def main():
         print(name, results[name], flush=True)
         atomic.write_text(CACHE, json.dumps(results, indent=1) + "\n")  # resumable
         write_doc_blocks(DOC, {"fall-blocks": table(results)})  # the block follows the cache
+    for name in [] if args.table_only else sorted(results):
+        if meets_rate_goal(results[name]) and "long" not in results[name]:
+            results[name]["long"] = run_long(name)
+            print(name, results[name]["long"], flush=True)
+            atomic.write_text(CACHE, json.dumps(results, indent=1) + "\n")
     if results:
         write_doc_blocks(DOC, {"fall-blocks": table(results)})
         print(f"wrote {DOC}")

@@ -43,3 +43,19 @@ def test_homogeneity_of_blocks(fb):
         math.exp(-expected / 2))
     assert p < 0.05
     assert fb.homogeneity([0, 0, 0], [100, 100, 100])[2] == 1.0
+
+
+def test_a_policy_meeting_the_pooled_goal_reports_its_long_episodes(fb):
+    def r(falls, long=None):
+        out = {"blocks": [{"seed": s, "episodes": 100, "falls": k}
+                          for s, k in zip(fb.BLOCKS, falls)]}
+        if long is not None:
+            out["long"] = {"seed": 40_000, "episodes": 100, "seconds": 60.0, "falls": long,
+                           "main_gait": "skip"}
+        return out
+
+    assert fb.meets_rate_goal(r([2, 1, 3]))  # 2.0 %, upper bound 4.3 %
+    assert not fb.meets_rate_goal(r([3, 2, 3]))  # 2.7 %
+    text = fb.table({"a_8M": r([0, 0, 0], long=4), "b_8M": r([10, 12, 9])})
+    assert "The robust goal (≤ 2 %, upper bound ≤ 5 %, pooled): a_8M." in text
+    assert "a_8M over 100 episodes of 60 s (seeds 40,000+): 96 without a fall" in text
