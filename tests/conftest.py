@@ -64,3 +64,15 @@ def env_observations(env, pf, steps):
         obs, *_ = env.step(policy.act(obs))
         out.append(obs)
     return np.array(out)
+
+
+def analysis_script(name: str):
+    """analysis/<name>.py loaded as a module (the scripts are not a package)."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).parents[1] / "analysis" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module

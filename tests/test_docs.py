@@ -1,19 +1,16 @@
 """Every regenerated block in README.md and docs/ matches what its script makes of its JSON."""
 
-import importlib.util
 import re
 from pathlib import Path
 
 import pytest
+from conftest import analysis_script
 
 ROOT = Path(__file__).parents[1]
 
 
 def _script(name):
-    spec = importlib.util.spec_from_file_location(name, ROOT / "analysis" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return analysis_script(name)
 
 
 def _blocks(path: Path) -> dict[str, str]:

@@ -1,21 +1,14 @@
 """The fall-block study's statistics: χ² tail probabilities and the homogeneity test."""
 
-import importlib.util
 import math
-from pathlib import Path
 
 import pytest
-
-ROOT = Path(__file__).parents[1]
+from conftest import analysis_script
 
 
 @pytest.fixture(scope="module")
 def fb():
-    spec = importlib.util.spec_from_file_location("fall_blocks",
-                                                  ROOT / "analysis" / "fall_blocks.py")
-    m = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(m)
-    return m
+    return analysis_script("fall_blocks")
 
 
 @pytest.mark.parametrize("x, df, p", [(3.841459, 1, 0.05), (5.991465, 2, 0.05),

@@ -1,19 +1,12 @@
 """The quadruped's claims Q1–Q3 as written before its runs, on synthetic evaluations."""
 
-import importlib.util
-from pathlib import Path
-
 import pytest
-
-ROOT = Path(__file__).parents[1]
+from conftest import analysis_script
 
 
 @pytest.fixture(scope="module")
 def q():
-    spec = importlib.util.spec_from_file_location("quadruped", ROOT / "analysis" / "quadruped.py")
-    m = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(m)
-    return m
+    return analysis_script("quadruped")
 
 
 def ev(gaits, falls=0, vx=0.5, t_step=0.25, corr=None, n=50):

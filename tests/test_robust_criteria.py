@@ -1,19 +1,12 @@
 """The robust setting's criteria (analysis/robust.py, written before its runs) at their edges."""
 
-import importlib.util
-from pathlib import Path
-
 import pytest
-
-ROOT = Path(__file__).parents[1]
+from conftest import analysis_script
 
 
 @pytest.fixture(scope="module")
 def robust():
-    spec = importlib.util.spec_from_file_location("robust", ROOT / "analysis" / "robust.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return analysis_script("robust")
 
 
 def m(falls, gaits=None, steady=4.0, long=None, variants=None):
