@@ -28,7 +28,6 @@ DOC = ROOT / "docs" / "evaluation.md"
 # configs/ferl_varied_robust_<suffix>.yaml; the manifest's settings robust_<suffix>
 CANDIDATES = {"A": "pushes", "B": "long", "C": "starts", "D": "ramp"}
 PEER = "ferl_varied_v2_ds0_s0_8M"
-LONG_SEED, LONG_EPISODES, LONG_SECONDS = 40_000, 100, 60.0
 GOAL_RATE, GOAL_UPPER, GOAL_LONG, GOAL_VARIANT = 0.02, 0.05, 0.95, 0.10
 
 
@@ -117,8 +116,7 @@ def measure(name: str, final: bool) -> dict:
         steady.append(ev.steady_vx)
     out = {"blocks": blocks, "gaits": gaits, "steady_vx": sum(steady) / len(steady)}
     if final:
-        ev = evaluate(pf, LONG_EPISODES, LONG_SEED, seconds=LONG_SECONDS)
-        out["long"] = {"episodes": ev.episodes, "falls": int(round(ev.fall_rate * ev.episodes))}
+        out["long"] = fb.run_long(name)  # the goal's 100 sixty-second episodes, as there
         out["variants"] = {v: evaluate_variant(pf, v, 50).fall_rate for v in SIM_TO_SIM
                            if not v.startswith("nominal")}
     return out
