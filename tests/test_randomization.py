@@ -92,6 +92,8 @@ def test_a_spec_robot_takes_domain_options_and_randomization():
                 "randomization.push_probability": 0.3, "randomization.push_force": 150.0}),
     ("long", {"env.max_episode_steps": 3000}),
     ("ramp", {"env.t_step_ramp": 2.0}),
+    ("starts", {"starts.rollouts": tuple(f"models/starts/ferl_varied_v2_ds0_s{s}_8M.npz"
+                                         for s in range(3)), "starts.probability": 0.5}),
 ])
 def test_the_robust_candidates_are_the_shipped_runner_plus_their_change(name, changes):
     from pathlib import Path
