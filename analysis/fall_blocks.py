@@ -87,6 +87,8 @@ def policies() -> list[str]:
 
 
 def run(name: str) -> dict:
+    """The policy's BLOCKS × EPISODES ten-second episodes: per block its falls, gait shares
+    and steady speed."""
     from ferl_drake.evaluation.evaluate import evaluate
     from ferl_drake.resources import shipped_policy
 
@@ -95,7 +97,8 @@ def run(name: str) -> dict:
         ev = evaluate(shipped_policy(name), EPISODES, seed)
         blocks.append({"seed": seed, "episodes": ev.episodes,
                        "falls": int(round(ev.fall_rate * ev.episodes)),
-                       "sim_errors": ev.sim_errors})
+                       "sim_errors": ev.sim_errors, "gaits": ev.gait_share,
+                       "steady_vx": ev.steady_vx})
     return {"blocks": blocks}
 
 

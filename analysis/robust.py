@@ -101,22 +101,20 @@ def measure(name: str, final: bool) -> dict:
     """3 × 100 ten-second episodes (gaits and steady speed pooled); with `final` (every
     candidate, not the peer) also the 100 sixty-second episodes and every sim-to-sim variant's
     falls (50 episodes)."""
-    from ferl_drake.evaluation.evaluate import SIM_TO_SIM, evaluate, evaluate_variant
+    from ferl_drake.evaluation.evaluate import SIM_TO_SIM, evaluate_variant
     from ferl_drake.resources import shipped_policy
 
     fb = _blocks_module()
-    pf = shipped_policy(name)
-    blocks, gaits, steady = [], {}, []
-    for seed in fb.BLOCKS:
-        ev = evaluate(pf, fb.EPISODES, seed)
-        blocks.append({"seed": seed, "episodes": ev.episodes,
-                       "falls": int(round(ev.fall_rate * ev.episodes))})
-        for g, share in ev.gait_share.items():
-            gaits[g] = gaits.get(g, 0.0) + share / len(fb.BLOCKS)
-        steady.append(ev.steady_vx)
-    out = {"blocks": blocks, "gaits": gaits, "steady_vx": sum(steady) / len(steady)}
+    out = fb.run(name)  # the blocks of analysis/fall_blocks.py, as there
+    n = len(out["blocks"])
+    gaits = {}
+    for b in out["blocks"]:
+        for g, share in b["gaits"].items():
+            gaits[g] = gaits.get(g, 0.0) + share / n
+    out.update(gaits=gaits, steady_vx=sum(b["steady_vx"] for b in out["blocks"]) / n)
     if final:
         out["long"] = fb.run_long(name)  # the goal's 100 sixty-second episodes, as there
+        pf = shipped_policy(name)
         out["variants"] = {v: evaluate_variant(pf, v, 50).fall_rate for v in SIM_TO_SIM
                            if not v.startswith("nominal")}
     return out
