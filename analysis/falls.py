@@ -27,7 +27,6 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).parents[1]
-POLICIES = ROOT / "models" / "policies"
 CACHE = ROOT / "docs" / "figures" / "falls.json"
 
 
@@ -129,9 +128,10 @@ def main():
     args = ap.parse_args()
     from ferl_drake import atomic
     from ferl_drake.figures import cached_results, write_doc_blocks
-
-    shipped = sorted(p.stem for p in POLICIES.glob("*.pt"))
+    from ferl_drake.manifest import current
     from ferl_drake.resources import in_shipped_group, parse_policy_name
+
+    shipped = sorted(e.name for e in current())  # the manifest names what ships
 
     wanted = args.policies or [n for n in shipped if in_shipped_group(n)
                                and parse_policy_name(n)["milestone"] == "8M"]

@@ -24,7 +24,6 @@ import numpy as np
 from ferl_drake.resources import SHIPPED_GROUPS
 
 ROOT = Path(__file__).parents[1]
-POLICIES = sorted(p.stem for p in (ROOT / "models" / "policies").glob("*.pt"))
 CACHE = ROOT / "docs" / "figures" / "humanlike.json"
 # The joint-angle figure: the current model and settings of each case, seed 0 (a group's name
 # part is its words joined by "_": "v2 ds0" -> ferl_varied_v2_ds0_s0_*).
@@ -141,14 +140,17 @@ def main():
     args = ap.parse_args()
     from ferl_drake import atomic
     from ferl_drake.figures import cached_results, write_doc_blocks
+    from ferl_drake.manifest import current
 
-    results, todo = cached_results(CACHE, POLICIES, only=args.only)
-    print(f"{len(todo)} policies to run, {len(POLICIES) - len(todo)} cached", flush=True)
+    shipped = sorted(e.name for e in current())  # the manifest names what ships
+    results, todo = cached_results(CACHE, shipped, only=args.only)
+    print(f"{len(todo)} policies to run, {len(shipped) - len(todo)} cached", flush=True)
     for name in todo:
         results[name] = measure(name, args.seconds)
         atomic.write_json(CACHE, dict(sorted(results.items())))  # a kill loses one policy
         print(results[name]["statement"] or results[name]["table"], flush=True)
     results = dict(sorted(results.items()))
+    atomic.write_json(CACHE, results)  # superseded policies leave the cache with their files
     figure({n: r for n, r in results.items()
             if any(fnmatch.fnmatch(n, g) for g in args.figure)},
            ROOT / "docs" / "figures" / "humanlike_joints.png")

@@ -13,6 +13,7 @@ re-evaluates the matching policies and keeps the other rows of results.json.
 from __future__ import annotations
 
 import argparse
+import fnmatch
 import json
 from pathlib import Path
 
@@ -51,13 +52,15 @@ def main():
     ap.add_argument("--only", default="*", help="glob of policy files to (re)evaluate")
     args = ap.parse_args()
     FIG.mkdir(parents=True, exist_ok=True)
-    shipped = {p.name for p in POLICIES.glob("*.pt")}
+    from ferl_drake.manifest import current
+
+    shipped = {e.file for e in current()}  # the manifest names what ships, not the folder
     old = FIG / "results.json"
     kept = {r["policy"]: r for r in (json.loads(old.read_text()) if old.is_file() else [])
             if r["policy"] in shipped}
     rows = []
-    for policy in sorted(POLICIES.glob(f"{args.only}.pt" if not args.only.endswith(".pt")
-                                       else args.only)):
+    only = args.only if args.only.endswith(".pt") else f"{args.only}.pt"
+    for policy in [POLICIES / f for f in sorted(shipped) if fnmatch.fnmatch(f, only)]:
         info = parse_policy_name(policy.stem)
         case, steps = info["case"], info["milestone"]
         ev = evaluate(policy, episodes=args.episodes)
