@@ -120,10 +120,29 @@ def measure(name: str, final: bool) -> dict:
     return out
 
 
+def cost(policy: str) -> str:
+    """What the policy's run cost, from its shipped records: steps and wall time (the curves'
+    last row; the machine is shared, so minutes are rough) and the 2.4 M milestone's main gait
+    in the 50-episode evaluation (docs/figures/evaluation.json); "—" without records."""
+    run = policy.rsplit("_", 1)[0]
+    curves = ROOT / "models" / "policies" / f"{run}_curves.csv"
+    if not curves.is_file():
+        return "—"
+    last = curves.read_text().strip().splitlines()[-1].split(",")  # timesteps, wall_time_s, …
+    out = f"{int(last[0]) / 1e6:.1f} M steps, {float(last[1]) / 60:.0f} min"
+    evaluation = ROOT / "docs" / "figures" / "evaluation.json"
+    early = json.loads(evaluation.read_text()).get(f"{run}_2.4M|nominal") \
+        if evaluation.is_file() else None
+    if early and early["gait_share"]:
+        out += f"; 2.4 M: {max(early['gait_share'], key=early['gait_share'].get)}"
+    return out
+
+
 def table(results: dict) -> str:
     peer = results.get(PEER)
     rows = ["| candidate | policy | pooled falls (95 % CI), blocks agree | main gait | steady "
-            "m/s | screening |", "|---|---|---|---|---|---|"]
+            "m/s | cost: steps, wall time; gait at 2.4 M | screening |",
+            "|---|---|---|---|---|---|---|"]
 
     def cells(m):
         rate, lo, hi, p = pooled(m)
@@ -133,15 +152,17 @@ def table(results: dict) -> str:
                 f"{m['steady_vx']:.2f}")
 
     if peer is not None:
-        rows.append(f"| peer (shipped) | {PEER} | " + " | ".join(cells(peer)) + " | — |")
+        rows.append(f"| peer (shipped) | {PEER} | " + " | ".join(cells(peer)) +
+                    f" | {cost(PEER)} | — |")
     for c in CANDIDATES:
         name = policy_name(c, 0)
         if name not in results:
-            rows.append(f"| {c}: {CANDIDATES[c]} | {name} | not trained | | | open |")
+            rows.append(f"| {c}: {CANDIDATES[c]} | {name} | not measured | | | {cost(name)} | "
+                        "open |")
             continue
         why = kept(results[name], peer)[1] if peer is not None else "no peer measured"
         rows.append(f"| {c}: {CANDIDATES[c]} | {name} | " + " | ".join(cells(results[name]))
-                    + f" | {why} |")
+                    + f" | {cost(name)} | {why} |")
     recipes = []
     for c in CANDIDATES:
         seeds = {s: results[policy_name(c, s)] for s in range(10)

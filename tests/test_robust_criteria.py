@@ -47,4 +47,18 @@ def test_a_recipe_needs_three_seeds_that_each_meet_it(robust):
     assert robust.recipe_verdict({0: good, 1: good, 2: good}) == "meets the goal"
     assert "2 of 3" in robust.recipe_verdict({0: good, 1: good, 2: bad})
     table = robust.table({robust.PEER: m([10, 9, 11]), robust.policy_name("D", 0): good})
-    assert "not trained" in table and "ramp" in table and "kept" in table
+    assert "not measured" in table and "ramp" in table and "kept" in table
+
+
+def test_the_cost_column_reads_the_runs_records(robust, tmp_path, monkeypatch):
+    """Steps and minutes from the curves' last row, the 2.4 M milestone's main gait from the
+    evaluation cache; a policy without records costs "—"."""
+    (tmp_path / "models" / "policies").mkdir(parents=True)
+    (tmp_path / "docs" / "figures").mkdir(parents=True)
+    (tmp_path / "models" / "policies" / "x_s0_curves.csv").write_text(
+        "timesteps,wall_time_s,steps_per_s\n20480,5.0,4000\n8007680,4530.0,1768\n")
+    (tmp_path / "docs" / "figures" / "evaluation.json").write_text(
+        '{"x_s0_2.4M|nominal": {"gait_share": {"walk": 0.3, "skip": 0.7}}}')
+    monkeypatch.setattr(robust, "ROOT", tmp_path)
+    assert robust.cost("x_s0_8M") == "8.0 M steps, 76 min; 2.4 M: skip"
+    assert robust.cost("y_s0_8M") == "—"
