@@ -2,7 +2,7 @@
 
     python analysis/gait_dynamics.py [--seconds 210] [--orbit-seconds 30] [--only GLOB]
 
-Each policy of a current setting (resources.SHIPPED_GROUPS) whose main gait in the mended
+Each shipped policy (the manifest's current ones) whose main gait in the mended
 evaluation (docs/figures/evaluation.json) is walk or run runs up to `--seconds` in the Drake
 diagram (the unit-quaternion physics) from the nominal crouch — if it falls first, from noisy
 starts (seeds 1–8), keeping the longest: ≥ 200 strides where the gait lasts that long, the
@@ -36,14 +36,16 @@ def human_cv(gait: str) -> str:
 
 
 def gaits_to_analyse() -> dict[str, str]:
-    """Policy name -> its main gait, for the current settings' walkers and runners."""
-    from ferl_drake.resources import in_shipped_group
+    """Policy name -> its main gait, for every shipped (the manifest's current) walker and
+    runner: the cases' current settings, the ablation's and the robust candidates' alike."""
+    from ferl_drake.manifest import current
 
+    shipped = {e.name for e in current()}
     ev = json.loads(EVALUATION.read_text())
     out = {}
     for key, e in sorted(ev.items()):
         name, variant = key.split("|")
-        if variant != "nominal" or not in_shipped_group(name):
+        if variant != "nominal" or name not in shipped:
             continue
         if not e.get("plant", {}).get("unit_quaternion"):
             continue
