@@ -97,23 +97,26 @@ def recipe_verdict(seeds: dict[int, dict]) -> str:
         f"does not meet the goal ({len(met)} of {len(seeds)} seeds do)"
 
 
-def measure(name: str, final: bool) -> dict:
-    """3 × 100 ten-second episodes (gaits and steady speed pooled); with `final` (every
-    candidate, not the peer) also the 100 sixty-second episodes and every sim-to-sim variant's
-    falls (50 episodes)."""
+def measure(name: str, have: dict | None = None) -> dict:
+    """The policy's screening and goal measurements, each part run only where `have` (its
+    cached ones) lacks it: 3 × 100 ten-second episodes (gaits and steady speed pooled), the
+    goal's 100 sixty-second episodes and every sim-to-sim variant's falls (50 episodes)."""
     from ferl_drake.evaluation.evaluate import SIM_TO_SIM, evaluate_variant
     from ferl_drake.resources import shipped_policy
 
     fb = _blocks_module()
-    out = fb.run(name)  # the blocks of analysis/fall_blocks.py, as there
-    n = len(out["blocks"])
-    gaits = {}
-    for b in out["blocks"]:
-        for g, share in b["gaits"].items():
-            gaits[g] = gaits.get(g, 0.0) + share / n
-    out.update(gaits=gaits, steady_vx=sum(b["steady_vx"] for b in out["blocks"]) / n)
-    if final:
+    out = dict(have or {})
+    if "blocks" not in out:
+        out = fb.run(name)  # the blocks of analysis/fall_blocks.py, as there
+        n = len(out["blocks"])
+        gaits = {}
+        for b in out["blocks"]:
+            for g, share in b["gaits"].items():
+                gaits[g] = gaits.get(g, 0.0) + share / n
+        out.update(gaits=gaits, steady_vx=sum(b["steady_vx"] for b in out["blocks"]) / n)
+    if "long" not in out:
         out["long"] = fb.run_long(name)  # the goal's 100 sixty-second episodes, as there
+    if "variants" not in out:
         pf = shipped_policy(name)
         out["variants"] = {v: evaluate_variant(pf, v, 50).fall_rate for v in SIM_TO_SIM
                            if not v.startswith("nominal")}
@@ -141,15 +144,19 @@ def cost(policy: str) -> str:
 def table(results: dict) -> str:
     peer = results.get(PEER)
     rows = ["| candidate | policy | pooled falls (95 % CI), blocks agree | main gait | steady "
-            "m/s | cost: steps, wall time; gait at 2.4 M | screening |",
-            "|---|---|---|---|---|---|---|"]
+            "m/s | 60-s episodes without a fall | sim-to-sim: worst falls | cost: steps, wall "
+            "time; gait at 2.4 M | screening |", "|---|---|---|---|---|---|---|---|---|"]
 
     def cells(m):
         rate, lo, hi, p = pooled(m)
         main = max(m["gaits"], key=m["gaits"].get)
+        long, variants = m.get("long"), m.get("variants")
+        worst = max(variants, key=variants.get) if variants else None
         return (f"{100 * rate:.1f} % ({100 * lo:.1f}–{100 * hi:.1f}), "
                 f"{'yes' if p >= 0.05 else 'no'}", f"{main} {100 * m['gaits'][main]:.0f} %",
-                f"{m['steady_vx']:.2f}")
+                f"{m['steady_vx']:.2f}",
+                f"{long['episodes'] - long['falls']} of {long['episodes']}" if long else "—",
+                f"{100 * variants[worst]:.0f} % ({worst})" if worst else "—")
 
     if peer is not None:
         rows.append(f"| peer (shipped) | {PEER} | " + " | ".join(cells(peer)) +
@@ -157,8 +164,8 @@ def table(results: dict) -> str:
     for c in CANDIDATES:
         name = policy_name(c, 0)
         if name not in results:
-            rows.append(f"| {c}: {CANDIDATES[c]} | {name} | not measured | | | {cost(name)} | "
-                        "open |")
+            rows.append(f"| {c}: {CANDIDATES[c]} | {name} | not measured | | | | | "
+                        f"{cost(name)} | open |")
             continue
         why = kept(results[name], peer)[1] if peer is not None else "no peer measured"
         rows.append(f"| {c}: {CANDIDATES[c]} | {name} | " + " | ".join(cells(results[name]))
@@ -190,8 +197,10 @@ def main():
                        if policy_name(c, s) in shipped]
     results = json.loads(CACHE.read_text()) if CACHE.is_file() else {}
     for name in [] if args.table_only else wanted:
-        if fnmatch.fnmatch(name, args.only) if args.only else name not in results:
-            results[name] = measure(name, final=name != PEER)
+        again = fnmatch.fnmatch(name, args.only) if args.only else False
+        have = {} if again else results.get(name, {})
+        if again or not all(k in have for k in ("blocks", "long", "variants")):
+            results[name] = measure(name, have)
             atomic.write_text(CACHE, json.dumps(results, indent=1) + "\n")  # resumable
             print(name, results[name], flush=True)
     write_doc_blocks(DOC, {"robust": table(results)})

@@ -48,6 +48,28 @@ def test_a_recipe_needs_three_seeds_that_each_meet_it(robust):
     assert "2 of 3" in robust.recipe_verdict({0: good, 1: good, 2: bad})
     table = robust.table({robust.PEER: m([10, 9, 11]), robust.policy_name("D", 0): good})
     assert "not measured" in table and "ramp" in table and "kept" in table
+    assert "| 100 of 100 | 0 % (sap) |" in table  # the goal's parts beside the screening
+
+
+def test_measure_runs_only_the_parts_it_lacks(robust, monkeypatch):
+    """A cached screening is kept and only the goal's missing parts run (the peer screened
+    before its 60-s episodes existed)."""
+    calls = []
+    fb = robust._blocks_module()
+    monkeypatch.setattr(robust, "_blocks_module", lambda: fb)
+    monkeypatch.setattr(fb, "run", lambda name: calls.append("blocks"))
+    monkeypatch.setattr(fb, "run_long", lambda name: calls.append("long") or {"falls": 1})
+    import ferl_drake.evaluation.evaluate as ev
+    import ferl_drake.resources as res
+
+    monkeypatch.setattr(res, "shipped_policy", lambda name: name)
+    monkeypatch.setattr(ev, "evaluate_variant", lambda pf, v, n: calls.append(v) or
+                        type("E", (), {"fall_rate": 0.1})())
+    have = m([1, 1, 1])
+    out = robust.measure("x", have)
+    assert "blocks" not in calls and calls[0] == "long" and len(calls) > 2
+    assert out["blocks"] == have["blocks"] and out["long"] == {"falls": 1}
+    assert set(out["variants"]) == set(calls[1:]) and "nominal" not in calls
 
 
 def test_the_cost_column_reads_the_runs_records(robust, tmp_path, monkeypatch):
