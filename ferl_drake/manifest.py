@@ -108,8 +108,9 @@ def load_manifest(path: str | Path | None = None) -> dict[str, Entry]:
 
 def load_groups(path: str | Path | None = None) -> tuple[dict, dict]:
     """The manifest's two tables beside its entries: ``settings`` (a setting name → the config
-    changes, ``ferl train --set``, its runs were trained with beyond the shipped config of
-    their case, e.g. {"ds0": {"feedforward.double_stance_fraction": 0.0}}) and ``judged`` (a
+    changes, ``ferl train --set``, its runs were trained with beyond the paper's: the shipped
+    config of their case with the paper's feedforward, e.g. {"ds0":
+    {"feedforward.double_stance_fraction": 0.0}}; "paper" is no change) and ``judged`` (a
     case → the group its claims are judged on now, e.g. {"ferl_varied": "v2 ds0"})."""
     path = Path(path) if path is not None else manifest_path()
     load_manifest(path)  # the format and every entry checked

@@ -4,6 +4,7 @@ import functools
 import http.server
 import json
 import threading
+from pathlib import Path
 
 import pytest
 
@@ -135,3 +136,42 @@ def test_settings_and_judged_groups_live_in_the_manifest_and_survive_a_rewrite(t
     copy.write_text(json.dumps(data))
     with pytest.raises(ManifestError, match="settings must map"):
         load_groups(copy)
+
+
+def _paper_config(case):
+    """A case's shipped config with the paper's feedforward: what a setting changes."""
+    import dataclasses
+
+    from ferl_drake.resources import case_config
+    from ferl_drake.training.config import FeedforwardSettings, load_config
+
+    return dataclasses.replace(load_config(case_config(case)), feedforward=FeedforwardSettings())
+
+
+def test_every_shipped_run_was_trained_as_its_setting_says():
+    """The manifest's settings table is the runs' truth: each shipped run's config is its
+    case's paper config plus its setting's changes (seed and the legacy model name aside)."""
+    from ferl_drake.manifest import current, load_groups
+    from ferl_drake.training.config import load_config
+
+    settings, _ = load_groups()
+    runs = {e.name.rsplit("_", 1)[0]: e for e in current()}
+    assert runs
+    for run, e in runs.items():
+        c = load_config(Path(__file__).parents[1] / "models" / "policies" / f"{run}.config.yaml")
+        c = c.replace(seed=0, **{"env.model": {"ranger_max": "ranger_max_v2"}.get(
+            c.env.model, c.env.model)})
+        want = _paper_config(e.case)
+        if e.setting != "paper":
+            want = want.replace(**settings[e.setting])
+        assert c == want, f"{run} was not trained as its setting {e.setting!r} says"
+
+
+@pytest.mark.parametrize("name", ["pushes", "long", "starts", "ramp"])
+def test_each_robust_config_is_its_manifest_setting(name):
+    from ferl_drake.manifest import load_groups
+    from ferl_drake.training.config import load_config
+
+    settings, _ = load_groups()
+    config = load_config(Path(__file__).parents[1] / "configs" / f"ferl_varied_robust_{name}.yaml")
+    assert config == _paper_config("ferl_varied").replace(**settings[f"robust_{name}"])
