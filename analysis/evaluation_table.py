@@ -52,13 +52,15 @@ def pct(x):
 
 
 def shipped() -> dict[str, dict]:
-    """The manifest's current policies: name -> case, group, seed, milestone."""
+    """The manifest's current Ranger Max policies (a spec robot's are judged by its own
+    script, e.g. analysis/quadruped.py): name -> case, group, seed, milestone."""
     from ferl_drake.manifest import current
     from ferl_drake.resources import parse_policy_name
 
     return {e.name: {**parse_policy_name(e.name), "case": e.case, "seed": e.seed,
                      "milestone": e.milestone, "group": e.group}
-            for e in sorted(current(), key=lambda e: e.name)}
+            for e in sorted(current(), key=lambda e: e.name)
+            if parse_policy_name(e.name)["robot"] is None}
 
 
 def policy_table(results: dict, names: dict) -> str:

@@ -29,7 +29,9 @@ def entry_of(path: Path):
 
     pf = PolicyFile.load(path)
     info = parse_policy_name(path.stem)
-    return Entry(name=path.stem, case=pf.default_case, model=LEGACY_MODEL.get(pf.model, pf.model),
+    # a spec robot's model is its spec's (the Ranger Max fields of its file stay default)
+    model = pf.robot_spec.model if pf.robot else LEGACY_MODEL.get(pf.model, pf.model)
+    return Entry(name=path.stem, case=pf.default_case, model=model,
                  setting=info["setting"] or "paper", seed=info["seed"],
                  milestone=info["milestone"], steps=int(pf.meta.get("timesteps", 0)),
                  sha256=sha256_of(path), size=path.stat().st_size, status="current",

@@ -116,32 +116,38 @@ def _manifest_groups() -> tuple[dict, dict]:
 # beyond the shipped config of its case), and the group each case is judged on now (the
 # analysis scripts' default policies and figures draw from it).
 POLICY_SETTINGS, SHIPPED_GROUPS = _manifest_groups()
+# The shipped robot specs (models/robots/<name>.yaml) beside Ranger Max: a policy trained on
+# one carries its name first, e.g. quadruped_ferl_varied_s0_8M.
+SHIPPED_ROBOTS = tuple(sorted(p.stem for p in (data_dir() / "robots").glob("*.yaml")))
 POLICY_NAME = re.compile(
-    r"(rl|ferl_fixed|ferl_varied)(?:_(v\d+))?(?:_(" + "|".join(POLICY_SETTINGS) + r"))?"
+    (r"(?:(" + "|".join(SHIPPED_ROBOTS) + r")_)?" if SHIPPED_ROBOTS else r"()?")
+    + r"(rl|ferl_fixed|ferl_varied)(?:_(v\d+))?(?:_(" + "|".join(POLICY_SETTINGS) + r"))?"
     r"(?:_s(\d+))?(?:_(\d+(?:\.\d+)?M))?")
 
 
 def parse_policy_name(stem: str) -> dict:
-    """The shipped naming, ``<case>[_v<model>][_<setting>][_s<seed>]_<steps>M``: e.g.
-    ``ferl_varied_8M`` (model v1, seed 0), ``ferl_varied_s1_2.4M``, ``ferl_varied_v2_s0_8M``,
-    ``ferl_varied_v2_ds0_s1_8M`` (a POLICY_SETTINGS setting); a run's files
-    (``ferl_varied_v2_s0_curves.csv``) drop the milestone. Returns case, model ("v1",
-    "v2", ...), setting (None or a POLICY_SETTINGS key), group (model and setting: the
-    policies judged together over seeds, e.g. "v2 ds0"), seed, milestone ("8M", or None) and
-    steps (float, or None)."""
+    """The shipped naming, ``[<robot>_]<case>[_v<model>][_<setting>][_s<seed>]_<steps>M``:
+    e.g. ``ferl_varied_8M`` (Ranger Max model v1, seed 0), ``ferl_varied_s1_2.4M``,
+    ``ferl_varied_v2_s0_8M``, ``ferl_varied_v2_ds0_s1_8M`` (a POLICY_SETTINGS setting),
+    ``quadruped_rl_s2_8M`` (a SHIPPED_ROBOTS robot, its model v1); a run's files
+    (``ferl_varied_v2_s0_curves.csv``) drop the milestone. Returns robot (None: Ranger Max),
+    case, model ("v1", "v2", ...), setting (None or a POLICY_SETTINGS key), group (robot, model
+    and setting: the policies judged together over seeds, e.g. "v2 ds0", "quadruped v1"),
+    seed, milestone ("8M", or None) and steps (float, or None)."""
     m = POLICY_NAME.fullmatch(stem)
     if m is None:
         raise ValueError(f"{stem!r} is not a shipped policy name "
-                         "(<case>[_v2][_<setting>][_s<seed>]_<N>M)")
-    case, model, setting, seed, milestone = m.groups()
+                         "([<robot>_]<case>[_v2][_<setting>][_s<seed>]_<N>M)")
+    robot, case, model, setting, seed, milestone = m.groups()
     model = model or "v1"
-    return {"case": case, "model": model, "setting": setting,
-            "group": f"{model} {setting}" if setting else model, "seed": int(seed or 0),
+    return {"robot": robot or None, "case": case, "model": model, "setting": setting,
+            "group": " ".join(x for x in (robot, model, setting) if x), "seed": int(seed or 0),
             "milestone": milestone,
             "steps": float(milestone[:-1]) * 1e6 if milestone else None}
 
 
 def in_shipped_group(stem: str) -> bool:
-    """Whether a shipped policy name belongs to its case's current model and setting."""
+    """Whether a shipped policy name belongs to its case's current model and setting (Ranger
+    Max's: the paper's claims are judged on it)."""
     info = parse_policy_name(stem)
-    return SHIPPED_GROUPS[info["case"]] == info["group"]
+    return info["robot"] is None and SHIPPED_GROUPS.get(info["case"]) == info["group"]

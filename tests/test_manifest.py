@@ -138,13 +138,16 @@ def test_settings_and_judged_groups_live_in_the_manifest_and_survive_a_rewrite(t
         load_groups(copy)
 
 
-def _paper_config(case):
-    """A case's shipped config with the paper's feedforward: what a setting changes."""
+def _paper_config(case, robot=None):
+    """A case's shipped config with the paper's feedforward: what a setting changes; a spec
+    robot's: its shipped config (configs/<robot>_<case>.yaml)."""
     import dataclasses
 
     from ferl_drake.resources import case_config
     from ferl_drake.training.config import FeedforwardSettings, load_config
 
+    if robot:
+        return load_config(Path(__file__).parents[1] / "configs" / f"{robot}_{case}.yaml")
     return dataclasses.replace(load_config(case_config(case)), feedforward=FeedforwardSettings())
 
 
@@ -152,6 +155,7 @@ def test_every_shipped_run_was_trained_as_its_setting_says():
     """The manifest's settings table is the runs' truth: each shipped run's config is its
     case's paper config plus its setting's changes (seed and the legacy model name aside)."""
     from ferl_drake.manifest import current, load_groups
+    from ferl_drake.resources import parse_policy_name
     from ferl_drake.training.config import load_config
 
     settings, _ = load_groups()
@@ -161,7 +165,7 @@ def test_every_shipped_run_was_trained_as_its_setting_says():
         c = load_config(Path(__file__).parents[1] / "models" / "policies" / f"{run}.config.yaml")
         c = c.replace(seed=0, **{"env.model": {"ranger_max": "ranger_max_v2"}.get(
             c.env.model, c.env.model)})
-        want = _paper_config(e.case)
+        want = _paper_config(e.case, parse_policy_name(e.name)["robot"])
         if e.setting != "paper":
             want = want.replace(**settings[e.setting])
         assert c == want, f"{run} was not trained as its setting {e.setting!r} says"

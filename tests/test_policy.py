@@ -246,8 +246,14 @@ def test_policy_names_parse_and_every_shipped_name_tells_its_file_truly():
     )
 
     assert parse_policy_name("ferl_varied_8M") == {
-        "case": "ferl_varied", "model": "v1", "setting": None, "group": "v1", "seed": 0,
-        "milestone": "8M", "steps": 8e6}
+        "robot": None, "case": "ferl_varied", "model": "v1", "setting": None, "group": "v1",
+        "seed": 0, "milestone": "8M", "steps": 8e6}
+    q = parse_policy_name("quadruped_ferl_fixed_s2_8M")  # a shipped robot spec's policy
+    assert (q["robot"], q["case"], q["group"], q["seed"]) == ("quadruped", "ferl_fixed",
+                                                               "quadruped v1", 2)
+    assert not in_shipped_group("quadruped_ferl_fixed_s2_8M")  # not the paper's robot
+    with pytest.raises(ValueError, match="not a shipped policy name"):
+        parse_policy_name("hexapod_rl_s0_8M")  # no such robot spec ships
     info = parse_policy_name("ferl_varied_v2_ds0_s1_2.4M")
     assert (info["group"], info["seed"], info["steps"]) == ("v2 ds0", 1, 2.4e6)
     assert parse_policy_name("rl_v2_s1_curves".removesuffix("_curves"))["milestone"] is None
@@ -260,6 +266,9 @@ def test_policy_names_parse_and_every_shipped_name_tells_its_file_truly():
     assert shipped
     for path in shipped:
         info, pf = parse_policy_name(path.stem), PolicyFile.load(path)
+        if info["robot"]:  # a spec robot's file carries its spec, named as the file is
+            assert pf.robot_spec.name == info["robot"], path
+            continue
         assert pf.model == {"v1": "ranger_max_v1", "v2": "ranger_max_v2"}[info["model"]], path
         changes = POLICY_SETTINGS.get(info["setting"], {})
         for field in ("double_stance_fraction", "theta_down", "theta_up"):

@@ -179,3 +179,17 @@ def test_ferl_analyze_answers_for_a_quadruped_policy(quadruped_run, tmp_path):
     lam = s["lyapunov"]
     assert "error" in lam or lam["interval"][0] <= lam["per_second"] <= lam["interval"][1]
     assert s["verdict"] in ("periodic orbit", "chaotic", "no orbit")
+
+
+def test_a_quadruped_policy_enters_the_manifest_under_its_robot(quadruped_run, tmp_path):
+    """Shipped as quadruped_<case>_s<seed>_<N>M, its manifest entry names the spec's model
+    and the robot's group (the Ranger Max fields of its file stay default)."""
+    import shutil
+
+    from conftest import analysis_script
+
+    path = tmp_path / "quadruped_ferl_varied_s0_8M.pt"
+    shutil.copy2(quadruped_run / "policy.pt", path)
+    e = analysis_script("policy_manifest").entry_of(path)
+    assert (e.case, e.model, e.group, e.seed, e.milestone) == (
+        "ferl_varied", robot_spec("quadruped").model, "quadruped v1", 0, "8M")
