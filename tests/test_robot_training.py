@@ -193,3 +193,9 @@ def test_a_quadruped_policy_enters_the_manifest_under_its_robot(quadruped_run, t
     e = analysis_script("policy_manifest").entry_of(path)
     assert (e.case, e.model, e.group, e.seed, e.milestone) == (
         "ferl_varied", robot_spec("quadruped").model, "quadruped v1", 0, "8M")
+    # its milestone is shipped from a checkpoint (analysis/ship_run.py): the spec travels too
+    from ferl_drake.training.export import export_checkpoint
+
+    ckpt = sorted((quadruped_run / "checkpoints").glob("step_*"))[0]
+    pf = export_checkpoint(ckpt, tmp_path / "quadruped_ferl_varied_s0_2.4M.pt")
+    assert pf.robot_spec == robot_spec("quadruped") and pf.case == "ferl_varied"
