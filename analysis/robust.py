@@ -174,7 +174,9 @@ def table(results: dict) -> str:
     for c in CANDIDATES:
         seeds = {s: results[policy_name(c, s)] for s in range(10)
                  if policy_name(c, s) in results and "long" in results[policy_name(c, s)]}
-        if seeds:
+        if set(seeds) == {0} and peer is not None and not kept(seeds[0], peer)[0]:
+            recipes.append(f"{c}: not kept in screening, no more seeds")
+        elif seeds:
             recipes.append(f"{c}: {recipe_verdict(seeds)}")
     rows += ["", "The goal (3 seeds, pooled ≤ 2 % with upper bound ≤ 5 %, 60-s episodes, "
              "sim-to-sim): " + ("; ".join(recipes) if recipes else "no recipe has its 3 seeds "

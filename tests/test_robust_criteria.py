@@ -49,6 +49,9 @@ def test_a_recipe_needs_three_seeds_that_each_meet_it(robust):
     table = robust.table({robust.PEER: m([10, 9, 11]), robust.policy_name("D", 0): good})
     assert "not measured" in table and "ramp" in table and "kept" in table
     assert "| 100 of 100 | 0 % (sap) |" in table  # the goal's parts beside the screening
+    assert "D: open (1 of 3 seeds)" in table
+    table = robust.table({robust.PEER: m([10, 9, 11]), robust.policy_name("D", 0): bad})
+    assert "D: not kept in screening" in table
 
 
 def test_measure_runs_only_the_parts_it_lacks(robust, monkeypatch):
