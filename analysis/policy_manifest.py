@@ -44,10 +44,11 @@ def main():
     args = ap.parse_args()
     import dataclasses
 
-    from ferl_drake.manifest import ManifestError, load_manifest, manifest_path, write_manifest
+    from ferl_drake.manifest import ManifestError, load_manifest, write_manifest
 
+    index = FOLDER / "index.json"  # this checkout's, whichever ferl_drake is imported
     try:
-        old = load_manifest()
+        old = load_manifest(index)
     except ManifestError:
         old = {}
     entries = {n: e for n, e in old.items() if e.status == "superseded"}
@@ -68,8 +69,8 @@ def main():
                    and e.name[len(run) + 1:] == e.milestone for e in entries.values()):
             for suffix in (".config.yaml", ".run.json", "_curves.csv"):
                 (FOLDER / f"{run}{suffix}").unlink(missing_ok=True)
-    write_manifest(entries)
-    print(f"{manifest_path()}: {sum(e.status == 'current' for e in entries.values())} current, "
+    write_manifest(entries, index)
+    print(f"{index}: {sum(e.status == 'current' for e in entries.values())} current, "
           f"{sum(e.status == 'superseded' for e in entries.values())} superseded"
           + (f"; superseded now: {gone}" if gone else ""))
 

@@ -1,6 +1,7 @@
 """Ships a finished training run into models/policies, or carries an unfinished one in git.
 
     python analysis/ship_run.py RUN NAME            # a finished run (RUN/policy.pt exists)
+    python analysis/ship_run.py RUN NAME --replace  # … over a shipped run of that name
     python analysis/ship_run.py RUN NAME --carry    # an unfinished run, for the next session
 
 Shipping exports the 2.4 M milestone checkpoint as ``NAME_2.4M.pt``, copies the final policy
@@ -64,29 +65,68 @@ def carry(run: Path, name: str) -> Path:
     return dest
 
 
-def ship(run: Path, name: str) -> None:
+def _head() -> str:
+    return subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True,
+                          text=True, check=True).stdout.strip()
+
+
+def ship(run: Path, name: str, replace: bool = False, manifest: bool = True) -> None:
+    """Ships `run` as `name`; with `replace`, over a shipped run of that name (its files stay
+    in git history: the new run record names them, ``replaces``), else such a run is refused.
+    Everything is checked before the first file is written."""
+    import json
+
     from ferl_drake.control.policy import PolicyFile
+    from ferl_drake.manifest import sha256_of
     from ferl_drake.training.export import export_checkpoint
 
     final = run / "policy.pt"
     if not final.is_file():
         raise SystemExit(f"{run}: no policy.pt (the run has not finished); use --carry")
     milestone = run / "checkpoints" / f"step_{MILESTONE:09d}"
-    if milestone.is_dir():
-        export_checkpoint(milestone, POLICIES / f"{name}_2.4M.pt")
-    elif (run / MILESTONE_POLICY).is_file():  # exported when the run was carried
-        shutil.copy2(run / MILESTONE_POLICY, POLICIES / f"{name}_2.4M.pt")
-    else:
+    if not (milestone.is_dir() or (run / MILESTONE_POLICY).is_file()):
         raise SystemExit(f"{run}: no milestone checkpoint {milestone.name} nor "
                          f"{MILESTONE_POLICY}")
+    for f in ("config.yaml", "run.json", "curves.csv"):
+        if not (run / f).is_file():
+            raise SystemExit(f"{run}: no {f}")
     steps = int(PolicyFile.load(final).meta.get("timesteps", 0))
-    shutil.copy2(final, POLICIES / f"{name}_{_milestone_name(round(steps, -6))}.pt")
-    shutil.copy2(run / "config.yaml", POLICIES / f"{name}.config.yaml")
-    shutil.copy2(run / "run.json", POLICIES / f"{name}.run.json")
-    shutil.copy2(run / "curves.csv", POLICIES / f"{name}_curves.csv")
-    subprocess.run([sys.executable, str(ROOT / "analysis" / "policy_manifest.py")], check=True)
+    targets = {"milestone": POLICIES / f"{name}_2.4M.pt",
+               "final": POLICIES / f"{name}_{_milestone_name(round(steps, -6))}.pt",
+               "config.yaml": POLICIES / f"{name}.config.yaml",
+               "run.json": POLICIES / f"{name}.run.json",
+               "curves.csv": POLICIES / f"{name}_curves.csv"}
+    there = sorted(p.name for p in POLICIES.glob(f"{name}_*.pt")) + [
+        targets[k].name for k in ("config.yaml", "run.json", "curves.csv")
+        if targets[k].is_file()]
+    if there and not replace:
+        raise SystemExit(f"{name} is shipped already ({', '.join(there)}); --replace ships "
+                         f"over it (its files stay in git history)")
+    replaced = {p.name: sha256_of(p) for p in sorted(POLICIES.glob(f"{name}_*.pt"))}
+    if replaced:
+        head = _head()
+        for p in POLICIES.glob(f"{name}_*.pt"):
+            p.unlink()  # a milestone the new run lacks must not stay beside it
+    if milestone.is_dir():
+        export_checkpoint(milestone, targets["milestone"])
+    else:  # exported when the run was carried
+        shutil.copy2(run / MILESTONE_POLICY, targets["milestone"])
+    shutil.copy2(final, targets["final"])
+    shutil.copy2(run / "config.yaml", targets["config.yaml"])
+    record = json.loads((run / "run.json").read_text())
+    if replaced:
+        record["replaces"] = {"commit": head, "sha256": replaced}
+    from ferl_drake import atomic
+
+    atomic.write_text(targets["run.json"], json.dumps(record, indent=2) + "\n")
+    shutil.copy2(run / "curves.csv", targets["curves.csv"])
+    if manifest:
+        subprocess.run([sys.executable, str(ROOT / "analysis" / "policy_manifest.py")],
+                       check=True)
     shutil.rmtree(RESUME / name, ignore_errors=True)
-    print(f"shipped {run} as {name}")
+    print(f"shipped {run} as {name}" + (
+        f", replacing {', '.join(replaced)} (in commit {head[:7]}); re-run the analysis "
+        f"scripts' caches for it: --only '{name}_*'" if replaced else ""))
 
 
 def main():
@@ -94,8 +134,13 @@ def main():
     ap.add_argument("run", type=Path)
     ap.add_argument("name")
     ap.add_argument("--carry", action="store_true", help="carry an unfinished run in git")
+    ap.add_argument("--replace", action="store_true",
+                    help="ship over a shipped run of the same name (e.g. a mended retraining)")
     args = ap.parse_args()
-    (carry if args.carry else ship)(args.run, args.name)
+    if args.carry:
+        carry(args.run, args.name)
+    else:
+        ship(args.run, args.name, replace=args.replace)
 
 
 if __name__ == "__main__":

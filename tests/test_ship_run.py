@@ -1,0 +1,62 @@
+"""analysis/ship_run.py: a finished run into models/policies, refusing to ship over a shipped
+run unless asked (a mended retraining), and then naming what it replaced."""
+
+import json
+
+import pytest
+from conftest import analysis_script, random_policy
+
+
+@pytest.fixture()
+def shipping(tmp_path, monkeypatch):
+    m = analysis_script("ship_run")
+    policies, resume = tmp_path / "policies", tmp_path / "resume"
+    policies.mkdir()
+    monkeypatch.setattr(m, "POLICIES", policies)
+    monkeypatch.setattr(m, "RESUME", resume)
+    monkeypatch.setattr(m, "_head", lambda: "a" * 40)
+    return m, policies
+
+
+def _run(folder, seed):
+    import dataclasses
+
+    folder.mkdir()
+    pf = random_policy(seed=seed)
+    dataclasses.replace(pf, meta={"timesteps": 8_007_680}).save(folder / "policy.pt")
+    random_policy(seed=seed + 100).save(folder / "milestone_2.4M.pt")
+    (folder / "config.yaml").write_text("case: ferl_varied\n")
+    (folder / "run.json").write_text(json.dumps({"seed": seed}))
+    (folder / "curves.csv").write_text("timesteps,wall_time_s\n8007680,3000\n")
+    return folder
+
+
+def test_a_run_ships_once_and_a_replacement_names_what_it_replaced(shipping, tmp_path):
+    from ferl_drake.manifest import sha256_of
+
+    m, policies = shipping
+    m.ship(_run(tmp_path / "a", 0), "x_s0", manifest=False)
+    assert sorted(p.name for p in policies.iterdir()) == [
+        "x_s0.config.yaml", "x_s0.run.json", "x_s0_2.4M.pt", "x_s0_8M.pt", "x_s0_curves.csv"]
+    old = {p.name: sha256_of(p) for p in policies.glob("*.pt")}
+    before = {p.name: p.read_bytes() for p in policies.iterdir()}
+    with pytest.raises(SystemExit, match="x_s0 is shipped already .*--replace"):
+        m.ship(_run(tmp_path / "b", 1), "x_s0", manifest=False)
+    assert {p.name: p.read_bytes() for p in policies.iterdir()} == before  # nothing written
+    m.ship(tmp_path / "b", "x_s0", replace=True, manifest=False)
+    record = json.loads((policies / "x_s0.run.json").read_text())
+    assert record["seed"] == 1 and record["replaces"] == {"commit": "a" * 40, "sha256": old}
+    assert sha256_of(policies / "x_s0_8M.pt") != old["x_s0_8M.pt"]
+
+
+def test_an_unfinished_or_incomplete_run_is_refused_before_anything_is_written(shipping,
+                                                                               tmp_path):
+    m, policies = shipping
+    run = _run(tmp_path / "a", 0)
+    (run / "curves.csv").unlink()
+    with pytest.raises(SystemExit, match="no curves.csv"):
+        m.ship(run, "x_s0", manifest=False)
+    (run / "policy.pt").unlink()
+    with pytest.raises(SystemExit, match="has not finished"):
+        m.ship(run, "x_s0", manifest=False)
+    assert not any(policies.iterdir())
