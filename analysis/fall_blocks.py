@@ -108,7 +108,8 @@ def run_long(name: str) -> dict:
 
     ev = evaluate(shipped_policy(name), LONG_EPISODES, LONG_SEED, seconds=LONG_SECONDS)
     return {"seed": LONG_SEED, "episodes": ev.episodes, "seconds": LONG_SECONDS,
-            "falls": int(round(ev.fall_rate * ev.episodes)), "main_gait": ev.main_gait}
+            "falls": int(round(ev.fall_rate * ev.episodes)), "main_gait": ev.main_gait,
+            "fall_times": list(ev.fall_times)}  # s into each falling episode: when they fall
 
 
 def meets_rate_goal(r: dict) -> bool:
