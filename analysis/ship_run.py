@@ -12,8 +12,9 @@ needed; it stays in history).
 
 Carrying copies into ``models/resume/NAME`` what a resume needs and no more: the config, run
 record, curves and the newest intact checkpoint; the 2.4 M milestone, once passed, travels as
-its exported policy file (``milestone_2.4M.pt``, shipped from there). The next session resumes
-with::
+its exported policy file (``milestone_2.4M.pt``, shipped from there), and a finished run's
+``policy.pt`` with it (a run that waits to be shipped, e.g. beside its other seeds). The next
+session resumes (or ships) with::
 
     cp -r models/resume/NAME runs/NAME && ferl train --resume runs/NAME
 """
@@ -59,9 +60,11 @@ def carry(run: Path, name: str) -> Path:
         export_checkpoint(milestone, tmp / MILESTONE_POLICY)
     elif (run / MILESTONE_POLICY).is_file():  # a carried run carried again
         shutil.copy2(run / MILESTONE_POLICY, tmp / MILESTONE_POLICY)
+    if (run / "policy.pt").is_file():  # finished, waiting to be shipped (e.g. with its seeds)
+        shutil.copy2(run / "policy.pt", tmp / "policy.pt")
     shutil.rmtree(dest, ignore_errors=True)
     tmp.rename(dest)
-    print(f"carried {run} at {Path(newest).name} to {dest.relative_to(ROOT)}")
+    print(f"carried {run} at {Path(newest).name} to {dest}")
     return dest
 
 

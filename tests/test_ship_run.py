@@ -60,3 +60,23 @@ def test_an_unfinished_or_incomplete_run_is_refused_before_anything_is_written(s
     with pytest.raises(SystemExit, match="has not finished"):
         m.ship(run, "x_s0", manifest=False)
     assert not any(policies.iterdir())
+
+
+def test_a_finished_run_carried_keeps_its_final_policy(shipping, tmp_path):
+    """A finished run waiting for its seeds is carried with policy.pt beside its newest
+    checkpoint, byte for byte, so the next session can ship it."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_training import tiny
+
+    from ferl_drake.training.train import train
+
+    m, _ = shipping
+    run = train(tiny(steps=256), tmp_path / "run", progress=False, quiet=True)
+    dest = m.carry(run, "x_s0")
+    assert (dest / "policy.pt").read_bytes() == (run / "policy.pt").read_bytes()
+    assert [p.name for p in (dest / "checkpoints").iterdir()] == ["step_000000256"]
+    assert {p.name for p in dest.iterdir()} == {"checkpoints", "config.yaml", "run.json",
+                                                "curves.csv", "policy.pt"}
