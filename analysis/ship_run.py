@@ -12,8 +12,9 @@ needed; it stays in history).
 
 Carrying copies into ``models/resume/NAME`` what a resume needs and no more: the config, run
 record, curves and the newest intact checkpoint; the 2.4 M milestone, once passed, travels as
-its exported policy file (``milestone_2.4M.pt``, shipped from there), and a finished run's
-``policy.pt`` with it (a run that waits to be shipped, e.g. beside its other seeds). The next
+its exported policy file (``milestone_2.4M.pt``, shipped from there). A finished run that
+waits to be shipped (e.g. beside its other seeds) travels as its ``policy.pt`` instead of a
+checkpoint. The next
 session resumes (or ships) with::
 
     cp -r models/resume/NAME runs/NAME && ferl train --resume runs/NAME
@@ -47,11 +48,15 @@ def carry(run: Path, name: str) -> Path:
         raise SystemExit(f"{run}: no intact checkpoint to carry ({e})") from None
     dest = RESUME / name
     tmp = RESUME / f".{name}.tmp"
+    finished = (run / "policy.pt").is_file()
     shutil.rmtree(tmp, ignore_errors=True)
-    (tmp / "checkpoints").mkdir(parents=True)
+    tmp.mkdir(parents=True)
     for f in ("config.yaml", "run.json", "curves.csv"):
         shutil.copy2(run / f, tmp / f)
-    shutil.copytree(newest, tmp / "checkpoints" / Path(newest).name)
+    if finished:  # waits to be shipped (e.g. beside its other seeds): its policy, no optimizer
+        shutil.copy2(run / "policy.pt", tmp / "policy.pt")
+    else:
+        shutil.copytree(newest, tmp / "checkpoints" / Path(newest).name)
     milestone = run / "checkpoints" / f"step_{MILESTONE:09d}"
     if milestone.is_dir() and milestone.name != Path(newest).name:
         # the 2.4 M milestone travels as its policy file, not as a checkpoint with optimizer
@@ -60,8 +65,6 @@ def carry(run: Path, name: str) -> Path:
         export_checkpoint(milestone, tmp / MILESTONE_POLICY)
     elif (run / MILESTONE_POLICY).is_file():  # a carried run carried again
         shutil.copy2(run / MILESTONE_POLICY, tmp / MILESTONE_POLICY)
-    if (run / "policy.pt").is_file():  # finished, waiting to be shipped (e.g. with its seeds)
-        shutil.copy2(run / "policy.pt", tmp / "policy.pt")
     shutil.rmtree(dest, ignore_errors=True)
     tmp.rename(dest)
     print(f"carried {run} at {Path(newest).name} to {dest}")

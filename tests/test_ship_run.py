@@ -62,9 +62,10 @@ def test_an_unfinished_or_incomplete_run_is_refused_before_anything_is_written(s
     assert not any(policies.iterdir())
 
 
-def test_a_finished_run_carried_keeps_its_final_policy(shipping, tmp_path):
-    """A finished run waiting for its seeds is carried with policy.pt beside its newest
-    checkpoint, byte for byte, so the next session can ship it."""
+def test_a_finished_run_travels_as_its_policy_an_unfinished_one_as_a_checkpoint(shipping,
+                                                                              tmp_path):
+    """A finished run waiting for its seeds is carried as its policy.pt, byte for byte (the
+    next session ships it); an unfinished one as its newest checkpoint."""
     import sys
     from pathlib import Path
 
@@ -77,6 +78,9 @@ def test_a_finished_run_carried_keeps_its_final_policy(shipping, tmp_path):
     run = train(tiny(steps=256), tmp_path / "run", progress=False, quiet=True)
     dest = m.carry(run, "x_s0")
     assert (dest / "policy.pt").read_bytes() == (run / "policy.pt").read_bytes()
+    assert {p.name for p in dest.iterdir()} == {"config.yaml", "run.json", "curves.csv",
+                                                "policy.pt"}  # no optimizer state to resume
+    (run / "policy.pt").unlink()  # unfinished: its newest checkpoint instead
+    dest = m.carry(run, "x_s0")
     assert [p.name for p in (dest / "checkpoints").iterdir()] == ["step_000000256"]
-    assert {p.name for p in dest.iterdir()} == {"checkpoints", "config.yaml", "run.json",
-                                                "curves.csv", "policy.pt"}
+    assert not (dest / "policy.pt").exists()
