@@ -86,15 +86,23 @@ def policies() -> list[str]:
                   if e.group in ("v2", "v2 ds0") and not e.name.startswith("ferl_fixed_v2_ds0"))
 
 
+def policy_file(name: str) -> Path:
+    """A shipped policy by its manifest name, or a policy file by its path (a run not shipped
+    yet, e.g. a carried one)."""
+    from ferl_drake.resources import shipped_policy
+
+    path = ROOT / name  # a relative path is the checkout's (an absolute one stays itself)
+    return path if name.endswith(".pt") and path.is_file() else shipped_policy(name)
+
+
 def run(name: str) -> dict:
     """The policy's BLOCKS × EPISODES ten-second episodes: per block its falls, gait shares
     and steady speed."""
     from ferl_drake.evaluation.evaluate import evaluate
-    from ferl_drake.resources import shipped_policy
 
     blocks = []
     for seed in BLOCKS:
-        ev = evaluate(shipped_policy(name), EPISODES, seed)
+        ev = evaluate(policy_file(name), EPISODES, seed)
         blocks.append({"seed": seed, "episodes": ev.episodes,
                        "falls": int(round(ev.fall_rate * ev.episodes)),
                        "sim_errors": ev.sim_errors, "gaits": ev.gait_share,
@@ -104,9 +112,8 @@ def run(name: str) -> dict:
 
 def run_long(name: str) -> dict:
     from ferl_drake.evaluation.evaluate import evaluate
-    from ferl_drake.resources import shipped_policy
 
-    ev = evaluate(shipped_policy(name), LONG_EPISODES, LONG_SEED, seconds=LONG_SECONDS)
+    ev = evaluate(policy_file(name), LONG_EPISODES, LONG_SEED, seconds=LONG_SECONDS)
     return {"seed": LONG_SEED, "episodes": ev.episodes, "seconds": LONG_SECONDS,
             "falls": int(round(ev.fall_rate * ev.episodes)), "main_gait": ev.main_gait,
             "fall_times": list(ev.fall_times)}  # s into each falling episode: when they fall

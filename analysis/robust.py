@@ -28,6 +28,10 @@ DOC = ROOT / "docs" / "evaluation.md"
 # configs/ferl_varied_robust_<suffix>.yaml; the manifest's settings robust_<suffix>
 CANDIDATES = {"A": "pushes", "B": "long", "C": "starts", "D": "ramp"}
 PEER = "ferl_varied_v2_ds0_s0_8M"
+# The peer's setting retrained in the mended physics, as every candidate is (issue 22's
+# retraining; carried until its setting's three seeds replace the pre-mend files), measured
+# beside the shipped peer while it is not shipped: the confound named in the docs.
+MENDED_PEER = "models/resume/ferl_varied_v2_ds0_s0/policy.pt"
 GOAL_RATE, GOAL_UPPER, GOAL_LONG, GOAL_VARIANT = 0.02, 0.05, 0.95, 0.10
 
 
@@ -102,7 +106,6 @@ def measure(name: str, have: dict | None = None) -> dict:
     cached ones) lacks it: 3 × 100 ten-second episodes (gaits and steady speed pooled), the
     goal's 100 sixty-second episodes and every sim-to-sim variant's falls (50 episodes)."""
     from ferl_drake.evaluation.evaluate import SIM_TO_SIM, evaluate_variant
-    from ferl_drake.resources import shipped_policy
 
     fb = _blocks_module()
     out = dict(have or {})
@@ -117,7 +120,7 @@ def measure(name: str, have: dict | None = None) -> dict:
     if "long" not in out:
         out["long"] = fb.run_long(name)  # the goal's 100 sixty-second episodes, as there
     if "variants" not in out:
-        pf = shipped_policy(name)
+        pf = fb.policy_file(name)
         out["variants"] = {v: evaluate_variant(pf, v, 50).fall_rate for v in SIM_TO_SIM
                            if not v.startswith("nominal")}
     return out
@@ -161,6 +164,9 @@ def table(results: dict) -> str:
     if peer is not None:
         rows.append(f"| peer (shipped) | {PEER} | " + " | ".join(cells(peer)) +
                     f" | {cost(PEER)} | — |")
+    if MENDED_PEER in results:
+        rows.append("| peer retrained mended (not shipped yet) | `" + MENDED_PEER + "` | " +
+                    " | ".join(cells(results[MENDED_PEER])) + " | 8.0 M steps | — |")
     for c in CANDIDATES:
         name = policy_name(c, 0)
         if name not in results:
@@ -197,6 +203,8 @@ def main():
     shipped = {e.name for e in current(milestone="8M")}
     wanted = [PEER] + [policy_name(c, s) for c in CANDIDATES for s in range(10)
                        if policy_name(c, s) in shipped]
+    if (ROOT / MENDED_PEER).is_file():
+        wanted.insert(1, MENDED_PEER)
     results = json.loads(CACHE.read_text()) if CACHE.is_file() else {}
     for name in [] if args.table_only else wanted:
         again = fnmatch.fnmatch(name, args.only) if args.only else False

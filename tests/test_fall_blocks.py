@@ -52,3 +52,18 @@ def test_a_policy_meeting_the_pooled_goal_reports_its_long_episodes(fb):
     text = fb.table({"a_8M": r([0, 0, 0], long=4), "b_8M": r([10, 12, 9])})
     assert "The robust goal (≤ 2 %, upper bound ≤ 5 %, pooled): a_8M." in text
     assert "a_8M over 100 episodes of 60 s (seeds 40,000+): 96 without a fall" in text
+
+
+def test_a_policy_is_named_or_given_by_its_path(fb, tmp_path):
+    """A shipped name resolves through the manifest; a run not shipped yet by its file (a
+    relative path is the checkout's); a missing file is not silently a name."""
+    from ferl_drake.resources import shipped_policy
+
+    assert fb.policy_file("ferl_varied_v2_ds0_s0_8M") == shipped_policy("ferl_varied_v2_ds0_s0_8M")
+    path = tmp_path / "p.pt"
+    path.write_bytes(b"x")
+    assert fb.policy_file(str(path)) == path
+    rel = shipped_policy("ferl_varied_v2_ds0_s0_8M").relative_to(fb.ROOT)
+    assert fb.policy_file(str(rel)) == fb.ROOT / rel
+    with pytest.raises(FileNotFoundError):
+        fb.policy_file(str(tmp_path / "missing.pt"))
