@@ -59,8 +59,7 @@ def shipped() -> dict[str, dict]:
 
     return {e.name: {**parse_policy_name(e.name), "case": e.case, "seed": e.seed,
                      "milestone": e.milestone, "group": e.group}
-            for e in sorted(current(), key=lambda e: e.name)
-            if parse_policy_name(e.name)["robot"] is None}
+            for e in sorted(current(robot=None), key=lambda e: e.name)}
 
 
 def policy_table(results: dict, names: dict) -> str:

@@ -141,10 +141,9 @@ def main():
     from ferl_drake import atomic
     from ferl_drake.figures import cached_results, write_doc_blocks
     from ferl_drake.manifest import current
-    from ferl_drake.resources import parse_policy_name
 
-    shipped = sorted(e.name for e in current()  # the manifest's Ranger Max policies (bipeds)
-                     if parse_policy_name(e.name)["robot"] is None)
+    # the manifest's Ranger Max policies (the markers are a biped's)
+    shipped = sorted(e.name for e in current(robot=None))
     results, todo = cached_results(CACHE, shipped, only=args.only)
     print(f"{len(todo)} policies to run, {len(shipped) - len(todo)} cached", flush=True)
     for name in todo:

@@ -54,8 +54,7 @@ def main():
     FIG.mkdir(parents=True, exist_ok=True)
     from ferl_drake.manifest import current
 
-    shipped = {e.file for e in current()  # the manifest's Ranger Max policies, not the folder
-               if parse_policy_name(e.name)["robot"] is None}
+    shipped = {e.file for e in current(robot=None)}  # the manifest's Ranger Max policies
     old = FIG / "results.json"
     kept = {r["policy"]: r for r in (json.loads(old.read_text()) if old.is_file() else [])
             if r["policy"] in shipped}

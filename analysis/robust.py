@@ -110,7 +110,7 @@ def measure(name: str, have: dict | None = None) -> dict:
     fb = _blocks_module()
     out = dict(have or {})
     if "blocks" not in out:
-        out = fb.run(name)  # the blocks of analysis/fall_blocks.py, as there
+        out.update(fb.run(name))  # the blocks of analysis/fall_blocks.py, as there
         n = len(out["blocks"])
         gaits = {}
         for b in out["blocks"]:
@@ -127,15 +127,20 @@ def measure(name: str, have: dict | None = None) -> dict:
 
 
 def cost(policy: str) -> str:
-    """What the policy's run cost, from its shipped records: steps and wall time (the curves'
-    last row; the machine is shared, so minutes are rough) and the 2.4 M milestone's main gait
-    in the 50-episode evaluation (docs/figures/evaluation.json); "—" without records."""
+    """What the policy's run cost, from its records (shipped, or a policy file's run folder,
+    e.g. a carried run): steps and wall time (the curves' last row; the machine is shared, so
+    minutes are rough) and the 2.4 M milestone's main gait in the 50-episode evaluation
+    (docs/figures/evaluation.json); "—" without records."""
+    import csv
+
     run = policy.rsplit("_", 1)[0]
-    curves = ROOT / "models" / "policies" / f"{run}_curves.csv"
+    curves = (ROOT / policy).parent / "curves.csv" if policy.endswith(".pt") else \
+        ROOT / "models" / "policies" / f"{run}_curves.csv"
     if not curves.is_file():
         return "—"
-    last = curves.read_text().strip().splitlines()[-1].split(",")  # timesteps, wall_time_s, …
-    out = f"{int(last[0]) / 1e6:.1f} M steps, {float(last[1]) / 60:.0f} min"
+    with open(curves) as f:
+        last = list(csv.DictReader(f))[-1]
+    out = f"{int(last['timesteps']) / 1e6:.1f} M steps, {float(last['wall_time_s']) / 60:.0f} min"
     evaluation = ROOT / "docs" / "figures" / "evaluation.json"
     early = json.loads(evaluation.read_text()).get(f"{run}_2.4M|nominal") \
         if evaluation.is_file() else None
@@ -166,7 +171,7 @@ def table(results: dict) -> str:
                     f" | {cost(PEER)} | — |")
     if MENDED_PEER in results:
         rows.append("| peer retrained mended (not shipped yet) | `" + MENDED_PEER + "` | " +
-                    " | ".join(cells(results[MENDED_PEER])) + " | 8.0 M steps | — |")
+                    " | ".join(cells(results[MENDED_PEER])) + f" | {cost(MENDED_PEER)} | — |")
     for c in CANDIDATES:
         name = policy_name(c, 0)
         if name not in results:

@@ -102,16 +102,16 @@ def ship(run: Path, name: str, replace: bool = False, manifest: bool = True) -> 
                "config.yaml": POLICIES / f"{name}.config.yaml",
                "run.json": POLICIES / f"{name}.run.json",
                "curves.csv": POLICIES / f"{name}_curves.csv"}
-    there = sorted(p.name for p in POLICIES.glob(f"{name}_*.pt")) + [
-        targets[k].name for k in ("config.yaml", "run.json", "curves.csv")
-        if targets[k].is_file()]
+    old = sorted(POLICIES.glob(f"{name}_*.pt"))
+    there = [p.name for p in old] + [targets[k].name for k in ("config.yaml", "run.json",
+                                                              "curves.csv") if targets[k].is_file()]
     if there and not replace:
         raise SystemExit(f"{name} is shipped already ({', '.join(there)}); --replace ships "
                          f"over it (its files stay in git history)")
-    replaced = {p.name: sha256_of(p) for p in sorted(POLICIES.glob(f"{name}_*.pt"))}
+    replaced = {p.name: sha256_of(p) for p in old}
     if replaced:
         head = _head()
-        for p in POLICIES.glob(f"{name}_*.pt"):
+        for p in old:
             p.unlink()  # a milestone the new run lacks must not stay beside it
     if milestone.is_dir():
         export_checkpoint(milestone, targets["milestone"])

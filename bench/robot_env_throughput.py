@@ -34,7 +34,7 @@ class Runner:
     """An env stepping seeded random actions, resetting on episode ends; run(n) → seconds."""
 
     def __init__(self, env, seed: int):
-        self.env, self.seed, self.k = env, seed, 0
+        self.env, self.seed = env, seed
         self.rng = np.random.default_rng(seed)
         self.resets = 0
         env.reset(seed=seed)
@@ -94,12 +94,11 @@ def main():
     text = "\n".join(table)
     print(text)
     if not args.no_write:
-        busy = os.getloadavg()[0] > 1.5  # other jobs on the machine: the µs, not the ratios
+        load = os.getloadavg()[0]  # other jobs on the machine inflate the µs, not the ratios
         write_section(Path(args.out), "robot-env-throughput", text, args,
                       f"python bench/robot_env_throughput.py --steps {args.steps} --block "
                       f"{args.block}", cores="one used" + (
-                          f", load average {os.getloadavg()[0]:.1f} from other jobs"
-                          if busy else ""))
+                          f", load average {load:.1f} from other jobs" if load > 1.5 else ""))
 
 
 if __name__ == "__main__":

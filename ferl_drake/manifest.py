@@ -60,6 +60,13 @@ class Entry:
     def file(self) -> str:
         return f"{self.name}.pt"
 
+    @property
+    def robot(self) -> str | None:
+        """The spec robot its name carries (resources.parse_policy_name); None: Ranger Max."""
+        from ferl_drake.resources import parse_policy_name
+
+        return parse_policy_name(self.name)["robot"]
+
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
 

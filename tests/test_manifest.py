@@ -179,3 +179,17 @@ def test_each_robust_config_is_its_manifest_setting(name):
     settings, _ = load_groups()
     config = load_config(Path(__file__).parents[1] / "configs" / f"ferl_varied_robust_{name}.yaml")
     assert config == _paper_config("ferl_varied").replace(**settings[f"robust_{name}"])
+
+
+def test_an_entry_names_its_robot_from_its_name():
+    """current(robot=None) is Ranger Max's policies (the paper's scripts use it)."""
+    import dataclasses
+
+    from ferl_drake.manifest import current
+
+    ranger = current()[0]
+    quad = dataclasses.replace(ranger, name="quadruped_rl_s1_8M")
+    assert ranger.robot is None and quad.robot == "quadruped"
+    manifest = {e.name: e for e in (ranger, quad)}
+    assert current(manifest, robot=None) == [ranger]
+    assert current(manifest, robot="quadruped") == [quad]
