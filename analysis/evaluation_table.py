@@ -33,6 +33,7 @@ CACHE = ROOT / "docs" / "figures" / "evaluation.json"
 # The same protocol in the drifting-quaternion physics every shipped policy was trained in
 # (PlantOptions(unit_quaternion=False)): the record from before the mend, kept for comparison.
 DRIFTING = ROOT / "docs" / "figures" / "evaluation_drifting.json"
+REPLACED = ROOT / "docs" / "figures" / "replaced.json"  # replaced files' results (ship_run.py)
 FIGURE = ROOT / "docs" / "figures" / "claims_over_seeds.png"
 
 
@@ -102,15 +103,28 @@ def _mended(ev: dict) -> bool:
     return ev.get("plant", {}).get("unit_quaternion") is True
 
 
+def replaced_results() -> dict:
+    """Policy name -> replaced file's SHA-256 -> its commit and cached results (ship_run.py)."""
+    return json.loads(REPLACED.read_text()) if REPLACED.is_file() else {}
+
+
 def mend_table(results: dict, drifting: dict, names: dict) -> str:
     """Each policy's nominal evaluation before (drifting quaternion) and after the mend: falls
     with Wilson 95 %, steady speed with bootstrap 95 %, main gait; `moved` where the new value
-    lies outside the old one's interval."""
+    lies outside the old one's interval. A policy retrained since (a mended retraining under
+    its name) keeps the row of the file it replaced, so labelled."""
     lines = ["| policy | falls drifting → unit (95 % CI) | steady m/s drifting → unit (95 % CI) "
              "| main gait drifting → unit | moved outside the interval |",
              "|---|---|---|---|---|"]
-    for name in sorted(names):
-        new, old = results.get(f"{name}|nominal"), drifting.get(f"{name}|nominal")
+    rows = [(name, name, results.get(f"{name}|nominal"), drifting.get(f"{name}|nominal"))
+            for name in sorted(names)]
+    for name, by_sha in sorted(replaced_results().items()):  # retrained: the old file's row
+        for sha, r in by_sha.items():
+            c = r["caches"]
+            rows.append((name, f"{name} (the file replaced at {r['commit'][:7]})",
+                         c.get("evaluation.json", {}).get(f"{name}|nominal"),
+                         c.get("evaluation_drifting.json", {}).get(f"{name}|nominal")))
+    for name, label, new, old in sorted(rows, key=lambda r: (r[0], r[1] != r[0])):
         if new is None or old is None or not _mended(new):
             continue
         f = [(e["fall_rate"], *e["fall_ci"]) for e in (old, new)]
@@ -121,7 +135,7 @@ def mend_table(results: dict, drifting: dict, names: dict) -> str:
                  if not (o[1] <= n[0] <= o[2])]
         if g[0].split()[0] != g[1].split()[0]:
             moved.append("gait")
-        lines.append(f"| {name} | {pct(f[0][0])} ({pct(f[0][1])}–{pct(f[0][2])}) → "
+        lines.append(f"| {label} | {pct(f[0][0])} ({pct(f[0][1])}–{pct(f[0][2])}) → "
                      f"{pct(f[1][0])} ({pct(f[1][1])}–{pct(f[1][2])}) | "
                      f"{v[0][0]:.2f} ({v[0][1]:.2f}–{v[0][2]:.2f}) → {v[1][0]:.2f} "
                      f"({v[1][1]:.2f}–{v[1][2]:.2f}) | {g[0]} → {g[1]} | "

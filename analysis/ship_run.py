@@ -8,7 +8,12 @@ Shipping exports the 2.4 M milestone checkpoint as ``NAME_2.4M.pt``, copies the 
 as ``NAME_8M.pt`` (the milestone named from its step count), the run's config, record and
 curves as ``NAME.config.yaml``, ``NAME.run.json``, ``NAME_curves.csv``, rewrites the manifest
 (analysis/policy_manifest.py) and removes ``models/resume/NAME`` (the carry is no longer
-needed; it stays in history).
+needed; it stays in history). The analysis caches (docs/figures/*.json, keyed by policy name,
+``NAME|variant``, or a policy file's path) follow the files: a result measured on a file
+before it shipped (keyed by its path) takes the shipped name; a replaced policy's results
+move to docs/figures/replaced.json under its name with the replaced file's SHA-256 and commit
+— they describe a file that is gone, so no table may show them as the new one's, and each
+analysis script recomputes the name by default (it is missing from its cache).
 
 Carrying copies into ``models/resume/NAME`` what a resume needs and no more: the config, run
 record, curves and the newest intact checkpoint; the 2.4 M milestone, once passed, travels as
@@ -33,6 +38,8 @@ POLICIES = ROOT / "models" / "policies"
 RESUME = ROOT / "models" / "resume"
 MILESTONE = 2_457_600  # runtime.keep_every: the paper's 2.4 M
 MILESTONE_POLICY = "milestone_2.4M.pt"  # a carry's exported milestone
+FIGURES = ROOT / "docs" / "figures"  # the analysis scripts' per-policy caches
+ARCHIVE = "replaced.json"  # replaced policies' results, by name
 
 
 def _milestone_name(steps: int) -> str:
@@ -76,6 +83,67 @@ def _head() -> str:
                           text=True, check=True).stdout.strip()
 
 
+def _caches() -> dict[Path, dict]:
+    """Every per-policy cache in FIGURES (JSON objects), checked before anything is written."""
+    import json
+
+    out = {}
+    for path in sorted(FIGURES.glob("*.json")):
+        if path.name == ARCHIVE:
+            continue
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, ValueError) as e:
+            raise SystemExit(f"{path}: not readable JSON ({e}); mend it before shipping") from None
+        if isinstance(data, dict):
+            out[path] = data
+    return out
+
+
+def _belongs(key: str, stems: set[str]) -> str | None:
+    """The policy stem a cache key is about (``NAME`` or ``NAME|variant``), if one of `stems`."""
+    stem = key.split("|", 1)[0]
+    return stem if stem in stems else None
+
+
+def _follow(caches: dict[Path, dict], replaced: dict[str, str], shipped: dict[str, Path],
+            commit: str) -> None:
+    """Moves the replaced stems' cache entries to the archive and renames path-keyed entries
+    whose file is byte for byte a shipped one (a run measured before it shipped)."""
+    import json
+
+    from ferl_drake import atomic
+    from ferl_drake.manifest import sha256_of
+
+    new_sha = {sha256_of(p): stem for stem, p in shipped.items()}
+    archive_path = FIGURES / ARCHIVE
+    archive = json.loads(archive_path.read_text()) if archive_path.is_file() else {}
+    moved_any, changed = False, {}
+    for path, data in caches.items():
+        out = {}
+        for key, entry in data.items():
+            stem = _belongs(key, set(replaced))
+            if stem is not None:
+                record = archive.setdefault(stem, {}).setdefault(replaced[stem], {
+                    "commit": commit, "caches": {}})
+                record["caches"].setdefault(path.name, {})[key] = entry
+                moved_any = True
+                continue
+            base, sep, variant = key.partition("|")
+            target = ROOT / base
+            if base.endswith(".pt") and target.is_file() and sha256_of(target) in new_sha:
+                out[new_sha[sha256_of(target)] + sep + variant] = entry
+                continue
+            out[key] = entry
+        if out != data:
+            changed[path] = out
+    if moved_any:  # the archive first: a kill between the writes duplicates, never loses
+        atomic.write_json(archive_path, dict(sorted(archive.items())))
+    for path, data in changed.items():
+        atomic.write_json(path, data)
+        print(f"{path.name}: results follow the shipped files")
+
+
 def ship(run: Path, name: str, replace: bool = False, manifest: bool = True) -> None:
     """Ships `run` as `name`; with `replace`, over a shipped run of that name (its files stay
     in git history: the new run record names them, ``replaces``), else such a run is refused.
@@ -109,6 +177,7 @@ def ship(run: Path, name: str, replace: bool = False, manifest: bool = True) -> 
         raise SystemExit(f"{name} is shipped already ({', '.join(there)}); --replace ships "
                          f"over it (its files stay in git history)")
     replaced = {p.name: sha256_of(p) for p in old}
+    caches = _caches()
     if replaced:
         head = _head()
         for p in old:
@@ -126,13 +195,16 @@ def ship(run: Path, name: str, replace: bool = False, manifest: bool = True) -> 
 
     atomic.write_text(targets["run.json"], json.dumps(record, indent=2) + "\n")
     shutil.copy2(run / "curves.csv", targets["curves.csv"])
+    _follow(caches, {Path(n).stem: sha for n, sha in replaced.items()},
+            {targets[k].stem: targets[k] for k in ("milestone", "final")},
+            head if replaced else "")
     if manifest:
         subprocess.run([sys.executable, str(ROOT / "analysis" / "policy_manifest.py")],
                        check=True)
     shutil.rmtree(RESUME / name, ignore_errors=True)
     print(f"shipped {run} as {name}" + (
         f", replacing {', '.join(replaced)} (in commit {head[:7]}); re-run the analysis "
-        f"scripts' caches for it: --only '{name}_*'" if replaced else ""))
+        f"scripts for it (its results moved to docs/figures/{ARCHIVE})" if replaced else ""))
 
 
 def main():

@@ -15,6 +15,8 @@ def shipping(tmp_path, monkeypatch):
     monkeypatch.setattr(m, "POLICIES", policies)
     monkeypatch.setattr(m, "RESUME", resume)
     monkeypatch.setattr(m, "_head", lambda: "a" * 40)
+    monkeypatch.setattr(m, "FIGURES", tmp_path / "figures")
+    (tmp_path / "figures").mkdir()
     return m, policies
 
 
@@ -84,3 +86,59 @@ def test_a_finished_run_travels_as_its_policy_an_unfinished_one_as_a_checkpoint(
     dest = m.carry(run, "x_s0")
     assert [p.name for p in (dest / "checkpoints").iterdir()] == ["step_000000256"]
     assert not (dest / "policy.pt").exists()
+
+
+def test_analysis_results_follow_the_files(shipping, tmp_path):
+    """A result measured on a run's file before shipping takes the shipped name; a replaced
+    policy's results leave the caches for the archive (under the replaced file's SHA-256), so
+    no table shows them as the new file's and every script recomputes the name."""
+    from ferl_drake.manifest import sha256_of
+
+    m, policies = shipping
+    figures = tmp_path / "figures"
+    a = _run(tmp_path / "a", 0)
+    (figures / "robust.json").write_text(json.dumps({str(a / "policy.pt"): {"falls": 1},
+                                                     "other_s0_8M": {"falls": 2}}))
+    m.ship(a, "x_s0", manifest=False)
+    assert json.loads((figures / "robust.json").read_text()) == {
+        "x_s0_8M": {"falls": 1}, "other_s0_8M": {"falls": 2}}
+    old = sha256_of(policies / "x_s0_8M.pt")
+    (figures / "evaluation.json").write_text(json.dumps({
+        "x_s0_8M|nominal": {"fall_rate": 0.1}, "x_s0_2.4M|sap": {"fall_rate": 0.2},
+        "x_s0_80M|nominal": {"fall_rate": 0.3}}))
+    (figures / "broken.json").write_text("{")
+    b = _run(tmp_path / "b", 1)
+    with pytest.raises(SystemExit, match="broken.json: not readable JSON"):
+        m.ship(b, "x_s0", replace=True, manifest=False)
+    assert sha256_of(policies / "x_s0_8M.pt") == old  # checked before anything was written
+    (figures / "broken.json").unlink()
+    m.ship(b, "x_s0", replace=True, manifest=False)
+    assert json.loads((figures / "evaluation.json").read_text()) == {
+        "x_s0_80M|nominal": {"fall_rate": 0.3}}  # another policy's name, not a prefix match
+    assert json.loads((figures / "robust.json").read_text()) == {"other_s0_8M": {"falls": 2}}
+    archive = json.loads((figures / "replaced.json").read_text())
+    assert archive["x_s0_8M"][old] == {"commit": "a" * 40, "caches": {
+        "evaluation.json": {"x_s0_8M|nominal": {"fall_rate": 0.1}},
+        "robust.json": {"x_s0_8M": {"falls": 1}}}}
+    assert archive["x_s0_2.4M"][next(iter(archive["x_s0_2.4M"]))]["caches"] == {
+        "evaluation.json": {"x_s0_2.4M|sap": {"fall_rate": 0.2}}}
+
+
+def test_the_mend_table_keeps_a_replaced_files_row(tmp_path, monkeypatch):
+    """After a mended retraining replaces a policy, its before/after-the-mend row is the old
+    file's (from the archive), labelled as such; the new file has no drifting record."""
+    t = analysis_script("evaluation_table")
+
+    def ev(falls, mended):
+        return {"fall_rate": falls, "fall_ci": [falls / 2, falls * 2], "steady_vx": 4.0,
+                "steady_vx_ci": [3.9, 4.1], "gait_share": {"run": 1.0},
+                "plant": {"unit_quaternion": mended}}
+
+    archive = {"x_s0_8M": {"f" * 64: {"commit": "b" * 40, "caches": {
+        "evaluation.json": {"x_s0_8M|nominal": ev(0.3, True)},
+        "evaluation_drifting.json": {"x_s0_8M|nominal": ev(0.1, False)}}}}}
+    (tmp_path / "replaced.json").write_text(json.dumps(archive))
+    monkeypatch.setattr(t, "REPLACED", tmp_path / "replaced.json")
+    rows = t.mend_table({"x_s0_8M|nominal": ev(0.01, True)}, {}, {"x_s0_8M": {}}).splitlines()
+    assert len(rows) == 3 and rows[2].startswith("| x_s0_8M (the file replaced at bbbbbbb) "
+                                                 "| 10 % (5 %–20 %) → 30 % (15 %–60 %)")
