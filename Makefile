@@ -4,7 +4,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: demo test bench docs-figures clean
+.PHONY: demo test bench docs-figures analyses clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -30,6 +30,13 @@ docs-figures: $(STAMP)
 	$(PY) analysis/render_model.py --out docs/figures/ranger_max.png
 	$(PY) analysis/diagram_figure.py --out docs/figures/diagram.png
 	$(PY) analysis/pd_gain_study.py --out docs/pd_gain_study.md
+
+# Every per-policy analysis, in dependency order (gait_dynamics reads the evaluation): each
+# script computes only what its cache lacks — after a ship or a replacement, the new names.
+ANALYSES := evaluation_table fall_blocks robust falls humanlike stride_stability \
+	gait_dynamics contact_threshold results quadruped training_runs
+analyses: $(STAMP)
+	for a in $(ANALYSES); do OMP_NUM_THREADS=1 $(PY) analysis/$$a.py || exit 1; done
 
 clean:
 	rm -rf runs .pytest_cache

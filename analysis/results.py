@@ -6,8 +6,9 @@ For every models/policies/<case>_<steps>.pt: 10 deterministic episodes in the en
 speed, falls), a 10 s closed-loop rollout in the Drake diagram (gait class, duty factor,
 alternation, Floquet multipliers, largest push), figures in docs/figures/results/, and the
 reward curves of the runs in models/policies/<case>_curves.csv (paper Fig. 4) and each case's
-forward velocity (Figs. 5, 8, 11, `velocities.png`). `--only`
-re-evaluates the matching policies and keeps the other rows of results.json.
+forward velocity (Figs. 5, 8, 11, `velocities.png`). By default only the policies without a
+row in results.json run (e.g. a replaced one: analysis/ship_run.py archives its row); `--only`
+re-evaluates the matching policies and keeps the other rows.
 """
 
 from __future__ import annotations
@@ -49,7 +50,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=10)
     ap.add_argument("--no-push", action="store_true")
-    ap.add_argument("--only", default="*", help="glob of policy files to (re)evaluate")
+    ap.add_argument("--only", default=None, help="glob of policy names to (re)evaluate; "
+                                                 "default: those without a row")
     args = ap.parse_args()
     FIG.mkdir(parents=True, exist_ok=True)
     from ferl_drake.manifest import current
@@ -59,8 +61,9 @@ def main():
     kept = {r["policy"]: r for r in (json.loads(old.read_text()) if old.is_file() else [])
             if r["policy"] in shipped}
     rows = []
-    only = args.only if args.only.endswith(".pt") else f"{args.only}.pt"
-    for policy in [POLICIES / f for f in sorted(shipped) if fnmatch.fnmatch(f, only)]:
+    only = args.only if args.only is None or args.only.endswith(".pt") else f"{args.only}.pt"
+    for policy in [POLICIES / f for f in sorted(shipped)
+                   if (fnmatch.fnmatch(f, only) if only else f not in kept)]:
         info = parse_policy_name(policy.stem)
         case, steps = info["case"], info["milestone"]
         ev = evaluate(policy, episodes=args.episodes)

@@ -83,20 +83,25 @@ def _head() -> str:
                           text=True, check=True).stdout.strip()
 
 
-def _caches() -> dict[Path, dict]:
-    """Every per-policy cache in FIGURES (JSON objects), checked before anything is written."""
+def _caches() -> dict[Path, tuple[str, dict]]:
+    """Every per-policy cache in FIGURES — JSON objects keyed by policy, and the rows of
+    analysis/results.py (by their ``policy`` file) — checked before anything is written."""
     import json
 
     out = {}
-    for path in sorted(FIGURES.glob("*.json")):
-        if path.name == ARCHIVE:
+    for path in sorted(FIGURES.glob("*.json")) + [FIGURES / "results" / "results.json"]:
+        if path.name == ARCHIVE or not path.is_file():
             continue
         try:
             data = json.loads(path.read_text())
         except (OSError, ValueError) as e:
             raise SystemExit(f"{path}: not readable JSON ({e}); mend it before shipping") from None
-        if isinstance(data, dict):
-            out[path] = data
+        if isinstance(data, list):  # analysis/results.py's rows, one per policy file
+            data = {row["policy"].removesuffix(".pt"): row for row in data
+                    if isinstance(row, dict) and "policy" in row}
+            out[path] = ("rows", data)
+        elif isinstance(data, dict):
+            out[path] = ("keys", data)
     return out
 
 
@@ -119,19 +124,20 @@ def _follow(caches: dict[Path, dict], replaced: dict[str, str], shipped: dict[st
     archive_path = FIGURES / ARCHIVE
     archive = json.loads(archive_path.read_text()) if archive_path.is_file() else {}
     moved_any, changed = False, {}
-    for path, data in caches.items():
+    for path, (kind, data) in caches.items():
         out = {}
         for key, entry in data.items():
             stem = _belongs(key, set(replaced))
             if stem is not None:
                 record = archive.setdefault(stem, {}).setdefault(replaced[stem], {
                     "commit": commit, "caches": {}})
-                record["caches"].setdefault(path.name, {})[key] = entry
+                record["caches"].setdefault(str(path.relative_to(FIGURES)), {})[key] = entry
                 moved_any = True
                 continue
             base, sep, variant = key.partition("|")
             target = ROOT / base
-            if base.endswith(".pt") and target.is_file() and sha256_of(target) in new_sha:
+            if (kind == "keys" and base.endswith(".pt") and target.is_file()
+                    and sha256_of(target) in new_sha):
                 out[new_sha[sha256_of(target)] + sep + variant] = entry
                 continue
             out[key] = entry
@@ -140,8 +146,8 @@ def _follow(caches: dict[Path, dict], replaced: dict[str, str], shipped: dict[st
     if moved_any:  # the archive first: a kill between the writes duplicates, never loses
         atomic.write_json(archive_path, dict(sorted(archive.items())))
     for path, data in changed.items():
-        atomic.write_json(path, data)
-        print(f"{path.name}: results follow the shipped files")
+        atomic.write_json(path, data if caches[path][0] == "keys" else list(data.values()))
+        print(f"{path.relative_to(FIGURES)}: results follow the shipped files")
 
 
 def ship(run: Path, name: str, replace: bool = False, manifest: bool = True) -> None:

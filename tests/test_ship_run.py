@@ -106,6 +106,9 @@ def test_analysis_results_follow_the_files(shipping, tmp_path):
     (figures / "evaluation.json").write_text(json.dumps({
         "x_s0_8M|nominal": {"fall_rate": 0.1}, "x_s0_2.4M|sap": {"fall_rate": 0.2},
         "x_s0_80M|nominal": {"fall_rate": 0.3}}))
+    (figures / "results").mkdir()
+    (figures / "results" / "results.json").write_text(json.dumps([
+        {"policy": "x_s0_8M.pt", "vx": 1.0}, {"policy": "y_s0_8M.pt", "vx": 2.0}]))
     (figures / "broken.json").write_text("{")
     b = _run(tmp_path / "b", 1)
     with pytest.raises(SystemExit, match="broken.json: not readable JSON"):
@@ -116,10 +119,13 @@ def test_analysis_results_follow_the_files(shipping, tmp_path):
     assert json.loads((figures / "evaluation.json").read_text()) == {
         "x_s0_80M|nominal": {"fall_rate": 0.3}}  # another policy's name, not a prefix match
     assert json.loads((figures / "robust.json").read_text()) == {"other_s0_8M": {"falls": 2}}
+    assert json.loads((figures / "results" / "results.json").read_text()) == [
+        {"policy": "y_s0_8M.pt", "vx": 2.0}]
     archive = json.loads((figures / "replaced.json").read_text())
     assert archive["x_s0_8M"][old] == {"commit": "a" * 40, "caches": {
         "evaluation.json": {"x_s0_8M|nominal": {"fall_rate": 0.1}},
-        "robust.json": {"x_s0_8M": {"falls": 1}}}}
+        "robust.json": {"x_s0_8M": {"falls": 1}},
+        "results/results.json": {"x_s0_8M": {"policy": "x_s0_8M.pt", "vx": 1.0}}}}
     assert archive["x_s0_2.4M"][next(iter(archive["x_s0_2.4M"]))]["caches"] == {
         "evaluation.json": {"x_s0_2.4M|sap": {"fall_rate": 0.2}}}
 
