@@ -3,15 +3,19 @@ before any run) as code, over the candidates' shipped policies.
 
     python analysis/robust.py [--only GLOB]
 
-Screening: each candidate's seed-0 runner (`ferl_varied_v2_robust_<name>_s0_8M`, trained from
-`configs/ferl_varied_robust_<name>.yaml`) against the shipped one-tick runner of seed 0, both
-on the three disjoint blocks of 100 ten-second episodes (analysis/fall_blocks.py's seeds). A
-candidate is kept when its pooled falls are lower with non-overlapping Wilson intervals, "run"
-stays its main gait (≥ 50 % of the episodes) and its steady speed is within 10 % of the
-peer's. The goal, for a recipe's 3 seeds: pooled falls ≤ 2 % with the upper bound ≤ 5 % and the
-blocks agreeing (χ² p ≥ 0.05), ≥ 95 % of 100 sixty-second episodes (seeds 40,000+) without a
-fall, and ≤ 10 % falls under every sim-to-sim variant. Cached in docs/figures/robust.json;
-the block ``robust`` in docs/evaluation.md.
+Screening: each candidate's seed-0 policy (`<case>_v2_robust_<name>_s0_8M`, trained from
+`configs/<case>_robust_<name>.yaml`) against its case's peer of seed 0 (the runner: the shipped
+one-tick runner; ferl_fixed: its paper setting, trained in the mended physics), both on the
+three disjoint blocks of 100 ten-second episodes (analysis/fall_blocks.py's seeds, whose cached
+blocks are reused). A candidate is kept when its pooled falls are lower with non-overlapping
+Wilson intervals, the peer's main gait stays its main gait (≥ 50 % of the episodes) and its
+steady speed is within 10 % of the peer's. The goal, for a recipe's 3 seeds: pooled falls ≤ 2 %
+with the upper bound ≤ 5 % and the blocks agreeing (χ² p ≥ 0.05), ≥ 95 % of 100 sixty-second
+episodes (seeds 40,000+) without a fall, and ≤ 10 % falls under every sim-to-sim variant. The
+cases' own settings (SETTINGS) are judged as recipes too, on their seeds trained in the mended
+physics: the shipped runner's setting met the goal on seed 0 with no change. Their 60-s and
+sim-to-sim parts run only for a seed whose falls from rest meet the goal. Cached in
+docs/figures/robust.json; the block ``robust`` in docs/evaluation.md.
 """
 
 from __future__ import annotations
@@ -27,7 +31,12 @@ CACHE = ROOT / "docs" / "figures" / "robust.json"
 DOC = ROOT / "docs" / "evaluation.md"
 # configs/ferl_varied_robust_<suffix>.yaml; the manifest's settings robust_<suffix>
 CANDIDATES = {"A": "pushes", "B": "long", "C": "starts", "D": "ramp"}
-PEER = "ferl_varied_v2_ds0_s0_8M"
+PEERS = {"ferl_varied": "ferl_varied_v2_ds0_s0_8M", "ferl_fixed": "ferl_fixed_v2_s0_8M"}
+PEER = PEERS["ferl_varied"]
+# Each case's own setting judged as a recipe, over its seeds trained mended: (label, name).
+SETTINGS = {"ferl_varied": ("ds0, the shipped run setting", "ferl_varied_v2_ds0_s{}_8M"),
+            "ferl_fixed": ("paper", "ferl_fixed_v2_s{}_8M")}
+FALL_BLOCKS = ROOT / "docs" / "figures" / "fall_blocks.json"
 # The peer's setting retrained in the mended physics, as every candidate is (issue 22's
 # retraining; carried until its setting's three seeds replace the pre-mend files), measured
 # beside the shipped peer while it is not shipped: the confound named in the docs.
@@ -43,8 +52,19 @@ def _blocks_module():
     return module
 
 
-def policy_name(candidate: str, seed: int) -> str:
-    return f"ferl_varied_v2_robust_{CANDIDATES[candidate]}_s{seed}_8M"
+def policy_name(candidate: str, seed: int, case: str = "ferl_varied") -> str:
+    return f"{case}_v2_robust_{CANDIDATES[candidate]}_s{seed}_8M"
+
+
+def setting_name(case: str, seed: int) -> str:
+    return SETTINGS[case][1].format(seed)
+
+
+def trained_mended(name: str) -> bool:
+    """Whether the shipped policy (or policy file) was trained in the unit-quaternion physics."""
+    from ferl_drake.control.policy import PolicyFile
+
+    return PolicyFile.load(_blocks_module().policy_file(name)).trained_mended
 
 
 def pooled(m: dict) -> tuple[float, float, float, float]:
@@ -66,17 +86,24 @@ def kept(candidate: dict, peer: dict) -> tuple[bool, str]:
     peer_rate, peer_lo, _, _ = pooled(peer)
     if not (rate < peer_rate and hi < peer_lo):  # lower, the intervals not overlapping
         return False, "falls not lower beyond their intervals"
-    if candidate["gaits"].get("run", 0.0) < 0.5:
-        return False, "run is not its main gait"
+    main = max(peer["gaits"], key=peer["gaits"].get)
+    if candidate["gaits"].get(main, 0.0) < 0.5:
+        return False, f"{main} (the peer's) is not its main gait"
     if abs(candidate["steady_vx"] / peer["steady_vx"] - 1) > 0.10:
         return False, "steady speed more than 10 % from the peer's"
     return True, "kept"
 
 
+def meets_rate(m: dict) -> bool:
+    """The goal's falls from rest: pooled ≤ 2 % with the Wilson upper bound ≤ 5 %."""
+    rate, _, hi, _ = pooled(m)
+    return rate <= GOAL_RATE and hi <= GOAL_UPPER
+
+
 def meets_goal(m: dict) -> tuple[bool, str]:
     """One seed against the goal: (met, why)."""
     rate, _, hi, p = pooled(m)
-    if not (rate <= GOAL_RATE and hi <= GOAL_UPPER):
+    if not meets_rate(m):
         return False, "pooled falls above 2 % or its upper bound above 5 %"
     if p < 0.05:
         return False, "its seed blocks disagree"
@@ -101,22 +128,49 @@ def recipe_verdict(seeds: dict[int, dict]) -> str:
         f"does not meet the goal ({len(met)} of {len(seeds)} seeds do)"
 
 
-def measure(name: str, have: dict | None = None) -> dict:
+def _fall_blocks_cached(name: str) -> dict:
+    """analysis/fall_blocks.py's cached blocks (and 60-s episodes) of a shipped policy, where
+    they keep gait shares and steady speed: the same episodes, not run twice."""
+    cached = json.loads(FALL_BLOCKS.read_text()).get(name, {}) if FALL_BLOCKS.is_file() else {}
+    if not cached.get("blocks") or not all("gaits" in b and "steady_vx" in b
+                                           for b in cached["blocks"]):
+        return {}
+    return {k: cached[k] for k in ("blocks", "long") if k in cached}
+
+
+def complete(m: dict, full: bool = True) -> bool:
+    """Whether a measurement has every part it needs: all of them for a candidate (`full`),
+    the 60-s and sim-to-sim parts for a setting's seed only if its falls from rest meet the
+    goal (otherwise its verdict is given)."""
+    if "blocks" not in m:
+        return False
+    need_rest = full or meets_rate(m)
+    return not need_rest or ("long" in m and "variants" in m)
+
+
+def measure(name: str, have: dict | None = None, full: bool = True) -> dict:
     """The policy's screening and goal measurements, each part run only where `have` (its
-    cached ones) lacks it: 3 × 100 ten-second episodes (gaits and steady speed pooled), the
-    goal's 100 sixty-second episodes and every sim-to-sim variant's falls (50 episodes)."""
+    cached ones) and analysis/fall_blocks.py's cache lack it: 3 × 100 ten-second episodes
+    (gaits and steady speed pooled), the goal's 100 sixty-second episodes and every
+    sim-to-sim variant's falls (50 episodes); without `full`, the last two only when the
+    falls from rest meet the goal."""
     from ferl_drake.evaluation.evaluate import SIM_TO_SIM, evaluate_variant
 
     fb = _blocks_module()
     out = dict(have or {})
     if "blocks" not in out:
+        out.update({k: v for k, v in _fall_blocks_cached(name).items() if k not in out})
+    if "blocks" not in out:
         out.update(fb.run(name))  # the blocks of analysis/fall_blocks.py, as there
+    if "gaits" not in out:
         n = len(out["blocks"])
         gaits = {}
         for b in out["blocks"]:
             for g, share in b["gaits"].items():
                 gaits[g] = gaits.get(g, 0.0) + share / n
         out.update(gaits=gaits, steady_vx=sum(b["steady_vx"] for b in out["blocks"]) / n)
+    if not (full or meets_rate(out)):
+        return out
     if "long" not in out:
         out["long"] = fb.run_long(name)  # the goal's 100 sixty-second episodes, as there
     if "variants" not in out:
@@ -149,29 +203,35 @@ def cost(policy: str) -> str:
     return out
 
 
+def _cells(m: dict) -> tuple[str, ...]:
+    rate, lo, hi, p = pooled(m)
+    main = max(m["gaits"], key=m["gaits"].get)
+    long, variants = m.get("long"), m.get("variants")
+    worst = max(variants, key=variants.get) if variants else None
+    return (f"{100 * rate:.1f} % ({100 * lo:.1f}–{100 * hi:.1f}), "
+            f"{'yes' if p >= 0.05 else 'no'}", f"{main} {100 * m['gaits'][main]:.0f} %",
+            f"{m['steady_vx']:.2f}",
+            f"{long['episodes'] - long['falls']} of {long['episodes']}" if long else "—",
+            f"{100 * variants[worst]:.0f} % ({worst})" if worst else "—")
+
+
+def _seeds(results: dict, name_of) -> dict[int, dict]:
+    return {s: results[name_of(s)] for s in range(10) if name_of(s) in results}
+
+
 def table(results: dict) -> str:
+    """The block: the screening (peers and candidates per case), each case's own setting over
+    its seeds trained mended, and the goal line."""
     peer = results.get(PEER)
     rows = ["| candidate | policy | pooled falls (95 % CI), blocks agree | main gait | steady "
             "m/s | 60-s episodes without a fall | sim-to-sim: worst falls | cost: steps, wall "
             "time; gait at 2.4 M | screening |", "|---|---|---|---|---|---|---|---|---|"]
-
-    def cells(m):
-        rate, lo, hi, p = pooled(m)
-        main = max(m["gaits"], key=m["gaits"].get)
-        long, variants = m.get("long"), m.get("variants")
-        worst = max(variants, key=variants.get) if variants else None
-        return (f"{100 * rate:.1f} % ({100 * lo:.1f}–{100 * hi:.1f}), "
-                f"{'yes' if p >= 0.05 else 'no'}", f"{main} {100 * m['gaits'][main]:.0f} %",
-                f"{m['steady_vx']:.2f}",
-                f"{long['episodes'] - long['falls']} of {long['episodes']}" if long else "—",
-                f"{100 * variants[worst]:.0f} % ({worst})" if worst else "—")
-
     if peer is not None:
-        rows.append(f"| peer (shipped) | {PEER} | " + " | ".join(cells(peer)) +
+        rows.append(f"| peer (shipped) | {PEER} | " + " | ".join(_cells(peer)) +
                     f" | {cost(PEER)} | — |")
     if MENDED_PEER in results:
         rows.append("| peer retrained mended (not shipped yet) | `" + MENDED_PEER + "` | " +
-                    " | ".join(cells(results[MENDED_PEER])) + f" | {cost(MENDED_PEER)} | — |")
+                    " | ".join(_cells(results[MENDED_PEER])) + f" | {cost(MENDED_PEER)} | — |")
     for c in CANDIDATES:
         name = policy_name(c, 0)
         if name not in results:
@@ -179,16 +239,46 @@ def table(results: dict) -> str:
                         f"{cost(name)} | open |")
             continue
         why = kept(results[name], peer)[1] if peer is not None else "no peer measured"
-        rows.append(f"| {c}: {CANDIDATES[c]} | {name} | " + " | ".join(cells(results[name]))
+        rows.append(f"| {c}: {CANDIDATES[c]} | {name} | " + " | ".join(_cells(results[name]))
                     + f" | {cost(name)} | {why} |")
-    recipes = []
+    fixed_peer = results.get(PEERS["ferl_fixed"])
+    if fixed_peer is not None and not fixed_peer.get("trained_mended"):
+        fixed_peer = None  # a peer trained in the drifting physics screens nothing
+    if fixed_peer is not None:
+        rows.append(f"| ferl_fixed peer (paper, trained mended) | {PEERS['ferl_fixed']} | " +
+                    " | ".join(_cells(fixed_peer)) + f" | {cost(PEERS['ferl_fixed'])} | — |")
     for c in CANDIDATES:
-        seeds = {s: results[policy_name(c, s)] for s in range(10)
-                 if policy_name(c, s) in results and "long" in results[policy_name(c, s)]}
-        if set(seeds) == {0} and peer is not None and not kept(seeds[0], peer)[0]:
-            recipes.append(f"{c}: not kept in screening, no more seeds")
-        elif seeds:
-            recipes.append(f"{c}: {recipe_verdict(seeds)}")
+        name = policy_name(c, 0, "ferl_fixed")
+        if name in results:
+            why = kept(results[name], fixed_peer)[1] if fixed_peer else "no mended peer yet"
+            rows.append(f"| ferl_fixed {c}: {CANDIDATES[c]} | {name} | " +
+                        " | ".join(_cells(results[name])) + f" | {cost(name)} | {why} |")
+    recipes = []
+    for case, case_peer in (("ferl_varied", peer), ("ferl_fixed", fixed_peer)):
+        for c in CANDIDATES:
+            seeds = {s: m for s, m in _seeds(results, lambda s: policy_name(c, s, case)).items()
+                     if "long" in m}
+            label = c if case == "ferl_varied" else f"ferl_fixed {c}"
+            if set(seeds) == {0} and case_peer is not None and not kept(seeds[0], case_peer)[0]:
+                recipes.append(f"{label}: not kept in screening, no more seeds")
+            elif seeds:
+                recipes.append(f"{label}: {recipe_verdict(seeds)}")
+    settings = ["", "Each case's own setting as a recipe, over its seeds trained in the mended "
+                "physics (the 60-s and sim-to-sim parts run where the falls from rest meet the "
+                "goal):", "", "| setting | policy | pooled falls (95 % CI), blocks agree | "
+                "main gait | steady m/s | 60-s episodes without a fall | sim-to-sim: worst "
+                "falls | this seed against the goal |", "|---|---|---|---|---|---|---|---|"]
+    for case, (label, _) in SETTINGS.items():
+        seeds = {s: m for s, m in _seeds(results, lambda s: setting_name(case, s)).items()
+                 if m.get("trained_mended")}
+        for s, m in seeds.items():
+            settings.append(f"| {case} {label} | {setting_name(case, s)} | " +
+                            " | ".join(_cells(m)) + f" | {meets_goal(m)[1]} |")
+        if seeds:
+            recipes.append(f"{case} {label}: {recipe_verdict(seeds)}")
+    if len(settings) == 5:
+        settings.append("| — | no seed trained mended measured yet | | | | | | |")
+    rows += settings
     rows += ["", "The goal (3 seeds, pooled ≤ 2 % with upper bound ≤ 5 %, 60-s episodes, "
              "sim-to-sim): " + ("; ".join(recipes) if recipes else "no recipe has its 3 seeds "
                                 "measured yet") + "."]
@@ -206,18 +296,33 @@ def main():
     from ferl_drake.manifest import current
 
     shipped = {e.name for e in current(milestone="8M")}
-    wanted = [PEER] + [policy_name(c, s) for c in CANDIDATES for s in range(10)
-                       if policy_name(c, s) in shipped]
+    wanted = [(PEER, True)] + [(policy_name(c, s, case), True) for case in PEERS
+                               for c in CANDIDATES for s in range(10)
+                               if policy_name(c, s, case) in shipped]
     if (ROOT / MENDED_PEER).is_file():
-        wanted.insert(1, MENDED_PEER)
+        wanted.insert(1, (MENDED_PEER, True))
+    wanted += [(n, False) for case in SETTINGS for s in range(10)
+               if (n := setting_name(case, s)) in shipped and n not in dict(wanted)]
+    if PEERS["ferl_fixed"] not in dict(wanted):
+        wanted.append((PEERS["ferl_fixed"], False))
     results = json.loads(CACHE.read_text()) if CACHE.is_file() else {}
-    for name in [] if args.table_only else wanted:
+    for name, full in [] if args.table_only else wanted:
+        if name not in shipped and not name.endswith(".pt"):
+            continue
+        mended = trained_mended(name)
+        if not mended and not full:
+            continue  # a setting's seed trained before the mend is no evidence for a recipe
         again = fnmatch.fnmatch(name, args.only) if args.only else False
         have = {} if again else results.get(name, {})
-        if again or not all(k in have for k in ("blocks", "long", "variants")):
-            results[name] = measure(name, have)
-            atomic.write_text(CACHE, json.dumps(results, indent=1) + "\n")  # resumable
+        changed = again or not complete(have, full)
+        if changed:
+            results[name] = measure(name, have, full)
             print(name, results[name], flush=True)
+        if results[name].get("trained_mended") is not mended:
+            results[name]["trained_mended"] = mended  # settings count only mended seeds
+            changed = True
+        if changed:
+            atomic.write_text(CACHE, json.dumps(results, indent=1) + "\n")  # resumable
     write_doc_blocks(DOC, {"robust": table(results)})
     print(table(results))
 

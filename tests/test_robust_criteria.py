@@ -87,3 +87,57 @@ def test_the_cost_column_reads_the_runs_records(robust, tmp_path, monkeypatch):
     monkeypatch.setattr(robust, "ROOT", tmp_path)
     assert robust.cost("x_s0_8M") == "8.0 M steps, 76 min; 2.4 M: skip"
     assert robust.cost("y_s0_8M") == "—"
+
+
+def test_a_candidate_keeps_its_peers_gait(robust):
+    """ferl_fixed's peer skips: a candidate that falls less but runs instead is not kept."""
+    peer = m([10, 10, 10], gaits={"skip": 1.0})
+    assert robust.kept(m([1, 1, 2], gaits={"skip": 0.7, "run": 0.3}), peer)[0]
+    ok, why = robust.kept(m([1, 1, 2], gaits={"run": 0.8, "skip": 0.2}), peer)
+    assert not ok and "skip (the peer's) is not its main gait" == why
+
+
+def test_a_settings_seed_runs_the_long_parts_only_when_its_rate_meets_the_goal(robust):
+    assert not robust.complete({})
+    assert robust.complete(m([5, 5, 5]), full=False)  # misses the rate: its verdict is given
+    assert not robust.complete(m([5, 5, 5]))  # a candidate needs every column
+    assert not robust.complete(m([1, 0, 1]), full=False)  # meets it: the 60-s part is owed
+    assert robust.complete(m([1, 0, 1], long=0, variants={"sap": 0.0}), full=False)
+
+
+def test_measure_reuses_the_fall_blocks_episodes(robust, tmp_path, monkeypatch):
+    """analysis/fall_blocks.py's cached blocks of the same policy are not run again; blocks
+    without gait shares (an older cache) are."""
+    import json
+
+    fb = robust._blocks_module()
+    monkeypatch.setattr(robust, "_blocks_module", lambda: fb)
+    calls = []
+    monkeypatch.setattr(fb, "run", lambda name: calls.append(name) or m([9, 9, 9]))
+    blocks = [{"episodes": 100, "falls": 3, "gaits": {"skip": 1.0}, "steady_vx": 2.0}] * 3
+    (tmp_path / "fb.json").write_text(json.dumps({"x_8M": {"blocks": blocks},
+                                                  "y_8M": {"blocks": [{"episodes": 100,
+                                                                       "falls": 3}]}}))
+    monkeypatch.setattr(robust, "FALL_BLOCKS", tmp_path / "fb.json")
+    out = robust.measure("x_8M", full=False)
+    assert calls == [] and out["gaits"] == {"skip": 1.0} and out["steady_vx"] == 2.0
+    assert "long" not in out  # 3 % from rest: the goal's other parts are not run
+    robust.measure("y_8M", full=False)
+    assert calls == ["y_8M"]
+
+
+def test_a_cases_own_setting_is_judged_on_its_mended_seeds(robust):
+    good = m([1, 0, 1], long=2, variants={"sap": 0.04})
+    drifting = m([0, 0, 0]) | {"trained_mended": False}
+    assert robust.setting_name("ferl_varied", 0) == robust.PEER  # the peer is its seed 0
+    results = {robust.setting_name("ferl_varied", 0): good | {"trained_mended": True},
+               robust.setting_name("ferl_varied", 1): m([5, 4, 6]) | {"trained_mended": True},
+               robust.setting_name("ferl_fixed", 0): drifting,
+               robust.policy_name("B", 0, "ferl_fixed"): m([1, 1, 1], gaits={"skip": 1.0})}
+    table = robust.table(results)
+    assert f"| ferl_varied ds0, the shipped run setting | {robust.setting_name('ferl_varied', 0)}" \
+        f" | 0.7 % (0.2–2.4), yes | run 90 % | 4.00 | 98 of 100 | 4 % (sap) | met |" in table
+    assert "above 2 %" in table  # seed 1's verdict
+    assert robust.setting_name("ferl_fixed", 0) not in table  # trained before the mend
+    assert "ferl_fixed B: long" in table and "no mended peer yet" in table
+    assert "ferl_varied ds0, the shipped run setting: open (2 of 3 seeds)" in table

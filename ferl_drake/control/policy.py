@@ -157,6 +157,12 @@ class PolicyFile:
             raise PolicyFileError(f"the policy's feedforward: {e}") from None
 
     @property
+    def trained_mended(self) -> bool:
+        """Whether it was trained in the unit-quaternion physics: files exported since the
+        mend record their plant; an empty record is a file from before it."""
+        return self.plant.get("unit_quaternion") is True
+
+    @property
     def plant_options(self):
         """The plant it was trained in (the env and diagrams use it unless given another)."""
         from ferl_drake.model import PlantOptions
