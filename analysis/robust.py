@@ -215,8 +215,9 @@ def _cells(m: dict) -> tuple[str, ...]:
             f"{100 * variants[worst]:.0f} % ({worst})" if worst else "—")
 
 
-def _seeds(results: dict, name_of) -> dict[int, dict]:
-    return {s: results[name_of(s)] for s in range(10) if name_of(s) in results}
+def _seeds(results: dict, names: list[str]) -> dict[int, dict]:
+    """Seed -> measurement, for the names of seeds 0, 1, … that are measured."""
+    return {s: results[n] for s, n in enumerate(names) if n in results}
 
 
 def table(results: dict) -> str:
@@ -256,8 +257,8 @@ def table(results: dict) -> str:
     recipes = []
     for case, case_peer in (("ferl_varied", peer), ("ferl_fixed", fixed_peer)):
         for c in CANDIDATES:
-            seeds = {s: m for s, m in _seeds(results, lambda s: policy_name(c, s, case)).items()
-                     if "long" in m}
+            names = [policy_name(c, s, case) for s in range(10)]
+            seeds = {s: m for s, m in _seeds(results, names).items() if "long" in m}
             label = c if case == "ferl_varied" else f"ferl_fixed {c}"
             if set(seeds) == {0} and case_peer is not None and not kept(seeds[0], case_peer)[0]:
                 recipes.append(f"{label}: not kept in screening, no more seeds")
@@ -269,8 +270,8 @@ def table(results: dict) -> str:
                 "main gait | steady m/s | 60-s episodes without a fall | sim-to-sim: worst "
                 "falls | this seed against the goal |", "|---|---|---|---|---|---|---|---|"]
     for case, (label, _) in SETTINGS.items():
-        seeds = {s: m for s, m in _seeds(results, lambda s: setting_name(case, s)).items()
-                 if m.get("trained_mended")}
+        names = [setting_name(case, s) for s in range(10)]
+        seeds = {s: m for s, m in _seeds(results, names).items() if m.get("trained_mended")}
         for s, m in seeds.items():
             settings.append(f"| {case} {label} | {setting_name(case, s)} | " +
                             " | ".join(_cells(m)) + f" | {meets_goal(m)[1]} |")

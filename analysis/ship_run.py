@@ -83,26 +83,31 @@ def _head() -> str:
                           text=True, check=True).stdout.strip()
 
 
-def _caches() -> dict[Path, tuple[str, dict]]:
+def _caches() -> tuple[dict[Path, tuple[str, dict]], dict]:
     """Every per-policy cache in FIGURES — JSON objects keyed by policy, and the rows of
-    analysis/results.py (by their ``policy`` file) — checked before anything is written."""
+    analysis/results.py (by their ``policy`` file) — and the archive, all checked before
+    anything is written."""
     import json
 
-    out = {}
+    out, archive = {}, {}
     for path in sorted(FIGURES.glob("*.json")) + [FIGURES / "results" / "results.json"]:
-        if path.name == ARCHIVE or not path.is_file():
+        if not path.is_file():
             continue
         try:
             data = json.loads(path.read_text())
         except (OSError, ValueError) as e:
             raise SystemExit(f"{path}: not readable JSON ({e}); mend it before shipping") from None
-        if isinstance(data, list):  # analysis/results.py's rows, one per policy file
-            data = {row["policy"].removesuffix(".pt"): row for row in data
-                    if isinstance(row, dict) and "policy" in row}
-            out[path] = ("rows", data)
+        if path.name == ARCHIVE:
+            if not isinstance(data, dict):
+                raise SystemExit(f"{path}: not a JSON object; mend it before shipping")
+            archive = data
+        elif isinstance(data, list):  # analysis/results.py's rows, one per policy file
+            if not all(isinstance(r, dict) and isinstance(r.get("policy"), str) for r in data):
+                raise SystemExit(f"{path}: a row without its policy; mend it before shipping")
+            out[path] = ("rows", {r["policy"].removesuffix(".pt"): r for r in data})
         elif isinstance(data, dict):
             out[path] = ("keys", data)
-    return out
+    return out, archive
 
 
 def _belongs(key: str, stems: set[str]) -> str | None:
@@ -111,18 +116,15 @@ def _belongs(key: str, stems: set[str]) -> str | None:
     return stem if stem in stems else None
 
 
-def _follow(caches: dict[Path, dict], replaced: dict[str, str], shipped: dict[str, Path],
-            commit: str) -> None:
+def _follow(caches: dict[Path, tuple[str, dict]], archive: dict, replaced: dict[str, str],
+            shipped: dict[str, Path], commit: str) -> None:
     """Moves the replaced stems' cache entries to the archive and renames path-keyed entries
     whose file is byte for byte a shipped one (a run measured before it shipped)."""
-    import json
-
     from ferl_drake import atomic
     from ferl_drake.manifest import sha256_of
 
     new_sha = {sha256_of(p): stem for stem, p in shipped.items()}
     archive_path = FIGURES / ARCHIVE
-    archive = json.loads(archive_path.read_text()) if archive_path.is_file() else {}
     moved_any, changed = False, {}
     for path, (kind, data) in caches.items():
         out = {}
@@ -183,7 +185,7 @@ def ship(run: Path, name: str, replace: bool = False, manifest: bool = True) -> 
         raise SystemExit(f"{name} is shipped already ({', '.join(there)}); --replace ships "
                          f"over it (its files stay in git history)")
     replaced = {p.name: sha256_of(p) for p in old}
-    caches = _caches()
+    caches, archive = _caches()
     if replaced:
         head = _head()
         for p in old:
@@ -201,7 +203,7 @@ def ship(run: Path, name: str, replace: bool = False, manifest: bool = True) -> 
 
     atomic.write_text(targets["run.json"], json.dumps(record, indent=2) + "\n")
     shutil.copy2(run / "curves.csv", targets["curves.csv"])
-    _follow(caches, {Path(n).stem: sha for n, sha in replaced.items()},
+    _follow(caches, archive, {Path(n).stem: sha for n, sha in replaced.items()},
             {targets[k].stem: targets[k] for k in ("milestone", "final")},
             head if replaced else "")
     if manifest:
