@@ -3,8 +3,9 @@ before any run) as code, over the candidates' shipped policies.
 
     python analysis/robust.py [--only GLOB]
 
-Screening: each candidate's seed-0 policy (`<case>_v2_robust_<name>_s0_8M`, trained from
-`configs/<case>_robust_<name>.yaml`) against its case's peer of seed 0 (the runner: the shipped
+Screening: each candidate's seed-0 policy (`ferl_varied_v2_robust_<name>_s0_8M` from
+`configs/ferl_varied_robust_<name>.yaml`; ferl_fixed's `ferl_fixed_v2_robust_fixed_<name>_s0_8M`
+from `configs/ferl_fixed_robust_<name>.yaml`) against its case's peer of seed 0 (the runner: the shipped
 one-tick runner; ferl_fixed: its paper setting, trained in the mended physics), both on the
 three disjoint blocks of 100 ten-second episodes (analysis/fall_blocks.py's seeds, whose cached
 blocks are reused). A candidate is kept when its pooled falls are lower with non-overlapping
@@ -53,7 +54,11 @@ def _blocks_module():
 
 
 def policy_name(candidate: str, seed: int, case: str = "ferl_varied") -> str:
-    return f"{case}_v2_robust_{CANDIDATES[candidate]}_s{seed}_8M"
+    """The runner's candidates: setting robust_<name> (the one-tick double stance of its
+    shipped config included); ferl_fixed's: robust_fixed_<name> (the paper's double stance)."""
+    setting = f"robust_{CANDIDATES[candidate]}" if case == "ferl_varied" else \
+        f"robust_fixed_{CANDIDATES[candidate]}"
+    return f"{case}_v2_{setting}_s{seed}_8M"
 
 
 def setting_name(case: str, seed: int) -> str:

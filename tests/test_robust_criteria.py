@@ -139,5 +139,5 @@ def test_a_cases_own_setting_is_judged_on_its_mended_seeds(robust):
         f" | 0.7 % (0.2–2.4), yes | run 90 % | 4.00 | 98 of 100 | 4 % (sap) | met |" in table
     assert "above 2 %" in table  # seed 1's verdict
     assert robust.setting_name("ferl_fixed", 0) not in table  # trained before the mend
-    assert "ferl_fixed B: long" in table and "no mended peer yet" in table
+    assert "ferl_fixed_v2_robust_fixed_long_s0_8M" in table and "no mended peer yet" in table
     assert "ferl_varied ds0, the shipped run setting: open (2 of 3 seeds)" in table
