@@ -9,7 +9,8 @@ Wilson 95 % interval; pooled over the blocks: the rate and its interval; agreeme
 χ² test of homogeneity of the blocks × (fell, stood) table (df = blocks − 1), its p-value
 (p < 0.05: the blocks disagree beyond chance). A policy whose pooled rate meets the robust
 goal (≤ 2 %, upper bound ≤ 5 %) also runs the goal's 100 sixty-second episodes (seeds
-40,000+). Cached in docs/figures/fall_blocks.json; the block ``fall-blocks`` in
+40,000+). Cached in docs/figures/fall_blocks.json (blocks analysis/robust.py has run for the
+same policy are taken from its cache, not run twice); the block ``fall-blocks`` in
 docs/evaluation.md.
 """
 
@@ -110,6 +111,16 @@ def run(name: str) -> dict:
     return {"blocks": blocks}
 
 
+def reusable(measured: dict | None) -> dict | None:
+    """The blocks (and 60-s episodes) of analysis/robust.py's measurement of the same policy,
+    where they are these blocks (the same seeds, gait shares kept): not run twice."""
+    blocks = (measured or {}).get("blocks")
+    if not blocks or [b.get("seed") for b in blocks] != list(BLOCKS) or not all(
+            "gaits" in b and b.get("episodes") == EPISODES for b in blocks):
+        return None
+    return {k: measured[k] for k in ("blocks", "long") if k in measured}
+
+
 def run_long(name: str) -> dict:
     from ferl_drake.evaluation.evaluate import evaluate
 
@@ -182,8 +193,11 @@ def main():
     from ferl_drake import atomic
     from ferl_drake.figures import write_doc_blocks
 
+    robust = ROOT / "docs" / "figures" / "robust.json"  # analysis/robust.py runs these too
+    robust = json.loads(robust.read_text()) if robust.is_file() else {}
     for name in todo:
-        results[name] = run(name)
+        same = None if args.only else reusable(robust.get(name))
+        results[name] = same if same is not None else run(name)
         print(name, results[name], flush=True)
         atomic.write_text(CACHE, json.dumps(results, indent=1) + "\n")  # resumable
         write_doc_blocks(DOC, {"fall-blocks": table(results)})  # the block follows the cache

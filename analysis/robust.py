@@ -296,6 +296,10 @@ def main():
     ap.add_argument("--only", help="glob of policy names to (re)measure; default: missing ones")
     ap.add_argument("--table-only", action="store_true", help="measure nothing: the block from "
                                                               "the cache")
+    ap.add_argument("--policy", nargs="+", default=[], metavar="PATH",
+                    help="also measure these policy files, not shipped yet (a setting's seed "
+                         "waiting for its others): cached by path with their SHA-256, so the "
+                         "results follow the file when analysis/ship_run.py ships it")
     args = ap.parse_args()
     from ferl_drake import atomic
     from ferl_drake.figures import write_doc_blocks
@@ -311,6 +315,11 @@ def main():
                if (n := setting_name(case, s)) in shipped and n not in dict(wanted)]
     if PEERS["ferl_fixed"] not in dict(wanted):
         wanted.append((PEERS["ferl_fixed"], False))
+    for path in args.policy:
+        if not Path(path).is_file():
+            raise SystemExit(f"--policy {path}: no such file")
+        wanted.append((str(Path(path).resolve().relative_to(ROOT)) if Path(path).resolve()
+                       .is_relative_to(ROOT) else str(Path(path).resolve()), False))
     results = json.loads(CACHE.read_text()) if CACHE.is_file() else {}
     for name, full in [] if args.table_only else wanted:
         if name not in shipped and not name.endswith(".pt"):
@@ -326,6 +335,11 @@ def main():
             print(name, results[name], flush=True)
         if results[name].get("trained_mended") is not mended:
             results[name]["trained_mended"] = mended  # settings count only mended seeds
+            changed = True
+        if name.endswith(".pt") and "policy_sha256" not in results[name]:
+            from ferl_drake.manifest import sha256_of
+
+            results[name]["policy_sha256"] = sha256_of(ROOT / name)  # ship_run follows it
             changed = True
         if changed:
             atomic.write_text(CACHE, json.dumps(results, indent=1) + "\n")  # resumable

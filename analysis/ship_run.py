@@ -10,7 +10,8 @@ curves as ``NAME.config.yaml``, ``NAME.run.json``, ``NAME_curves.csv``, rewrites
 (analysis/policy_manifest.py) and removes ``models/resume/NAME`` (the carry is no longer
 needed; it stays in history). The analysis caches (docs/figures/*.json, keyed by policy name,
 ``NAME|variant``, or a policy file's path) follow the files: a result measured on a file
-before it shipped (keyed by its path) takes the shipped name; a replaced policy's results
+before it shipped (keyed by its path; matched by the SHA-256 it records, else the file's)
+takes the shipped name; a replaced policy's results
 move to docs/figures/replaced.json under its name with the replaced file's SHA-256 and commit
 — they describe a file that is gone, so no table may show them as the new one's, and each
 analysis script recomputes the name by default (it is missing from its cache).
@@ -116,6 +117,17 @@ def _belongs(key: str, stems: set[str]) -> str | None:
     return stem if stem in stems else None
 
 
+def _file_sha(path: str, entry) -> str | None:
+    """The SHA-256 of the policy file a path-keyed result was measured on: recorded in the
+    entry (``policy_sha256``: the file may be gone, e.g. a run folder of an earlier session),
+    else the file's, if it is there."""
+    from ferl_drake.manifest import sha256_of
+
+    if isinstance(entry, dict) and isinstance(entry.get("policy_sha256"), str):
+        return entry["policy_sha256"]
+    return sha256_of(ROOT / path) if (ROOT / path).is_file() else None
+
+
 def _follow(caches: dict[Path, tuple[str, dict]], archive: dict, replaced: dict[str, str],
             shipped: dict[str, Path], commit: str) -> None:
     """Moves the replaced stems' cache entries to the archive and renames path-keyed entries
@@ -137,10 +149,9 @@ def _follow(caches: dict[Path, tuple[str, dict]], archive: dict, replaced: dict[
                 moved_any = True
                 continue
             base, sep, variant = key.partition("|")
-            target = ROOT / base
-            if (kind == "keys" and base.endswith(".pt") and target.is_file()
-                    and sha256_of(target) in new_sha):
-                out[new_sha[sha256_of(target)] + sep + variant] = entry
+            sha = _file_sha(base, entry) if kind == "keys" and base.endswith(".pt") else None
+            if sha in new_sha:
+                out[new_sha[sha] + sep + variant] = entry
                 continue
             out[key] = entry
         if out != data:

@@ -67,3 +67,16 @@ def test_a_policy_is_named_or_given_by_its_path(fb, tmp_path):
     assert fb.policy_file(str(rel)) == fb.ROOT / rel
     with pytest.raises(FileNotFoundError):
         fb.policy_file(str(tmp_path / "missing.pt"))
+
+
+def test_robusts_blocks_of_the_same_policy_are_reused_only_when_they_are_these(fb):
+    blocks = [{"seed": s, "episodes": fb.EPISODES, "falls": 1, "gaits": {"run": 1.0},
+               "steady_vx": 4.0} for s in fb.BLOCKS]
+    long = {"episodes": 100, "falls": 0}
+    assert fb.reusable({"blocks": blocks, "long": long, "variants": {}}) == {
+        "blocks": blocks, "long": long}
+    assert fb.reusable(None) is None
+    assert fb.reusable({"blocks": blocks[:2]}) is None  # not every block
+    assert fb.reusable({"blocks": [b | {"seed": b["seed"] + 1} for b in blocks]}) is None
+    assert fb.reusable({"blocks": [{k: v for k, v in b.items() if k != "gaits"}
+                                   for b in blocks]}) is None  # an older format

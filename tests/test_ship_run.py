@@ -148,3 +148,20 @@ def test_the_mend_table_keeps_a_replaced_files_row(tmp_path, monkeypatch):
     rows = t.mend_table({"x_s0_8M|nominal": ev(0.01, True)}, {}, {"x_s0_8M": {}}).splitlines()
     assert len(rows) == 3 and rows[2].startswith("| x_s0_8M (the file replaced at bbbbbbb) "
                                                  "| 10 % (5 %–20 %) → 30 % (15 %–60 %)")
+
+
+def test_a_result_follows_its_file_by_the_hash_it_records(shipping, tmp_path):
+    """A run measured in an earlier session's folder (gone since; it was carried and copied
+    back) is matched by the SHA-256 its result records, not by the path."""
+    from ferl_drake.manifest import sha256_of
+
+    m, _ = shipping
+    a = _run(tmp_path / "a", 0)
+    sha = sha256_of(a / "policy.pt")
+    (tmp_path / "figures" / "robust.json").write_text(json.dumps({
+        "runs/gone/policy.pt": {"falls": 3, "policy_sha256": sha},
+        "runs/other/policy.pt": {"falls": 4, "policy_sha256": "0" * 64}}))
+    m.ship(a, "x_s0", manifest=False)
+    assert json.loads((tmp_path / "figures" / "robust.json").read_text()) == {
+        "x_s0_8M": {"falls": 3, "policy_sha256": sha},
+        "runs/other/policy.pt": {"falls": 4, "policy_sha256": "0" * 64}}
