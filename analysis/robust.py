@@ -1,21 +1,23 @@
 """The robust setting's judge: its criteria (docs/evaluation.md#the-robust-setting…, written
 before any run) as code, over the candidates' shipped policies.
 
-    python analysis/robust.py [--only GLOB]
+    python analysis/robust.py [--only GLOB] [--policy PATH ...]
 
 Screening: each candidate's seed-0 policy (`ferl_varied_v2_robust_<name>_s0_8M` from
-`configs/ferl_varied_robust_<name>.yaml`; ferl_fixed's `ferl_fixed_v2_robust_fixed_<name>_s0_8M`
-from `configs/ferl_fixed_robust_<name>.yaml`) against its case's peer of seed 0 (the runner: the shipped
-one-tick runner; ferl_fixed: its paper setting, trained in the mended physics), both on the
-three disjoint blocks of 100 ten-second episodes (analysis/fall_blocks.py's seeds, whose cached
-blocks are reused). A candidate is kept when its pooled falls are lower with non-overlapping
-Wilson intervals, the peer's main gait stays its main gait (≥ 50 % of the episodes) and its
-steady speed is within 10 % of the peer's. The goal, for a recipe's 3 seeds: pooled falls ≤ 2 %
-with the upper bound ≤ 5 % and the blocks agreeing (χ² p ≥ 0.05), ≥ 95 % of 100 sixty-second
-episodes (seeds 40,000+) without a fall, and ≤ 10 % falls under every sim-to-sim variant. The
-cases' own settings (SETTINGS) are judged as recipes too, on their seeds trained in the mended
-physics: the shipped runner's setting met the goal on seed 0 with no change. Their 60-s and
-sim-to-sim parts run only for a seed whose falls from rest meet the goal. Cached in
+`configs/ferl_varied_robust_<name>.yaml`; ferl_fixed's
+`ferl_fixed_v2_robust_fixed_<name>_s0_8M` from `configs/ferl_fixed_robust_<name>.yaml`)
+against its case's peer of seed 0 (the runner: the shipped one-tick runner; ferl_fixed: its
+paper setting, trained in the mended physics), both on the three disjoint blocks of 100
+ten-second episodes (analysis/fall_blocks.py's seeds, whose cached blocks are reused). A
+candidate is kept when its pooled falls are lower with non-overlapping Wilson intervals, the
+peer's main gait stays its main gait (≥ 50 % of the episodes) and its steady speed is within
+10 % of the peer's. The goal, for a recipe's 3 seeds: pooled falls ≤ 2 % with the upper bound
+≤ 5 % and the blocks agreeing (χ² p ≥ 0.05), ≥ 95 % of 100 sixty-second episodes (seeds
+40,000+) without a fall, and ≤ 10 % falls under every sim-to-sim variant. The cases' own
+settings (SETTINGS) are judged as recipes too, on their seeds trained in the mended physics:
+the shipped runner's setting met the goal on seed 0 with no change. Their 60-s and sim-to-sim
+parts run only for a seed whose falls from rest meet the goal; `--policy PATH` measures a
+seed's file before it ships (its results follow it, analysis/ship_run.py). Cached in
 docs/figures/robust.json; the block ``robust`` in docs/evaluation.md.
 """
 
