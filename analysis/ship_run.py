@@ -14,7 +14,8 @@ before it shipped (keyed by its path; matched by the SHA-256 it records, else th
 takes the shipped name; a replaced policy's results
 move to docs/figures/replaced.json under its name with the replaced file's SHA-256 and commit
 — they describe a file that is gone, so no table may show them as the new one's, and each
-analysis script recomputes the name by default (it is missing from its cache).
+analysis script recomputes the name by default (it is missing from its cache); the docs'
+blocks are rewritten from the caches at once (analysis/doc_blocks.py).
 
 Carrying copies into ``models/resume/NAME`` what a resume needs and no more: the config, run
 record, curves and the newest intact checkpoint; the 2.4 M milestone, once passed, travels as
@@ -217,9 +218,9 @@ def ship(run: Path, name: str, replace: bool = False, manifest: bool = True) -> 
     _follow(caches, archive, {Path(n).stem: sha for n, sha in replaced.items()},
             {targets[k].stem: targets[k] for k in ("milestone", "final")},
             head if replaced else "")
-    if manifest:
-        subprocess.run([sys.executable, str(ROOT / "analysis" / "policy_manifest.py")],
-                       check=True)
+    if manifest:  # then the docs' blocks from the caches as they now are
+        for step in ("policy_manifest.py", "doc_blocks.py"):
+            subprocess.run([sys.executable, str(ROOT / "analysis" / step)], check=True)
     shutil.rmtree(RESUME / name, ignore_errors=True)
     print(f"shipped {run} as {name}" + (
         f", replacing {', '.join(replaced)} (in commit {head[:7]}); re-run the analysis "

@@ -1,0 +1,114 @@
+"""Every regenerated block of README.md and docs/, made from the analysis caches alone.
+
+    python analysis/doc_blocks.py [--check]
+
+Each analysis script writes its blocks when it runs. When a cache changes otherwise — e.g.
+analysis/ship_run.py moving a replaced policy's results to docs/figures/replaced.json — this
+rewrites every block from the caches without running anything (the figures wait for their
+scripts). `--check` writes nothing and names the stale blocks (exit 1). tests/test_docs.py
+asserts the same registry, so a block has one definition of "up to date".
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import re
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).parents[1]
+
+
+def script(name: str):
+    """An analysis script as a module (they are scripts, not a package)."""
+    spec = importlib.util.spec_from_file_location(f"_analysis_{name}",
+                                                  ROOT / "analysis" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _cache(m) -> dict | None:
+    return json.loads(m.CACHE.read_text()) if m.CACHE.is_file() else None
+
+
+def expected() -> dict[str, dict[str, str]]:
+    """Doc (relative to the checkout) -> block key -> the body its script makes of its cache;
+    a script without a cache yet makes none."""
+    out: dict[str, dict[str, str]] = {}
+
+    def put(doc: str, blocks: dict[str, str]) -> None:
+        out.setdefault(doc, {}).update(blocks)
+
+    ev = script("evaluation_table").cached_blocks()
+    put("docs/evaluation.md", {k: ev[k] for k in ("evaluation-table", "verdicts", "over-seeds",
+                                                  "sim-to-sim", "mend", "ablation")})
+    put("docs/results.md", {k: ev[k] for k in ("verdicts", "over-seeds", "sim-to-sim",
+                                               "ablation")})
+    put("README.md", {"readme-verdicts": ev["readme-verdicts"]})
+    m = script("gait_dynamics")
+    if (c := _cache(m)) is not None:
+        put("docs/gait.md", {"gait-dynamics": m.table(c, m.gaits_to_analyse())})
+    m = script("stride_stability")
+    if (c := _cache(m)) is not None:
+        put("docs/gait.md", {"stride-stability": m.block(c)})
+    for name, doc, key in (("contact_threshold", "docs/evaluation.md", "contact-threshold"),
+                           ("fall_blocks", "docs/evaluation.md", "fall-blocks"),
+                           ("quadruped", "docs/evaluation.md", "quadruped"),
+                           ("byo_robot", "docs/robots.md", "byo-robot")):
+        m = script(name)
+        if (c := _cache(m)) is not None:
+            put(doc, {key: m.table(c)})
+    m = script("falls")
+    if (c := _cache(m)) is not None:
+        put("docs/falls.md", {"falls": m.table(dict(sorted(c.items())))})
+    m = script("humanlike")
+    if (c := _cache(m)) is not None:
+        put("docs/humanlike.md", m.blocks(c))
+    m = script("robust")
+    put("docs/evaluation.md", {"robust": m.table(_cache(m) or {})})
+    m = script("training_runs")
+    put("docs/results.md", {"training-runs": m.table(m.runs())})
+    return out
+
+
+def blocks_in(path: Path) -> dict[str, str]:
+    """The bodies between a doc's ``<!-- KEY:begin -->`` and ``<!-- KEY:end -->`` markers."""
+    text = path.read_text()
+    return {m.group(1): m.group(2).strip("\n")
+            for m in re.finditer(r"<!-- ([\w-]+):begin -->\n(.*?)<!-- \1:end -->", text, re.S)}
+
+
+def stale(want: dict[str, dict[str, str]] | None = None) -> list[tuple[str, str]]:
+    """(doc, key) of every block whose text differs from what its cache gives."""
+    want = expected() if want is None else want
+    out = []
+    for doc, blocks in want.items():
+        have = blocks_in(ROOT / doc)
+        out += [(doc, k) for k, body in blocks.items()
+                if have.get(k, "").strip() != body.strip()]
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--check", action="store_true", help="write nothing; list stale blocks")
+    args = ap.parse_args()
+    want = expected()
+    old = stale(want)
+    if args.check:
+        for doc, key in old:
+            print(f"{doc}: block {key} is stale")
+        sys.exit(1 if old else 0)
+    from ferl_drake.figures import write_doc_blocks
+
+    for doc in sorted({d for d, _ in old}):
+        write_doc_blocks(ROOT / doc, {k: want[doc][k] for d, k in old if d == doc})
+    print(f"rewrote {len(old)} block(s)" + (": " + ", ".join(f"{d}#{k}" for d, k in old)
+                                             if old else ""))
+
+
+if __name__ == "__main__":
+    main()
