@@ -69,6 +69,9 @@ def expected() -> dict[str, dict[str, str]]:
         put("docs/humanlike.md", m.blocks(c))
     m = script("robust")
     put("docs/evaluation.md", {"robust": m.table(_cache(m) or {})})
+    m = script("results")
+    if (c := _cache(m)) is not None:
+        put("docs/results.md", {"results": m.table(c)})
     m = script("training_runs")
     put("docs/results.md", {"training-runs": m.table(m.runs())})
     return out

@@ -36,6 +36,7 @@ ROOT = Path(__file__).resolve().parents[1]
 POLICIES = ROOT / "models" / "policies"
 RESUME = ROOT / "models" / "resume"  # committed checkpoints of runs that go on next session
 FIG = ROOT / "docs" / "figures" / "results"
+CACHE = FIG / "results.json"  # one row per policy file
 
 
 def _label(name: str, config: Path) -> str:
@@ -44,6 +45,25 @@ def _label(name: str, config: Path) -> str:
         return name
     c = load_config(config)
     return f"{c.case} (±{c.env.joint_scale[1]:g} rad)"
+
+
+def table(rows: list[dict]) -> str:
+    """The block ``results`` of docs/results.md from results.json's rows."""
+    lines = ["| policy | return (10 ep.) | speed m/s (paper) | falls | gait (paper) | duty "
+             "factor | alternation | phase offset | touchdowns/s | per foot per stride | "
+             "stride s | T_step ms | max Floquet | smallest push survived N·s |", "|" + "---|" * 14]
+    for r in rows:
+        fl = f"{r['floquet']:.2f}" if r["floquet"] is not None else "none found"
+        push = f"{r['push']:.0f}" if r["push"] is not None else "—"
+        t_step = "—" if r["case"] == "rl" else f"{r['t_step_ms']:.0f}"  # rl has no feedforward
+        lines.append(
+            f"| {r['policy']} | {r['return']:.0f} | {r['vx']:.2f} ({r['paper_vx']}) | "
+            f"{r['fall_rate']:.0%} | {r['gait']}, before it: {r['before_fall']} "
+            f"({r['paper_gait']}) | {r['duty']:.2f} | {r['alternation']:.2f} | "
+            f"{r['phase_offset']:.2f} | {r['touchdowns']:.1f} | {r['per_stride']:.1f} | "
+            f"{r['stride_s']:.2f} | {t_step} | {fl} | "
+            f"{push} |")
+    return "\n".join(lines)
 
 
 def main():
@@ -116,24 +136,10 @@ def main():
             cases.setdefault(r["case"], {})[label] = (Rollout.load(npz), paper)
     if cases:
         plot_case_velocities(cases, FIG / "velocities.png")
-    lines = ["| policy | return (10 ep.) | speed m/s (paper) | falls | gait (paper) | duty "
-             "factor | alternation | phase offset | touchdowns/s | per foot per stride | "
-             "stride s | T_step ms | max Floquet | smallest push survived N·s |", "|" + "---|" * 14]
-    for r in rows:
-        fl = f"{r['floquet']:.2f}" if r["floquet"] is not None else "none found"
-        push = f"{r['push']:.0f}" if r["push"] is not None else "—"
-        t_step = "—" if r["case"] == "rl" else f"{r['t_step_ms']:.0f}"  # rl has no feedforward
-        lines.append(
-            f"| {r['policy']} | {r['return']:.0f} | {r['vx']:.2f} ({r['paper_vx']}) | "
-            f"{r['fall_rate']:.0%} | {r['gait']}, before it: {r['before_fall']} "
-            f"({r['paper_gait']}) | {r['duty']:.2f} | {r['alternation']:.2f} | "
-            f"{r['phase_offset']:.2f} | {r['touchdowns']:.1f} | {r['per_stride']:.1f} | "
-            f"{r['stride_s']:.2f} | {t_step} | {fl} | "
-            f"{push} |")
-    table = "\n".join(lines)
-    atomic.write_text(FIG / "table.md", table + "\n")
-    write_doc_blocks(ROOT / "docs" / "results.md", {"results": table})
-    print(table)
+    table_ = table(rows)
+    atomic.write_text(FIG / "table.md", table_ + "\n")
+    write_doc_blocks(ROOT / "docs" / "results.md", {"results": table_})
+    print(table_)
 
 
 if __name__ == "__main__":

@@ -25,7 +25,7 @@ def test_the_registry_covers_the_blocks_it_used_to(doc_blocks):
                                "mend", "ablation", "contact-threshold", "fall-blocks",
                                "quadruped", "robust"),
         "docs/results.md": ("verdicts", "over-seeds", "sim-to-sim", "ablation",
-                            "training-runs"),
+                            "training-runs", "results"),
         "README.md": ("readme-verdicts",), "docs/gait.md": ("gait-dynamics",
                                                             "stride-stability"),
         "docs/falls.md": ("falls",), "docs/robots.md": ("byo-robot",),
