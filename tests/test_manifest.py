@@ -171,14 +171,17 @@ def test_every_shipped_run_was_trained_as_its_setting_says():
         assert c == want, f"{run} was not trained as its setting {e.setting!r} says"
 
 
-@pytest.mark.parametrize("name", ["pushes", "long", "starts", "ramp"])
-def test_each_robust_config_is_its_manifest_setting(name):
+@pytest.mark.parametrize("case, name, setting", [
+    ("ferl_varied", "pushes", "robust_pushes"), ("ferl_varied", "long", "robust_long"),
+    ("ferl_varied", "starts", "robust_starts"), ("ferl_varied", "ramp", "robust_ramp"),
+    ("ferl_fixed", "long", "robust_fixed_long")])
+def test_each_robust_config_is_its_manifest_setting(case, name, setting):
     from ferl_drake.manifest import load_groups
     from ferl_drake.training.config import load_config
 
     settings, _ = load_groups()
-    config = load_config(Path(__file__).parents[1] / "configs" / f"ferl_varied_robust_{name}.yaml")
-    assert config == _paper_config("ferl_varied").replace(**settings[f"robust_{name}"])
+    config = load_config(Path(__file__).parents[1] / "configs" / f"{case}_robust_{name}.yaml")
+    assert config == _paper_config(case).replace(**settings[setting])
 
 
 def test_an_entry_names_its_robot_from_its_name():
