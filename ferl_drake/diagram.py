@@ -158,6 +158,13 @@ class FerlDiagram:
     plant_options: PlantOptions
     action_scale: ActionScale
 
+    @property
+    def autonomous_after(self) -> float:
+        """Seconds into a run after which the closed loop no longer depends on time: the
+        T_step ramp's duration where the varied case has one (the ramp reads the diagram's
+        clock), else 0. A return map's strides start there (gait.limit_cycle.FerlReturnMap)."""
+        return float(self.action_scale.t_step_ramp) if self.case.varied_period else 0.0
+
     def start_positions(self) -> np.ndarray:
         """The θ1 crouch of the feedforward, soles on the ground (or hung, when welded)."""
         return standing_positions(self.plant, self.scene_graph,

@@ -150,3 +150,27 @@ def test_largest_lyapunov_exponent_of_known_maps():
     assert not L.chaotic
     with pytest.raises(ValueError, match="consecutive section states"):
         largest_lyapunov(P, states[:5], block=10)
+
+
+def test_a_perturbed_copy_that_falls_skips_its_stride():
+    """Benettin's copy of a stride that falls (NoCrossing) measures a jump, not a derivative:
+    the stride is skipped, as one that changes piece is, and the exponent stays the map's."""
+    from ferl_drake.gait.orbits import largest_lyapunov
+    from ferl_drake.gait.return_map import NoCrossing
+
+    base = logistic(4.0)
+    states = iterates(base, [0.1234], 4000)
+    recorded = {float(x[0]) for x in states}
+    falls = []
+
+    def P(x):  # every seventh stride's perturbed copy "falls"
+        if float(x[0]) not in recorded and len(falls) % 7 == 0:
+            falls.append(x)
+            raise NoCrossing("the copy fell")
+        if float(x[0]) not in recorded:
+            falls.append(None)
+        return base(x)
+
+    L = largest_lyapunov(P, states, d0=1e-10, block=200)
+    assert L.skipped == sum(f is not None for f in falls) > 500
+    assert L.interval[0] < math.log(2) < L.interval[1]

@@ -194,11 +194,13 @@ def test_drakes_compass_gait_matches_an_independent_integration():
 
 
 @pytest.mark.parametrize("name", ["rl_v2_s0_8M", "ferl_fixed_v2_s0_8M",
-                                  "ferl_varied_v2_ds0_s2_8M"])
+                                  "ferl_varied_v2_ds0_s2_8M",
+                                  "ferl_varied_v2_robust_ramp_s0_8M"])
 def test_the_ferl_return_map_is_the_simulated_loop(name):
     """Started from a recorded section state, the map gives the recorded next section: state
     to 1e-9, time and tick counts exactly; the feedforward's held T_step at the section is
-    overwritten before it is read (any value gives the same map)."""
+    overwritten before it is read (any value gives the same map). A loop that reads the clock
+    (the T_step ramp) is the map's only after the ramp: its sections start there."""
     from ferl_drake.control.policy import PolicyFile
     from ferl_drake.diagram import build_diagram
     from ferl_drake.gait.limit_cycle import FerlReturnMap, section_indices
@@ -210,8 +212,9 @@ def test_the_ferl_return_map_is_the_simulated_loop(name):
     r = record(fd, seconds=4.5)
     P = FerlReturnMap(fd)
     states, _ = P.section_states_from_record(r, after=1.5)
+    assert P.start_time == (2.0 if "ramp" in name else 0.0)
     idx = section_indices(r.k_p)
-    idx = idx[r.t[idx] >= 1.5]
+    idx = idx[r.t[idx] >= max(1.5, P.start_time)]
     assert len(states) >= 3
     for k in range(2):
         x1, dt = P(states[k])

@@ -22,7 +22,7 @@ import numpy as np
 
 from ferl_drake.gait.limit_cycle import FerlReturnMap
 from ferl_drake.gait.orbits import largest_lyapunov, search_orbits
-from ferl_drake.gait.return_map import NoCrossing
+from ferl_drake.gait.return_map import BudgetExhausted, NoCrossing
 from ferl_drake.gait.stride import START_FROM_REST, stride_stability
 
 ORBIT_TOL = 1e-8
@@ -71,6 +71,8 @@ def gait_dynamics(fd, rollout, *, ks=tuple(range(1, 9)), orbit_seconds: float = 
         out["lyapunov"] = largest_lyapunov(P, states, block=block).to_dict()
     except ValueError as e:
         out["lyapunov"] = {"error": str(e)}
+    except (NoCrossing, BudgetExhausted) as e:  # a recorded section the map cannot follow
+        out["lyapunov"] = {"error": f"{type(e).__name__}: {e}"}
     s = stride_stability(rollout, phases=(0.0,), skip=after)
     phase0 = s["phases"].get("0.00", {})
     out["stride_estimate"] = {k: phase0[k] for k in ("max_multiplier", "interval", "baseline",

@@ -301,6 +301,10 @@ class FerlReturnMap:
     feedforward state ends at the first tick where t_p ≥ T_step. After each call,
     ``last_piece`` is the stride's tick counts per feedforward state, in order (e.g.
     ``(40, 1, 40, 1)``): inside one piece the map is smooth, across pieces it jumps by a tick.
+
+    A loop that reads the clock — the T_step ramp of the robust candidate D — is autonomous
+    only after the ramp (``fd.autonomous_after``): each stride then starts at ``start_time``,
+    the first tick past it, and recorded sections before it are not the map's.
     """
 
     def __init__(self, fd, max_time: float = 4.0, t_step: float = 0.4, crossing: int = 1,
@@ -308,6 +312,8 @@ class FerlReturnMap:
         if not fd.layout.floating:
             raise ValueError("the return map needs the floating robot (no hang_height)")
         self.fd, self.t_step = fd, t_step
+        period = fd.feedforward.period
+        self.start_time = math.ceil(fd.autonomous_after / period - 1e-9) * period
         self.start_height = None
         self._height0 = float("nan")
         self._ticks: list[int] = []
@@ -332,6 +338,7 @@ class FerlReturnMap:
         self.fd.plant.SetPositions(pc, q)
         self.fd.plant.SetVelocities(pc, v)
         self.fd.feedforward.set_phase(context, 0, 0.0, self.t_step)
+        context.SetTime(self.start_time)  # past any ramp: the loop no longer reads the clock
         self._height0 = x[3] if self.start_height is None else self.start_height
         self._ticks = []
 
@@ -342,7 +349,8 @@ class FerlReturnMap:
     def _fell(self, context):
         z = self.fd.plant.GetPositions(self.fd.plant.GetMyContextFromRoot(context))[6]
         if fell(z, self._height0):
-            return f"the robot fell {context.get_time():.2f} s after the section"
+            return f"the robot fell {context.get_time() - self.start_time:.2f} s after the " \
+                   f"section"
         return None
 
     def __call__(self, x):
@@ -366,6 +374,7 @@ class FerlReturnMap:
         """(states (m, 26), their T_step (m,)) at every section crossing of a Rollout of the
         same diagram after `after` seconds (and before a fall)."""
         self.start_height = rollout.start_height  # falls are judged against the start
+        after = max(after, self.start_time)  # before it the loop read the clock
         enter = section_indices(rollout.k_p)
         enter = enter[rollout.t[enter] >= after]
         if rollout.fell:

@@ -230,8 +230,8 @@ def largest_lyapunov(P, states, *, d0: float = 1e-8, block: int = 10, seed: int 
     Each recorded section state x_k is mapped twice, as is and moved by d0 along the current
     tangent direction u_k; the growth |P(x_k + d0 u_k) − P(x_k)| / d0 is one stride's
     stretching, and the difference, normalized, is u_{k+1}. For a piecewise-smooth map a
-    perturbed copy that lands in another piece (its tick counts differ) measures the jump,
-    not the derivative: that stride is skipped and u kept. λ1 = Σ log growth / Σ stride time;
+    perturbed copy that lands in another piece (its tick counts differ), or falls, measures
+    the jump, not the derivative: that stride is skipped and u kept. λ1 = Σ log growth / Σ stride time;
     its interval is a t interval over consecutive blocks of `block` strides (batch means: the
     strides' growths are correlated). `states` must be consecutive sections of one rollout.
     """
@@ -246,8 +246,11 @@ def largest_lyapunov(P, states, *, d0: float = 1e-8, block: int = 10, seed: int 
     logs, times, skipped = [], [], 0
     for x in states[:-1]:
         ref, t, piece = evaluate_piece(step, x)
-        moved, _, piece_m = evaluate_piece(step, x + d0 * u)
-        if piece_m != piece:
+        try:
+            moved, _, piece_m = evaluate_piece(step, x + d0 * u)
+        except NoCrossing:  # the copy fell: a jump as much as another piece is
+            moved, piece_m = None, None
+        if moved is None or piece_m != piece:
             skipped += 1
             continue
         d = moved - ref
