@@ -232,8 +232,9 @@ def largest_lyapunov(P, states, *, d0: float = 1e-8, block: int = 10, seed: int 
     stretching, and the difference, normalized, is u_{k+1}. For a piecewise-smooth map a
     perturbed copy that lands in another piece (its tick counts differ), or falls, measures
     the jump, not the derivative: that stride is skipped and u kept.
-    λ1 = Σ log growth / Σ stride time; its interval is a t interval over consecutive blocks of `block` strides (batch means: the
-    strides' growths are correlated). `states` must be consecutive sections of one rollout.
+    λ1 = Σ log growth / Σ stride time; its interval is a t interval over consecutive blocks
+    of `block` strides (batch means: the strides' growths are correlated). `states` must be
+    consecutive sections of one rollout.
     """
     states = np.asarray(states, dtype=float)
     if len(states) < 2 * block + 1:
