@@ -181,9 +181,25 @@ def measure(name: str, have: dict | None = None, full: bool = True) -> dict:
     if "long" not in out:
         out["long"] = fb.run_long(name)  # the goal's 100 sixty-second episodes, as there
     if "variants" not in out:
+        done = _evaluated_variants(name)  # analysis/evaluation_table.py's, the same episodes
         pf = fb.policy_file(name)
-        out["variants"] = {v: evaluate_variant(pf, v, 50).fall_rate for v in SIM_TO_SIM
-                           if not v.startswith("nominal")}
+        out["variants"] = {v: done[v] if v in done else evaluate_variant(pf, v, 50).fall_rate
+                           for v in SIM_TO_SIM if not v.startswith("nominal")}
+    return out
+
+
+def _evaluated_variants(name: str) -> dict[str, float]:
+    """Variant -> fall rate of a shipped policy's sim-to-sim evaluations in
+    docs/figures/evaluation.json (the mended physics; the same function, seeds and 50
+    episodes as here, so they are not run twice)."""
+    evaluation = ROOT / "docs" / "figures" / "evaluation.json"
+    cached = json.loads(evaluation.read_text()) if evaluation.is_file() else {}
+    out = {}
+    for key, ev in cached.items():
+        policy, _, variant = key.partition("|")
+        if policy == name and variant != "nominal" and ev.get("episodes") == 50 and \
+                ev.get("plant", {}).get("unit_quaternion") is True:
+            out[variant] = float(ev["fall_rate"])
     return out
 
 

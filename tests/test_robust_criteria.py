@@ -141,3 +141,21 @@ def test_a_cases_own_setting_is_judged_on_its_mended_seeds(robust):
     assert robust.setting_name("ferl_fixed", 0) not in table  # trained before the mend
     assert "ferl_fixed_v2_robust_fixed_long_s0_8M" in table and "no mended peer yet" in table
     assert "ferl_varied ds0, the shipped run setting: open (2 of 3 seeds)" in table
+
+
+def test_the_two_caches_agree_on_every_sim_to_sim_evaluation_they_share(robust):
+    """robust.json and evaluation.json ran the same deterministic evaluations in separate
+    processes and sessions: where both hold a policy's variant, the fall rates are equal (what
+    lets robust.measure take evaluation_table's instead of running them twice)."""
+    import json
+
+    results = json.loads(robust.CACHE.read_text()) if robust.CACHE.is_file() else {}
+    shared = 0
+    for name, m in results.items():
+        done = robust._evaluated_variants(name)
+        for v, rate in (m.get("variants") or {}).items():
+            if v in done:
+                assert done[v] == rate, (name, v)
+                shared += 1
+    if not shared:
+        pytest.skip("no variant in both caches yet")
