@@ -295,8 +295,15 @@ def table(results: dict) -> str:
     for case, (label, _) in SETTINGS.items():
         names = [setting_name(case, s) for s in range(10)]
         seeds = {s: m for s, m in _seeds(results, names).items() if m.get("trained_mended")}
-        for s, m in seeds.items():
-            settings.append(f"| {case} {label} | {setting_name(case, s)} | " +
+        shown = {s: setting_name(case, s) for s in seeds}
+        for s, n in enumerate(names):  # a seed measured before it ships (--policy)
+            run = n.rsplit("_", 1)[0]
+            waiting = [k for k in results if k.endswith(".pt") and f"/{run}/" in f"/{k}"
+                       and results[k].get("trained_mended")]
+            if s not in seeds and waiting:
+                seeds[s], shown[s] = results[waiting[0]], f"{run} (not shipped yet)"
+        for s, m in sorted(seeds.items()):
+            settings.append(f"| {case} {label} | {shown[s]} | " +
                             " | ".join(_cells(m)) + f" | {meets_goal(m)[1]} |")
         if seeds:
             recipes.append(f"{case} {label}: {recipe_verdict(seeds)}")

@@ -141,6 +141,10 @@ def test_a_cases_own_setting_is_judged_on_its_mended_seeds(robust):
     assert robust.setting_name("ferl_fixed", 0) not in table  # trained before the mend
     assert "ferl_fixed_v2_robust_fixed_long_s0_8M" in table and "no mended peer yet" in table
     assert "ferl_varied ds0, the shipped run setting: open (2 of 3 seeds)" in table
+    results["runs/ferl_varied_v2_ds0_s2/policy.pt"] = good | {"trained_mended": True}
+    table = robust.table(results)  # a seed measured before it ships counts, so labelled
+    assert "| ferl_varied_v2_ds0_s2 (not shipped yet) | 0.7 % (0.2–2.4)" in table
+    assert "ferl_varied ds0, the shipped run setting: does not meet the goal (2 of 3" in table
 
 
 def test_the_two_caches_agree_on_every_sim_to_sim_evaluation_they_share(robust):
