@@ -127,12 +127,19 @@ def meets_goal(m: dict) -> tuple[bool, str]:
 
 
 def recipe_verdict(seeds: dict[int, dict]) -> str:
-    """A recipe meets the goal when 3 seeds (at least) each do."""
+    """A recipe meets the goal when 3 seeds (at least) each do; one seed that misses it
+    settles the verdict at once (a seed still waiting for a part settles nothing)."""
+    met = [s for s, m in seeds.items() if meets_goal(m)[0]]
+    missed = [s for s, m in seeds.items() if not meets_goal(m)[0]
+              and not meets_goal(m)[1].startswith("no ")]
+    if missed:
+        return (f"does not meet the goal (seed{'s' if len(missed) > 1 else ''} "
+                f"{', '.join(map(str, missed))} miss{'' if len(missed) > 1 else 'es'} it; "
+                f"{len(met)} of {len(seeds)} measured meet it)")
     if len(seeds) < 3:
         return f"open ({len(seeds)} of 3 seeds)"
-    met = [s for s, m in seeds.items() if meets_goal(m)[0]]
     return "meets the goal" if len(met) == len(seeds) else \
-        f"does not meet the goal ({len(met)} of {len(seeds)} seeds do)"
+        f"open ({len(seeds) - len(met)} of {len(seeds)} seeds wait for a part)"
 
 
 def _fall_blocks_cached(name: str) -> dict:

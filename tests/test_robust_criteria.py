@@ -46,6 +46,10 @@ def test_a_recipe_needs_three_seeds_that_each_meet_it(robust):
     assert robust.recipe_verdict({0: good, 1: good}).startswith("open")
     assert robust.recipe_verdict({0: good, 1: good, 2: good}) == "meets the goal"
     assert "2 of 3" in robust.recipe_verdict({0: good, 1: good, 2: bad})
+    assert robust.recipe_verdict({0: good, 1: bad}).startswith("does not meet")  # settled
+    waiting = m([1, 1, 1])  # meets the rate, its 60-s episodes not run yet
+    assert robust.recipe_verdict({0: good, 1: waiting}) == "open (2 of 3 seeds)"
+    assert robust.recipe_verdict({0: good, 1: good, 2: waiting}).startswith("open (1 of 3")
     table = robust.table({robust.PEER: m([10, 9, 11]), robust.policy_name("D", 0): good})
     assert "not measured" in table and "ramp" in table and "kept" in table
     assert "| 100 of 100 | 0 % (sap) |" in table  # the goal's parts beside the screening
@@ -140,11 +144,12 @@ def test_a_cases_own_setting_is_judged_on_its_mended_seeds(robust):
     assert "above 2 %" in table  # seed 1's verdict
     assert robust.setting_name("ferl_fixed", 0) not in table  # trained before the mend
     assert "ferl_fixed_v2_robust_fixed_long_s0_8M" in table and "no mended peer yet" in table
-    assert "ferl_varied ds0, the shipped run setting: open (2 of 3 seeds)" in table
+    assert "ferl_varied ds0, the shipped run setting: does not meet the goal (seed 1 misses " \
+        "it; 1 of 2 measured meet it)" in table  # settled by one seed
     results["runs/ferl_varied_v2_ds0_s2/policy.pt"] = good | {"trained_mended": True}
     table = robust.table(results)  # a seed measured before it ships counts, so labelled
     assert "| ferl_varied_v2_ds0_s2 (not shipped yet) | 0.7 % (0.2–2.4)" in table
-    assert "ferl_varied ds0, the shipped run setting: does not meet the goal (2 of 3" in table
+    assert "(seed 1 misses it; 2 of 3 measured meet it)" in table
 
 
 def test_the_two_caches_agree_on_every_sim_to_sim_evaluation_they_share(robust):
