@@ -162,12 +162,13 @@ def complete(m: dict, full: bool = True) -> bool:
     return not need_rest or ("long" in m and "variants" in m)
 
 
-def measure(name: str, have: dict | None = None, full: bool = True) -> dict:
+def measure(name: str, have: dict | None = None, full: bool = True,
+            blocks_only: bool = False) -> dict:
     """The policy's screening and goal measurements, each part run only where `have` (its
     cached ones) and analysis/fall_blocks.py's cache lack it: 3 × 100 ten-second episodes
     (gaits and steady speed pooled), the goal's 100 sixty-second episodes and every
     sim-to-sim variant's falls (50 episodes); without `full`, the last two only when the
-    falls from rest meet the goal."""
+    falls from rest meet the goal; `blocks_only`: the blocks alone (saved before the rest)."""
     from ferl_drake.evaluation.evaluate import SIM_TO_SIM, evaluate_variant
 
     fb = _blocks_module()
@@ -183,7 +184,7 @@ def measure(name: str, have: dict | None = None, full: bool = True) -> dict:
             for g, share in b["gaits"].items():
                 gaits[g] = gaits.get(g, 0.0) + share / n
         out.update(gaits=gaits, steady_vx=sum(b["steady_vx"] for b in out["blocks"]) / n)
-    if not (full or meets_rate(out)):
+    if blocks_only or not (full or meets_rate(out)):
         return out
     if "long" not in out:
         out["long"] = fb.run_long(name)  # the goal's 100 sixty-second episodes, as there
@@ -323,6 +324,18 @@ def table(results: dict) -> str:
     return "\n".join(rows)
 
 
+def _stamped(name: str, m: dict, mended: bool) -> dict:
+    """The measurement with what the other scripts need of it: whether its policy trained
+    mended (settings count only such seeds) and, for a policy file, its SHA-256 (so
+    analysis/ship_run.py can follow it to its shipped name)."""
+    out = dict(m, trained_mended=mended)
+    if name.endswith(".pt") and "policy_sha256" not in out:
+        from ferl_drake.manifest import sha256_of
+
+        out["policy_sha256"] = sha256_of(ROOT / name)
+    return out
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", help="glob of policy names to (re)measure; default: missing ones")
@@ -363,16 +376,15 @@ def main():
         have = {} if again else results.get(name, {})
         changed = again or not complete(have, full)
         if changed:
+            if "blocks" not in have:  # saved first: the long parts may outlast a session
+                have = results[name] = _stamped(name, measure(name, have, full,
+                                                              blocks_only=True), mended)
+                atomic.write_text(CACHE, json.dumps(results, indent=1) + "\n")
             results[name] = measure(name, have, full)
             print(name, results[name], flush=True)
-        if results[name].get("trained_mended") is not mended:
-            results[name]["trained_mended"] = mended  # settings count only mended seeds
-            changed = True
-        if name.endswith(".pt") and "policy_sha256" not in results[name]:
-            from ferl_drake.manifest import sha256_of
-
-            results[name]["policy_sha256"] = sha256_of(ROOT / name)  # ship_run follows it
-            changed = True
+        stamped = _stamped(name, results[name], mended)
+        changed = changed or stamped != results[name]
+        results[name] = stamped
         if changed:
             atomic.write_text(CACHE, json.dumps(results, indent=1) + "\n")  # resumable
     write_doc_blocks(DOC, {"robust": table(results)})
