@@ -144,12 +144,10 @@ def recipe_verdict(seeds: dict[int, dict]) -> str:
 
 def _fall_blocks_cached(name: str) -> dict:
     """analysis/fall_blocks.py's cached blocks (and 60-s episodes) of a shipped policy, where
-    they keep gait shares and steady speed: the same episodes, not run twice."""
-    cached = json.loads(FALL_BLOCKS.read_text()).get(name, {}) if FALL_BLOCKS.is_file() else {}
-    if not cached.get("blocks") or not all("gaits" in b and "steady_vx" in b
-                                           for b in cached["blocks"]):
-        return {}
-    return {k: cached[k] for k in ("blocks", "long") if k in cached}
+    they are these blocks (its `reusable`, the same check in the other direction): the same
+    episodes, not run twice."""
+    cached = json.loads(FALL_BLOCKS.read_text()).get(name) if FALL_BLOCKS.is_file() else None
+    return _blocks_module().reusable(cached) or {}
 
 
 def complete(m: dict, full: bool = True) -> bool:

@@ -118,7 +118,8 @@ def test_measure_reuses_the_fall_blocks_episodes(robust, tmp_path, monkeypatch):
     monkeypatch.setattr(robust, "_blocks_module", lambda: fb)
     calls = []
     monkeypatch.setattr(fb, "run", lambda name: calls.append(name) or m([9, 9, 9]))
-    blocks = [{"episodes": 100, "falls": 3, "gaits": {"skip": 1.0}, "steady_vx": 2.0}] * 3
+    blocks = [{"seed": s, "episodes": 100, "falls": 3, "gaits": {"skip": 1.0},
+               "steady_vx": 2.0} for s in fb.BLOCKS]
     (tmp_path / "fb.json").write_text(json.dumps({"x_8M": {"blocks": blocks},
                                                   "y_8M": {"blocks": [{"episodes": 100,
                                                                        "falls": 3}]}}))
