@@ -112,12 +112,6 @@ def _caches() -> tuple[dict[Path, tuple[str, dict]], dict]:
     return out, archive
 
 
-def _belongs(key: str, stems: set[str]) -> str | None:
-    """The policy stem a cache key is about (``NAME`` or ``NAME|variant``), if one of `stems`."""
-    stem = key.split("|", 1)[0]
-    return stem if stem in stems else None
-
-
 def _file_sha(path: str, entry) -> str | None:
     """The SHA-256 of the policy file a path-keyed result was measured on: recorded in the
     entry (``policy_sha256``: the file may be gone, e.g. a run folder of an earlier session),
@@ -142,8 +136,8 @@ def _follow(caches: dict[Path, tuple[str, dict]], archive: dict, replaced: dict[
     for path, (kind, data) in caches.items():
         out = {}
         for key, entry in data.items():
-            stem = _belongs(key, set(replaced))
-            if stem is not None:
+            stem = key.split("|", 1)[0]  # a key is NAME, NAME|variant or a file's path
+            if stem in replaced:
                 record = archive.setdefault(stem, {}).setdefault(replaced[stem], {
                     "commit": commit, "caches": {}})
                 record["caches"].setdefault(str(path.relative_to(FIGURES)), {})[key] = entry
@@ -156,11 +150,11 @@ def _follow(caches: dict[Path, tuple[str, dict]], archive: dict, replaced: dict[
                 continue
             out[key] = entry
         if out != data:
-            changed[path] = out
+            changed[path] = out if kind == "keys" else list(out.values())
     if moved_any:  # the archive first: a kill between the writes duplicates, never loses
         atomic.write_json(archive_path, dict(sorted(archive.items())))
     for path, data in changed.items():
-        atomic.write_json(path, data if caches[path][0] == "keys" else list(data.values()))
+        atomic.write_json(path, data)
         print(f"{path.relative_to(FIGURES)}: results follow the shipped files")
 
 
