@@ -356,13 +356,13 @@ def main():
         wanted.insert(1, (MENDED_PEER, True))
     wanted += [(n, False) for case in SETTINGS for s in range(10)
                if (n := setting_name(case, s)) in shipped and n not in dict(wanted)]
-    if PEERS["ferl_fixed"] not in dict(wanted):
-        wanted.append((PEERS["ferl_fixed"], False))
+    # (ferl_fixed's peer is its setting's seed 0: the line above adds it once it is shipped)
     for path in args.policy:
         if not Path(path).is_file():
             raise SystemExit(f"--policy {path}: no such file")
-        wanted.append((str(Path(path).resolve().relative_to(ROOT)) if Path(path).resolve()
-                       .is_relative_to(ROOT) else str(Path(path).resolve()), False))
+        path = Path(path).resolve()  # the checkout's files by their relative path
+        wanted.append((str(path.relative_to(ROOT) if path.is_relative_to(ROOT) else path),
+                       False))
     results = json.loads(CACHE.read_text()) if CACHE.is_file() else {}
     for name, full in [] if args.table_only else wanted:
         if name not in shipped and not name.endswith(".pt"):
@@ -385,8 +385,9 @@ def main():
         results[name] = stamped
         if changed:
             atomic.write_text(CACHE, json.dumps(results, indent=1) + "\n")  # resumable
-    write_doc_blocks(DOC, {"robust": table(results)})
-    print(table(results))
+    block = table(results)
+    write_doc_blocks(DOC, {"robust": block})
+    print(block)
 
 
 if __name__ == "__main__":
