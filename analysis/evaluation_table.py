@@ -119,7 +119,7 @@ def mend_table(results: dict, drifting: dict, names: dict) -> str:
     rows = [(name, name, results.get(f"{name}|nominal"), drifting.get(f"{name}|nominal"))
             for name in sorted(names)]
     for name, by_sha in sorted(replaced_results().items()):  # retrained: the old file's row
-        for sha, r in by_sha.items():
+        for r in by_sha.values():
             c = r["caches"]
             rows.append((name, f"{name} (the file replaced at {r['commit'][:7]})",
                          c.get("evaluation.json", {}).get(f"{name}|nominal"),
