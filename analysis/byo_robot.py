@@ -12,10 +12,11 @@ docs/figures/byo_robot.json; the block judges the criteria docs/robots.md wrote 
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import shutil
 from pathlib import Path
+
+from ferl_drake.resources import checkout_script
 
 ROOT = Path(__file__).parents[1]
 CACHE = ROOT / "docs" / "figures" / "byo_robot.json"
@@ -24,11 +25,7 @@ FORWARD = 0.05  # m/s: criterion (b)
 
 
 def _example():
-    spec = importlib.util.spec_from_file_location(
-        "bring_your_own_robot", ROOT / "examples" / "bring_your_own_robot.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return checkout_script("examples/bring_your_own_robot.py")
 
 
 def _row(label: str, r: dict) -> str:

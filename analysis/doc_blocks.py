@@ -12,22 +12,19 @@ asserts the same registry, so a block has one definition of "up to date".
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import re
 import sys
 from pathlib import Path
 
+from ferl_drake.resources import checkout_script
+
 ROOT = Path(__file__).parents[1]
 
 
 def script(name: str):
-    """An analysis script as a module (they are scripts, not a package)."""
-    spec = importlib.util.spec_from_file_location(f"_analysis_{name}",
-                                                  ROOT / "analysis" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    """An analysis script as a module."""
+    return checkout_script(f"analysis/{name}.py")
 
 
 def _cache(m) -> dict | None:

@@ -25,9 +25,10 @@ from __future__ import annotations
 
 import argparse
 import fnmatch
-import importlib.util
 import json
 from pathlib import Path
+
+from ferl_drake.resources import checkout_script
 
 ROOT = Path(__file__).parents[1]
 CACHE = ROOT / "docs" / "figures" / "robust.json"
@@ -48,11 +49,7 @@ GOAL_RATE, GOAL_UPPER, GOAL_LONG, GOAL_VARIANT = 0.02, 0.05, 0.95, 0.10
 
 
 def _blocks_module():
-    spec = importlib.util.spec_from_file_location("fall_blocks", ROOT / "analysis" /
-                                                  "fall_blocks.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return checkout_script("analysis/fall_blocks.py")
 
 
 def policy_name(candidate: str, seed: int, case: str = "ferl_varied") -> str:

@@ -41,7 +41,7 @@ from ferl_drake.env import CONTROL_PERIOD  # noqa: E402
 from ferl_drake.figures import write_doc_blocks  # noqa: E402
 from ferl_drake.gait.metrics import debounce, gait_metrics, stance_bounces, touchdowns  # noqa: E402
 from ferl_drake.model import FOOT_BODIES, MODEL_PATH, PlantOptions  # noqa: E402
-from ferl_drake.resources import shipped_policy  # noqa: E402
+from ferl_drake.resources import checkout_script, shipped_policy  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "stance_bounce.md"
@@ -56,12 +56,7 @@ def sdf_variant(changes: dict[str, float], base: Path = MODEL_PATH) -> Path:
     contact properties scaled (`stiffness`, `dissipation`) or their sphere radius set
     (`sole_radius`, m); the torso and knee spheres keep theirs (models/generate_ranger_max.py's
     ``variant``, not an edit of the file)."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location(
-        "generate_ranger_max", ROOT / "models" / "generate_ranger_max.py")
-    gen = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(gen)
+    gen = checkout_script("models/generate_ranger_max.py")
     unknown = set(changes) - {"stiffness", "dissipation", "sole_radius"}
     if unknown:
         raise ValueError(f"unknown sole changes {sorted(unknown)}")

@@ -33,6 +33,25 @@ def data_dir() -> Path:
 _CONFIGS = Path(__file__).resolve().parent.parent / "configs"
 
 
+def checkout_script(relpath: str):
+    """A script of the checkout (``"analysis/fall_blocks.py"``,
+    ``"models/generate_ranger_max.py"``, ``"examples/bring_your_own_robot.py"``) loaded as a
+    module, registered in sys.modules under its stem (dataclasses and worker processes look
+    modules up there): they are scripts, not a package. Only the checkout's own files: the
+    path is relative to its root."""
+    import importlib.util
+    import sys
+
+    path = _CONFIGS.parent / relpath
+    if Path(relpath).is_absolute() or ".." in Path(relpath).parts or not path.is_file():
+        raise FileNotFoundError(f"no checkout script {relpath!r} (a path under its root)")
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[path.stem] = module
+    spec.loader.exec_module(module)
+    return module
+
+
 def configs_dir() -> Path:
     """configs/ of a checkout, or the installed ``ferl_drake.configs`` package (the same files):
     the shipped training config of each case, ``<case>.yaml``."""

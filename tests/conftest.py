@@ -68,11 +68,6 @@ def env_observations(env, pf, steps):
 
 def analysis_script(name: str):
     """analysis/<name>.py loaded as a module (the scripts are not a package)."""
-    import importlib.util
-    from pathlib import Path
+    from ferl_drake.resources import checkout_script
 
-    path = Path(__file__).parents[1] / "analysis" / f"{name}.py"
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return checkout_script(f"analysis/{name}.py")

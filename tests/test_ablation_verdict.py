@@ -1,22 +1,12 @@
 """The ablation's verdict, by the criteria written before its runs, on synthetic cells."""
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import pytest
-
-ROOT = Path(__file__).parents[1]
+from conftest import analysis_script
 
 
 @pytest.fixture(scope="module")
 def et():
-    spec = importlib.util.spec_from_file_location("evaluation_table",
-                                                  ROOT / "analysis" / "evaluation_table.py")
-    m = importlib.util.module_from_spec(spec)
-    sys.modules["evaluation_table"] = m
-    spec.loader.exec_module(m)
-    return m
+    return analysis_script("evaluation_table")
 
 
 def cells(et, gaits: dict):

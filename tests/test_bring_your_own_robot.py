@@ -1,7 +1,6 @@
 """docs/robots.md's example in seconds: a small biped from its SDF to a spec, the env, a
 short PPO run and its gait; the spec's checks on a robot that is not Ranger Max."""
 
-import importlib.util
 import json
 from pathlib import Path
 
@@ -10,6 +9,7 @@ import numpy as np
 import pytest
 
 import ferl_drake
+from ferl_drake.resources import checkout_script
 from ferl_drake.robot import SpecError, check, load_spec
 
 ROOT = Path(__file__).parents[1]
@@ -17,11 +17,7 @@ ROOT = Path(__file__).parents[1]
 
 @pytest.fixture(scope="module")
 def example():
-    spec = importlib.util.spec_from_file_location(
-        "bring_your_own_robot", ROOT / "examples" / "bring_your_own_robot.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return checkout_script("examples/bring_your_own_robot.py")
 
 
 def test_the_example_runs_from_sdf_to_a_trained_gait(example, tmp_path):

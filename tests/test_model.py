@@ -15,6 +15,7 @@ from ferl_drake.model import (
     add_ranger_max,
     standing_positions,
 )
+from ferl_drake.resources import checkout_script
 
 
 def build(**kw):
@@ -164,12 +165,7 @@ def test_physically_impossible_models_are_refused(tmp_path, old, new, match):
 def test_sole_variants_come_from_the_generator_and_change_only_the_soles(tmp_path):
     """The stance-bounce study's model variants: the soles' stiffness and dissipation scaled,
     or their radius set with the lowest point kept; every other geometry as shipped."""
-    import importlib.util
-
-    gen_path = Path(MODEL_PATH).with_name("generate_ranger_max.py")
-    spec = importlib.util.spec_from_file_location("g", gen_path)
-    gen = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(gen)
+    gen = checkout_script("models/generate_ranger_max.py")
     assert gen.variant("ranger_max_v2") == Path(MODEL_PATH).read_text()
 
     def props(text):

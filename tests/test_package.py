@@ -120,3 +120,13 @@ def test_analysis_caches_keep_shipped_policies_and_say_what_to_run(tmp_path):
     assert sorted(results) == ["a"] and todo == ["b", "c"]  # a stale entry is re-run
     assert cached_results(cache, ["a", "b", "c"], only="[ab]")[1] == ["a", "b"]
     assert cached_results(cache, ["a", "b", "c"], wanted=["b"])[1] == []
+
+
+def test_checkout_scripts_load_as_modules_and_only_from_the_checkout():
+    from ferl_drake.resources import checkout_script
+
+    gen = checkout_script("models/generate_ranger_max.py")
+    assert sys.modules["generate_ranger_max"] is gen and callable(gen.variant)
+    for bad in ("/etc/passwd", "../outside.py", "analysis/no_such_script.py"):
+        with pytest.raises(FileNotFoundError, match="no checkout script"):
+            checkout_script(bad)
