@@ -163,7 +163,7 @@ class FerlDiagram:
         """Seconds into a run after which the closed loop no longer depends on time: the
         T_step ramp's duration where the varied case has one (the ramp reads the diagram's
         clock), else 0. A return map's strides start there (gait.limit_cycle.FerlReturnMap)."""
-        return float(self.action_scale.t_step_ramp) if self.case.varied_period else 0.0
+        return t_step_ramp(self.case, self.action_scale)
 
     def start_positions(self) -> np.ndarray:
         """The θ1 crouch of the feedforward, soles on the ground (or hung, when welded)."""
@@ -332,7 +332,7 @@ def _add_action_path(builder, plant, layout, ff, case: Case, action_scale: Actio
     builder.Connect(clip.get_output_port(), scale.get_input_port())
     split = builder.AddNamedSystem("split", Demultiplexer([8, 1]))  # offsets, T_step
     t_step = split.get_output_port(1)
-    if case.varied_period and action_scale.t_step_ramp > 0:
+    if t_step_ramp(case, action_scale) > 0:
         t_step = _add_t_step_ramp(builder, t_step, action_scale)
     adder = builder.AddNamedSystem("adder", Adder(2, 8))
     # Canonical joint order -> the plant's actuator order, desired velocities zero.
@@ -346,6 +346,11 @@ def _add_action_path(builder, plant, layout, ff, case: Case, action_scale: Actio
     builder.Connect(desired.get_output_port(), plant.get_desired_state_input_port(
         plant.GetModelInstanceByName("ranger_max")))
     return clip, t_step
+
+
+def t_step_ramp(case: Case, action_scale: ActionScale) -> float:
+    """The T_step ramp's duration in s (0: none); only the varied case's period ramps."""
+    return float(action_scale.t_step_ramp) if case.varied_period else 0.0
 
 
 def _add_t_step_ramp(builder, t_step, action_scale: ActionScale):
