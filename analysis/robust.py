@@ -3,20 +3,22 @@ before any run) as code, over the candidates' shipped policies.
 
     python analysis/robust.py [--only GLOB] [--policy PATH ...]
 
-Screening: each candidate's seed-0 policy (`ferl_varied_v2_robust_<name>_s0_8M` from
-`configs/ferl_varied_robust_<name>.yaml`; ferl_fixed's
-`ferl_fixed_v2_robust_fixed_<name>_s0_8M` from `configs/ferl_fixed_robust_<name>.yaml`)
-against its case's peer of seed 0 (the runner: the shipped one-tick runner; ferl_fixed: its
-paper setting, trained in the mended physics), both on the three disjoint blocks of 100
-ten-second episodes (analysis/fall_blocks.py's seeds, whose cached blocks are reused). A
-candidate is kept when its pooled falls are lower with non-overlapping Wilson intervals, the
-peer's main gait stays its main gait (≥ 50 % of the episodes) and its steady speed is within
-10 % of the peer's. The goal, for a recipe's 3 seeds: pooled falls ≤ 2 % with the upper bound
-≤ 5 % and the blocks agreeing (χ² p ≥ 0.05), ≥ 95 % of 100 sixty-second episodes (seeds
-40,000+) without a fall, and ≤ 10 % falls under every sim-to-sim variant. The cases' own
-settings (SETTINGS) are judged as recipes too, on their seeds trained in the mended physics:
-the shipped runner's setting met the goal on seed 0 with no change. Their 60-s and sim-to-sim
-parts run only for a seed whose falls from rest meet the goal; `--policy PATH` measures a
+Screening: each candidate's policies of seeds 0 and 1 (`ferl_varied_v2_robust_<name>_s<N>_8M`
+from `configs/ferl_varied_robust_<name>.yaml`; ferl_fixed's
+`ferl_fixed_v2_robust_fixed_<name>_s<N>_8M` from `configs/ferl_fixed_robust_<name>.yaml`)
+pooled, against its case's own setting's seeds 0 and 1 trained in the mended physics (the
+runner: the one-tick double stance; ferl_fixed: the paper setting) pooled, all on the three
+disjoint blocks of 100 ten-second episodes (analysis/fall_blocks.py's seeds, whose cached
+blocks are reused). A candidate is kept when its pooled falls are lower with non-overlapping
+Wilson intervals, the peers' main gait stays its main gait (≥ 50 % of the episodes) and its
+steady speed is within 10 % of the peers'. (Screening was on seed 0 alone until the
+runner's seed 1 fell 20 times as often as its seed 0: one seed cannot tell a candidate from
+the seed spread, so A and D, screened that way, wait for their seed 1.) The goal, for a
+recipe's 3 seeds: pooled falls ≤ 2 % with the upper bound ≤ 5 % and the blocks agreeing
+(χ² p ≥ 0.05), ≥ 95 % of 100 sixty-second episodes (seeds 40,000+) without a fall, and ≤ 10 %
+falls under every sim-to-sim variant. The cases' own settings (SETTINGS) are judged as
+recipes too, on their seeds trained in the mended physics. Their 60-s and sim-to-sim parts
+run only for a seed whose falls from rest meet the goal; `--policy PATH` measures a
 seed's file before it ships (its results follow it, analysis/ship_run.py). Cached in
 docs/figures/robust.json; the block ``robust`` in docs/evaluation.md.
 """
@@ -35,16 +37,12 @@ CACHE = ROOT / "docs" / "figures" / "robust.json"
 DOC = ROOT / "docs" / "evaluation.md"
 # configs/ferl_varied_robust_<suffix>.yaml; the manifest's settings robust_<suffix>
 CANDIDATES = {"A": "pushes", "B": "long", "C": "starts", "D": "ramp"}
-PEERS = {"ferl_varied": "ferl_varied_v2_ds0_s0_8M", "ferl_fixed": "ferl_fixed_v2_s0_8M"}
-PEER = PEERS["ferl_varied"]
+# Seeds a candidate and its peers are screened on (pooled): see the docstring for why 2.
+SCREEN_SEEDS = 2
 # Each case's own setting judged as a recipe, over its seeds trained mended: (label, name).
 SETTINGS = {"ferl_varied": ("ds0, the shipped run setting", "ferl_varied_v2_ds0_s{}_8M"),
             "ferl_fixed": ("paper", "ferl_fixed_v2_s{}_8M")}
 FALL_BLOCKS = ROOT / "docs" / "figures" / "fall_blocks.json"
-# The peer's setting retrained in the mended physics, as every candidate is (issue 22's
-# retraining; carried until its setting's three seeds replace the pre-mend files), measured
-# beside the shipped peer while it is not shipped: the confound named in the docs.
-MENDED_PEER = "models/resume/ferl_varied_v2_ds0_s0/policy.pt"
 GOAL_RATE, GOAL_UPPER, GOAL_LONG, GOAL_VARIANT = 0.02, 0.05, 0.95, 0.10
 
 
@@ -84,8 +82,21 @@ def pooled(m: dict) -> tuple[float, float, float, float]:
     return k / n, lo, hi, p
 
 
+def pool(ms: list[dict]) -> dict:
+    """Several seeds' measurements as one: their blocks together, main gait shares and steady
+    speed averaged over their episodes."""
+    n = [sum(b["episodes"] for b in m["blocks"]) for m in ms]
+    total = sum(n)
+    gaits: dict[str, float] = {}
+    for m, k in zip(ms, n):
+        for g, share in m["gaits"].items():
+            gaits[g] = gaits.get(g, 0.0) + share * k / total
+    return {"blocks": [b for m in ms for b in m["blocks"]], "gaits": gaits,
+            "steady_vx": sum(m["steady_vx"] * k for m, k in zip(ms, n)) / total}
+
+
 def kept(candidate: dict, peer: dict) -> tuple[bool, str]:
-    """The screening rule: (kept, why)."""
+    """The screening rule on (pooled) measurements: (kept, why)."""
     rate, _, hi, _ = pooled(candidate)
     peer_rate, peer_lo, _, _ = pooled(peer)
     if not (rate < peer_rate and hi < peer_lo):  # lower, the intervals not overlapping
@@ -246,70 +257,81 @@ def _seeds(results: dict, names: list[str]) -> dict[int, dict]:
     return {s: results[n] for s, n in enumerate(names) if n in results}
 
 
+def setting_seeds(results: dict, case: str) -> dict[int, tuple[str, str, dict]]:
+    """Seed -> (label, cache key, measurement) of a case's own setting, its seeds trained
+    mended only: shipped, or a policy file measured before it ships (--policy; labelled so)."""
+    out = {}
+    for s in range(10):
+        name = setting_name(case, s)
+        if name in results and results[name].get("trained_mended"):
+            out[s] = (name, name, results[name])
+            continue
+        run = name.rsplit("_", 1)[0]
+        waiting = [k for k in results if k.endswith(".pt") and f"/{run}/" in f"/{k}"
+                   and results[k].get("trained_mended")]
+        if waiting:
+            out[s] = (f"{run} (not shipped yet)", waiting[0], results[waiting[0]])
+    return out
+
+
+def screening(results: dict, case: str, candidate: str) -> tuple[bool | None, str]:
+    """A candidate's screening on SCREEN_SEEDS seeds against its case's setting on as many:
+    (kept; None while a seed of either is not measured, why)."""
+    mine = _seeds(results, [policy_name(candidate, s, case) for s in range(SCREEN_SEEDS)])
+    peers = {s: m for s, (*_, m) in setting_seeds(results, case).items() if s < SCREEN_SEEDS}
+    if len(mine) < SCREEN_SEEDS or len(peers) < SCREEN_SEEDS:
+        return None, (f"open ({len(mine)} of {SCREEN_SEEDS} seeds; the setting's peers: "
+                      f"{len(peers)} of {SCREEN_SEEDS})")
+    return kept(pool(list(mine.values())), pool(list(peers.values())))
+
+
 def table(results: dict) -> str:
-    """The block: the screening (peers and candidates per case), each case's own setting over
-    its seeds trained mended, and the goal line."""
-    peer = results.get(PEER)
+    """The block: the screening (each case's peers and candidates, a row per seed), each case's
+    own setting over its seeds trained mended, and the goal line."""
     rows = ["| candidate | policy | pooled falls (95 % CI), blocks agree | main gait | steady "
             "m/s | 60-s episodes without a fall | sim-to-sim: worst falls | cost: steps, wall "
-            "time; gait at 2.4 M | screening |", "|---|---|---|---|---|---|---|---|---|"]
-    if peer is not None:
-        rows.append(f"| peer (shipped) | {PEER} | " + " | ".join(_cells(peer)) +
-                    f" | {cost(PEER)} | — |")
-    if MENDED_PEER in results:
-        rows.append("| peer retrained mended (not shipped yet) | `" + MENDED_PEER + "` | " +
-                    " | ".join(_cells(results[MENDED_PEER])) + f" | {cost(MENDED_PEER)} | — |")
-    for c in CANDIDATES:
-        name = policy_name(c, 0)
-        if name not in results:
-            rows.append(f"| {c}: {CANDIDATES[c]} | {name} | not measured | | | | | "
-                        f"{cost(name)} | open |")
-            continue
-        why = kept(results[name], peer)[1] if peer is not None else "no peer measured"
-        rows.append(f"| {c}: {CANDIDATES[c]} | {name} | " + " | ".join(_cells(results[name]))
-                    + f" | {cost(name)} | {why} |")
-    fixed_peer = results.get(PEERS["ferl_fixed"])
-    if fixed_peer is not None and not fixed_peer.get("trained_mended"):
-        fixed_peer = None  # a peer trained in the drifting physics screens nothing
-    if fixed_peer is not None:
-        rows.append(f"| ferl_fixed peer (paper, trained mended) | {PEERS['ferl_fixed']} | " +
-                    " | ".join(_cells(fixed_peer)) + f" | {cost(PEERS['ferl_fixed'])} | — |")
-    for c in CANDIDATES:
-        name = policy_name(c, 0, "ferl_fixed")
-        if name in results:
-            why = kept(results[name], fixed_peer)[1] if fixed_peer else "no mended peer yet"
-            rows.append(f"| ferl_fixed {c}: {CANDIDATES[c]} | {name} | " +
-                        " | ".join(_cells(results[name])) + f" | {cost(name)} | {why} |")
-    recipes = []
-    for case, case_peer in (("ferl_varied", peer), ("ferl_fixed", fixed_peer)):
+            "time; gait at 2.4 M | screening (seeds 0–1 pooled) |",
+            "|---|---|---|---|---|---|---|---|---|"]
+    recipes, screened = [], {}
+    for case, (label, _) in SETTINGS.items():
+        prefix = "" if case == "ferl_varied" else "ferl_fixed "
+        peers = setting_seeds(results, case)
+        for s in range(SCREEN_SEEDS):
+            if s in peers:
+                shown, key, m = peers[s]
+                rows.append(f"| {prefix}peer: {label}, seed {s} | {shown} | " +
+                            " | ".join(_cells(m)) + f" | {cost(key)} | — |")
         for c in CANDIDATES:
             names = [policy_name(c, s, case) for s in range(10)]
-            seeds = {s: m for s, m in _seeds(results, names).items() if "long" in m}
-            label = c if case == "ferl_varied" else f"ferl_fixed {c}"
-            if set(seeds) == {0} and case_peer is not None and not kept(seeds[0], case_peer)[0]:
-                recipes.append(f"{label}: not kept in screening, no more seeds")
-            elif seeds:
-                recipes.append(f"{label}: {recipe_verdict(seeds)}")
+            seeds = _seeds(results, names)
+            if case != "ferl_varied" and not seeds:
+                continue  # ferl_fixed's candidates appear once one is measured
+            screened[case, c] = screening(results, case, c)
+            if not seeds:
+                rows.append(f"| {c}: {CANDIDATES[c]} | {names[0]} | not measured | | | | | "
+                            f"{cost(names[0])} | open |")
+            for s, m in sorted(seeds.items()):
+                why = screened[case, c][1] if s == min(seeds) else "(pooled above)"
+                rows.append(f"| {prefix}{c}: {CANDIDATES[c]} | {names[s]} | " +
+                            " | ".join(_cells(m)) + f" | {cost(names[s])} | {why} |")
+            long = {s: m for s, m in seeds.items() if "long" in m}
+            if screened[case, c][0] is False:
+                recipes.append(f"{prefix}{c}: not kept in screening, no more seeds")
+            elif long:
+                recipes.append(f"{prefix}{c}: {recipe_verdict(long)}")
     settings = ["", "Each case's own setting as a recipe, over its seeds trained in the mended "
                 "physics (the 60-s and sim-to-sim parts run where the falls from rest meet the "
                 "goal):", "", "| setting | policy | pooled falls (95 % CI), blocks agree | "
                 "main gait | steady m/s | 60-s episodes without a fall | sim-to-sim: worst "
                 "falls | this seed against the goal |", "|---|---|---|---|---|---|---|---|"]
     for case, (label, _) in SETTINGS.items():
-        names = [setting_name(case, s) for s in range(10)]
-        seeds = {s: m for s, m in _seeds(results, names).items() if m.get("trained_mended")}
-        shown = {s: setting_name(case, s) for s in seeds}
-        for s, n in enumerate(names):  # a seed measured before it ships (--policy)
-            run = n.rsplit("_", 1)[0]
-            waiting = [k for k in results if k.endswith(".pt") and f"/{run}/" in f"/{k}"
-                       and results[k].get("trained_mended")]
-            if s not in seeds and waiting:
-                seeds[s], shown[s] = results[waiting[0]], f"{run} (not shipped yet)"
-        for s, m in sorted(seeds.items()):
-            settings.append(f"| {case} {label} | {shown[s]} | " +
+        seeds = setting_seeds(results, case)
+        for s, (shown, _, m) in sorted(seeds.items()):
+            settings.append(f"| {case} {label} | {shown} | " +
                             " | ".join(_cells(m)) + f" | {meets_goal(m)[1]} |")
         if seeds:
-            recipes.append(f"{case} {label}: {recipe_verdict(seeds)}")
+            recipes.append(f"{case} {label}: "
+                           f"{recipe_verdict({s: m for s, (*_, m) in seeds.items()})}")
     if len(settings) == 5:
         settings.append("| — | no seed trained mended measured yet | | | | | | |")
     rows += settings
@@ -346,14 +368,10 @@ def main():
     from ferl_drake.manifest import current
 
     shipped = {e.name for e in current(milestone="8M")}
-    wanted = [(PEER, True)] + [(policy_name(c, s, case), True) for case in PEERS
-                               for c in CANDIDATES for s in range(10)
-                               if policy_name(c, s, case) in shipped]
-    if (ROOT / MENDED_PEER).is_file():
-        wanted.insert(1, (MENDED_PEER, True))
+    wanted = [(policy_name(c, s, case), True) for case in SETTINGS for c in CANDIDATES
+              for s in range(10) if policy_name(c, s, case) in shipped]
     wanted += [(n, False) for case in SETTINGS for s in range(10)
-               if (n := setting_name(case, s)) in shipped and n not in dict(wanted)]
-    # (ferl_fixed's peer is its setting's seed 0: the line above adds it once it is shipped)
+               if (n := setting_name(case, s)) in shipped]
     for path in args.policy:
         if not Path(path).is_file():
             raise SystemExit(f"--policy {path}: no such file")

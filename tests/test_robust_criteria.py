@@ -50,12 +50,38 @@ def test_a_recipe_needs_three_seeds_that_each_meet_it(robust):
     waiting = m([1, 1, 1])  # meets the rate, its 60-s episodes not run yet
     assert robust.recipe_verdict({0: good, 1: waiting}) == "open (2 of 3 seeds)"
     assert robust.recipe_verdict({0: good, 1: good, 2: waiting}).startswith("open (1 of 3")
-    table = robust.table({robust.PEER: m([10, 9, 11]), robust.policy_name("D", 0): good})
-    assert "not measured" in table and "ramp" in table and "kept" in table
+    mended = {"trained_mended": True}
+    peers = {robust.setting_name("ferl_varied", s): m([10, 9, 11]) | mended for s in (0, 1)}
+    table = robust.table(peers | {robust.policy_name("D", 0): good})
+    assert "not measured" in table and "ramp" in table and "open (1 of 2 seeds" in table
     assert "| 100 of 100 | 0 % (sap) |" in table  # the goal's parts beside the screening
     assert "D: open (1 of 3 seeds)" in table
-    table = robust.table({robust.PEER: m([10, 9, 11]), robust.policy_name("D", 0): bad})
+    table = robust.table(peers | {robust.policy_name("D", s): good for s in (0, 1)})
+    assert "| kept |" in table and "(pooled above)" in table
+    assert "D: open (2 of 3 seeds)" in table
+    table = robust.table(peers | {robust.policy_name("D", s): bad for s in (0, 1)} |
+                         {robust.policy_name("D", 1): m([9, 9, 9], long=0)})
     assert "D: not kept in screening" in table
+
+
+def test_screening_pools_two_seeds_of_the_candidate_and_of_its_peers(robust):
+    mended = {"trained_mended": True}
+    results = {robust.setting_name("ferl_varied", 0): m([1, 0, 1]) | mended,
+               robust.setting_name("ferl_varied", 1): m([15, 14, 15]) | mended,
+               robust.policy_name("D", 0): m([4, 5, 4])}
+    assert robust.screening(results, "ferl_varied", "D") == \
+        (None, "open (1 of 2 seeds; the setting's peers: 2 of 2)")
+    # Seed 0 alone against the peers' seed 0 (4.3 % against 0.7 %) would drop it; pooled,
+    # 16 of 600 (upper bound 4.3 %) against 46 of 600 (lower bound 5.8 %) keeps it.
+    assert not robust.kept(results[robust.policy_name("D", 0)],
+                           results[robust.setting_name("ferl_varied", 0)])[0]
+    results[robust.policy_name("D", 1)] = m([1, 1, 1])
+    assert robust.screening(results, "ferl_varied", "D") == (True, "kept")
+    # the pool weighs each seed by its episodes
+    both = robust.pool([m([1], gaits={"run": 1.0}, steady=4.0),
+                        m([0, 0, 0], gaits={"skip": 1.0}, steady=2.0)])
+    assert len(both["blocks"]) == 4 and both["gaits"] == {"run": 0.25, "skip": 0.75}
+    assert both["steady_vx"] == 2.5
 
 
 def test_measure_runs_only_the_parts_it_lacks(robust, monkeypatch):
@@ -134,7 +160,6 @@ def test_measure_reuses_the_fall_blocks_episodes(robust, tmp_path, monkeypatch):
 def test_a_cases_own_setting_is_judged_on_its_mended_seeds(robust):
     good = m([1, 0, 1], long=2, variants={"sap": 0.04})
     drifting = m([0, 0, 0]) | {"trained_mended": False}
-    assert robust.setting_name("ferl_varied", 0) == robust.PEER  # the peer is its seed 0
     results = {robust.setting_name("ferl_varied", 0): good | {"trained_mended": True},
                robust.setting_name("ferl_varied", 1): m([5, 4, 6]) | {"trained_mended": True},
                robust.setting_name("ferl_fixed", 0): drifting,
@@ -144,7 +169,8 @@ def test_a_cases_own_setting_is_judged_on_its_mended_seeds(robust):
         f" | 0.7 % (0.2–2.4), yes | run 90 % | 4.00 | 98 of 100 | 4 % (sap) | met |" in table
     assert "above 2 %" in table  # seed 1's verdict
     assert robust.setting_name("ferl_fixed", 0) not in table  # trained before the mend
-    assert "ferl_fixed_v2_robust_fixed_long_s0_8M" in table and "no mended peer yet" in table
+    assert "ferl_fixed_v2_robust_fixed_long_s0_8M" in table
+    assert "the setting's peers: 0 of 2" in table  # ferl_fixed's seed 0 trained drifting
     assert "ferl_varied ds0, the shipped run setting: does not meet the goal (seed 1 misses " \
         "it; 1 of 2 measured meet it)" in table  # settled by one seed
     results["runs/ferl_varied_v2_ds0_s2/policy.pt"] = good | {"trained_mended": True}
