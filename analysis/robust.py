@@ -324,11 +324,23 @@ def table(results: dict) -> str:
                 "goal):", "", "| setting | policy | pooled falls (95 % CI), blocks agree | "
                 "main gait | steady m/s | 60-s episodes without a fall | sim-to-sim: worst "
                 "falls | this seed against the goal |", "|---|---|---|---|---|---|---|---|"]
+    before = checkout_script("analysis/evaluation_table.py").replaced_results()
     for case, (label, _) in SETTINGS.items():
         seeds = setting_seeds(results, case)
         for s, (shown, _, m) in sorted(seeds.items()):
             settings.append(f"| {case} {label} | {shown} | " +
                             " | ".join(_cells(m)) + f" | {meets_goal(m)[1]} |")
+        for s in sorted(seeds):  # the same seed's file from before the mend, where replaced
+            name = setting_name(case, s)
+            for r in before.get(name, {}).values():
+                old = r["caches"].get("fall_blocks.json", {}).get(name)
+                if old and "blocks" in old:
+                    rate, lo, hi, p = pooled(old)
+                    settings.append(
+                        f"| {case} {label}, trained before the mend | {name} (the file "
+                        f"replaced at {r['commit'][:7]}) | {100 * rate:.1f} % ({100 * lo:.1f}–"
+                        f"{100 * hi:.1f}), {'yes' if p >= 0.05 else 'no'} | | | | | "
+                        "no evidence for the recipe (the drifting quaternion) |")
         if seeds:
             recipes.append(f"{case} {label}: "
                            f"{recipe_verdict({s: m for s, (*_, m) in seeds.items()})}")

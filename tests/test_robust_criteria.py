@@ -179,6 +179,22 @@ def test_a_cases_own_setting_is_judged_on_its_mended_seeds(robust):
     assert "(seed 1 misses it; 2 of 3 measured meet it)" in table
 
 
+
+def test_a_replaced_seed_shows_its_file_from_before_the_mend_beside_it(robust, monkeypatch):
+    import types
+
+    name = robust.setting_name("ferl_varied", 1)
+    old = {"commit": "0123456789", "caches": {"fall_blocks.json": {name: m([10, 15, 20])}}}
+    evaluation_table = types.SimpleNamespace(replaced_results=lambda: {name: {"ab12": old}})
+    real = robust.checkout_script
+    monkeypatch.setattr(robust, "checkout_script", lambda path: evaluation_table
+                        if path.endswith("evaluation_table.py") else real(path))
+    table = robust.table({name: m([5, 4, 6]) | {"trained_mended": True}})
+    assert f"| ferl_varied ds0, the shipped run setting, trained before the mend | {name} (the " \
+        "file replaced at 0123456) | 15.0 % (11.4–19.5), yes |" in table
+    assert "no evidence for the recipe" in table
+
+
 def test_the_two_caches_agree_on_every_sim_to_sim_evaluation_they_share(robust):
     """robust.json and evaluation.json ran the same deterministic evaluations in separate
     processes and sessions: where both hold a policy's variant, the fall rates are equal (what
