@@ -92,6 +92,25 @@ def stale(want: dict[str, dict[str, str]] | None = None) -> list[tuple[str, str]
     return out
 
 
+# Docs whose blocks other scripts write from their own runs (no cache to rebuild them from):
+# the benchmarks and the stance-bounce study.
+OTHER_WRITERS = {"docs/PERFORMANCE.md": "bench/*.py",
+                 "docs/stance_bounce.md": "analysis/stance_bounce.py"}
+
+
+def unregistered(want: dict[str, dict[str, str]] | None = None) -> list[tuple[str, str]]:
+    """(doc, key) of every block in README.md and docs/ that no script rewrites: neither in
+    the registry nor in a doc of OTHER_WRITERS (e.g. a block written into the wrong doc,
+    which would go stale unseen)."""
+    want = expected() if want is None else want
+    out = []
+    for path in [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]:
+        doc = str(path.relative_to(ROOT))
+        if doc not in OTHER_WRITERS:
+            out += [(doc, k) for k in blocks_in(path) if k not in want.get(doc, {})]
+    return out
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--check", action="store_true", help="write nothing; list stale blocks")
@@ -101,7 +120,9 @@ def main():
     if args.check:
         for doc, key in old:
             print(f"{doc}: block {key} is stale")
-        sys.exit(1 if old else 0)
+        for doc, key in unregistered(want):
+            print(f"{doc}: block {key} is written by no script")
+        sys.exit(1 if old or unregistered(want) else 0)
     from ferl_drake.figures import write_doc_blocks
 
     for doc in sorted({d for d, _ in old}):

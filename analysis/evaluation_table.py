@@ -63,6 +63,16 @@ def shipped() -> dict[str, dict]:
             for e in sorted(current(robot=None), key=lambda e: e.name)}
 
 
+def trained_mended(name: str) -> bool:
+    """Whether a shipped policy trained in the unit-quaternion physics: only those get
+    sim-to-sim cells; a pre-mend policy's wait for its mended retraining (issue 22), its
+    nominal row being the mend table's evidence."""
+    from ferl_drake.control.policy import PolicyFile
+    from ferl_drake.resources import shipped_policy
+
+    return PolicyFile.load(shipped_policy(name)).trained_mended
+
+
 def policy_table(results: dict, names: dict) -> str:
     lines = ["| policy | model (setting) | seed | falls (95 % CI; when) | speed m/s (95 % CI) | "
              "steady speed after 2 s | paper m/s | ratio: episode, steady | return (95 % CI) "
@@ -390,7 +400,8 @@ def main():
     results = {k: v for k, v in cached.items() if k.split("|")[0] in names and _mended(v)}
     drifting = json.loads(DRIFTING.read_text()) if DRIFTING.is_file() else {}
     wanted = [(n, None if v.startswith("nominal") else v) for n, i in names.items()
-              for v in SIM_TO_SIM if v.startswith("nominal") or i["milestone"] == "8M"]
+              for v in SIM_TO_SIM if v.startswith("nominal") or i["milestone"] == "8M"
+              and trained_mended(n)]
     if args.nominal_only:
         wanted = [(n, v) for n, v in wanted if v is None]
     jobs = [(n, v, args.episodes) for n, v in wanted
@@ -408,12 +419,13 @@ def main():
 
     blocks = doc_blocks(results, drifting, names)
     seeds_figure(results, names, FIGURE)
+    readme = {"readme-verdicts": blocks.pop("readme-verdicts")}  # the README's alone
     write_doc_blocks(args.out, blocks)
-    write_doc_blocks(ROOT / "README.md", {"readme-verdicts": blocks["readme-verdicts"]})
+    write_doc_blocks(ROOT / "README.md", readme)
     # docs/results.md carries the verdicts and the sim-to-sim table too, its summary's evidence
     write_doc_blocks(args.results, {k: blocks[k] for k in ("verdicts", "over-seeds",
                                                            "sim-to-sim", "ablation")})
-    print("\n\n".join(v for k, v in blocks.items() if k != "readme-verdicts"))
+    print("\n\n".join(blocks.values()))
 
 
 if __name__ == "__main__":

@@ -16,6 +16,17 @@ def test_every_block_is_up_to_date_with_its_cache(doc_blocks):
                        "caches): " + ", ".join(f"{d}#{k}" for d, k in stale))
 
 
+def test_every_block_has_a_script_that_rewrites_it(doc_blocks, tmp_path, monkeypatch):
+    assert doc_blocks.unregistered() == []
+    (tmp_path / "docs").mkdir()
+    (tmp_path / "README.md").write_text("<!-- a:begin -->\nx\n<!-- a:end -->\n")
+    (tmp_path / "docs" / "d.md").write_text("<!-- a:begin -->\nx\n<!-- a:end -->\n"
+                                            "<!-- b:begin -->\ny\n<!-- b:end -->\n")
+    monkeypatch.setattr(doc_blocks, "ROOT", tmp_path)
+    assert doc_blocks.unregistered({"README.md": {"a": "x"}, "docs/d.md": {"b": "y"}}) == \
+        [("docs/d.md", "a")]  # the README's block in another doc: nothing rewrites that copy
+
+
 def test_the_registry_covers_the_blocks_it_used_to(doc_blocks):
     """The blocks the analysis scripts write are all in it (a script's block left out would
     go stale unnoticed)."""
