@@ -225,8 +225,11 @@ def cost(policy: str) -> str:
     import csv
 
     run = policy.rsplit("_", 1)[0]
-    curves = (ROOT / policy).parent / "curves.csv" if policy.endswith(".pt") else \
-        ROOT / "models" / "policies" / f"{run}_curves.csv"
+    if policy.endswith(".pt"):  # a policy file: its run's carry in git first (what a clone has)
+        carry = ROOT / "models" / "resume" / Path(policy).parent.name / "curves.csv"
+        curves = carry if carry.is_file() else (ROOT / policy).parent / "curves.csv"
+    else:
+        curves = ROOT / "models" / "policies" / f"{run}_curves.csv"
     if not curves.is_file():
         return "—"
     with open(curves) as f:

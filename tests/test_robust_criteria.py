@@ -117,6 +117,12 @@ def test_the_cost_column_reads_the_runs_records(robust, tmp_path, monkeypatch):
     monkeypatch.setattr(robust, "ROOT", tmp_path)
     assert robust.cost("x_s0_8M") == "8.0 M steps, 76 min; 2.4 M: skip"
     assert robust.cost("y_s0_8M") == "—"
+    # a policy file not shipped yet: its carry in git, the same in a clone without runs/
+    (tmp_path / "models" / "resume" / "z_s1").mkdir(parents=True)
+    (tmp_path / "models" / "resume" / "z_s1" / "curves.csv").write_text(
+        "timesteps,wall_time_s,steps_per_s\n8007680,3600.0,2224\n")
+    assert robust.cost("runs/z_s1/policy.pt") == "8.0 M steps, 60 min"
+    assert robust.cost("runs/w_s1/policy.pt") == "—"
 
 
 def test_a_candidate_keeps_its_peers_gait(robust):
