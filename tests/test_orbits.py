@@ -174,3 +174,21 @@ def test_a_perturbed_copy_that_falls_skips_its_stride():
     L = largest_lyapunov(P, states, d0=1e-10, block=200)
     assert L.skipped == sum(f is not None for f in falls) > 500
     assert L.interval[0] < math.log(2) < L.interval[1]
+
+
+def test_newton_steps_that_run_out_are_a_budget_not_a_stall():
+    """A search still converging when its Newton steps end says so (it once read "stalled, no
+    step lowers it" and hid a learned walk's period-1 orbit one step away)."""
+    from ferl_drake.gait.orbits import find_periodic_orbit
+
+    def P(x):  # fixed points 2 (multiplier 0.5) and 11/3 (1.5); curved: Newton needs steps
+        x = np.asarray(x, dtype=float)
+        return 2 + 0.5 * (x - 2) + 0.3 * (x - 2) ** 2, 1.0
+
+    short = find_periodic_orbit(P, [[2.8]], newton_steps=1)
+    assert not short.found and short.outcome == "BudgetExhausted"
+    assert "1 Newton steps" in short.reason and short.residual < short.start_residual
+    full = find_periodic_orbit(P, [[2.8]], newton_steps=20)
+    x = full.states[0, 0]
+    assert full.found and min(abs(x - 2), abs(x - 11 / 3)) < 1e-8
+    assert abs(full.max_multiplier - (0.5 + 0.6 * (x - 2))) < 1e-6

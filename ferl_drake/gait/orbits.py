@@ -117,7 +117,7 @@ def find_periodic_orbit(P, starts, *, newton_steps: int = 6, fd_step: float = 1e
 
     scale = max(1.0, float(np.max(np.abs(X))))
     it, start, res, pieces = 0, float("nan"), float("nan"), None
-    outcome = "Stalled"
+    outcome = "BudgetExhausted"  # until a step fails: the Newton steps ran out
     try:
         F, period, pieces = residual(X)
         start = res = float(np.max(np.abs(F))) / scale
@@ -160,6 +160,11 @@ def find_periodic_orbit(P, starts, *, newton_steps: int = 6, fd_step: float = 1e
         return PeriodicOrbit(k, False, f"piece changed: {e} (residual {res:.2e})", res, start,
                              X, iterations=it, evaluations=step.evaluations,
                              outcome="PieceChanged", pieces=pieces)
+    if res >= tol and outcome == "BudgetExhausted":
+        return PeriodicOrbit(k, False, f"budget exhausted after {newton_steps} Newton steps at a "
+                             f"residual of {res:.2e} (from {start:.2e}, still falling)", res,
+                             start, X, period, iterations=it, evaluations=step.evaluations,
+                             outcome=outcome, pieces=pieces)
     if res >= tol:
         why = "every shortened Newton step leaves the stride's tick piece" \
             if outcome == "PieceChanged" else "no step lowers it"
