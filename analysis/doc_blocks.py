@@ -120,9 +120,10 @@ def main():
     if args.check:
         for doc, key in old:
             print(f"{doc}: block {key} is stale")
-        for doc, key in unregistered(want):
+        orphans = unregistered(want)
+        for doc, key in orphans:
             print(f"{doc}: block {key} is written by no script")
-        sys.exit(1 if old or unregistered(want) else 0)
+        sys.exit(1 if old or orphans else 0)
     from ferl_drake.figures import write_doc_blocks
 
     for doc in sorted({d for d, _ in old}):

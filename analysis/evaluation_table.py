@@ -399,9 +399,9 @@ def main():
     # Kept: entries of shipped policies run in the mended (unit-quaternion) physics.
     results = {k: v for k, v in cached.items() if k.split("|")[0] in names and _mended(v)}
     drifting = json.loads(DRIFTING.read_text()) if DRIFTING.is_file() else {}
-    wanted = [(n, None if v.startswith("nominal") else v) for n, i in names.items()
-              for v in SIM_TO_SIM if v.startswith("nominal") or i["milestone"] == "8M"
-              and trained_mended(n)]
+    mended = {n for n, i in names.items() if i["milestone"] == "8M" and trained_mended(n)}
+    wanted = [(n, None if v.startswith("nominal") else v) for n in names
+              for v in SIM_TO_SIM if v.startswith("nominal") or n in mended]
     if args.nominal_only:
         wanted = [(n, v) for n, v in wanted if v is None]
     jobs = [(n, v, args.episodes) for n, v in wanted

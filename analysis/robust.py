@@ -82,17 +82,23 @@ def pooled(m: dict) -> tuple[float, float, float, float]:
     return k / n, lo, hi, p
 
 
+def _averaged(parts: list[tuple[int, dict, float]]) -> dict:
+    """Gait shares and steady speed of (episodes, gaits, steady_vx) parts — the blocks of one
+    seed, or several seeds — averaged over their episodes."""
+    total = sum(k for k, _, _ in parts)
+    gaits: dict[str, float] = {}
+    for k, shares, _ in parts:
+        for g, share in shares.items():
+            gaits[g] = gaits.get(g, 0.0) + share * k / total
+    return {"gaits": gaits, "steady_vx": sum(vx * k for k, _, vx in parts) / total}
+
+
 def pool(ms: list[dict]) -> dict:
     """Several seeds' measurements as one: their blocks together, main gait shares and steady
     speed averaged over their episodes."""
-    n = [sum(b["episodes"] for b in m["blocks"]) for m in ms]
-    total = sum(n)
-    gaits: dict[str, float] = {}
-    for m, k in zip(ms, n):
-        for g, share in m["gaits"].items():
-            gaits[g] = gaits.get(g, 0.0) + share * k / total
-    return {"blocks": [b for m in ms for b in m["blocks"]], "gaits": gaits,
-            "steady_vx": sum(m["steady_vx"] * k for m, k in zip(ms, n)) / total}
+    return {"blocks": [b for m in ms for b in m["blocks"]],
+            **_averaged([(sum(b["episodes"] for b in m["blocks"]), m["gaits"], m["steady_vx"])
+                         for m in ms])}
 
 
 def kept(candidate: dict, peer: dict) -> tuple[bool, str]:
@@ -184,12 +190,8 @@ def measure(name: str, have: dict | None = None, full: bool = True,
     if "blocks" not in out:
         out.update(fb.run(name))  # the blocks of analysis/fall_blocks.py, as there
     if "gaits" not in out:
-        n = len(out["blocks"])
-        gaits = {}
-        for b in out["blocks"]:
-            for g, share in b["gaits"].items():
-                gaits[g] = gaits.get(g, 0.0) + share / n
-        out.update(gaits=gaits, steady_vx=sum(b["steady_vx"] for b in out["blocks"]) / n)
+        out.update(_averaged([(b["episodes"], b["gaits"], b["steady_vx"])
+                              for b in out["blocks"]]))
     if blocks_only or not (full or meets_rate(out)):
         return out
     if "long" not in out:
@@ -277,11 +279,14 @@ def setting_seeds(results: dict, case: str) -> dict[int, tuple[str, str, dict]]:
     return out
 
 
-def screening(results: dict, case: str, candidate: str) -> tuple[bool | None, str]:
+def screening(results: dict, case: str, candidate: str,
+              setting: dict[int, tuple[str, str, dict]] | None = None) -> tuple[bool | None, str]:
     """A candidate's screening on SCREEN_SEEDS seeds against its case's setting on as many:
-    (kept; None while a seed of either is not measured, why)."""
+    (kept; None while a seed of either is not measured, why). `setting`: the case's
+    `setting_seeds`, where the caller has them."""
     mine = _seeds(results, [policy_name(candidate, s, case) for s in range(SCREEN_SEEDS)])
-    peers = {s: m for s, (*_, m) in setting_seeds(results, case).items() if s < SCREEN_SEEDS}
+    setting = setting_seeds(results, case) if setting is None else setting
+    peers = {s: m for s, (*_, m) in setting.items() if s < SCREEN_SEEDS}
     if len(mine) < SCREEN_SEEDS or len(peers) < SCREEN_SEEDS:
         return None, (f"open ({len(mine)} of {SCREEN_SEEDS} seeds; the setting's peers: "
                       f"{len(peers)} of {SCREEN_SEEDS})")
@@ -296,9 +301,10 @@ def table(results: dict) -> str:
             "time; gait at 2.4 M | screening (seeds 0–1 pooled) |",
             "|---|---|---|---|---|---|---|---|---|"]
     recipes, screened = [], {}
+    by_case = {case: setting_seeds(results, case) for case in SETTINGS}
     for case, (label, _) in SETTINGS.items():
         prefix = "" if case == "ferl_varied" else "ferl_fixed "
-        peers = setting_seeds(results, case)
+        peers = by_case[case]
         for s in range(SCREEN_SEEDS):
             if s in peers:
                 shown, key, m = peers[s]
@@ -309,7 +315,7 @@ def table(results: dict) -> str:
             seeds = _seeds(results, names)
             if case != "ferl_varied" and not seeds:
                 continue  # ferl_fixed's candidates appear once one is measured
-            screened[case, c] = screening(results, case, c)
+            screened[case, c] = screening(results, case, c, peers)
             if not seeds:
                 rows.append(f"| {c}: {CANDIDATES[c]} | {names[0]} | not measured | | | | | "
                             f"{cost(names[0])} | open |")
@@ -329,7 +335,7 @@ def table(results: dict) -> str:
                 "falls | this seed against the goal |", "|---|---|---|---|---|---|---|---|"]
     before = checkout_script("analysis/evaluation_table.py").replaced_results()
     for case, (label, _) in SETTINGS.items():
-        seeds = setting_seeds(results, case)
+        seeds = by_case[case]
         for s, (shown, _, m) in sorted(seeds.items()):
             settings.append(f"| {case} {label} | {shown} | " +
                             " | ".join(_cells(m)) + f" | {meets_goal(m)[1]} |")
