@@ -1,6 +1,6 @@
 """Periodic orbit or chaos for every shipped walking or running gait → docs/gait.md.
 
-    python analysis/gait_dynamics.py [--seconds 210] [--orbit-seconds 30] [--only GLOB]
+    python analysis/gait_dynamics.py [--seconds 210] [--orbit-evaluations 800] [--only GLOB]
 
 Each shipped policy (the manifest's current ones) whose main gait in the mended
 evaluation (docs/figures/evaluation.json) is walk or run runs up to `--seconds` in the Drake
@@ -9,8 +9,9 @@ starts (seeds 1–8), keeping the longest: ≥ 200 strides where the gait lasts 
 longest available otherwise (the table says how many). `gait_dynamics` (gait/dynamics.py) then
 searches periodic orbits of period 1–8 strides, computes the largest Lyapunov exponent of the
 stride map along the recording, and the stride-to-stride estimate, the start from rest (2.5 s)
-left out. Results are cached per policy in docs/figures/gait_dynamics.json (`--only` re-runs
-the matching ones); the table between the markers of docs/gait.md and
+left out. Each period's search has a budget of map evaluations (not seconds: the table must not
+depend on the machine's load). Results are cached per policy in docs/figures/gait_dynamics.json
+with their settings (`--only` re-runs the matching ones, as does a change of settings); the table between the markers of docs/gait.md and
 docs/figures/gait_dynamics.png are written from the whole cache.
 """
 
@@ -55,7 +56,7 @@ def gaits_to_analyse() -> dict[str, str]:
     return out
 
 
-def measure(name: str, seconds: float, orbit_seconds: float) -> dict:
+def measure(name: str, seconds: float, orbit_evaluations: int) -> dict:
     from ferl_drake.control.policy import PolicyFile
     from ferl_drake.diagram import build_diagram
     from ferl_drake.gait.dynamics import gait_dynamics
@@ -65,10 +66,22 @@ def measure(name: str, seconds: float, orbit_seconds: float) -> dict:
     pf = PolicyFile.load(shipped_policy(name))
     fd = build_diagram(pf.default_case, feedback=pf)
     r, start = record_longest(fd, seconds)
-    d = gait_dynamics(fd, r, orbit_seconds=orbit_seconds)
+    d = gait_dynamics(fd, r, orbit_evaluations=orbit_evaluations)
     d["start"] = start
-    d["settings"] = {"seconds": seconds, "orbit_seconds": orbit_seconds}
+    d["settings"] = settings(seconds, orbit_evaluations)
     return d
+
+
+def settings(seconds: float, orbit_evaluations: int) -> dict:
+    """What a cached row was computed with (a row computed otherwise is re-run)."""
+    from ferl_drake.gait import dynamics
+
+    sig = dynamics.gait_dynamics.__kwdefaults__
+    return {"seconds": seconds, "orbit_evaluations": orbit_evaluations,
+            "newton_steps": sig["newton_steps"], "ks": list(sig["ks"])}
+
+
+OUTCOME = {"Stalled": "s", "PieceChanged": "p", "BudgetExhausted": "b", "NoCrossing": "n"}
 
 
 def _lyap(d: dict) -> str:
@@ -86,7 +99,9 @@ def table_row(name: str, gait: str, d: dict) -> str:
     orbit = "none" if o is None else (
         f"period {o['minimal_period']} ({o['period_ticks']} ticks, {o['period_s']:.2f} s), "
         f"residual {o['residual']:.1e}, max \\|λ\\| {o['max_multiplier']:.3f}")
-    floors = ", ".join(f"{k}: {v:.2g}" if np.isfinite(v) else f"{k}: fell"
+    why = {str(o["k"]): OUTCOME.get(o.get("outcome"), "") for o in d["orbits"]
+           if not o["found"]}
+    floors = ", ".join(f"{k}: {v:.2g}{why.get(k, '')}" if np.isfinite(v) else f"{k}: fell"
                        for k, v in d["residual_floor"].items())
     est = d["stride_estimate"]
     stride = f"{est['max_multiplier']:.2f} ({est['interval'][0]:.2f}–{est['interval'][1]:.2f})" \
@@ -103,7 +118,12 @@ def table(results: dict, gaits: dict) -> str:
         ["| policy | gait | rollout, strides | verdict | periodic orbit | residual floor per "
          "period k | largest Lyapunov exponent 1/s (95 % CI) | stride-to-stride max \\|λ\\| "
          "(95 % CI) | stride-time CV |", "|---|---|---|---|---|---|---|---|---|"]
-        + [table_row(n, gaits.get(n, "?"), d) for n, d in sorted(results.items())])
+        + [table_row(n, gaits.get(n, "?"), d) for n, d in sorted(results.items())]
+        + ["", "Residual floor: the relative residual a period's search ended at, marked by why "
+           "it ended: s, no step lowers it with a fresh Jacobian (stalled); p, every shortened "
+           "step leaves the strides' tick piece; b, its budget of map evaluations ran out "
+           "(Newton steps or evaluations, see the orbit's reason in the JSON); unmarked, an "
+           "orbit below 1e-8."])
 
 
 def figure(results: dict, gaits: dict, path: Path) -> None:
@@ -136,8 +156,8 @@ def figure(results: dict, gaits: dict, path: Path) -> None:
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=210.0)
-    ap.add_argument("--orbit-seconds", type=float, default=30.0,
-                    help="wall-clock budget of each period's orbit search")
+    ap.add_argument("--orbit-evaluations", type=int, default=800,
+                    help="map evaluations each period's orbit search may spend")
     ap.add_argument("--only", default=None,
                     help="glob of policy names to (re)run; default: those not in the cache")
     args = ap.parse_args()
@@ -145,10 +165,12 @@ def main():
     from ferl_drake.figures import cached_results, write_doc_blocks
 
     gaits = gaits_to_analyse()
-    results, todo = cached_results(CACHE, list(gaits), only=args.only)
+    want = settings(args.seconds, args.orbit_evaluations)
+    results, todo = cached_results(CACHE, list(gaits), only=args.only,
+                                   valid=lambda d: d.get("settings") == want)
     print(f"{len(todo)} gaits to run: {todo}", flush=True)
     for name in todo:
-        results[name] = json.loads(json.dumps(measure(name, args.seconds, args.orbit_seconds),
+        results[name] = json.loads(json.dumps(measure(name, args.seconds, args.orbit_evaluations),
                                               default=float))
         atomic.write_json(CACHE, dict(sorted(results.items())))  # a kill loses one policy
         print(table_row(name, gaits[name], results[name]), flush=True)

@@ -64,6 +64,26 @@ def test_a_budget_keeps_the_residual_reached():
     assert o.residual == pytest.approx(0.1, rel=1e-3)  # the first residual was computed
 
 
+def test_broyden_updates_spare_jacobians_and_an_evaluation_budget_is_counted():
+    """A 12-dimensional map with the fixed point 0 and Jacobian A there (max |eig| 1.5):
+    found to 1e-10 with its multiplier, for fewer map evaluations than four fresh
+    central-difference Jacobians (each 2n = 24) — full Newton needs one a step; a budget of
+    evaluations ends the search as BudgetExhausted with the count it allowed."""
+    n = 12
+    rng = np.random.default_rng(0)
+    A = rng.normal(size=(n, n))
+    A *= 1.5 / np.max(np.abs(np.linalg.eigvals(A)))
+    P = lambda x: (A @ x + 0.5 * np.sin(x) ** 2 + 0.2 * x ** 3, 1.0)  # noqa: E731
+    start = 0.1 * rng.normal(size=(1, n))
+    o = find_periodic_orbit(P, start, newton_steps=30, tol=1e-10)
+    assert o.found and np.abs(o.states).max() < 1e-12
+    assert o.max_multiplier == pytest.approx(1.5, abs=1e-6)
+    assert o.iterations > 4 and o.evaluations < 4 * 2 * n
+    b = find_periodic_orbit(P, start, newton_steps=30, tol=1e-10, max_evaluations=30)
+    assert b.outcome == "BudgetExhausted" and "30 map evaluations" in b.reason
+    assert np.isfinite(b.residual)
+
+
 # -- piecewise-smooth maps: a tick structure like the FERL stride's ---------------------------
 A_PW = np.array([[-0.6, 0.2], [0.1, 0.3]])
 DELTA = 0.01  # piece width: like a control tick, the map jumps between pieces

@@ -167,7 +167,7 @@ def test_ferl_analyze_answers_for_a_quadruped_policy(quadruped_run, tmp_path):
     from ferl_drake.gait.robot_dynamics import analyze_robot
 
     s = analyze_robot(quadruped_run / "policy.pt", tmp_path / "a", seconds=8.0, ks=(1, 2),
-                      orbit_seconds=5.0)
+                      orbit_evaluations=60)
     saved = json.loads((tmp_path / "a" / "analysis.json").read_text())
     assert saved["robot"] == "quadruped" and saved["gait"] == s["gait"]
     assert (tmp_path / "a" / "gait_diagram.png").stat().st_size > 5000

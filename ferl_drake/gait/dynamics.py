@@ -28,8 +28,8 @@ from ferl_drake.gait.stride import START_FROM_REST, stride_stability
 ORBIT_TOL = 1e-8
 
 
-def gait_dynamics(fd, rollout, *, ks=tuple(range(1, 9)), orbit_seconds: float = 60.0,
-                  newton_steps: int = 4, lyapunov_block: int | None = None,
+def gait_dynamics(fd, rollout, *, ks=tuple(range(1, 9)), orbit_evaluations: int = 800,
+                  newton_steps: int = 12, lyapunov_block: int | None = None,
                   after: float = START_FROM_REST) -> dict:
     """Orbits, Lyapunov exponent and the stride-to-stride estimate of one recorded gait (see
     the module doc), as JSON-ready values.
@@ -37,7 +37,10 @@ def gait_dynamics(fd, rollout, *, ks=tuple(range(1, 9)), orbit_seconds: float = 
     :param fd: the FerlDiagram the rollout was recorded in
     :param rollout: its Rollout (from ``record``), the longer the better (≥ 200 strides)
     :param ks: the orbit periods to search (strides)
-    :param orbit_seconds: wall-clock budget of each period's search
+    :param orbit_evaluations: map evaluations each period's search may spend (a count, not
+        seconds, so the table does not depend on the machine's load; a fresh Jacobian of a
+        period-k search costs 2nk of them, a Broyden step k)
+    :param newton_steps: accepted Newton steps each period's search may take
     :param after: seconds of the start from rest left out
     :param lyapunov_block: strides per batch of the exponent's interval (None: 10, fewer for
         short recordings, at least 3)
@@ -51,7 +54,7 @@ def gait_dynamics(fd, rollout, *, ks=tuple(range(1, 9)), orbit_seconds: float = 
         return {**out, "sections": 0, "verdict": "no sections", "reason": str(e)}
     out["sections"] = int(len(states))
     orbits = search_orbits(P, states, ks, newton_steps=newton_steps, tol=ORBIT_TOL,
-                           max_seconds=orbit_seconds)
+                           max_evaluations=orbit_evaluations)
     out["orbits"] = [o.to_dict() for o in orbits]
     found = [o for o in orbits if o.found]
     best = min(found, key=lambda o: o.minimal_period) if found else None

@@ -97,7 +97,8 @@ def piece_jacobian(P, x, h: float, piece=None, h_min: float = 1e-10) -> np.ndarr
 
 
 def find_periodic_orbit(P, starts, *, newton_steps: int = 6, fd_step: float = 1e-6,
-                        tol: float = 1e-8, max_seconds: float | None = None) -> PeriodicOrbit:
+                        tol: float = 1e-8, max_seconds: float | None = None,
+                        max_evaluations: int | None = None) -> PeriodicOrbit:
     """Multiple-shooting Newton from the k states `starts` (k, n); P(x) -> (x_next, time).
 
     Piecewise-smooth maps (a ``last_piece`` after each call): the orbit is sought inside the
@@ -105,10 +106,16 @@ def find_periodic_orbit(P, starts, *, newton_steps: int = 6, fd_step: float = 1e
     (`piece_jacobian`), a Newton step that would change a stride's piece is shortened, and
     where none stays the result is ``PieceChanged`` — so finite differences never straddle a
     tick jump. The orbit's pieces (tick counts) are part of its definition and returned.
+
+    Between full finite-difference Jacobians (2n map evaluations a stride) the Jacobian is
+    carried by Broyden's rank-one update (k evaluations a step): it is recomputed where a step
+    lowers the residual less than twofold or where no step along the updated one lowers it, so
+    "Stalled" and "PieceChanged" are only ever said with a fresh Jacobian, and the multipliers
+    come from a fresh one at the orbit.
     """
     X = np.array(starts, dtype=float)
     k, n = X.shape
-    step = Budget(P, None, max_seconds)
+    step = Budget(P, max_evaluations, max_seconds)
 
     def residual(X):
         out = [evaluate_piece(step, X[i]) for i in range(k)]
@@ -121,17 +128,22 @@ def find_periodic_orbit(P, starts, *, newton_steps: int = 6, fd_step: float = 1e
     try:
         F, period, pieces = residual(X)
         start = res = float(np.max(np.abs(F))) / scale
-        for it in range(1, newton_steps + 1):
-            if res < tol:
-                break
+
+        def jacobian(X, pieces):
             blocks = [piece_jacobian(step, X[i], fd_step, pieces[i]) for i in range(k)]
             J = np.zeros((k * n, k * n))
             for i in range(k):
                 J[i * n:(i + 1) * n, i * n:(i + 1) * n] = blocks[i]
                 j = (i + 1) % k
                 J[i * n:(i + 1) * n, j * n:(j + 1) * n] -= np.eye(n)
+            return J
+
+        J, fresh = None, False
+        while it < newton_steps and res >= tol:
+            if J is None:
+                J, fresh = jacobian(X, pieces), True
             dX = np.linalg.lstsq(J, -F.ravel(), rcond=None)[0].reshape(k, n)
-            left_piece = False
+            left_piece, accepted = False, None
             for alpha in (1.0, 0.5, 0.25, 0.1, 0.03, 0.01):
                 try:
                     cand = X + alpha * dX
@@ -143,11 +155,30 @@ def find_periodic_orbit(P, starts, *, newton_steps: int = 6, fd_step: float = 1e
                     continue
                 rc = float(np.max(np.abs(Fc))) / scale
                 if rc < res:
-                    X, F, period, res = cand, Fc, pc, rc
+                    accepted = cand, Fc, pc, rc
                     break
-            else:
-                outcome = "PieceChanged" if left_piece else "Stalled"
-                break
+            if accepted is None:
+                if fresh:
+                    outcome = "PieceChanged" if left_piece else "Stalled"
+                    break
+                J = None  # the updated Jacobian misled: a fresh one decides
+                continue
+            it += 1
+            cand, Fc, pc, rc = accepted
+            s_, y = (cand - X).ravel(), (Fc - F).ravel()
+            J = J + np.outer(y - J @ s_, s_) / float(s_ @ s_)  # Broyden's good update
+            fresh = False
+            if rc > 0.5 * res:
+                J = None  # slow progress: refresh before the next step
+            X, F, period, res = cand, Fc, pc, rc
+        if res < tol and not fresh:
+            # Converged on an updated Jacobian: one Newton step with a fresh one gives the
+            # state Newton's quadratic last step would (Broyden stops at the tolerance).
+            dX = np.linalg.lstsq(jacobian(X, pieces), -F.ravel(), rcond=None)[0].reshape(k, n)
+            Fc, pc, pieces_c = residual(X + dX)
+            rc = float(np.max(np.abs(Fc))) / scale
+            if pieces_c == pieces and rc < res:
+                X, F, period, res = X + dX, Fc, pc, rc
     except NoCrossing as e:
         return PeriodicOrbit(k, False, f"no section crossing: {e}", float("nan"),
                              float("nan"), iterations=it, evaluations=step.evaluations,

@@ -303,7 +303,7 @@ def analyze(policy, out, *, case: str | None = None, seconds: float = 10.0, run=
     if limit_cycle:  # orbits k = 1..4, Lyapunov exponent, stride estimate (gait/dynamics.py)
         from ferl_drake.gait.dynamics import gait_dynamics
 
-        dynamics = gait_dynamics(fd_lc, r, ks=(1, 2, 3, 4), orbit_seconds=30.0,
+        dynamics = gait_dynamics(fd_lc, r, ks=(1, 2, 3, 4), orbit_evaluations=400,
                                  after=min(2.5, r.t[-1] / 4))
     else:
         dynamics = {"verdict": "not computed"}

@@ -174,19 +174,20 @@ class RobotReturnMap:
 
 
 def robot_gait_dynamics(policy, seconds: float = 60.0, *, seed: int = 0,
-                        ks=(1, 2, 3, 4), orbit_seconds: float = 30.0, newton_steps: int = 4,
+                        ks=(1, 2, 3, 4), orbit_evaluations: int = 800, newton_steps: int = 12,
                         after: float = START_FROM_REST) -> dict:
     """A spec robot's gait as a dynamical system (gait/dynamics.py's questions): the gait
     class and footfall pattern, stride-time CV, periodic orbits of period ks (or each
     period's residual floor), the largest Lyapunov exponent with its interval, the
     stride-to-stride estimate, and a verdict; JSON-ready values."""
     rd = closed_loop(policy)
-    return dynamics_of(rd, record_robot(rd, seconds, seed), ks=ks, orbit_seconds=orbit_seconds,
+    return dynamics_of(rd, record_robot(rd, seconds, seed), ks=ks,
+                       orbit_evaluations=orbit_evaluations,
                        newton_steps=newton_steps, after=after)
 
 
-def dynamics_of(rd, r: RobotRollout, *, ks=(1, 2, 3, 4), orbit_seconds: float = 30.0,
-                newton_steps: int = 4, after: float = START_FROM_REST) -> dict:
+def dynamics_of(rd, r: RobotRollout, *, ks=(1, 2, 3, 4), orbit_evaluations: int = 800,
+                newton_steps: int = 12, after: float = START_FROM_REST) -> dict:
     """robot_gait_dynamics of a recorded rollout `r` of the closed loop `rd`."""
     from ferl_drake.evaluation.robot import episode_gait
     from ferl_drake.gait.footfalls import footfall_pattern
@@ -213,7 +214,7 @@ def dynamics_of(rd, r: RobotRollout, *, ks=(1, 2, 3, 4), orbit_seconds: float = 
     out["sections"] = int(len(states))
     out["stride_time_cv"] = float(times.std() / times.mean()) if len(times) > 2 else None
     orbits = search_orbits(P, states, ks, newton_steps=newton_steps, tol=1e-8,
-                           max_seconds=orbit_seconds)
+                           max_evaluations=orbit_evaluations)
     out["orbits"] = [o.to_dict() for o in orbits]
     found = [o for o in orbits if o.found]
     best = min(found, key=lambda o: o.minimal_period) if found else None
@@ -265,7 +266,7 @@ def plot_footfalls(r: RobotRollout, feet, path, title: str = "") -> None:
 
 
 def analyze_robot(policy, out, seconds: float = 30.0, limit_cycle: bool = True,
-                  ks=(1, 2, 3, 4), orbit_seconds: float = 30.0) -> dict:
+                  ks=(1, 2, 3, 4), orbit_evaluations: int = 400) -> dict:
     """`ferl analyze` for a spec robot's policy: writes analysis.json (robot_gait_dynamics's
     figures; the orbit search of periods `ks` and the exponent unless `limit_cycle` is False)
     and gait_diagram.png (the footfalls of the recorded run) into `out`."""
@@ -277,7 +278,7 @@ def analyze_robot(policy, out, seconds: float = 30.0, limit_cycle: bool = True,
     out = Path(out)
     rd = closed_loop(policy)
     r = record_robot(rd, seconds)
-    result = dynamics_of(rd, r, ks=ks, orbit_seconds=orbit_seconds) if limit_cycle else None
+    result = dynamics_of(rd, r, ks=ks, orbit_evaluations=orbit_evaluations) if limit_cycle else None
     if result is None:
         from ferl_drake.evaluation.robot import episode_gait
 
