@@ -11,9 +11,10 @@ Underactuated Robotics asks of a walker:
   (positive with the interval above 0: nearby strides separate, the gait is chaotic);
 - the **stride-to-stride estimate** (gait/stride.py: regression multipliers with a bootstrap
   interval) and the stride-time CV, the start from rest left out;
-- a **verdict**: "periodic orbit" (found, and its largest multiplier inside the stride
-  estimate's interval: "consistent"), "chaotic" (no orbit, λ1 > 0 with its interval), or
-  "no orbit" (neither shown).
+- a **verdict**: "periodic orbit" (found; "unstable" where its largest multiplier exceeds 1,
+  with "the strides wander chaotically near it" where λ1 > 0 too; "consistent with the
+  strides" where that multiplier lies inside the stride estimate's interval), "chaotic" (no
+  orbit, λ1 > 0 with its interval), or "no orbit" (neither shown).
 """
 
 from __future__ import annotations
@@ -89,14 +90,17 @@ def gait_dynamics(fd, rollout, *, ks=tuple(range(1, 9)), orbit_evaluations: int 
 
 def _verdict(d: dict) -> str:
     lam = d.get("lyapunov", {})
+    chaotic = "interval" in lam and lam["interval"][0] > 0
     if d["orbit"] is not None:
+        unstable = d["orbit"]["max_multiplier"] > 1
+        notes = ["unstable" + ("; the strides wander chaotically near it" if chaotic else "")] \
+            if unstable else []
         est = d["stride_estimate"]
         if "interval" in est:
             lo, hi = est["interval"]
-            inside = lo <= d["orbit"]["max_multiplier"] <= hi
-            return "periodic orbit" + (" (consistent with the strides)" if inside else
-                                       " (outside the stride estimate's interval)")
-        return "periodic orbit"
-    if "interval" in lam and lam["interval"][0] > 0:
+            notes.append("consistent with the strides" if lo <= d["orbit"]["max_multiplier"]
+                         <= hi else "outside the stride estimate's interval")
+        return "periodic orbit" + (f" ({'; '.join(notes)})" if notes else "")
+    if chaotic:
         return "chaotic"
     return "no orbit"
