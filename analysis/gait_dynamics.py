@@ -104,8 +104,10 @@ def table_row(name: str, gait: str, d: dict) -> str:
     floors = ", ".join(f"{k}: {v:.2g}{why.get(k, '')}" if np.isfinite(v) else f"{k}: fell"
                        for k, v in d["residual_floor"].items())
     est = d["stride_estimate"]
-    stride = f"{est['max_multiplier']:.2f} ({est['interval'][0]:.2f}–{est['interval'][1]:.2f})" \
-        if "interval" in est else est.get("error", "—")[:60]
+    pairs = "" if est.get("bootstrap") == "residual" else ", pairs bootstrap"
+    stride = f"{est['max_multiplier']:.2f} ({est['interval'][0]:.2f}–" \
+             f"{est['interval'][1]:.2f}{pairs})" if "interval" in est else \
+        est.get("error", "—")[:60]
     length = f"{d['rollout_seconds']:.0f} s ({d['start']}{', fell' if d['fell'] else ''}), " \
              f"{d['strides']} strides" + ("" if d["strides"] >= 200 else " (< 200: all it has)")
     return (f"| {name} | {gait} | {length} | **{d['verdict']}** | {orbit} | {floors} | "
@@ -167,7 +169,9 @@ def main():
     gaits = gaits_to_analyse()
     want = settings(args.seconds, args.orbit_evaluations)
     results, todo = cached_results(CACHE, list(gaits), only=args.only,
-                                   valid=lambda d: d.get("settings") == want)
+                                   valid=lambda d: d.get("settings") == want and (
+                                       "bootstrap" in d.get("stride_estimate", {})
+                                       or "error" in d.get("stride_estimate", {})))
     print(f"{len(todo)} gaits to run: {todo}", flush=True)
     for name in todo:
         results[name] = json.loads(json.dumps(measure(name, args.seconds, args.orbit_evaluations),

@@ -54,6 +54,13 @@ def measure(name: str, seconds: float, orbit_seconds: float) -> dict:
     return s
 
 
+def residual_bootstrap(s: dict) -> bool:
+    """A cached row whose intervals came from the residual bootstrap (older rows resampled
+    stride pairs, which inflates max |λ|: gait/stride.py) — others are re-run."""
+    return all(p.get("bootstrap") == "residual" for p in s["phases"].values()
+               if "interval" in p)
+
+
 def table_row(name: str, s: dict) -> str:
     cells = []
     for p in s["phases"].values():
@@ -61,7 +68,8 @@ def table_row(name: str, s: dict) -> str:
             cells.append("too few strides")
             continue
         lo, hi = p["interval"]
-        cells.append(f"{p['max_multiplier']:.2f} ({lo:.2f}–{hi:.2f}; shuffled "
+        old = "" if p.get("bootstrap") == "residual" else ", pairs bootstrap"
+        cells.append(f"{p['max_multiplier']:.2f} ({lo:.2f}–{hi:.2f}{old}; shuffled "
                      f"{p['baseline']:.2f}, halves {p['halves'][0]:.2f}/{p['halves'][1]:.2f})")
     orbits = ", ".join(f"k={o['k']}: {_orbit_cell(o)}" for o in s["periodic_orbits"])
     return (f"| {name} | {s['rollout_seconds']:.0f} s ({s['start']}), {s['strides']} | "
@@ -122,7 +130,7 @@ def main():
     from ferl_drake import atomic
     from ferl_drake.figures import cached_results, write_doc_blocks
 
-    results, todo = cached_results(CACHE, POLICIES, only=args.only)
+    results, todo = cached_results(CACHE, POLICIES, only=args.only, valid=residual_bootstrap)
     print(f"{len(todo)} policies to run, {len(results) - sum(n in results for n in todo)} "
           "cached", flush=True)
     for name in todo:

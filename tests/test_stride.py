@@ -109,6 +109,25 @@ def test_the_interval_covers_the_true_multiplier_though_the_estimate_is_biased_l
     assert np.mean(covered) >= 0.9
 
 
+def test_the_residual_bootstrap_covers_the_multiplier_with_few_strides_a_dimension():
+    """20 dimensions, 89 strides (4.4 a dimension, as the stride fit allows): the residual
+    bootstrap's interval covers the true 0.7 in ≥ 80 % of fits; resampling stride pairs, which
+    repeats strides and inflates max |λ|, covered it in 60 % of these same fits."""
+    def strides(seed, d=20, n=89):
+        rng = np.random.default_rng(seed)
+        Q = np.linalg.qr(rng.normal(size=(d, d)))[0]
+        J = Q @ np.diag(np.r_[0.7, np.linspace(-0.5, 0.5, d - 1)]) @ Q.T
+        x, out = np.zeros(d), []
+        for _ in range(n + 50):
+            x = J @ x + rng.normal(size=d)
+            out.append(x)
+        return np.array(out[50:])
+
+    fits = [floquet_from_strides(strides(200 + s), dims=20, resamples=300, shuffles=10, seed=s)
+            for s in range(20)]
+    assert np.mean([f.interval[0] <= 0.7 <= f.interval[1] for f in fits]) >= 0.8
+
+
 def _contact(n, spans):
     """(n, 2) contact flags, each foot's stance as [(start, end), ...] sample spans."""
     c = np.zeros((n, 2), bool)

@@ -80,7 +80,8 @@ def gait_dynamics(fd, rollout, *, ks=tuple(range(1, 9)), orbit_evaluations: int 
     s = stride_stability(rollout, phases=(0.0,), skip=after)
     phase0 = s["phases"].get("0.00", {})
     out["stride_estimate"] = {k: phase0[k] for k in ("max_multiplier", "interval", "baseline",
-                                                     "above_baseline") if k in phase0} \
+                                                     "above_baseline", "bootstrap")
+                              if k in phase0} \
         or {"error": phase0.get("error", "no strides")}
     out["strides"] = s["strides"]
     out["stride_time_cv"] = s["stride_time_cv"]

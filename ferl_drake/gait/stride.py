@@ -11,7 +11,7 @@ recorded strides:
   the Floquet multipliers; max |λ| < 1 means deviations shrink from one stride to the next.
   The regression estimate is biased with few strides and noise (Ahn & Hogan 2015), so each
   estimate comes with a shuffled-order baseline (the same states, the stride order destroyed:
-  what max |λ| the fit gives without any dynamics), a bootstrap 95 % interval and split
+  what max |λ| the fit gives without any dynamics), a residual-bootstrap 95 % interval and split
   halves; a minimum number of strides per state dimension is enforced.
 - ``divergence_exponent``: Rosenstein's largest local divergence exponent of a delay-embedded
   signal, per stride (the complementary, non-linear measure; Dingwell & Cusumano 2000).
@@ -37,7 +37,7 @@ class TooFewStrides(ValueError):
 @dataclasses.dataclass
 class StrideFloquet:
     max_multiplier: float  # max |λ| of the fitted stride-to-stride map
-    interval: tuple[float, float]  # bootstrap 95 % of max |λ|
+    interval: tuple[float, float]  # residual-bootstrap 95 % of max |λ|
     baseline: float  # mean max |λ| with the stride order shuffled (no dynamics)
     baseline_interval: tuple[float, float]  # its 2.5–97.5 % over the shuffles
     halves: tuple[float, float]  # max |λ| of the first and the second half of the strides
@@ -45,6 +45,7 @@ class StrideFloquet:
     strides: int  # section states used (consecutive pairs: strides − 1)
     dims: int  # principal components kept
     explained: float  # variance fraction they explain
+    bootstrap: str = "residual"  # how the interval was resampled (cached results before it: pairs)
 
     @property
     def above_baseline(self) -> bool:
@@ -102,13 +103,19 @@ def floquet_from_strides(states, dims: int | None = None, variance: float = 0.9,
     X, dims, explained = _reduce(states, dims, variance)
     lam, eig = _fit_max(X)
     rng = np.random.default_rng(seed)
-    pairs = np.arange(n - 1)
-    boot = []
     D = X - X.mean(axis=0)
-    for _ in range(resamples):  # resample stride pairs (x_k, x_k+1) with replacement
-        idx = rng.choice(pairs, n - 1)
-        J_t, *_ = np.linalg.lstsq(D[idx], D[idx + 1], rcond=None)
-        boot.append(np.max(np.abs(np.linalg.eigvals(J_t.T))))
+    A = D[:-1]
+    J_t, *_ = np.linalg.lstsq(A, D[1:], rcond=None)
+    E = D[1:] - A @ J_t
+    E -= E.mean(axis=0)
+    boot = []
+    # Residual bootstrap: the recorded strides stay the regressors and the fit's residuals are
+    # resampled. Resampling stride pairs instead repeats strides, which inflates max |λ|: its
+    # interval missed the true multiplier in about half of synthetic fits with 4–5 strides a
+    # dimension (tests/test_stride.py), and excluded its own estimate on recorded gaits.
+    for _ in range(resamples):
+        Jb, *_ = np.linalg.lstsq(A, A @ J_t + E[rng.integers(0, n - 1, n - 1)], rcond=None)
+        boot.append(np.max(np.abs(np.linalg.eigvals(Jb.T))))
     shuffled = [_fit_max(X[rng.permutation(n)])[0] for _ in range(shuffles)]
     half = n // 2
     halves = tuple(_fit_max(part)[0] if len(part) > dims + 2 else float("nan")
