@@ -4,7 +4,10 @@
     python analysis/ship_run.py RUN NAME --replace  # … over a shipped run of that name
     python analysis/ship_run.py RUN NAME --carry    # an unfinished run, for the next session
 
-Shipping exports the 2.4 M milestone checkpoint as ``NAME_2.4M.pt``, copies the final policy
+Shipping exports the milestone checkpoints as ``NAME_<milestone>.pt`` — the stages the paper's
+claims name for the run's case (ferl_drake/evaluation/claims.py: 2.4 M for the FERL cases,
+3.6 M for rl; 2.4 M for a case without claims), each at the multiple of the run's
+``runtime.keep_every`` nearest to it, where the checkpoints are kept — copies the final policy
 as ``NAME_8M.pt`` (the milestone named from its step count), the run's config, record and
 curves as ``NAME.config.yaml``, ``NAME.run.json``, ``NAME_curves.csv``, rewrites the manifest
 (analysis/policy_manifest.py) and removes ``models/resume/NAME`` (the carry is no longer
@@ -18,8 +21,9 @@ analysis script recomputes the name by default (it is missing from its cache); t
 blocks are rewritten from the caches at once (analysis/doc_blocks.py).
 
 Carrying copies into ``models/resume/NAME`` what a resume needs and no more: the config, run
-record, curves and the newest intact checkpoint; the 2.4 M milestone, once passed, travels as
-its exported policy file (``milestone_2.4M.pt``, shipped from there). A finished run that
+record, curves and the newest intact checkpoint; each milestone, once passed, travels as its
+exported policy file (``milestone_2.4M.pt``, ``milestone_3.6M.pt``, shipped from there). A
+finished run that
 waits to be shipped (e.g. beside its other seeds) travels as its ``policy.pt`` instead of a
 checkpoint. The next
 session resumes (or ships) with::
@@ -38,14 +42,28 @@ from pathlib import Path
 ROOT = Path(__file__).parents[1]
 POLICIES = ROOT / "models" / "policies"
 RESUME = ROOT / "models" / "resume"
-MILESTONE = 2_457_600  # runtime.keep_every: the paper's 2.4 M
-MILESTONE_POLICY = "milestone_2.4M.pt"  # a carry's exported milestone
 FIGURES = ROOT / "docs" / "figures"  # the analysis scripts' per-policy caches
 ARCHIVE = "replaced.json"  # replaced policies' results, by name
 
 
 def _milestone_name(steps: int) -> str:
     return f"{steps / 1e6:.1f}".rstrip("0").rstrip(".") + "M"
+
+
+def milestones(run: Path) -> dict[str, int]:
+    """Milestone label → its step, for the run's case (see the module doc)."""
+    from ferl_drake.evaluation.claims import CLAIMS
+    from ferl_drake.training.config import load_config
+
+    cfg = load_config(run / "config.yaml")
+    every = int(cfg.runtime.keep_every)
+    labels = sorted({c.milestone for c in CLAIMS.values()
+                     if c.case == cfg.case and c.milestone != "8M"}) or ["2.4M"]
+    return {m: every * max(1, round(float(m[:-1]) * 1e6 / every)) for m in labels}
+
+
+def _carried(label: str) -> str:
+    return f"milestone_{label}.pt"  # a carry's exported milestone
 
 
 def carry(run: Path, name: str) -> Path:
@@ -66,14 +84,15 @@ def carry(run: Path, name: str) -> Path:
         shutil.copy2(run / "policy.pt", tmp / "policy.pt")
     else:
         shutil.copytree(newest, tmp / "checkpoints" / Path(newest).name)
-    milestone = run / "checkpoints" / f"step_{MILESTONE:09d}"
-    if milestone.is_dir() and milestone.name != Path(newest).name:
-        # the 2.4 M milestone travels as its policy file, not as a checkpoint with optimizer
-        from ferl_drake.training.export import export_checkpoint
+    for label, step in milestones(run).items():
+        milestone = run / "checkpoints" / f"step_{step:09d}"
+        if milestone.is_dir() and milestone.name != Path(newest).name:
+            # a milestone travels as its policy file, not as a checkpoint with optimizer
+            from ferl_drake.training.export import export_checkpoint
 
-        export_checkpoint(milestone, tmp / MILESTONE_POLICY)
-    elif (run / MILESTONE_POLICY).is_file():  # a carried run carried again
-        shutil.copy2(run / MILESTONE_POLICY, tmp / MILESTONE_POLICY)
+            export_checkpoint(milestone, tmp / _carried(label))
+        elif (run / _carried(label)).is_file():  # a carried run carried again
+            shutil.copy2(run / _carried(label), tmp / _carried(label))
     shutil.rmtree(dest, ignore_errors=True)
     tmp.rename(dest)
     print(f"carried {run} at {Path(newest).name} to {dest}")
@@ -171,15 +190,17 @@ def ship(run: Path, name: str, replace: bool = False, manifest: bool = True) -> 
     final = run / "policy.pt"
     if not final.is_file():
         raise SystemExit(f"{run}: no policy.pt (the run has not finished); use --carry")
-    milestone = run / "checkpoints" / f"step_{MILESTONE:09d}"
-    if not (milestone.is_dir() or (run / MILESTONE_POLICY).is_file()):
-        raise SystemExit(f"{run}: no milestone checkpoint {milestone.name} nor "
-                         f"{MILESTONE_POLICY}")
     for f in ("config.yaml", "run.json", "curves.csv"):
         if not (run / f).is_file():
             raise SystemExit(f"{run}: no {f}")
+    stages = milestones(run)
+    for label, step in stages.items():
+        if not ((run / "checkpoints" / f"step_{step:09d}").is_dir()
+                or (run / _carried(label)).is_file()):
+            raise SystemExit(f"{run}: no {label} milestone (checkpoint step_{step:09d} nor "
+                             f"{_carried(label)})")
     steps = int(PolicyFile.load(final).meta.get("timesteps", 0))
-    targets = {"milestone": POLICIES / f"{name}_2.4M.pt",
+    targets = {**{label: POLICIES / f"{name}_{label}.pt" for label in stages},
                "final": POLICIES / f"{name}_{_milestone_name(round(steps, -6))}.pt",
                "config.yaml": POLICIES / f"{name}.config.yaml",
                "run.json": POLICIES / f"{name}.run.json",
@@ -196,10 +217,12 @@ def ship(run: Path, name: str, replace: bool = False, manifest: bool = True) -> 
         head = _head()
         for p in old:
             p.unlink()  # a milestone the new run lacks must not stay beside it
-    if milestone.is_dir():
-        export_checkpoint(milestone, targets["milestone"])
-    else:  # exported when the run was carried
-        shutil.copy2(run / MILESTONE_POLICY, targets["milestone"])
+    for label, step in stages.items():
+        milestone = run / "checkpoints" / f"step_{step:09d}"
+        if milestone.is_dir():
+            export_checkpoint(milestone, targets[label])
+        else:  # exported when the run was carried
+            shutil.copy2(run / _carried(label), targets[label])
     shutil.copy2(final, targets["final"])
     shutil.copy2(run / "config.yaml", targets["config.yaml"])
     record = json.loads((run / "run.json").read_text())
@@ -210,7 +233,7 @@ def ship(run: Path, name: str, replace: bool = False, manifest: bool = True) -> 
     atomic.write_text(targets["run.json"], json.dumps(record, indent=2) + "\n")
     shutil.copy2(run / "curves.csv", targets["curves.csv"])
     _follow(caches, archive, {Path(n).stem: sha for n, sha in replaced.items()},
-            {targets[k].stem: targets[k] for k in ("milestone", "final")},
+            {targets[k].stem: targets[k] for k in (*stages, "final")},
             head if replaced else "")
     if manifest:  # then the docs' blocks from the caches as they now are
         for step in ("policy_manifest.py", "doc_blocks.py"):
