@@ -1,6 +1,6 @@
 """Stride-to-stride stability and periodic orbits of every shipped policy → docs/gait.md.
 
-    python analysis/stride_stability.py [--seconds 30] [--orbit-seconds 10] [--only GLOB]
+    python analysis/stride_stability.py [--seconds 30] [--orbit-evaluations 400] [--only GLOB]
 
 Each policy runs 30 s (50–250 strides) in the Drake diagram from the nominal crouch (if it falls
 first, from noisy starts, seeds 1–8, keeping the longest). `stride_stability` (gait/stride.py)
@@ -34,7 +34,7 @@ def _orbit_cell(o: dict) -> str:
     return "budget out" if "budget" in o["reason"] else "fell"
 
 
-def measure(name: str, seconds: float, orbit_seconds: float) -> dict:
+def measure(name: str, seconds: float, orbit_evaluations: int) -> dict:
     """One policy's stride-to-stride numbers and orbit searches, as JSON-ready values."""
     from ferl_drake.control.policy import PolicyFile
     from ferl_drake.diagram import build_diagram
@@ -48,17 +48,19 @@ def measure(name: str, seconds: float, orbit_seconds: float) -> dict:
     s = stride_stability(r)
     s["rollout_seconds"] = float(r.fell_at if r.fell else r.t[-1])
     s["start"] = start
-    orbits = periodic_orbits_of(build_diagram(case, feedback=path), r, max_seconds=orbit_seconds)
+    orbits = periodic_orbits_of(build_diagram(case, feedback=path), r,
+                                max_evaluations=orbit_evaluations)
     s["periodic_orbits"] = [o.to_dict() for o in orbits]
-    s["settings"] = {"seconds": seconds, "orbit_seconds": orbit_seconds}
+    s["settings"] = {"seconds": seconds, "orbit_evaluations": orbit_evaluations}
     return s
 
 
-def residual_bootstrap(s: dict) -> bool:
-    """A cached row whose intervals came from the residual bootstrap (older rows resampled
-    stride pairs, which inflates max |λ|: gait/stride.py) — others are re-run."""
-    return all(p.get("bootstrap") == "residual" for p in s["phases"].values()
-               if "interval" in p)
+def current(s: dict) -> bool:
+    """A cached row made the current way — intervals from the residual bootstrap (older rows
+    resampled stride pairs, which inflates max |λ|: gait/stride.py), orbit searches with a
+    budget of map evaluations (older ones: of seconds) — others are re-run."""
+    return "orbit_evaluations" in s.get("settings", {}) and all(
+        p.get("bootstrap") == "residual" for p in s["phases"].values() if "interval" in p)
 
 
 def table_row(name: str, s: dict) -> str:
@@ -122,19 +124,19 @@ def block(results: dict) -> str:
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=30.0)
-    ap.add_argument("--orbit-seconds", type=float, default=10.0,
-                    help="wall-clock budget of each periodic-orbit search")
+    ap.add_argument("--orbit-evaluations", type=int, default=400,
+                    help="map evaluations each periodic-orbit search may spend")
     ap.add_argument("--only", default=None,
                     help="glob of policy names to (re)run; default: those not in the cache")
     args = ap.parse_args()
     from ferl_drake import atomic
     from ferl_drake.figures import cached_results, write_doc_blocks
 
-    results, todo = cached_results(CACHE, POLICIES, only=args.only, valid=residual_bootstrap)
+    results, todo = cached_results(CACHE, POLICIES, only=args.only, valid=current)
     print(f"{len(todo)} policies to run, {len(results) - sum(n in results for n in todo)} "
           "cached", flush=True)
     for name in todo:
-        results[name] = json.loads(json.dumps(measure(name, args.seconds, args.orbit_seconds)))
+        results[name] = json.loads(json.dumps(measure(name, args.seconds, args.orbit_evaluations)))
         atomic.write_json(CACHE, dict(sorted(results.items())))  # a kill loses one policy
         print(table_row(name, results[name]), flush=True)
     results = dict(sorted(results.items()))

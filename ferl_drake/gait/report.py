@@ -247,9 +247,9 @@ def limit_cycle_of(fd, r: Rollout, iterations: int = 8) -> LimitCycle:
                             fd_steps=(1e-3, 1e-4), fd_step=1e-3)
 
 
-def periodic_orbits_of(fd, r: Rollout, ks=(1, 2, 3, 4), max_seconds: float = 60.0) -> list:
+def periodic_orbits_of(fd, r: Rollout, ks=(1, 2, 3, 4), max_evaluations: int = 400) -> list:
     """Period-1..4 orbits of the closed loop by multiple shooting from the recorded section
-    states (ferl_drake/gait/orbits.py); each search has a wall-clock budget."""
+    states (ferl_drake/gait/orbits.py); each search has a budget of map evaluations."""
     from ferl_drake.gait.orbits import PeriodicOrbit, search_orbits
 
     P = FerlReturnMap(fd)
@@ -259,7 +259,8 @@ def periodic_orbits_of(fd, r: Rollout, ks=(1, 2, 3, 4), max_seconds: float = 60.
         return [PeriodicOrbit(k, False, f"no section crossing: {e}", float("nan"),
                               float("nan")) for k in ks]
     P.t_step = float(np.median(t_steps))
-    return search_orbits(P, states, ks, newton_steps=3, tol=1e-8, max_seconds=max_seconds)
+    return search_orbits(P, states, ks, newton_steps=12, tol=1e-8,
+                         max_evaluations=max_evaluations)
 
 
 def analyze(policy, out, *, case: str | None = None, seconds: float = 10.0, run=None,
