@@ -11,8 +11,9 @@ searches periodic orbits of period 1–8 strides, computes the largest Lyapunov 
 stride map along the recording, and the stride-to-stride estimate, the start from rest (2.5 s)
 left out. Each period's search has a budget of map evaluations (not seconds: the table must not
 depend on the machine's load). Results are cached per policy in docs/figures/gait_dynamics.json
-with their settings (`--only` re-runs the matching ones, as does a change of settings); the table between the markers of docs/gait.md and
-docs/figures/gait_dynamics.png are written from the whole cache.
+with their settings (`--only` re-runs the matching ones, as does a change of settings); the
+table between the markers of docs/gait.md and docs/figures/gait_dynamics.png are written from
+the whole cache.
 """
 
 from __future__ import annotations
