@@ -67,7 +67,7 @@ def _carried(label: str) -> str:
 
 
 def carry(run: Path, name: str) -> Path:
-    from ferl_drake.training.checkpoint import CheckpointError, find_checkpoint
+    from ferl_drake.training.checkpoint import CheckpointError, find_checkpoint, step_folder
 
     try:
         newest = find_checkpoint(run, repair=False)[0]
@@ -85,7 +85,7 @@ def carry(run: Path, name: str) -> Path:
     else:
         shutil.copytree(newest, tmp / "checkpoints" / Path(newest).name)
     for label, step in milestones(run).items():
-        milestone = run / "checkpoints" / f"step_{step:09d}"
+        milestone = step_folder(run / "checkpoints", step)
         if milestone.is_dir() and milestone.name != Path(newest).name:
             # a milestone travels as its policy file, not as a checkpoint with optimizer
             from ferl_drake.training.export import export_checkpoint
@@ -185,6 +185,7 @@ def ship(run: Path, name: str, replace: bool = False, manifest: bool = True) -> 
 
     from ferl_drake.control.policy import PolicyFile
     from ferl_drake.manifest import sha256_of
+    from ferl_drake.training.checkpoint import step_folder
     from ferl_drake.training.export import export_checkpoint
 
     final = run / "policy.pt"
@@ -195,9 +196,9 @@ def ship(run: Path, name: str, replace: bool = False, manifest: bool = True) -> 
             raise SystemExit(f"{run}: no {f}")
     stages = milestones(run)
     for label, step in stages.items():
-        if not ((run / "checkpoints" / f"step_{step:09d}").is_dir()
-                or (run / _carried(label)).is_file()):
-            raise SystemExit(f"{run}: no {label} milestone (checkpoint step_{step:09d} nor "
+        milestone = step_folder(run / "checkpoints", step)
+        if not (milestone.is_dir() or (run / _carried(label)).is_file()):
+            raise SystemExit(f"{run}: no {label} milestone (checkpoint {milestone.name} nor "
                              f"{_carried(label)})")
     steps = int(PolicyFile.load(final).meta.get("timesteps", 0))
     targets = {**{label: POLICIES / f"{name}_{label}.pt" for label in stages},
@@ -218,7 +219,7 @@ def ship(run: Path, name: str, replace: bool = False, manifest: bool = True) -> 
         for p in old:
             p.unlink()  # a milestone the new run lacks must not stay beside it
     for label, step in stages.items():
-        milestone = run / "checkpoints" / f"step_{step:09d}"
+        milestone = step_folder(run / "checkpoints", step)
         if milestone.is_dir():
             export_checkpoint(milestone, targets[label])
         else:  # exported when the run was carried

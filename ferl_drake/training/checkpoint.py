@@ -59,6 +59,11 @@ def _fsync_file(path: Path) -> None:
         os.fsync(f.fileno())
 
 
+def step_folder(ckpts: Path, step: int) -> Path:
+    """The ``step_<N>`` folder of step N in a run's checkpoints folder (``step_of`` inverts it)."""
+    return Path(ckpts) / f"step_{step:09d}"
+
+
 def step_of(folder: Path) -> int | None:
     """N of a ``step_<N>`` folder name, else None."""
     name = folder.name
@@ -82,7 +87,7 @@ def save_checkpoint(run: Path, model, venv, keep: int, keep_every: int = 0,
     ckpts.mkdir(parents=True, exist_ok=True)
     clean_stale(ckpts)
     step = int(model.num_timesteps)
-    final = ckpts / f"step_{step:09d}"
+    final = step_folder(ckpts, step)
     tmp = Path(tempfile.mkdtemp(dir=ckpts, prefix=".tmp_"))
     torch.save({"format": CHECKPOINT_FORMAT, "policy": model.policy.state_dict(),
                 "optimizer": model.policy.optimizer.state_dict()}, tmp / "model.pt")

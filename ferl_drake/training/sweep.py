@@ -28,7 +28,7 @@ from ferl_drake import atomic
 from ferl_drake.control.policy import PolicyFile, PolicyFileError
 from ferl_drake.diagram import CASES
 from ferl_drake.resources import case_config
-from ferl_drake.training.checkpoint import CheckpointError, find_checkpoint
+from ferl_drake.training.checkpoint import CheckpointError, find_checkpoint, step_folder
 from ferl_drake.training.config import TrainConfig, from_dict, load_config
 from ferl_drake.training.train import TrainError, resume, train
 
@@ -224,7 +224,7 @@ def carry(out: str | Path, dest: str | Path, keep_steps: tuple[int, ...] = ()) -
                 shutil.copy2(run / f, tmp / f)
         if status == "resumable":
             folder, state, _ = find_checkpoint(run, repair=False)
-            keep = {folder} | {run / "checkpoints" / f"step_{k:09d}" for k in keep_steps}
+            keep = {folder} | {step_folder(run / "checkpoints", k) for k in keep_steps}
             for k in sorted(keep):
                 if k.is_dir():
                     shutil.copytree(k, tmp / "checkpoints" / k.name)
