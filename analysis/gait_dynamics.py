@@ -1,6 +1,6 @@
 """Periodic orbit or chaos for every shipped walking or running gait → docs/gait.md.
 
-    python analysis/gait_dynamics.py [--seconds 210] [--orbit-evaluations 800] [--only GLOB]
+    python analysis/gait_dynamics.py [--seconds 210] [--orbit-evaluations N] [--only GLOB]
 
 Each shipped policy (the manifest's current ones) whose main gait in the mended
 evaluation (docs/figures/evaluation.json) is walk or run runs up to `--seconds` in the Drake
@@ -105,7 +105,9 @@ def table_row(name: str, gait: str, d: dict) -> str:
     floors = ", ".join(f"{k}: {v:.2g}{why.get(k, '')}" if np.isfinite(v) else f"{k}: fell"
                        for k, v in d["residual_floor"].items())
     est = d["stride_estimate"]
-    pairs = "" if est.get("bootstrap") == "residual" else ", pairs bootstrap"
+    from ferl_drake.gait.stride import older_bootstrap
+
+    pairs = ", pairs bootstrap" if older_bootstrap(est) else ""
     stride = f"{est['max_multiplier']:.2f} ({est['interval'][0]:.2f}–" \
              f"{est['interval'][1]:.2f}{pairs})" if "interval" in est else \
         est.get("error", "—")[:60]
@@ -159,8 +161,9 @@ def figure(results: dict, gaits: dict, path: Path) -> None:
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=210.0)
-    ap.add_argument("--orbit-evaluations", type=int, default=800,
-                    help="map evaluations each period's orbit search may spend")
+    ap.add_argument("--orbit-evaluations", type=int, default=None,
+                    help="map evaluations each period's orbit search may spend (default: "
+                         "gait/dynamics.py's ORBIT_EVALUATIONS)")
     ap.add_argument("--only", default=None,
                     help="glob of policy names to (re)run; default: those not in the cache")
     args = ap.parse_args()
@@ -168,11 +171,16 @@ def main():
     from ferl_drake.figures import cached_results, write_doc_blocks
 
     gaits = gaits_to_analyse()
+    from ferl_drake.gait.dynamics import ORBIT_EVALUATIONS
+    from ferl_drake.gait.stride import older_bootstrap
+
+    if args.orbit_evaluations is None:
+        args.orbit_evaluations = ORBIT_EVALUATIONS
     want = settings(args.seconds, args.orbit_evaluations)
     results, todo = cached_results(CACHE, list(gaits), only=args.only,
                                    valid=lambda d: d.get("settings") == want and (
-                                       "bootstrap" in d.get("stride_estimate", {})
-                                       or "error" in d.get("stride_estimate", {})))
+                                       "error" in d.get("stride_estimate", {})
+                                       or not older_bootstrap(d["stride_estimate"])))
     print(f"{len(todo)} gaits to run: {todo}", flush=True)
     for name in todo:
         results[name] = json.loads(json.dumps(measure(name, args.seconds, args.orbit_evaluations),

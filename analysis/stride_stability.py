@@ -59,18 +59,22 @@ def current(s: dict) -> bool:
     """A cached row made the current way — intervals from the residual bootstrap (older rows
     resampled stride pairs, which inflates max |λ|: gait/stride.py), orbit searches with a
     budget of map evaluations (older ones: of seconds) — others are re-run."""
-    return "orbit_evaluations" in s.get("settings", {}) and all(
-        p.get("bootstrap") == "residual" for p in s["phases"].values() if "interval" in p)
+    from ferl_drake.gait.stride import older_bootstrap
+
+    return "orbit_evaluations" in s.get("settings", {}) and not any(
+        older_bootstrap(p) for p in s["phases"].values() if "interval" in p)
 
 
 def table_row(name: str, s: dict) -> str:
+    from ferl_drake.gait.stride import older_bootstrap
+
     cells = []
     for p in s["phases"].values():
         if "max_multiplier" not in p:
             cells.append("too few strides")
             continue
         lo, hi = p["interval"]
-        old = "" if p.get("bootstrap") == "residual" else ", pairs bootstrap"
+        old = ", pairs bootstrap" if older_bootstrap(p) else ""
         cells.append(f"{p['max_multiplier']:.2f} ({lo:.2f}–{hi:.2f}{old}; shuffled "
                      f"{p['baseline']:.2f}, halves {p['halves'][0]:.2f}/{p['halves'][1]:.2f})")
     orbits = ", ".join(f"k={o['k']}: {_orbit_cell(o)}" for o in s["periodic_orbits"])

@@ -27,10 +27,14 @@ from ferl_drake.gait.return_map import BudgetExhausted, NoCrossing
 from ferl_drake.gait.stride import START_FROM_REST, stride_stability
 
 ORBIT_TOL = 1e-8
+ORBIT_EVALUATIONS = 800  # map evaluations each period's search may spend (the gait table's)
+NEWTON_STEPS = 12  # accepted Newton steps each period's search may take
+ANALYZE_ORBIT_EVALUATIONS = 400  # `ferl analyze`'s quicker search (periods 1–4)
 
 
-def gait_dynamics(fd, rollout, *, ks=tuple(range(1, 9)), orbit_evaluations: int = 800,
-                  newton_steps: int = 12, lyapunov_block: int | None = None,
+def gait_dynamics(fd, rollout, *, ks=tuple(range(1, 9)),
+                  orbit_evaluations: int = ORBIT_EVALUATIONS, newton_steps: int = NEWTON_STEPS,
+                  lyapunov_block: int | None = None,
                   after: float = START_FROM_REST) -> dict:
     """Orbits, Lyapunov exponent and the stride-to-stride estimate of one recorded gait (see
     the module doc), as JSON-ready values.

@@ -16,6 +16,12 @@ import numpy as np
 
 from ferl_drake.diagram import build_diagram
 from ferl_drake.figures import save_figure
+from ferl_drake.gait.dynamics import (
+    ANALYZE_ORBIT_EVALUATIONS,
+    NEWTON_STEPS,
+    ORBIT_TOL,
+    gait_dynamics,
+)
 from ferl_drake.gait.limit_cycle import (
     FerlReturnMap,
     LimitCycle,
@@ -247,7 +253,8 @@ def limit_cycle_of(fd, r: Rollout, iterations: int = 8) -> LimitCycle:
                             fd_steps=(1e-3, 1e-4), fd_step=1e-3)
 
 
-def periodic_orbits_of(fd, r: Rollout, ks=(1, 2, 3, 4), max_evaluations: int = 400) -> list:
+def periodic_orbits_of(fd, r: Rollout, ks=(1, 2, 3, 4),
+                       max_evaluations: int = ANALYZE_ORBIT_EVALUATIONS) -> list:
     """Period-1..4 orbits of the closed loop by multiple shooting from the recorded section
     states (ferl_drake/gait/orbits.py); each search has a budget of map evaluations."""
     from ferl_drake.gait.orbits import PeriodicOrbit, search_orbits
@@ -259,7 +266,7 @@ def periodic_orbits_of(fd, r: Rollout, ks=(1, 2, 3, 4), max_evaluations: int = 4
         return [PeriodicOrbit(k, False, f"no section crossing: {e}", float("nan"),
                               float("nan")) for k in ks]
     P.t_step = float(np.median(t_steps))
-    return search_orbits(P, states, ks, newton_steps=12, tol=1e-8,
+    return search_orbits(P, states, ks, newton_steps=NEWTON_STEPS, tol=ORBIT_TOL,
                          max_evaluations=max_evaluations)
 
 
@@ -302,9 +309,8 @@ def analyze(policy, out, *, case: str | None = None, seconds: float = 10.0, run=
     lc = limit_cycle_of(fd_lc, r) if limit_cycle else LimitCycle(False, "not computed")
     plot_floquet(lc, out / "floquet.png")
     if limit_cycle:  # orbits k = 1..4, Lyapunov exponent, stride estimate (gait/dynamics.py)
-        from ferl_drake.gait.dynamics import gait_dynamics
-
-        dynamics = gait_dynamics(fd_lc, r, ks=(1, 2, 3, 4), orbit_evaluations=400,
+        dynamics = gait_dynamics(fd_lc, r, ks=(1, 2, 3, 4),
+                                 orbit_evaluations=ANALYZE_ORBIT_EVALUATIONS,
                                  after=min(2.5, r.t[-1] / 4))
     else:
         dynamics = {"verdict": "not computed"}

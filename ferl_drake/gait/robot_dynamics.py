@@ -17,6 +17,12 @@ import dataclasses
 
 import numpy as np
 
+from ferl_drake.gait.dynamics import (
+    ANALYZE_ORBIT_EVALUATIONS,
+    NEWTON_STEPS,
+    ORBIT_EVALUATIONS,
+    ORBIT_TOL,
+)
 from ferl_drake.gait.limit_cycle import _quat_to_rpy, _rpy_to_quat, tick_runs
 from ferl_drake.gait.return_map import NoCrossing, ReturnMap
 
@@ -174,7 +180,8 @@ class RobotReturnMap:
 
 
 def robot_gait_dynamics(policy, seconds: float = 60.0, *, seed: int = 0,
-                        ks=(1, 2, 3, 4), orbit_evaluations: int = 800, newton_steps: int = 12,
+                        ks=(1, 2, 3, 4), orbit_evaluations: int = ORBIT_EVALUATIONS,
+                        newton_steps: int = NEWTON_STEPS,
                         after: float = START_FROM_REST) -> dict:
     """A spec robot's gait as a dynamical system (gait/dynamics.py's questions): the gait
     class and footfall pattern, stride-time CV, periodic orbits of period ks (or each
@@ -186,8 +193,9 @@ def robot_gait_dynamics(policy, seconds: float = 60.0, *, seed: int = 0,
                        newton_steps=newton_steps, after=after)
 
 
-def dynamics_of(rd, r: RobotRollout, *, ks=(1, 2, 3, 4), orbit_evaluations: int = 800,
-                newton_steps: int = 12, after: float = START_FROM_REST) -> dict:
+def dynamics_of(rd, r: RobotRollout, *, ks=(1, 2, 3, 4),
+                orbit_evaluations: int = ORBIT_EVALUATIONS, newton_steps: int = NEWTON_STEPS,
+                after: float = START_FROM_REST) -> dict:
     """robot_gait_dynamics of a recorded rollout `r` of the closed loop `rd`."""
     from ferl_drake.evaluation.robot import episode_gait
     from ferl_drake.gait.footfalls import footfall_pattern
@@ -213,7 +221,7 @@ def dynamics_of(rd, r: RobotRollout, *, ks=(1, 2, 3, 4), orbit_evaluations: int 
     times = np.diff(r.t[enter])
     out["sections"] = int(len(states))
     out["stride_time_cv"] = float(times.std() / times.mean()) if len(times) > 2 else None
-    orbits = search_orbits(P, states, ks, newton_steps=newton_steps, tol=1e-8,
+    orbits = search_orbits(P, states, ks, newton_steps=newton_steps, tol=ORBIT_TOL,
                            max_evaluations=orbit_evaluations)
     out["orbits"] = [o.to_dict() for o in orbits]
     found = [o for o in orbits if o.found]
@@ -266,7 +274,7 @@ def plot_footfalls(r: RobotRollout, feet, path, title: str = "") -> None:
 
 
 def analyze_robot(policy, out, seconds: float = 30.0, limit_cycle: bool = True,
-                  ks=(1, 2, 3, 4), orbit_evaluations: int = 400) -> dict:
+                  ks=(1, 2, 3, 4), orbit_evaluations: int = ANALYZE_ORBIT_EVALUATIONS) -> dict:
     """`ferl analyze` for a spec robot's policy: writes analysis.json (robot_gait_dynamics's
     figures; the orbit search of periods `ks` and the exponent unless `limit_cycle` is False)
     and gait_diagram.png (the footfalls of the recorded run) into `out`."""

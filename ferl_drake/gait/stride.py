@@ -28,6 +28,13 @@ import numpy as np
 
 MIN_STRIDES_PER_DIM = 4  # strides per fitted dimension: fewer and the fit is mostly noise
 MIN_STRIDES = 20
+BOOTSTRAP = "residual"  # how intervals are resampled; results made before it say none (pairs)
+
+
+def older_bootstrap(estimate: dict) -> bool:
+    """Whether a stored stride estimate (``StrideFloquet.to_dict``) was made before its interval
+    came from BOOTSTRAP (its stride pairs were resampled): a cached result to re-run or mark."""
+    return estimate.get("bootstrap") != BOOTSTRAP
 
 
 class TooFewStrides(ValueError):
@@ -45,7 +52,7 @@ class StrideFloquet:
     strides: int  # section states used (consecutive pairs: strides − 1)
     dims: int  # principal components kept
     explained: float  # variance fraction they explain
-    bootstrap: str = "residual"  # how the interval was resampled (cached results before it: pairs)
+    bootstrap: str = BOOTSTRAP  # how the interval was resampled
 
     @property
     def above_baseline(self) -> bool:
@@ -59,12 +66,16 @@ class StrideFloquet:
         return d
 
 
+def _fit(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(Jᵀ, D): the least-squares map X[k+1] − m ≈ J (X[k] − m) and the deviations D = X − m."""
+    D = X - X.mean(axis=0)
+    J_t, *_ = np.linalg.lstsq(D[:-1], D[1:], rcond=None)  # D[1:] ≈ D[:-1] Jᵀ
+    return J_t, D
+
+
 def _fit_max(X: np.ndarray) -> tuple[float, np.ndarray]:
     """max |λ| and the eigenvalues of the least-squares map X[k+1] − m ≈ J (X[k] − m)."""
-    D = X - X.mean(axis=0)
-    A, B = D[:-1], D[1:]
-    J_t, *_ = np.linalg.lstsq(A, B, rcond=None)  # B ≈ A Jᵀ
-    eig = np.linalg.eigvals(J_t.T)
+    eig = np.linalg.eigvals(_fit(X)[0].T)
     return float(np.max(np.abs(eig))), eig
 
 
@@ -101,11 +112,11 @@ def floquet_from_strides(states, dims: int | None = None, variance: float = 0.9,
         raise TooFewStrides(f"{n} strides; the stride-to-stride fit needs at least "
                             f"{MIN_STRIDES} (a 30 s rollout has 40–80)")
     X, dims, explained = _reduce(states, dims, variance)
-    lam, eig = _fit_max(X)
+    J_t, D = _fit(X)
+    eig = np.linalg.eigvals(J_t.T)
+    lam = float(np.max(np.abs(eig)))
     rng = np.random.default_rng(seed)
-    D = X - X.mean(axis=0)
     A = D[:-1]
-    J_t, *_ = np.linalg.lstsq(A, D[1:], rcond=None)
     E = D[1:] - A @ J_t
     E -= E.mean(axis=0)
     boot = []
