@@ -7,10 +7,10 @@ first, from noisy starts, seeds 1–8, keeping the longest). `stride_stability` 
 gives the stride-to-stride max |λ| at four phases of the left stride with its bootstrap
 interval and the shuffled-order baseline, the stride-time CV and the divergence exponent;
 `periodic_orbits_of` (gait/report.py) searches period-1..4 orbits of the closed loop by
-multiple shooting from the recorded section states (a wall-clock budget per period). Results
-are cached per policy in docs/figures/stride_stability.json: by default only policies missing
-from it are run, `--only` re-runs the matching ones. Writes the table between the markers of
-docs/gait.md and docs/figures/stride_stability.png from the whole cache.
+multiple shooting from the recorded section states (a budget of map evaluations per period,
+`--orbit-evaluations`). Results are cached per policy in docs/figures/stride_stability.json:
+by default only policies missing from it are run, `--only` re-runs the matching ones. Writes
+the table between the markers of docs/gait.md and docs/figures/stride_stability.png from the whole cache.
 """
 
 from __future__ import annotations
