@@ -110,7 +110,7 @@ def table_row(name: str, gait: str, d: dict) -> str:
     pairs = ", pairs bootstrap" if older_bootstrap(est) else ""
     stride = f"{est['max_multiplier']:.2f} ({est['interval'][0]:.2f}–" \
              f"{est['interval'][1]:.2f}{pairs})" if "interval" in est else \
-        est.get("error", "—")[:60]
+        est.get("error", "—").split(" (")[0]  # the reason, without its aside
     length = f"{d['rollout_seconds']:.0f} s ({d['start']}{', fell' if d['fell'] else ''}), " \
              f"{d['strides']} strides" + ("" if d["strides"] >= 200 else " (< 200: all it has)")
     return (f"| {name} | {gait} | {length} | **{d['verdict']}** | {orbit} | {floors} | "
