@@ -47,7 +47,8 @@ def expected() -> dict[str, dict[str, str]]:
     put("README.md", {"readme-verdicts": ev["readme-verdicts"]})
     m = script("gait_dynamics")
     if (c := _cache(m)) is not None:
-        put("docs/gait.md", {"gait-dynamics": m.table(c, m.gaits_to_analyse())})
+        put("docs/gait.md", {"gait-dynamics": m.table(c, m.gaits_to_analyse()),
+                             "chaos-and-falls": m.chaos_and_falls(c)})
     m = script("stride_stability")
     if (c := _cache(m)) is not None:
         put("docs/gait.md", {"stride-stability": m.block(c)})

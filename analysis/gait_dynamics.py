@@ -131,6 +131,81 @@ def table(results: dict, gaits: dict) -> str:
            "orbit below 1e-8."])
 
 
+FALL_CACHES = (ROOT / "docs" / "figures" / "robust.json",
+               ROOT / "docs" / "figures" / "fall_blocks.json")
+
+
+def pooled_falls(name: str) -> tuple[int, int] | None:
+    """(falls, episodes) of a policy's 10-s episodes from rest over its seed blocks, from the
+    robust screening's or fall_blocks' cache (None where neither has measured it)."""
+    for path in FALL_CACHES:
+        blocks = (json.loads(path.read_text()) if path.is_file() else {}).get(name, {}) \
+            .get("blocks")
+        if blocks:
+            return sum(b["falls"] for b in blocks), sum(b["episodes"] for b in blocks)
+    return None
+
+
+def _ranks(x) -> np.ndarray:
+    """Ranks 1..n, ties given their average rank."""
+    x = np.asarray(x, float)
+    order = np.argsort(x, kind="stable")
+    r = np.empty(len(x))
+    r[order] = np.arange(1, len(x) + 1)
+    for v in np.unique(x):
+        r[x == v] = r[x == v].mean()
+    return r
+
+
+def spearman_exact(x, y) -> tuple[float, float]:
+    """Spearman's ρ of x and y and its exact two-sided permutation p-value (every ordering of
+    y; n ≤ 8 keeps that at most 40,320)."""
+    import itertools
+
+    rx, ry = _ranks(x), _ranks(y)
+    if not 3 <= len(rx) <= 8:
+        raise ValueError(f"spearman_exact takes 3 to 8 pairs, got {len(rx)}")
+
+    def rho(a, b):
+        a, b = a - a.mean(), b - b.mean()
+        return float(a @ b / np.sqrt((a @ a) * (b @ b)))
+
+    r = rho(rx, ry)
+    perms = [rho(rx, ry[list(p)]) for p in itertools.permutations(range(len(ry)))]
+    return r, float(np.mean(np.abs(perms) >= abs(r) - 1e-12))
+
+
+def chaos_and_falls(results: dict, falls=pooled_falls) -> str:
+    """docs/gait.md's block: the largest Lyapunov exponent beside the pooled fall rate from
+    rest, for every analysed gait whose falls were measured over seed blocks, and the rank
+    correlation of the two (an observation made on this table, see docs/gait.md)."""
+    from ferl_drake.evaluation.evaluate import wilson
+
+    rows, lam, rate = [], [], []
+    for name, d in sorted(results.items()):
+        exp = d.get("lyapunov", {})
+        measured = falls(name)
+        if "interval" not in exp or measured is None:
+            continue
+        k, n = measured
+        lo, hi = wilson(k, n)
+        lam.append(exp["per_second"])
+        rate.append(k / n)
+        rows.append(f"| {name} | {exp['per_second']:+.2f} ({exp['interval'][0]:+.2f} to "
+                    f"{exp['interval'][1]:+.2f}) | {100 * k / n:.1f} % ({100 * lo:.1f}–"
+                    f"{100 * hi:.1f}), {n} episodes |")
+    if not rows:
+        return "No analysed gait has its falls measured over seed blocks yet."
+    head = ["| policy | largest Lyapunov exponent 1/s (95 % CI) | pooled falls from rest "
+            "(95 % CI) |", "|---|---|---|"]
+    if len(rows) < 3:
+        return "\n".join(head + rows + ["", "Too few gaits for a rank correlation."])
+    r, p = spearman_exact(lam, rate)
+    return "\n".join(head + rows + [
+        "", f"Spearman's ρ between the exponent and the fall rate: {r:+.2f} over {len(rows)} "
+        f"gaits (exact permutation p = {p:.3f}, two-sided)."])
+
+
 def figure(results: dict, gaits: dict, path: Path) -> None:
     from ferl_drake.figures import plt, save_figure
 
@@ -190,7 +265,8 @@ def main():
     results = dict(sorted(results.items()))
     figure(results, gaits, ROOT / "docs" / "figures" / "gait_dynamics.png")
     table_ = table(results, gaits)
-    write_doc_blocks(ROOT / "docs" / "gait.md", {"gait-dynamics": table_})
+    write_doc_blocks(ROOT / "docs" / "gait.md", {"gait-dynamics": table_,
+                                                 "chaos-and-falls": chaos_and_falls(results)})
     print(table_)
 
 
