@@ -294,7 +294,9 @@ class FerlReturnMap:
     are overwritten at the section's tick before anything reads them (the test checks it), so
     the 26 coordinates are the whole state. The plant's quaternion is a unit one
     (FerlSimulator), so the map started from a recorded section gives the recorded next
-    section (to ~1e-11, tests/test_return_map.py). A fall (judged against the rollout's start
+    section up to the roundoff of these coordinates (the quaternion rebuilt from roll, pitch
+    and yaw) as the gait amplifies it over one stride: below 1e-9 on the tested FERL gaits,
+    up to 1e-7 on the mended hops' 1.0 s sections (tests/test_return_map.py). A fall (judged against the rollout's start
     height, else the section state's own) is a NoCrossing.
 
     The map is piecewise smooth: a stride lasts a whole number of control ticks, and each
