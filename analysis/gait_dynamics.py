@@ -131,19 +131,18 @@ def table(results: dict, gaits: dict) -> str:
            "orbit below 1e-8."])
 
 
-FALL_CACHES = (ROOT / "docs" / "figures" / "robust.json",
-               ROOT / "docs" / "figures" / "fall_blocks.json")
+def fall_measurements() -> dict[str, dict]:
+    """Policy name -> its measurement over seed blocks of 10-s episodes from rest (a dict with
+    "blocks"), from the robust screening's cache, else fall_blocks': each read once."""
+    from ferl_drake.resources import checkout_script
 
-
-def pooled_falls(name: str) -> tuple[int, int] | None:
-    """(falls, episodes) of a policy's 10-s episodes from rest over its seed blocks, from the
-    robust screening's or fall_blocks' cache (None where neither has measured it)."""
-    for path in FALL_CACHES:
-        blocks = (json.loads(path.read_text()) if path.is_file() else {}).get(name, {}) \
-            .get("blocks")
-        if blocks:
-            return sum(b["falls"] for b in blocks), sum(b["episodes"] for b in blocks)
-    return None
+    out: dict[str, dict] = {}
+    for script in ("fall_blocks", "robust"):  # the robust screening's measurement wins
+        cache = checkout_script(f"analysis/{script}.py").CACHE
+        for name, m in (json.loads(cache.read_text()) if cache.is_file() else {}).items():
+            if m.get("blocks"):
+                out[name] = m
+    return out
 
 
 def _ranks(x) -> np.ndarray:
@@ -175,25 +174,27 @@ def spearman_exact(x, y) -> tuple[float, float]:
     return r, float(np.mean(np.abs(perms) >= abs(r) - 1e-12))
 
 
-def chaos_and_falls(results: dict, falls=pooled_falls) -> str:
+def chaos_and_falls(results: dict, falls: dict[str, dict] | None = None) -> str:
     """docs/gait.md's block: the largest Lyapunov exponent beside the pooled fall rate from
-    rest, for every analysed gait whose falls were measured over seed blocks, and the rank
-    correlation of the two (an observation made on this table, see docs/gait.md)."""
-    from ferl_drake.evaluation.evaluate import wilson
+    rest, for every analysed gait whose falls were measured over seed blocks (`falls`, by
+    default fall_measurements()), and the rank correlation of the two (an observation made on
+    this table, see docs/gait.md)."""
+    from ferl_drake.resources import checkout_script
 
+    pooled = checkout_script("analysis/robust.py").pooled
+    falls = fall_measurements() if falls is None else falls
     rows, lam, rate = [], [], []
     for name, d in sorted(results.items()):
         exp = d.get("lyapunov", {})
-        measured = falls(name)
-        if "interval" not in exp or measured is None:
+        if "interval" not in exp or name not in falls:
             continue
-        k, n = measured
-        lo, hi = wilson(k, n)
+        r, lo, hi, _ = pooled(falls[name])
         lam.append(exp["per_second"])
-        rate.append(k / n)
+        rate.append(r)
         rows.append(f"| {name} | {exp['per_second']:+.2f} ({exp['interval'][0]:+.2f} to "
-                    f"{exp['interval'][1]:+.2f}) | {100 * k / n:.1f} % ({100 * lo:.1f}–"
-                    f"{100 * hi:.1f}), {n} episodes |")
+                    f"{exp['interval'][1]:+.2f}) | {100 * r:.1f} % ({100 * lo:.1f}–"
+                    f"{100 * hi:.1f}), {sum(b['episodes'] for b in falls[name]['blocks'])} "
+                    f"episodes |")
     if not rows:
         return "No analysed gait has its falls measured over seed blocks yet."
     head = ["| policy | largest Lyapunov exponent 1/s (95 % CI) | pooled falls from rest "

@@ -10,7 +10,8 @@ interval and the shuffled-order baseline, the stride-time CV and the divergence 
 multiple shooting from the recorded section states (a budget of map evaluations per period,
 `--orbit-evaluations`). Results are cached per policy in docs/figures/stride_stability.json:
 by default only policies missing from it are run, `--only` re-runs the matching ones. Writes
-the table between the markers of docs/gait.md and docs/figures/stride_stability.png from the whole cache.
+the table between the markers of docs/gait.md and docs/figures/stride_stability.png from the
+whole cache.
 """
 
 from __future__ import annotations

@@ -46,9 +46,13 @@ def test_the_block_lists_only_gaits_with_measured_falls(gd):
 
     results = {"a_8M": row(2.0), "b_8M": row(4.0), "c_8M": row(3.0), "d_2.4M": row(9.0),
                "e_8M": {"lyapunov": {"error": "too few strides"}}}
-    falls = {"a_8M": (1, 300), "b_8M": (60, 300), "c_8M": (20, 300), "e_8M": (5, 300)}
-    block = gd.chaos_and_falls(results, falls=falls.get)
+    def blocks(*falls):  # three blocks of 100 episodes
+        return {"blocks": [{"falls": k, "episodes": 100} for k in falls]}
+
+    falls = {"a_8M": blocks(1, 0, 0), "b_8M": blocks(20, 22, 18), "c_8M": blocks(7, 6, 7),
+             "e_8M": blocks(2, 2, 1)}
+    block = gd.chaos_and_falls(results, falls=falls)
     assert "d_2.4M" not in block and "e_8M" not in block  # no falls measured / no exponent
     assert "| b_8M | +4.00 (+3.80 to +4.20) | 20.0 % (" in block
     assert "+1.00 over 3 gaits (exact permutation p = 0.333" in block
-    assert "Too few gaits" in gd.chaos_and_falls({"a_8M": row(2.0)}, falls=falls.get)
+    assert "Too few gaits" in gd.chaos_and_falls({"a_8M": row(2.0)}, falls=falls)

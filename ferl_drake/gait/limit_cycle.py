@@ -296,8 +296,8 @@ class FerlReturnMap:
     (FerlSimulator), so the map started from a recorded section gives the recorded next
     section up to the roundoff of these coordinates (the quaternion rebuilt from roll, pitch
     and yaw) as the gait amplifies it over one stride: below 1e-9 on the tested FERL gaits,
-    up to 1e-7 on the mended hops' 1.0 s sections (tests/test_return_map.py). A fall (judged against the rollout's start
-    height, else the section state's own) is a NoCrossing.
+    up to 1e-7 on the mended hops' 1.0 s sections (tests/test_return_map.py). A fall (judged
+    against the rollout's start height, else the section state's own) is a NoCrossing.
 
     The map is piecewise smooth: a stride lasts a whole number of control ticks, and each
     feedforward state ends at the first tick where t_p ≥ T_step. After each call,
