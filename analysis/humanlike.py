@@ -9,7 +9,9 @@ range of its gait class (walk or run; skip and hop against the nearer of the two
 factor), the paper's "straight stance leg" and "push-off" statements judged, and the left
 leg's joint angles over a normalized stride (mean ± 1 sd) over the human curve shapes of its
 reference gait (`human_curve`). Results are cached per policy in docs/figures/humanlike.json:
-by default only policies missing from it are run, `--only` re-runs the matching ones. Writes
+by default only policies missing from it are run, and those judged against other human ranges
+than the reference file's now (`references_digest`: a row cached before a marker was added
+counts fewer markers); `--only` re-runs the matching ones. Writes
 docs/humanlike.md's tables for every policy and docs/figures/humanlike_joints.png for those
 matching `--figure` (default: seed 0 of each case on the current model and settings).
 """
@@ -49,7 +51,8 @@ def measure(name: str, seconds: float) -> dict:
     """One policy's markers table, the paper's statements row and mean joint curves."""
     from ferl_drake.control.policy import PolicyFile
     from ferl_drake.diagram import build_diagram
-    from ferl_drake.gait.human import humanlike_markers, judge, paper_statements
+    from ferl_drake.gait.human import (humanlike_markers, judge, paper_statements,
+                                       references_digest)
     from ferl_drake.gait.metrics import rollout_metrics
     from ferl_drake.gait.record import record_longest
     from ferl_drake.gait.stride import stride_events
@@ -59,7 +62,8 @@ def measure(name: str, seconds: float) -> dict:
     gait = rollout_metrics(r).gait_before_fall
     m = humanlike_markers(r)
     if "error" in m:
-        return {"gait": gait, "table": f"**{name}**: {m['error']}\n", "statement": None}
+        return {"gait": gait, "references": references_digest(),
+                "table": f"**{name}**: {m['error']}\n", "statement": None}
     rows = judge(m, gait)
     ref = rows[0]["reference"] if rows else "walk"
     lasted = r.fell_at if r.fell else r.t[-1]
@@ -91,7 +95,8 @@ def measure(name: str, seconds: float) -> dict:
              for a, b in zip(events, events[1:]) if b - a > 3]
         if c:
             curves[human_joint] = [np.mean(c, 0).tolist(), np.std(c, 0).tolist()]
-    return {"gait": gait, "reference": ref, "table": "\n".join(lines),
+    return {"gait": gait, "reference": ref, "references": references_digest(),
+            "table": "\n".join(lines),
             "statement": statement, "curves": curves}
 
 
@@ -140,11 +145,14 @@ def main():
     args = ap.parse_args()
     from ferl_drake import atomic
     from ferl_drake.figures import cached_results, write_doc_blocks
+    from ferl_drake.gait.human import references_digest
     from ferl_drake.manifest import current
 
     # the manifest's Ranger Max policies (the markers are a biped's)
     shipped = sorted(e.name for e in current(robot=None))
-    results, todo = cached_results(CACHE, shipped, only=args.only)
+    digest = references_digest()
+    results, todo = cached_results(CACHE, shipped, only=args.only,
+                                   valid=lambda r: r.get("references") == digest)
     print(f"{len(todo)} policies to run, {len(shipped) - len(todo)} cached", flush=True)
     for name in todo:
         results[name] = measure(name, args.seconds)

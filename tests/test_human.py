@@ -10,6 +10,7 @@ from ferl_drake.gait.human import (
     judge,
     load_references,
     paper_statements,
+    references_digest,
 )
 from ferl_drake.gait.record import Rollout
 
@@ -75,6 +76,24 @@ def test_the_reference_file_loads_and_names_its_sources(tmp_path):
     bad.write_text('{"format": "other"}')
     with pytest.raises(ValueError, match="not a ferl_drake.human_gait_references.v1"):
         load_references(bad)
+
+
+def test_the_references_digest_tells_a_table_judged_against_other_ranges():
+    """humanlike.py re-runs a cached table whose digest differs: one judged before a marker
+    was added (fewer markers) or against another range; the sources' text and key order do
+    not matter."""
+    import copy
+
+    refs = load_references()
+    same = copy.deepcopy(refs)
+    same["sources"] = {}  # the citations' text is not what a table is judged against
+    same["walk"] = dict(reversed(list(same["walk"].items())))
+    assert references_digest(same) == references_digest(refs) == references_digest()
+    fewer = copy.deepcopy(refs)
+    fewer["run"].pop("stride_time_cv")
+    wider = copy.deepcopy(refs)
+    wider["walk"]["froude"]["range"] = [0.0, 0.6]
+    assert len({references_digest(r) for r in (refs, fewer, wider)}) == 3
 
 
 def test_human_curves_pass_through_their_key_points_and_close(tmp_path):

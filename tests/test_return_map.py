@@ -197,7 +197,7 @@ def test_drakes_compass_gait_matches_an_independent_integration():
 # coordinates (a quaternion rebuilt from roll-pitch-yaw, x and y dropped) carry ~1e-16
 # roundoff, and a hop's 1.0-s section interval amplifies it: rl_v2_s0_8M gives 2.7e-9 then
 # 1.6e-7, rl_v2_s1_8M 1.3e-9, rl_v2_s0_3.6M 8.9e-8 (2026-12-17; the map itself is
-# deterministic). A criterion scaled by the loop's own sensitivity is still to be written.
+# deterministic); the next test bounds those misses by the loop's own roundoff sensitivity.
 @pytest.mark.parametrize("name", ["rl_v2_s2_8M", "ferl_fixed_v2_s0_8M",
                                   "ferl_varied_v2_ds0_s2_8M",
                                   "ferl_varied_v2_robust_ramp_s0_8M"])
@@ -230,3 +230,31 @@ def test_the_ferl_return_map_is_the_simulated_loop(name):
             P.t_step = 0.123
             np.testing.assert_array_equal(P(states[k])[0], x1)
             P.t_step = 0.4
+
+
+def test_a_hops_miss_is_no_more_than_roundoff_moves_the_map():
+    """Where a hop's map misses its recording by more than 1e-9 (rl_v2_s0_8M: 2.7e-9, then
+    1.6e-7), the miss is the loop's amplification of roundoff, not a different loop: it is no
+    larger than the largest move of P(x) under three perturbations of x by 1e-15 (relative,
+    for coordinates above 1) — the size of the section coordinates' own roundoff. A loop that
+    differed (a drifting quaternion, a reset latch) missed by ~1e-2 (issue 22)."""
+    from ferl_drake.control.policy import PolicyFile
+    from ferl_drake.diagram import build_diagram
+    from ferl_drake.gait.limit_cycle import FerlReturnMap
+    from ferl_drake.gait.record import record
+    from ferl_drake.resources import shipped_policy
+
+    pf = PolicyFile.load(shipped_policy("rl_v2_s0_8M"))
+    fd = build_diagram(pf.default_case, feedback=pf)
+    P = FerlReturnMap(fd)
+    states, _ = P.section_states_from_record(record(fd, seconds=4.5), after=1.5)
+    rng = np.random.default_rng(0)
+    misses = []
+    for k in range(2):
+        x = states[k]
+        x1 = P(x)[0]
+        moved = max(np.abs(P(x + 1e-15 * np.maximum(1, np.abs(x))
+                              * rng.choice([-1, 1], x.size))[0] - x1).max() for _ in range(3))
+        misses.append(np.abs(x1 - states[k + 1]).max())
+        assert 0 < moved and misses[-1] <= moved
+    assert max(misses) > 1e-9  # the case the 1e-9 test cannot hold

@@ -12,6 +12,7 @@ human ranges are in ``models/human_gait_references.json`` with their sources
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 
@@ -54,6 +55,14 @@ def load_references(path=None) -> dict:
                 raise ValueError(f"{path}: curves.{gait}.{joint} must run from 0 to 100 % of "
                                  f"the cycle in increasing order")
     return data
+
+
+def references_digest(references: dict | None = None) -> str:
+    """SHA-256 of the marker ranges `judge` reads (each gait's markers, ranges and sources): a
+    table judged against other ranges, or against fewer markers, is stale when it differs."""
+    refs = references or load_references()
+    ranges = {gait: refs[gait] for gait in ("walk", "run")}
+    return hashlib.sha256(json.dumps(ranges, sort_keys=True).encode()).hexdigest()
 
 
 def human_curve(gait: str, joint: str, percent, references: dict | None = None):

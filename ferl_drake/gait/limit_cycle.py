@@ -295,8 +295,9 @@ class FerlReturnMap:
     the 26 coordinates are the whole state. The plant's quaternion is a unit one
     (FerlSimulator), so the map started from a recorded section gives the recorded next
     section up to the roundoff of these coordinates (the quaternion rebuilt from roll, pitch
-    and yaw) as the gait amplifies it over one stride: below 1e-9 on the tested FERL gaits,
-    up to 1e-7 on the mended hops' 1.0 s sections (tests/test_return_map.py). A fall (judged
+    and yaw) as the gait amplifies it over one stride: below 1e-9 on the tested gaits of each
+    case; where a hop's 1.0 s stride misses by more, by no more than a 1e-15 perturbation of
+    the section moves the map (tests/test_return_map.py). A fall (judged
     against the rollout's start height, else the section state's own) is a NoCrossing.
 
     The map is piecewise smooth: a stride lasts a whole number of control ticks, and each
