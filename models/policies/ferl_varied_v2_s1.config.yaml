@@ -27,7 +27,32 @@ env:
   - 0.3
   - 0.3
   - 0.3
-  model: ranger_max
+  model: ranger_max_v2
+  robot: ''
+  t_step_ramp: 0.0
+feedforward:
+  theta_down:
+  - 0.15
+  - 0.3
+  - 0.15
+  theta_up:
+  - 0.55
+  - 1.1
+  - 0.55
+  double_stance_fraction: 0.25
+randomization:
+  mass: 0.0
+  torso_mass: 0.0
+  push_probability: 0.0
+  push_force: 0.0
+  push_duration: 0.1
+  push_window:
+  - 1.0
+  - 8.0
+starts:
+  rollouts: []
+  probability: 0.0
+  after: 2.5
 runtime:
   n_envs: 16
   env_processes: 2
