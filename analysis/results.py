@@ -66,6 +66,16 @@ def table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def write_cache(kept: dict) -> list[dict]:
+    """Writes results.json (atomically) from the rows by policy; returns them in table order."""
+    order = {"rl": 0, "ferl_fixed": 1, "ferl_varied": 2}
+    rows = sorted(kept.values(), key=lambda r: (
+        r.get("model", "v1"), order.get(r["case"], 3), float(r["steps"].rstrip("M")),
+        r.get("seed", 0)))
+    atomic.write_text(CACHE, json.dumps(rows, indent=2, default=float) + "\n")
+    return rows
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=10)
@@ -77,8 +87,7 @@ def main():
     from ferl_drake.manifest import current
 
     shipped = {e.file for e in current(robot=None)}  # the manifest's Ranger Max policies
-    old = FIG / "results.json"
-    kept = {r["policy"]: r for r in (json.loads(old.read_text()) if old.is_file() else [])
+    kept = {r["policy"]: r for r in (json.loads(CACHE.read_text()) if CACHE.is_file() else [])
             if r["policy"] in shipped}
     rows = []
     only = args.only if args.only is None or args.only.endswith(".pt") else f"{args.only}.pt"
@@ -107,12 +116,9 @@ def main():
             "paper_vx": paper_v, "paper_gait": paper_gait,
         })
         print(json.dumps(rows[-1], default=float), flush=True)
-    kept |= {r["policy"]: r for r in rows}
-    order = {"rl": 0, "ferl_fixed": 1, "ferl_varied": 2}
-    rows = sorted(kept.values(), key=lambda r: (
-        r.get("model", "v1"), order.get(r["case"], 3), float(r["steps"].rstrip("M")),
-        r.get("seed", 0)))
-    atomic.write_text(FIG / "results.json", json.dumps(rows, indent=2, default=float) + "\n")
+        kept[policy.name] = rows[-1]
+        write_cache(kept)  # after each policy: a stop or a crash keeps what is done
+    rows = write_cache(kept)
     curves = {}  # shipped runs, then the earlier settings in tried/
     for p in sorted(POLICIES.glob("*_curves.csv")) + sorted(POLICIES.glob("tried/*_curves.csv")):
         name = p.stem.removesuffix("_curves")

@@ -196,6 +196,36 @@ def test_a_perturbed_copy_that_falls_skips_its_stride():
     assert L.interval[0] < math.log(2) < L.interval[1]
 
 
+def test_a_newton_step_into_a_state_the_simulator_cannot_step_is_shortened():
+    """P(x) = x − arctan(x) has the fixed point 0, and Newton's full step from 1.5 overshoots
+    to −1.69, where this map's simulator fails (StepFailed, as Drake's contact solver does at
+    a state deep in the ground): the line search shortens the step and finds the orbit. A
+    search where every evaluation fails ends as NoCrossing with the simulator's message."""
+    from ferl_drake.gait.return_map import StepFailed
+
+    tried = []
+
+    def P(x):
+        tried.append(float(x[0]))
+        if x[0] < -1.0:
+            raise StepFailed("the simulator failed stepping from t = 0.000 s: Call to Solve() "
+                             "failed: factorization not ready.")
+        return x - np.arctan(x), 1.0
+
+    o = find_periodic_orbit(P, [[1.5]], newton_steps=20, tol=1e-10)
+    assert o.found and abs(o.states[0, 0]) < 1e-9
+    assert min(tried) < -1.0  # the full step was tried and failed
+    assert o.max_multiplier == pytest.approx(0.0, abs=1e-6)  # P'(0) = 1 − 1 = 0
+
+    def never(x):
+        raise StepFailed("the simulator failed stepping from t = 0.000 s: Call to Solve() "
+                         "failed")
+
+    o = search_orbits(never, np.zeros((5, 1)), ks=(1, 2))
+    assert [r.outcome for r in o] == ["NoCrossing"] * 2
+    assert all("Call to Solve() failed" in r.reason for r in o)
+
+
 def test_newton_steps_that_run_out_are_a_budget_not_a_stall():
     """A search still converging when its Newton steps end says so (it once read "stalled, no
     step lowers it" and hid a learned walk's period-1 orbit one step away)."""

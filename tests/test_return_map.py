@@ -15,10 +15,11 @@ from ferl_drake.gait.return_map import BudgetExhausted, NoCrossing, ReturnMap
 W, ZETA = 2.0, 0.1
 
 
-def oscillator_map(**kw):
+def oscillator_map(system=None, **kw):
     """ẍ + 2ζωẋ + ω²x = 0, section x = 0 crossed upward, coordinate ẋ."""
     A = np.array([[0.0, 1.0], [-W * W, -2 * ZETA * W]])
-    system = LinearSystem(A, np.zeros((2, 0)), np.zeros((0, 2)), np.zeros((0, 0)))
+    if system is None:
+        system = LinearSystem(A, np.zeros((2, 0)), np.zeros((0, 2)), np.zeros((0, 0)))
     return ReturnMap(system, lambda c: c.get_continuous_state_vector()[0],
                      lambda x, c: c.SetContinuousState([0.0, x[0]]),
                      lambda c: [c.get_continuous_state_vector()[1]], **{"step": 0.05, **kw})
@@ -52,6 +53,37 @@ def test_budgets_and_bad_arguments_are_clear_errors():
                     ({"crossing": 0}, "crossing must be")):
         with pytest.raises(ValueError, match=msg):
             oscillator_map(**kw)
+
+
+def test_a_step_the_simulator_cannot_take_is_a_named_no_crossing():
+    """Drake's contact solver can fail at a state no gait visits (a perturbed section state
+    deep in the ground: "Call to Solve() failed"). The map raises StepFailed, a NoCrossing
+    with the simulator's message, so an orbit search or a Jacobian treats the stride as one
+    that does not return instead of ending the analysis."""
+    from pydrake.systems.analysis import Simulator
+
+    from ferl_drake.gait.return_map import StepFailed
+
+    class Fragile:  # Drake's Simulator, failing wherever the oscillator's speed exceeds 1.5
+        def __init__(self, system, context):
+            self.simulator, self.context = Simulator(system, context), context
+
+        def __getattr__(self, name):
+            return getattr(self.simulator, name)
+
+        def AdvanceTo(self, t):
+            if self.context.get_continuous_state_vector()[1] > 1.5:
+                raise RuntimeError("Call to Solve() failed: factorization not ready.")
+            return self.simulator.AdvanceTo(t)
+
+    system = oscillator_map().system
+    P = oscillator_map(system, simulator=lambda context: Fragile(system, context))
+    x1, T = P([1.0])  # a stride whose speed stays below 1: the simulator never fails
+    x_ref, T_ref = oscillator_map()([1.0])
+    assert x1[0] == pytest.approx(x_ref[0], rel=1e-12) and T == pytest.approx(T_ref, rel=1e-12)
+    with pytest.raises(StepFailed, match=r"t = 0\.000 s: Call to Solve\(\) failed") as e:
+        P([2.0])
+    assert isinstance(e.value, NoCrossing)
 
 
 def test_discrete_time_systems_cross_at_the_first_sample_past_the_section():

@@ -35,7 +35,14 @@ from pydrake.systems.analysis import Simulator
 
 
 class NoCrossing(RuntimeError):
-    """The trajectory from this state never reached the section (it fell, or timed out)."""
+    """The trajectory from this state never reached the section (it fell, timed out, or the
+    plant could not be stepped from it: StepFailed)."""
+
+
+class StepFailed(NoCrossing):
+    """The simulator raised while stepping from this state (e.g. the contact solver's
+    "Call to Solve() failed" at a perturbed state deep in the ground): no crossing follows,
+    which is how an orbit search or a Jacobian treats it, instead of ending the analysis."""
 
 
 class BudgetExhausted(RuntimeError):
@@ -45,6 +52,17 @@ class BudgetExhausted(RuntimeError):
 class PieceChanged(RuntimeError):
     """A piecewise-smooth map left the smooth piece it was in (e.g. a stride's tick counts
     changed) where the computation needs one piece: a derivative, a Newton step."""
+
+
+def _advance(sim, t: float) -> None:
+    """sim.AdvanceTo(t), a failure of the step itself raised as StepFailed."""
+    try:
+        sim.AdvanceTo(t)
+    except NoCrossing:
+        raise
+    except RuntimeError as e:  # Drake's solver errors reach Python as RuntimeError
+        raise StepFailed(f"the simulator failed stepping from t = "
+                         f"{sim.get_context().get_time():.3f} s: {e}") from e
 
 
 def _crossed(g0: float, g1: float, direction: int) -> bool:
@@ -104,7 +122,7 @@ class ReturnMap:
                     f"no crossing within the wall-clock budget of {self.max_seconds} s "
                     f"(simulated {self.context.get_time() - t0:.3f} s)")
             before = self.context.Clone() if self.continuous else None
-            self.sim.AdvanceTo(t0 + k * self.step)
+            _advance(self.sim, t0 + k * self.step)
             g = float(self.guard(self.context))
             if self.abort is not None and (why := self.abort(self.context)):
                 raise NoCrossing(why)
@@ -130,7 +148,7 @@ class ReturnMap:
                 break
             self.scratch.SetTimeStateAndParametersFrom(lo)
             self.scratch_sim.Initialize()
-            self.scratch_sim.AdvanceTo(t_mid)
+            _advance(self.scratch_sim, t_mid)
             self.scratch_sim.AdvancePendingEvents()
             if _crossed(g_before, float(self.guard(self.scratch)), self.direction):
                 t_hi = t_mid
