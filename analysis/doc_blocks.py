@@ -55,6 +55,7 @@ def expected() -> dict[str, dict[str, str]]:
     for name, doc, key in (("contact_threshold", "docs/evaluation.md", "contact-threshold"),
                            ("fall_blocks", "docs/evaluation.md", "fall-blocks"),
                            ("quadruped", "docs/evaluation.md", "quadruped"),
+                           ("quadruped", "docs/results.md", "quadruped"),
                            ("byo_robot", "docs/robots.md", "byo-robot")):
         m = script(name)
         if (c := _cache(m)) is not None:

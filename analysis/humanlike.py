@@ -51,8 +51,7 @@ def measure(name: str, seconds: float) -> dict:
     """One policy's markers table, the paper's statements row and mean joint curves."""
     from ferl_drake.control.policy import PolicyFile
     from ferl_drake.diagram import build_diagram
-    from ferl_drake.gait.human import (humanlike_markers, judge, paper_statements,
-                                       references_digest)
+    from ferl_drake.gait.human import humanlike_markers, judge, paper_statements, references_digest
     from ferl_drake.gait.metrics import rollout_metrics
     from ferl_drake.gait.record import record_longest
     from ferl_drake.gait.stride import stride_events

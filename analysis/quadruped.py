@@ -17,7 +17,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).parents[1]
 CACHE = ROOT / "docs" / "figures" / "quadruped.json"
-DOC = ROOT / "docs" / "evaluation.md"
+DOC = ROOT / "docs" / "evaluation.md"  # the claims with their criteria; docs/results.md too
+RESULTS_DOC = ROOT / "docs" / "results.md"
+CURVES = ROOT / "docs" / "figures" / "quadruped_reward_bands.png"
 FIXED_T_STEP = 0.25  # s, models/robots/quadruped.yaml
 TOO_MANY_FALLS = 0.5
 
@@ -141,8 +143,24 @@ def main():
             results[name] = evaluate_robot(shipped_policy(name))
             atomic.write_text(CACHE, json.dumps(results, indent=1) + "\n")
             print(name, results[name], flush=True)
-    write_doc_blocks(DOC, {"quadruped": table(results)})
-    print(f"wrote {DOC}")
+    block = {"quadruped": table(results)}
+    write_doc_blocks(DOC, block)
+    write_doc_blocks(RESULTS_DOC, block)
+    plot_curves()
+    print(f"wrote {DOC}, {RESULTS_DOC}")
+
+
+def plot_curves() -> None:
+    """The quadruped's reward curves over seeds, one band per case (its shipped runs)."""
+    from ferl_drake.gait.report import plot_reward_bands
+    from ferl_drake.resources import parse_policy_name
+
+    bands: dict[str, list[Path]] = {}
+    for p in sorted((ROOT / "models" / "policies").glob("quadruped_*_curves.csv")):
+        info = parse_policy_name(p.stem.removesuffix("_curves"))
+        bands.setdefault(f"quadruped, {info['case']}", []).append(p)
+    if bands:
+        plot_reward_bands(bands, CURVES)
 
 
 if __name__ == "__main__":

@@ -66,6 +66,13 @@ def table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def ranger_max_curves(paths: list[Path]) -> list[Path]:
+    """The runs of Ranger Max (this page's robot); other robots' curves are their pages'
+    (the quadruped's: analysis/quadruped.py)."""
+    return [p for p in paths if parse_policy_name(p.stem.removesuffix("_curves"))["robot"]
+            is None]
+
+
 def write_cache(kept: dict) -> list[dict]:
     """Writes results.json (atomically) from the rows by policy; returns them in table order."""
     order = {"rl": 0, "ferl_fixed": 1, "ferl_varied": 2}
@@ -120,7 +127,8 @@ def main():
         write_cache(kept)  # after each policy: a stop or a crash keeps what is done
     rows = write_cache(kept)
     curves = {}  # shipped runs, then the earlier settings in tried/
-    for p in sorted(POLICIES.glob("*_curves.csv")) + sorted(POLICIES.glob("tried/*_curves.csv")):
+    for p in ranger_max_curves(sorted(POLICIES.glob("*_curves.csv"))
+                               + sorted(POLICIES.glob("tried/*_curves.csv"))):
         name = p.stem.removesuffix("_curves")
         curves[_label(name, p.with_name(name + ".config.yaml"))] = p
     for run in sorted(RESUME.glob("*/curves.csv")):  # runs still training
@@ -128,7 +136,7 @@ def main():
     if curves:
         plot_reward_curves(curves, FIG / "reward_curves.png")
     bands = {}  # Fig. 4 over seeds: each case and model, every shipped seed's run
-    for p in sorted(POLICIES.glob("*_curves.csv")):
+    for p in ranger_max_curves(sorted(POLICIES.glob("*_curves.csv"))):
         info = parse_policy_name(p.stem.removesuffix("_curves"))
         bands.setdefault(f"{info['case']}, model {info['group']}", []).append(p)
     if bands:
