@@ -51,9 +51,11 @@ def sb3_fp32():
 def test_fast_path_fp32_is_sb3s_ppo(sb3_fp32):
     fast = first_update(True, sync=1)
     assert sb3_fp32["model"].__name__ == "PPO" and fast["model"] is FastPPO
-    # The same transitions (the noise is SB3's RNG stream, the statistics its per-step ones)...
-    np.testing.assert_array_equal(fast["obs"], sb3_fp32["obs"])
-    np.testing.assert_array_equal(fast["rms"], sb3_fp32["rms"])
+    # The same transitions (the noise is SB3's RNG stream, the statistics its per-step ones),
+    # to float32 roundoff: bitwise on the Intel machines, a few ulps on an AMD EPYC one, where
+    # the batched and the per-step forward passes round differently...
+    np.testing.assert_allclose(fast["obs"], sb3_fp32["obs"], rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(fast["rms"], sb3_fp32["rms"], rtol=1e-5, atol=1e-7)
     # ...including the time-limit bootstrap r + γ V(terminal) of the truncated episodes...
     assert sb3_fp32["starts"][1:].sum() >= 8  # 64 steps per env, truncated every 20
     np.testing.assert_array_equal(fast["starts"], sb3_fp32["starts"])

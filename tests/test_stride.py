@@ -85,7 +85,9 @@ def test_a_shipped_gait_has_a_stride_to_stride_estimate():
     from ferl_drake.gait.stride import stride_events
     from ferl_drake.resources import shipped_policy
 
-    fd = build_diagram("ferl_varied", feedback=shipped_policy("ferl_varied_v2_ds0_s2_8M"))
+    # The seed that keeps going (100 of 100 sixty-second episodes): a chaotic gait that falls
+    # in a third of its episodes (seed 2) fell in this rollout on another CPU's roundoff.
+    fd = build_diagram("ferl_varied", feedback=shipped_policy("ferl_varied_v2_ds0_s0_8M"))
     r = record(fd, seconds=16.0)
     assert not r.fell
     states = section_states(r, 0.0)
