@@ -17,7 +17,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).parents[1]
 CACHE = ROOT / "docs" / "figures" / "quadruped.json"
-DOC = ROOT / "docs" / "evaluation.md"  # the claims with their criteria; docs/results.md too
+DOC = ROOT / "docs" / "evaluation.md"  # the claims with their criteria
 RESULTS_DOC = ROOT / "docs" / "results.md"
 CURVES = ROOT / "docs" / "figures" / "quadruped_reward_bands.png"
 FIXED_T_STEP = 0.25  # s, models/robots/quadruped.yaml

@@ -66,11 +66,10 @@ def table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def ranger_max_curves(paths: list[Path]) -> list[Path]:
-    """The runs of Ranger Max (this page's robot); other robots' curves are their pages'
-    (the quadruped's: analysis/quadruped.py)."""
-    return [p for p in paths if parse_policy_name(p.stem.removesuffix("_curves"))["robot"]
-            is None]
+def ranger_max(run: str) -> bool:
+    """Whether a run (shipped or carried) is Ranger Max's, this page's robot; other robots'
+    curves are their pages' (the quadruped's: analysis/quadruped.py)."""
+    return parse_policy_name(run)["robot"] is None
 
 
 def write_cache(kept: dict) -> list[dict]:
@@ -96,7 +95,6 @@ def main():
     shipped = {e.file for e in current(robot=None)}  # the manifest's Ranger Max policies
     kept = {r["policy"]: r for r in (json.loads(CACHE.read_text()) if CACHE.is_file() else [])
             if r["policy"] in shipped}
-    rows = []
     only = args.only if args.only is None or args.only.endswith(".pt") else f"{args.only}.pt"
     for policy in [POLICIES / f for f in sorted(shipped)
                    if (fnmatch.fnmatch(f, only) if only else f not in kept)]:
@@ -109,7 +107,7 @@ def main():
         pushes = [p["max_impulse"] for p in s["pushes"]]
         claim = CLAIMS.get((case, steps))  # the paper's speed and gait words, if it claims any
         paper_v, paper_gait = (claim.speed, claim.words) if claim else (float("nan"), "—")
-        rows.append({
+        kept[policy.name] = row = {
             "policy": policy.name, "case": case, "steps": steps, "model": info["group"],
             "seed": info["seed"],
             "return": ev.mean_return, "vx": ev.mean_vx, "fall_rate": ev.fall_rate,
@@ -121,23 +119,27 @@ def main():
             "floquet": lc["max_multiplier"] if lc["found"] else None,
             "floquet_reason": lc["reason"], "push": min(pushes) if pushes else None,
             "paper_vx": paper_v, "paper_gait": paper_gait,
-        })
-        print(json.dumps(rows[-1], default=float), flush=True)
-        kept[policy.name] = rows[-1]
+        }
+        print(json.dumps(row, default=float), flush=True)
         write_cache(kept)  # after each policy: a stop or a crash keeps what is done
-    rows = write_cache(kept)
+    rows = write_cache(kept)  # also when none ran: rows of files no longer shipped drop out
     curves = {}  # shipped runs, then the earlier settings in tried/
-    for p in ranger_max_curves(sorted(POLICIES.glob("*_curves.csv"))
-                               + sorted(POLICIES.glob("tried/*_curves.csv"))):
+    for p in sorted(POLICIES.glob("*_curves.csv")) + sorted(POLICIES.glob("tried/*_curves.csv")):
         name = p.stem.removesuffix("_curves")
+        if not ranger_max(name):
+            continue
         curves[_label(name, p.with_name(name + ".config.yaml"))] = p
     for run in sorted(RESUME.glob("*/curves.csv")):  # runs still training
+        if not ranger_max(run.parent.name):
+            continue
         curves[_label(run.parent.name, run.parent / "config.yaml") + ", in progress"] = run
     if curves:
         plot_reward_curves(curves, FIG / "reward_curves.png")
     bands = {}  # Fig. 4 over seeds: each case and model, every shipped seed's run
-    for p in ranger_max_curves(sorted(POLICIES.glob("*_curves.csv"))):
+    for p in sorted(POLICIES.glob("*_curves.csv")):
         info = parse_policy_name(p.stem.removesuffix("_curves"))
+        if info["robot"] is not None:  # another robot's run: its own page (ranger_max)
+            continue
         bands.setdefault(f"{info['case']}, model {info['group']}", []).append(p)
     if bands:
         plot_reward_bands(bands, FIG / "reward_bands.png")

@@ -58,8 +58,6 @@ def _advance(sim, t: float) -> None:
     """sim.AdvanceTo(t), a failure of the step itself raised as StepFailed."""
     try:
         sim.AdvanceTo(t)
-    except NoCrossing:
-        raise
     except RuntimeError as e:  # Drake's solver errors reach Python as RuntimeError
         raise StepFailed(f"the simulator failed stepping from t = "
                          f"{sim.get_context().get_time():.3f} s: {e}") from e
