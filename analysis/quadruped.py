@@ -81,6 +81,21 @@ def table(results: dict) -> str:
         rows.append(f"| {name} | {100 * ev['falls'] / ev['episodes']:.0f} % ({100 * lo:.0f}–"
                     f"{100 * hi:.0f}) | {gaits} | {ev['mean_vx']:.2f} | "
                     f"{ev['mean_t_step']:.3f} | {'—' if r is None else f'{r:+.2f}'} |")
+    rows += ["", "Their mean footfall patterns (episodes without a fall, after the first "
+             "second; feet LF/RF/LH/RH, phases after LF's touchdown as a fraction of its "
+             "stride; 1 stride per feedforward cycle is a gait that follows the trot state "
+             "machine, 2 one that lands once per state):", "",
+             "| policy | stride s | strides per feedforward cycle | duty factors | phases |",
+             "|---|---|---|---|---|"]
+    for name, ev in sorted(results.items(), key=lambda x: (x[0] != PEER, x[0])):
+        f = ev.get("footfalls")
+        if f is None:
+            rows.append(f"| {name} | — | — | — | — |")
+            continue
+        per = "—" if f["strides_per_cycle"] is None else f"{f['strides_per_cycle']:.2f}"
+        rows.append(f"| {name} | {f['period']:.3f} | {per} | "
+                    f"{' / '.join(f'{d:.2f}' for d in f['duty'])} | "
+                    f"{' / '.join(f'{x:.2f}' for x in f['phase'])} |")
     rows += ["", "| claim | case | verdict | per seed |", "|---|---|---|---|"]
     for claim, (verdict, outcome) in verdicts({k: v for k, v in results.items()
                                                if k != PEER}).items():
@@ -134,7 +149,8 @@ def main():
 
     cached = json.loads(CACHE.read_text()) if CACHE.is_file() else {}
     names = policies()
-    results = {n: cached[n] for n in [*names, PEER] if n in cached}
+    # an entry without the footfall pattern predates it: measured again
+    results = {n: cached[n] for n in [*names, PEER] if "footfalls" in cached.get(n, {})}
     if PEER not in results:  # the peer, measured once with the same protocol
         results[PEER] = evaluate_robot(zero_policy())
         atomic.write_text(CACHE, json.dumps(results, indent=1) + "\n")

@@ -110,6 +110,36 @@ def test_the_episode_gait_of_four_feet_is_hildebrands_class():
     assert episode_gait(trot[:150], vx[:150], fell=False) == "too short"
 
 
+def test_the_episode_footfalls_count_strides_per_feedforward_cycle():
+    """A trot that follows a 0.5 s state machine makes one stride per cycle; the same feet
+    landing once per state (a 0.25 s stride) make two; the phases average on the circle."""
+    from ferl_drake.evaluation.robot import episode_footfalls, mean_footfalls
+
+    t = np.arange(800) * 0.01
+    k_p = np.where((t % 0.75) < 0.5, 0, 2)
+
+    def feet(stride, offsets, duty=0.6):
+        phase = (t / stride) % 1.0
+        return np.stack([((phase - o) % 1.0) < duty for o in offsets], axis=1)
+
+    follow = episode_footfalls(feet(0.75, (0.0, 0.5, 0.5, 0.0)), k_p, fell=False)
+    assert follow["period"] == pytest.approx(0.75, abs=0.011)
+    assert follow["strides_per_cycle"] == pytest.approx(1.0, abs=0.02)
+    assert follow["phase"] == pytest.approx([0.0, 0.5, 0.5, 0.0], abs=0.02)
+    assert follow["duty"] == pytest.approx([0.6] * 4, abs=0.02)
+    hop = episode_footfalls(feet(0.375, (0.0, 0.95, 0.9, 0.9)), k_p, fell=False)
+    assert hop["strides_per_cycle"] == pytest.approx(2.0, abs=0.05)
+    assert episode_footfalls(feet(0.75, (0.0,) * 4), k_p, fell=True) is None
+    assert episode_footfalls(feet(0.75, (0.0,) * 4), None, fell=False)["strides_per_cycle"] \
+        is None  # rl: no state machine to count
+    lead = episode_footfalls(feet(0.75, (0.0, 0.05, 0.0, 0.0)), k_p, fell=False)
+    lag = episode_footfalls(feet(0.75, (0.0, 0.95, 0.0, 0.0)), k_p, fell=False)
+    m = mean_footfalls([lead, None, lag])
+    assert m["episodes"] == 2 and min(m["phase"][1], 1 - m["phase"][1]) < 0.01  # not 0.5
+    assert m["strides_per_cycle"] == pytest.approx(1.0, abs=0.02)
+    assert mean_footfalls([None]) is None
+
+
 def test_the_shipped_quadruped_configs_are_table_1_on_the_quadruped():
     for case in ("rl", "ferl_fixed", "ferl_varied"):
         c = load_config(CONFIGS / f"quadruped_{case}.yaml")

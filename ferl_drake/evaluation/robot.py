@@ -6,7 +6,9 @@ interval, each episode's gait after its first second: for two feet the biped cla
 (stand / hop / skip / walk / run), for four Hildebrand's pattern and ``quadruped_gait`` (walk /
 trot / pace / bound / pronk / gallop / irregular), for other counts the pattern alone
 ("irregular"). The varied case's mean T_step and its correlation with the episode's speed
-say whether the period shortens as the robot speeds up.
+say whether the period shortens as the robot speeds up. The footfall pattern itself (stride,
+duty factors, phases, and strides per feedforward cycle: 1 when the feet follow the state
+machine, 2 when they land once per state) is averaged over the episodes without a fall.
 """
 
 from __future__ import annotations
@@ -42,6 +44,47 @@ def episode_gait(contact: np.ndarray, vx: np.ndarray, fell: bool, dt: float = 0.
     return quadruped_gait(pattern) if contact.shape[1] == 4 else "irregular"
 
 
+def episode_footfalls(contact: np.ndarray, k_p: np.ndarray | None, fell: bool,
+                      dt: float = 0.01) -> dict | None:
+    """One episode's footfall pattern after its first second (None for a fall, a record too
+    short, or a foot that never steps): stride period, duty factors and phases per foot, and,
+    given the feedforward's state index `k_p` per step, the strides each foot makes per
+    feedforward cycle (the cycle timed by the state machine's returns to its first state)."""
+    from ferl_drake.gait.footfalls import footfall_pattern
+
+    k = int(round(SKIP / dt))
+    if fell or len(contact) - k < 100:
+        return None
+    try:
+        p = footfall_pattern(contact[k:], dt)
+    except ValueError:
+        return None
+    out = {"period": p.period, "duty": p.duty.tolist(), "phase": p.phase.tolist(),
+           "strides_per_cycle": None}
+    if k_p is not None:
+        state = np.asarray(k_p)[k:]
+        starts = np.flatnonzero((state[1:] == 0) & (state[:-1] != 0)) + 1
+        if len(starts) >= 2:
+            out["strides_per_cycle"] = float(np.mean(np.diff(starts))) * dt / p.period
+    return out
+
+
+def mean_footfalls(episodes: list) -> dict | None:
+    """The patterns of `episodes` (episode_footfalls' dicts, None left out) averaged: arithmetic
+    means of period, duty and strides per cycle, circular means of the phases."""
+    from ferl_drake.gait.footfalls import circular_mean
+
+    eps = [e for e in episodes if e is not None]
+    if not eps:
+        return None
+    per_cycle = [e["strides_per_cycle"] for e in eps if e["strides_per_cycle"] is not None]
+    phases = np.array([e["phase"] for e in eps])
+    return {"episodes": len(eps), "period": float(np.mean([e["period"] for e in eps])),
+            "duty": np.mean([e["duty"] for e in eps], axis=0).tolist(),
+            "phase": [circular_mean(phases[:, f]) for f in range(phases.shape[1])],
+            "strides_per_cycle": float(np.mean(per_cycle)) if per_cycle else None}
+
+
 def evaluate_robot(policy, episodes: int = 50, seed: int = EVAL_SEED, seconds: float = 10.0,
                    on_episode=None) -> dict:
     """The protocol's figures for a spec robot's policy file (RobotEnv(policy=...)).
@@ -64,7 +107,8 @@ def robot_episodes(env, act, episodes: int, seed: int = EVAL_SEED, seconds: floa
                    on_episode=None) -> dict:
     """`episodes` episodes of a controller in a RobotEnv (one the user trained with any
     library, e.g. SB3's ``model.predict``): falls with their Wilson 95 % interval, each
-    episode's gait class, speeds, periods.
+    episode's gait class, speeds, periods, and the mean footfall pattern (``footfalls``,
+    see `mean_footfalls`).
 
     :param env: a RobotEnv (or gymnasium.make's wrapper of one) whose time limit is at least
         `seconds`
@@ -73,22 +117,25 @@ def robot_episodes(env, act, episodes: int, seed: int = EVAL_SEED, seconds: floa
     _check(episodes, seconds)
     feet = len(env.unwrapped.spec_.feet)
     steps = int(round(seconds / 0.01))
-    gaits, speeds, periods, lengths = [], [], [], []
+    feedforward = env.unwrapped.case.feedforward
+    gaits, speeds, periods, lengths, patterns = [], [], [], [], []
     falls = 0
     for i in range(episodes):
         obs, info = env.reset(seed=seed + i)
-        contact, vx, t_step, fell = [], [], [], False
+        contact, vx, t_step, k_p, fell = [], [], [], [], False
         for _ in range(steps):
             obs, _, terminated, truncated, info = env.step(act(obs))
             contact.append(info["contacts"])
             vx.append(info["vx"])
             t_step.append(info["t_step"])
+            k_p.append(info["k_p"])
             if terminated or truncated:
                 fell = bool(terminated)
                 break
         contact = np.array(contact, bool).reshape(-1, feet)
         falls += fell
         gaits.append(episode_gait(contact, np.array(vx), fell))
+        patterns.append(episode_footfalls(contact, k_p if feedforward else None, fell))
         speeds.append(float(np.mean(vx)))
         periods.append(float(np.mean(t_step)))
         lengths.append(len(vx) * 0.01)
@@ -100,7 +147,18 @@ def robot_episodes(env, act, episodes: int, seed: int = EVAL_SEED, seconds: floa
     return {"episodes": episodes, "seed": seed, "seconds": seconds, "falls": falls,
             "falls_ci": [lo, hi], "gaits": dict(collections.Counter(gaits).most_common()),
             "mean_vx": float(np.mean(speeds)), "mean_t_step": float(np.mean(periods)),
-            "speed_period_correlation": corr, "mean_episode_s": float(np.mean(lengths))}
+            "speed_period_correlation": corr, "mean_episode_s": float(np.mean(lengths)),
+            "footfalls": mean_footfalls(patterns)}
+
+
+def footfall_text(f: dict) -> str:
+    """A mean footfall pattern in one phrase: stride, strides per feedforward cycle, duty
+    factors and phases after the first foot's, feet in the spec's order."""
+    per = "" if f["strides_per_cycle"] is None else \
+        f", {f['strides_per_cycle']:.2f} per feedforward cycle"
+    duty = "/".join(f"{d:.2f}" for d in f["duty"])
+    phase = "/".join(f"{p:.2f}" for p in f["phase"])
+    return f"stride {f['period']:.2f} s{per}; duty {duty}; phase {phase}"
 
 
 def _check(episodes, seconds) -> None:
@@ -124,4 +182,7 @@ def summary(ev: dict, name: str) -> str:
     if ev["speed_period_correlation"] is not None:
         lines.append(f"  speed–period correlation over episodes "
                      f"{ev['speed_period_correlation']:+.2f}")
+    if ev.get("footfalls"):
+        lines.append(f"  footfalls  {footfall_text(ev['footfalls'])} (over "
+                     f"{ev['footfalls']['episodes']} episodes without a fall)")
     return "\n".join(lines)

@@ -44,7 +44,8 @@ class FootfallPattern:
                 "period": self.period, "strides": self.strides}
 
 
-def _circular_mean(phases) -> float:
+def circular_mean(phases) -> float:
+    """The mean of phases in [0, 1) on the circle (0.95 and 0.05 average to 0, not 0.5)."""
     z = np.exp(2j * np.pi * np.asarray(phases, float)).mean()
     return float((np.angle(z) / (2 * np.pi)) % 1.0)
 
@@ -74,7 +75,7 @@ def footfall_pattern(contact, dt: float, reference: int = 0) -> FootfallPattern:
         k = np.searchsorted(ref, td, side="right") - 1
         k = np.clip(k, 0, len(ref) - 2)
         ph = (td - ref[k]) / (ref[k + 1] - ref[k])
-        phase[f] = _circular_mean(ph)
+        phase[f] = circular_mean(ph)
     return FootfallPattern(duty, phase, period, int(len(ref) - 1))
 
 
