@@ -102,6 +102,15 @@ def robot_spec(name: str):
     return load_spec(path)
 
 
+def find_robot_spec(ref):
+    """The spec a user names: a shipped spec's name (no file suffix, e.g. ``"quadruped"``)
+    or the path of a spec's YAML file; the one rule of ``env.robot`` and RobotEnv's `spec`."""
+    from ferl_drake.robot import load_spec
+
+    path = Path(ref)
+    return load_spec(path) if path.suffix else robot_spec(str(ref))
+
+
 def shipped_policy(name: str) -> Path:
     """A policy file by its manifest name, e.g. ``shipped_policy("ferl_varied_v2_ds0_s2_8M")``:
     the checkout's or package's copy, else the cache or a download (ferl_drake.manifest.fetch),

@@ -18,14 +18,16 @@ from ferl_drake.control.observation import rpy
 from ferl_drake.domain import DomainApplier, DomainOptions
 from ferl_drake.env import DiagramEnv
 from ferl_drake.model import PlantOptions
-from ferl_drake.robot import RobotSpec, load_spec
+from ferl_drake.resources import find_robot_spec
+from ferl_drake.robot import RobotSpec
 from ferl_drake.robot_diagram import build_robot_diagram, observation_names
 
 
 class RobotEnv(DiagramEnv):
     """A legged robot from a spec; one step = one 0.01 s control period.
 
-    :param spec: a RobotSpec or the path of its YAML file
+    :param spec: a RobotSpec, the path of its YAML file, or a shipped spec's name
+        (``"quadruped"``, models/robots/)
     :param case: "rl" (one offset per joint, no feedforward), "ferl_fixed" (the feedforward at
         spec.fixed_t_step, the default) or "ferl_varied" (one more action: T_step in
         spec.t_step_range)
@@ -62,7 +64,7 @@ class RobotEnv(DiagramEnv):
         if spec is None:
             raise ValueError("RobotEnv needs a spec (a RobotSpec or its YAML file) or a policy")
         if not isinstance(spec, RobotSpec):
-            spec = load_spec(spec)
+            spec = find_robot_spec(spec)
         case = case or "ferl_fixed"
         if not (isinstance(max_episode_steps, int) and max_episode_steps >= 1):
             raise ValueError(f"max_episode_steps must be an integer >= 1, got "
@@ -114,7 +116,7 @@ class RobotEnv(DiagramEnv):
             raise PolicyFileError("this policy was trained on Ranger Max: run it in "
                                   "ferl_drake/RangerMax-v0 (gymnasium.make(..., policy=...))")
         if spec is not None:
-            given = spec if isinstance(spec, RobotSpec) else load_spec(spec)
+            given = spec if isinstance(spec, RobotSpec) else find_robot_spec(spec)
             if given != trained:
                 raise ValueError(f"the policy was trained on the spec it carries "
                                  f"({trained.name!r}); a different spec was given")

@@ -82,6 +82,18 @@ def test_the_robot_env_is_a_gymnasium_env_made_from_a_yaml_spec(tmp_path):
     assert obs.shape == (28,) and info["k_p"] == 0 and len(info["contacts"]) == 2
 
 
+def test_a_shipped_spec_is_named_as_in_a_training_config():
+    from ferl_drake.resources import robot_spec
+
+    env = gym.make(ferl_drake.ROBOT_ENV_ID, spec="quadruped").unwrapped
+    assert env.spec_ == robot_spec("quadruped")
+    with pytest.raises(SpecError, match=r"no shipped robot spec 'hexapod'; shipped: \[.*"
+                                        r"'quadruped'"):
+        RobotEnv("hexapod")
+    with pytest.raises(SpecError, match="robot spec not found: hexapod.yaml"):
+        RobotEnv("hexapod.yaml")
+
+
 @pytest.mark.parametrize("change, match", [
     ({"joints": "left_knee"}, "joints must be a list"),
     ({"feet": ["left_foot", "left_hand"]}, "foot 'left_hand' is not a body"),

@@ -224,17 +224,13 @@ class TrainConfig:
     def robot_spec(self):
         """The RobotSpec of env.robot (None for Ranger Max): a shipped spec's name, else a
         path."""
-        from ferl_drake.resources import robot_spec
-        from ferl_drake.robot import SpecError, load_spec
+        from ferl_drake.resources import find_robot_spec
+        from ferl_drake.robot import SpecError, check
 
-        name = self.env.robot
-        if not name:
+        if not self.env.robot:
             return None
         try:
-            path = Path(name)
-            spec = load_spec(path) if path.suffix else robot_spec(name)
-            from ferl_drake.robot import check
-
+            spec = find_robot_spec(self.env.robot)
             check(spec)
         except SpecError as err:
             raise ConfigError(f"env.robot: {err}") from None
