@@ -56,6 +56,8 @@ def expected() -> dict[str, dict[str, str]]:
                            ("fall_blocks", "docs/evaluation.md", "fall-blocks"),
                            ("quadruped", "docs/evaluation.md", "quadruped"),
                            ("quadruped", "docs/results.md", "quadruped"),
+                           ("quadruped_dynamics", "docs/gait.md", "quadruped-dynamics"),
+                           ("quadruped_dynamics", "docs/results.md", "quadruped-dynamics"),
                            ("byo_robot", "docs/robots.md", "byo-robot")):
         m = script(name)
         if (c := _cache(m)) is not None:

@@ -248,8 +248,15 @@ def dynamics_of(rd, r: RobotRollout, *, ks=(1, 2, 3, 4),
     return out
 
 
-def plot_footfalls(r: RobotRollout, feet, path, title: str = "") -> None:
-    """Hildebrand's gait diagram: each foot's stance as bars over time."""
+ZOOM = 1.5  # s of the gait diagram's zoom: a few strides, each touchdown readable
+START_SECONDS = 3.0  # s of the gait diagram's start from rest
+
+
+def plot_footfalls(r: RobotRollout, feet, path, title: str = "", zoom: float = ZOOM) -> None:
+    """Hildebrand's gait diagram: each foot's stance as bars over time, the start from rest
+    (the first START_SECONDS) above and the last `zoom` seconds below; the dashed lines are the
+    feedforward's cycle starts (its return to its first state): a gait that follows the state
+    machine repeats between two of them, one that lands once per state repeats twice."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -257,18 +264,32 @@ def plot_footfalls(r: RobotRollout, feet, path, title: str = "") -> None:
 
     from ferl_drake.figures import save_figure
 
-    fig, ax = plt.subplots(figsize=(8, 0.5 + 0.45 * len(feet)))
-    for row in range(len(feet)):
-        c = r.contact[:, row].astype(int)
-        edges = np.flatnonzero(np.diff(np.r_[0, c, 0]))
-        ax.broken_barh([(r.t[min(a, len(r.t) - 1)], (b - a) * 0.01)
-                        for a, b in zip(edges[::2], edges[1::2])], (row + 0.1, 0.8),
-                       color=f"C{row}")
-    ax.set_yticks(np.arange(len(feet)) + 0.5, list(feet))
-    ax.invert_yaxis()
-    ax.set_xlabel("time (s)")
-    ax.set_title(title or "foot contact (gait diagram)", fontsize=9)
-    ax.set_xlim(r.t[0], r.t[-1])
+    height = 0.45 * len(feet)
+    fig, axes = plt.subplots(2, 1, figsize=(8, 1.3 + 2 * height),
+                             gridspec_kw={"height_ratios": [1, 1]})
+    t_end = float(r.t[-1])
+    windows = [(float(r.t[0]), min(t_end, START_SECONDS)),
+               (max(float(r.t[0]), t_end - zoom), t_end)]
+    for ax, (a_t, b_t) in zip(axes, windows):
+        for row in range(len(feet)):
+            c = r.contact[:, row].astype(int)
+            edges = np.flatnonzero(np.diff(np.r_[0, c, 0]))
+            ax.broken_barh([(r.t[min(a, len(r.t) - 1)], (b - a) * 0.01)
+                            for a, b in zip(edges[::2], edges[1::2])], (row + 0.1, 0.8),
+                           color=f"C{row}")
+        ax.set_yticks(np.arange(len(feet)) + 0.5, list(feet))
+        ax.invert_yaxis()
+        ax.set_xlim(a_t, b_t)
+    k = np.asarray(r.k_p)
+    starts = r.t[np.flatnonzero((k[1:] == 0) & (k[:-1] != 0)) + 1]
+    for ax, (a_t, b_t) in zip(axes, windows):
+        for t in starts[(starts >= a_t) & (starts <= b_t)]:
+            ax.axvline(t, color="k", lw=0.8, ls="--")
+    axes[0].set_title(f"{title or 'foot contact (gait diagram)'}: the start from rest",
+                      fontsize=9)
+    axes[1].set_title(f"the last {windows[1][1] - windows[1][0]:.1f} s of "
+                      f"{t_end:.0f} s; dashed: the feedforward's cycle starts", fontsize=8)
+    axes[1].set_xlabel("time (s)")
     fig.tight_layout()
     save_figure(fig, path)
 
