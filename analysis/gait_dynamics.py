@@ -93,17 +93,27 @@ def _lyap(d: dict) -> str:
     return f"{lam['per_second']:+.2f} ({lo:+.2f} to {hi:+.2f}); {lam['per_stride']:+.2f}/stride"
 
 
+def orbit_cell(o: dict | None) -> str:
+    """The orbit found (its period in ticks where the map counts them), or none."""
+    if o is None:
+        return "none"
+    ticks = f"{o['period_ticks']} ticks, " if "period_ticks" in o else ""
+    return (f"period {o['minimal_period']} ({ticks}{o['period_s']:.2f} s), residual "
+            f"{o['residual']:.1e}, max \\|λ\\| {o['max_multiplier']:.3f}")
+
+
+def residual_floors(d: dict) -> str:
+    """Each period's residual floor, marked by why its search ended (OUTCOME's letters)."""
+    why = {str(o["k"]): OUTCOME.get(o.get("outcome"), "") for o in d["orbits"]
+           if not o["found"]}
+    return ", ".join(f"{k}: {v:.2g}{why.get(k, '')}" if np.isfinite(v) else f"{k}: fell"
+                     for k, v in d["residual_floor"].items())
+
+
 def table_row(name: str, gait: str, d: dict) -> str:
     if d.get("verdict") == "no sections":
         return f"| {name} | {gait} | — | no sections: {d['reason']} | | | | | |"
-    o = d["orbit"]
-    orbit = "none" if o is None else (
-        f"period {o['minimal_period']} ({o['period_ticks']} ticks, {o['period_s']:.2f} s), "
-        f"residual {o['residual']:.1e}, max \\|λ\\| {o['max_multiplier']:.3f}")
-    why = {str(o["k"]): OUTCOME.get(o.get("outcome"), "") for o in d["orbits"]
-           if not o["found"]}
-    floors = ", ".join(f"{k}: {v:.2g}{why.get(k, '')}" if np.isfinite(v) else f"{k}: fell"
-                       for k, v in d["residual_floor"].items())
+    orbit, floors = orbit_cell(d["orbit"]), residual_floors(d)
     est = d["stride_estimate"]
     from ferl_drake.gait.stride import older_bootstrap
 

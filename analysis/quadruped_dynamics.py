@@ -38,7 +38,7 @@ def settings() -> dict:
     from ferl_drake.gait.dynamics import NEWTON_STEPS, ORBIT_EVALUATIONS
 
     return {"seconds": SECONDS, "orbit_evaluations": ORBIT_EVALUATIONS,
-            "newton_steps": NEWTON_STEPS, "ks": list(KS), "checks": "d0 1e-6, jacobian"}
+            "newton_steps": NEWTON_STEPS, "ks": list(KS), "checks": "d0 1e-6, piece jacobian"}
 
 
 def diagram_path(name: str) -> Path:
@@ -73,7 +73,8 @@ def checks(rd, r) -> dict:
     derivative does not depend on the step, solver noise would shrink as 1/d0), and the
     largest |eigenvalues| of the map's finite-difference Jacobian at the last recorded section
     (what the strides see locally: > 1 an unstable direction, ≈ 1 a neutral one)."""
-    from ferl_drake.gait.orbits import largest_lyapunov
+    from ferl_drake.gait.orbits import largest_lyapunov, piece_jacobian
+    from ferl_drake.gait.return_map import NoCrossing, PieceChanged
     from ferl_drake.gait.robot_dynamics import START_FROM_REST, RobotReturnMap
 
     P = RobotReturnMap(rd)
@@ -84,26 +85,21 @@ def checks(rd, r) -> dict:
         out["lyapunov_d0_1e-6"] = largest_lyapunov(P, states, block=block, d0=1e-6).to_dict()
     except ValueError as e:
         out["lyapunov_d0_1e-6"] = {"error": str(e)}
-    x, h = states[-1], 1e-6
-    f0, _ = P(x)
-    J = np.column_stack([(P(x + h * e)[0] - f0) / h for e in np.eye(len(x))])
-    out["jacobian_at_record"] = sorted(np.abs(np.linalg.eigvals(J)).tolist(), reverse=True)[:3]
+    try:  # central differences inside the section's tick piece, as the orbit search takes them
+        J = piece_jacobian(P, states[-1], 1e-6)
+        out["jacobian_at_record"] = sorted(np.abs(np.linalg.eigvals(J)).tolist(),
+                                           reverse=True)[:3]
+    except (PieceChanged, NoCrossing) as e:  # a boundary within 1e-10, or a failed step
+        out["jacobian_at_record"] = {"error": str(e)}
     return out
 
 
-OUTCOME = {"Stalled": "s", "PieceChanged": "p", "BudgetExhausted": "b", "NoCrossing": "n"}
-
-
 def row(name: str, d: dict) -> str:
+    from gait_dynamics import orbit_cell, residual_floors  # the Ranger Max table's cells
+
     if d.get("verdict") == "no sections":
         return f"| {name} | {d['gait']} | — | no sections: {d['reason']} | | | | | |"
-    o = d["orbit"]
-    orbit = "none" if o is None else (
-        f"period {o['minimal_period']} ({o['period_s']:.3f} s), residual "
-        f"{o['residual']:.1e}, max \\|λ\\| {o['max_multiplier']:.3f}")
-    why = {str(x["k"]): OUTCOME.get(x.get("outcome"), "") for x in d["orbits"]
-           if not x["found"]}
-    floors = ", ".join(f"{k}: {v:.2g}{why.get(k, '')}" for k, v in d["residual_floor"].items())
+    orbit, floors = orbit_cell(d["orbit"]), residual_floors(d)
     lam = d["lyapunov"]
     lyap = (f"{lam['per_second']:+.2f} ({lam['interval'][0]:+.2f} to "
             f"{lam['interval'][1]:+.2f})" if "interval" in lam else lam.get("error", "—"))
@@ -114,7 +110,9 @@ def row(name: str, d: dict) -> str:
     length = f"{d['rollout_seconds']:.0f} s{', fell' if d['fell'] else ''}, {d['sections']}"
     big = d.get("lyapunov_d0_1e-6", {})
     lyap += f"; d0 1e-6: {big['per_second']:+.2f}" if "per_second" in big else ""
-    eigs = " / ".join(f"{e:.2f}" for e in d.get("jacobian_at_record", [])) or "—"
+    jac = d.get("jacobian_at_record", [])
+    eigs = (" / ".join(f"{e:.2f}" for e in jac) or "—") if isinstance(jac, list) else \
+        "— (" + jac["error"].split(" (")[0] + ")"
     return (f"| {name} | {d['gait']} | {length} | **{d['verdict']}** | {orbit} | {floors} | "
             f"{lyap} | {eigs} | {stride} |")
 

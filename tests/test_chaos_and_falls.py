@@ -56,3 +56,17 @@ def test_the_block_lists_only_gaits_with_measured_falls(gd):
     assert "| b_8M | +4.00 (+3.80 to +4.20) | 20.0 % (" in block
     assert "+1.00 over 3 gaits (exact permutation p = 0.333" in block
     assert "Too few gaits" in gd.chaos_and_falls({"a_8M": row(2.0)}, falls=falls)
+
+
+def test_each_residual_floor_is_marked_by_why_its_search_ended(gd):
+    """The legend under both orbit tables (Ranger Max's and the quadruped's): s stalled,
+    b budget, n no crossing, unmarked found, 'fell' where the search's map fell."""
+    d = {"orbits": [{"k": 1, "found": True}, {"k": 2, "found": False, "outcome": "Stalled"},
+                    {"k": 3, "found": False, "outcome": "BudgetExhausted"},
+                    {"k": 4, "found": False, "outcome": "NoCrossing"}],
+         "residual_floor": {"1": 3e-10, "2": 4.67e-7, "3": 0.055, "4": float("inf")}}
+    assert gd.residual_floors(d) == "1: 3e-10, 2: 4.7e-07s, 3: 0.055b, 4: fell"
+    assert gd.orbit_cell(None) == "none"
+    o = {"minimal_period": 2, "period_s": 0.8, "residual": 2e-11, "max_multiplier": 0.9123}
+    assert gd.orbit_cell(o).startswith("period 2 (0.80 s), residual 2.0e-11")
+    assert "(80 ticks, 0.80 s)" in gd.orbit_cell({**o, "period_ticks": 80})
