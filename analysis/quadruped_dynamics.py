@@ -9,7 +9,8 @@ orbits of period 1–4 feedforward cycles on the return map of the whole loop (s
 feedforward entering its first state), computes the largest Lyapunov exponent of that map
 along the recording and the stride-to-stride estimate, the start from rest (2.5 s) left out —
 the same questions and budgets as docs/gait.md's Ranger Max table (each period's search has a
-budget of map evaluations, not seconds). Results are cached per policy in
+budget of map evaluations, not seconds; the Newton steps a search may take are more,
+NEWTON_STEPS below). Results are cached per policy in
 docs/figures/quadruped_dynamics.json with their settings (a row computed otherwise, or one
 `--only` matches, is re-run); the gait diagram of each recording goes to
 docs/figures/quadruped/<policy>_gait_diagram.png; block ``quadruped-dynamics``.
@@ -31,11 +32,15 @@ FIGURES = ROOT / "docs" / "figures" / "quadruped"
 DOCS = (ROOT / "docs" / "gait.md", ROOT / "docs" / "results.md")
 SECONDS = 60.0
 KS = (1, 2, 3, 4)
+# Newton steps a period's search may take: more than the Ranger Max table's 12, which cut the
+# FERL varied trot's period-1 search at 5.6e-8 while its residual still fell (it converges to
+# 3e-15 in a few more); the map-evaluation budget, what a search costs, stays the table's.
+NEWTON_STEPS = 30
 
 
 def settings() -> dict:
     """What a cached row was computed with (a row computed otherwise is re-run)."""
-    from ferl_drake.gait.dynamics import NEWTON_STEPS, ORBIT_EVALUATIONS
+    from ferl_drake.gait.dynamics import ORBIT_EVALUATIONS
 
     return {"seconds": SECONDS, "orbit_evaluations": ORBIT_EVALUATIONS,
             "newton_steps": NEWTON_STEPS, "ks": list(KS), "checks": "d0 1e-6, piece jacobian"}

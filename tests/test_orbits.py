@@ -245,15 +245,15 @@ def test_newton_steps_that_run_out_are_a_budget_not_a_stall():
 
 
 def test_the_gait_verdict_names_an_unstable_orbit_and_its_agreement_with_the_strides():
-    from ferl_drake.gait.dynamics import _verdict
+    from ferl_drake.gait.dynamics import gait_verdict
 
     chaos, calm = {"interval": [0.98, 1.58]}, {"interval": [-0.5, 0.1]}
     strides = {"interval": [0.86, 1.04]}
     unstable = {"orbit": {"max_multiplier": 3.3}, "lyapunov": chaos, "stride_estimate": strides}
-    assert _verdict(unstable) == ("periodic orbit (unstable; the strides wander chaotically "
+    assert gait_verdict(unstable) == ("periodic orbit (unstable; the strides wander chaotically "
                                   "near it; outside the stride estimate's interval)")
     stable = {"orbit": {"max_multiplier": 0.9}, "lyapunov": calm, "stride_estimate": strides}
-    assert _verdict(stable) == "periodic orbit (consistent with the strides)"
-    assert _verdict({**stable, "stride_estimate": {"error": "15 strides"}}) == "periodic orbit"
-    assert _verdict({**unstable, "orbit": None}) == "chaotic"
-    assert _verdict({**stable, "orbit": None}) == "no orbit"
+    assert gait_verdict(stable) == "periodic orbit (consistent with the strides)"
+    assert gait_verdict({**stable, "stride_estimate": {"error": "15 strides"}}) == "periodic orbit"
+    assert gait_verdict({**unstable, "orbit": None}) == "chaotic"
+    assert gait_verdict({**stable, "orbit": None}) == "no orbit"

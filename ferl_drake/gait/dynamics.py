@@ -61,26 +61,9 @@ def gait_dynamics(fd, rollout, *, ks=tuple(range(1, 9)),
     orbits = search_orbits(P, states, ks, newton_steps=newton_steps, tol=ORBIT_TOL,
                            max_evaluations=orbit_evaluations)
     out["orbits"] = [o.to_dict() for o in orbits]
-    found = [o for o in orbits if o.found]
-    best = min(found, key=lambda o: o.minimal_period) if found else None
-    if best is not None:
-        ticks = sum(sum(p) for p in best.pieces[:best.minimal_period]) if best.pieces else None
-        out["orbit"] = {"k": best.k, "minimal_period": best.minimal_period,
-                        "period_s": best.period * best.minimal_period / best.k,
-                        "period_ticks": ticks, "pieces": [list(p) for p in best.pieces or ()],
-                        "residual": best.residual, "max_multiplier": best.max_multiplier,
-                        "multipliers_abs": sorted(np.abs(best.multipliers).tolist(),
-                                                  reverse=True)[:6]}
-    else:
-        out["orbit"] = None
+    out["orbit"] = orbit_summary(orbits)
     out["residual_floor"] = {str(o.k): o.residual for o in orbits}
-    try:
-        block = lyapunov_block or max(3, min(10, (len(states) - 1) // 4))
-        out["lyapunov"] = largest_lyapunov(P, states, block=block).to_dict()
-    except ValueError as e:
-        out["lyapunov"] = {"error": str(e)}
-    except (NoCrossing, BudgetExhausted) as e:  # a recorded section the map cannot follow
-        out["lyapunov"] = {"error": f"{type(e).__name__}: {e}"}
+    out["lyapunov"] = lyapunov_summary(P, states, lyapunov_block)
     s = stride_stability(rollout, phases=(0.0,), skip=after)
     phase0 = s["phases"].get("0.00", {})
     out["stride_estimate"] = {k: phase0[k] for k in ("max_multiplier", "interval", "baseline",
@@ -89,11 +72,40 @@ def gait_dynamics(fd, rollout, *, ks=tuple(range(1, 9)),
         or {"error": phase0.get("error", "no strides")}
     out["strides"] = s["strides"]
     out["stride_time_cv"] = s["stride_time_cv"]
-    out["verdict"] = _verdict(out)
+    out["verdict"] = gait_verdict(out)
     return out
 
 
-def _verdict(d: dict) -> str:
+def orbit_summary(orbits) -> dict | None:
+    """The found orbit of shortest minimal period, JSON-ready (its period in seconds and ticks,
+    pieces, residual, multipliers), or None: the orbit cell of both robots' tables."""
+    found = [o for o in orbits if o.found]
+    if not found:
+        return None
+    best = min(found, key=lambda o: o.minimal_period)
+    ticks = sum(sum(p) for p in best.pieces[:best.minimal_period]) if best.pieces else None
+    return {"k": best.k, "minimal_period": best.minimal_period,
+            "period_s": best.period * best.minimal_period / best.k,
+            "period_ticks": ticks, "pieces": [list(p) for p in best.pieces or ()],
+            "residual": best.residual, "max_multiplier": best.max_multiplier,
+            "multipliers_abs": sorted(np.abs(best.multipliers).tolist(), reverse=True)[:6]}
+
+
+def lyapunov_summary(P, states, block: int | None = None) -> dict:
+    """The largest Lyapunov exponent along the recorded sections (blocks of ≤ 10 strides,
+    a quarter of the record where shorter), or the reason there is none."""
+    try:
+        block = block or max(3, min(10, (len(states) - 1) // 4))
+        return largest_lyapunov(P, states, block=block).to_dict()
+    except ValueError as e:
+        return {"error": str(e)}
+    except (NoCrossing, BudgetExhausted) as e:  # a recorded section the map cannot follow
+        return {"error": f"{type(e).__name__}: {e}"}
+
+
+def gait_verdict(d: dict) -> str:
+    """The verdict from a gait's figures: a periodic orbit (unstable, with chaos near it, and
+    whether the strides agree), chaos (the exponent's interval above zero), or no orbit."""
     lam = d.get("lyapunov", {})
     chaotic = "interval" in lam and lam["interval"][0] > 0
     if d["orbit"] is not None:

@@ -22,6 +22,9 @@ from ferl_drake.gait.dynamics import (
     NEWTON_STEPS,
     ORBIT_EVALUATIONS,
     ORBIT_TOL,
+    gait_verdict,
+    lyapunov_summary,
+    orbit_summary,
 )
 from ferl_drake.gait.limit_cycle import _quat_to_rpy, _rpy_to_quat, tick_runs
 from ferl_drake.gait.return_map import NoCrossing, ReturnMap
@@ -199,7 +202,7 @@ def dynamics_of(rd, r: RobotRollout, *, ks=(1, 2, 3, 4),
     """robot_gait_dynamics of a recorded rollout `r` of the closed loop `rd`."""
     from ferl_drake.evaluation.robot import episode_gait
     from ferl_drake.gait.footfalls import footfall_pattern
-    from ferl_drake.gait.orbits import largest_lyapunov, search_orbits
+    from ferl_drake.gait.orbits import search_orbits
     from ferl_drake.gait.stride import TooFewStrides, floquet_from_strides
 
     k0 = int(round(after / 0.01))
@@ -224,27 +227,16 @@ def dynamics_of(rd, r: RobotRollout, *, ks=(1, 2, 3, 4),
     orbits = search_orbits(P, states, ks, newton_steps=newton_steps, tol=ORBIT_TOL,
                            max_evaluations=orbit_evaluations)
     out["orbits"] = [o.to_dict() for o in orbits]
-    found = [o for o in orbits if o.found]
-    best = min(found, key=lambda o: o.minimal_period) if found else None
-    out["orbit"] = None if best is None else {
-        "k": best.k, "minimal_period": best.minimal_period,
-        "period_s": best.period * best.minimal_period / best.k, "residual": best.residual,
-        "max_multiplier": best.max_multiplier, "pieces": [list(x) for x in best.pieces or ()]}
+    out["orbit"] = orbit_summary(orbits)
     out["residual_floor"] = {str(o.k): o.residual for o in orbits}
-    try:
-        block = max(3, min(10, (len(states) - 1) // 4))
-        out["lyapunov"] = largest_lyapunov(P, states, block=block).to_dict()
-    except ValueError as e:
-        out["lyapunov"] = {"error": str(e)}
+    out["lyapunov"] = lyapunov_summary(P, states)
     try:
         f = floquet_from_strides(states)
         out["stride_estimate"] = {"max_multiplier": f.max_multiplier,
                                   "interval": list(f.interval), "baseline": f.baseline}
     except (TooFewStrides, ValueError) as e:
         out["stride_estimate"] = {"error": str(e)}
-    lam = out["lyapunov"]
-    out["verdict"] = ("periodic orbit" if best is not None else
-                      "chaotic" if "interval" in lam and lam["interval"][0] > 0 else "no orbit")
+    out["verdict"] = gait_verdict(out)
     return out
 
 
