@@ -78,18 +78,14 @@ def checks(rd, r) -> dict:
     derivative does not depend on the step, solver noise would shrink as 1/d0), and the
     largest |eigenvalues| of the map's finite-difference Jacobian at the last recorded section
     (what the strides see locally: > 1 an unstable direction, ≈ 1 a neutral one)."""
-    from ferl_drake.gait.orbits import largest_lyapunov, piece_jacobian
+    from ferl_drake.gait.dynamics import lyapunov_summary
+    from ferl_drake.gait.orbits import piece_jacobian
     from ferl_drake.gait.return_map import NoCrossing, PieceChanged
     from ferl_drake.gait.robot_dynamics import START_FROM_REST, RobotReturnMap
 
     P = RobotReturnMap(rd)
     states, _ = P.section_states_from_record(r, after=START_FROM_REST)
-    block = max(3, min(10, (len(states) - 1) // 4))
-    out = {}
-    try:
-        out["lyapunov_d0_1e-6"] = largest_lyapunov(P, states, block=block, d0=1e-6).to_dict()
-    except ValueError as e:
-        out["lyapunov_d0_1e-6"] = {"error": str(e)}
+    out = {"lyapunov_d0_1e-6": lyapunov_summary(P, states, d0=1e-6)}
     try:  # central differences inside the section's tick piece, as the orbit search takes them
         J = piece_jacobian(P, states[-1], 1e-6)
         out["jacobian_at_record"] = sorted(np.abs(np.linalg.eigvals(J)).tolist(),

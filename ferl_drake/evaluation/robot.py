@@ -51,6 +51,7 @@ def episode_footfalls(contact: np.ndarray, k_p: np.ndarray | None, fell: bool,
     given the feedforward's state index `k_p` per step, the strides each foot makes per
     feedforward cycle (the cycle timed by the state machine's returns to its first state)."""
     from ferl_drake.gait.footfalls import footfall_pattern
+    from ferl_drake.gait.limit_cycle import section_indices
 
     k = int(round(SKIP / dt))
     if fell or len(contact) - k < 100:
@@ -62,8 +63,7 @@ def episode_footfalls(contact: np.ndarray, k_p: np.ndarray | None, fell: bool,
     out = {"period": p.period, "duty": p.duty.tolist(), "phase": p.phase.tolist(),
            "strides_per_cycle": None}
     if k_p is not None:
-        state = np.asarray(k_p)[k:]
-        starts = np.flatnonzero((state[1:] == 0) & (state[:-1] != 0)) + 1
+        starts = section_indices(np.asarray(k_p)[k:])
         if len(starts) >= 2:
             out["strides_per_cycle"] = float(np.mean(np.diff(starts))) * dt / p.period
     return out

@@ -91,12 +91,13 @@ def orbit_summary(orbits) -> dict | None:
             "multipliers_abs": sorted(np.abs(best.multipliers).tolist(), reverse=True)[:6]}
 
 
-def lyapunov_summary(P, states, block: int | None = None) -> dict:
+def lyapunov_summary(P, states, block: int | None = None, **kw) -> dict:
     """The largest Lyapunov exponent along the recorded sections (blocks of ≤ 10 strides,
-    a quarter of the record where shorter), or the reason there is none."""
+    a quarter of the record where shorter; `kw` to largest_lyapunov, e.g. d0), or the reason
+    there is none."""
     try:
         block = block or max(3, min(10, (len(states) - 1) // 4))
-        return largest_lyapunov(P, states, block=block).to_dict()
+        return largest_lyapunov(P, states, block=block, **kw).to_dict()
     except ValueError as e:
         return {"error": str(e)}
     except (NoCrossing, BudgetExhausted) as e:  # a recorded section the map cannot follow

@@ -264,9 +264,10 @@ def tick_runs(ticks) -> tuple[int, ...]:
 
 
 def section_indices(k_p: np.ndarray) -> np.ndarray:
-    """Samples where the feedforward enters left lift (k_p goes 3 → 0): the FERL section."""
+    """Samples where the feedforward enters its first state from another (Ranger Max's left
+    lift, k_p 3 → 0; a spec robot's state 0): the FERL section, one per feedforward cycle."""
     k_p = np.asarray(k_p)
-    return np.flatnonzero((k_p[1:] == 0) & (k_p[:-1] == 3)) + 1
+    return np.flatnonzero((k_p[1:] == 0) & (k_p[:-1] != 0)) + 1
 
 
 def _rpy_to_quat(r, p, y):

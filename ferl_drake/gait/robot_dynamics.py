@@ -26,7 +26,7 @@ from ferl_drake.gait.dynamics import (
     lyapunov_summary,
     orbit_summary,
 )
-from ferl_drake.gait.limit_cycle import _quat_to_rpy, _rpy_to_quat, tick_runs
+from ferl_drake.gait.limit_cycle import _quat_to_rpy, _rpy_to_quat, section_indices, tick_runs
 from ferl_drake.gait.return_map import NoCrossing, ReturnMap
 
 START_FROM_REST = 2.5  # s left out of stride statistics (gait/stride.py's)
@@ -172,8 +172,7 @@ class RobotReturnMap:
         """Section coordinates at every entry into the first state after `after` s (and
         before a fall); (states (m, size), their sample indices)."""
         self.start_height = rollout.start_height
-        k = rollout.k_p
-        enter = np.flatnonzero((k[1:] == 0) & (k[:-1] != 0)) + 1
+        enter = section_indices(rollout.k_p)
         enter = enter[rollout.t[enter] >= after]
         if rollout.fell:
             enter = enter[rollout.t[enter] < rollout.fell_at]
@@ -262,6 +261,7 @@ def plot_footfalls(r: RobotRollout, feet, path, title: str = "", zoom: float = Z
     t_end = float(r.t[-1])
     windows = [(float(r.t[0]), min(t_end, START_SECONDS)),
                (max(float(r.t[0]), t_end - zoom), t_end)]
+    starts = r.t[section_indices(r.k_p)]
     for ax, (a_t, b_t) in zip(axes, windows):
         for row in range(len(feet)):
             c = r.contact[:, row].astype(int)
@@ -269,14 +269,11 @@ def plot_footfalls(r: RobotRollout, feet, path, title: str = "", zoom: float = Z
             ax.broken_barh([(r.t[min(a, len(r.t) - 1)], (b - a) * 0.01)
                             for a, b in zip(edges[::2], edges[1::2])], (row + 0.1, 0.8),
                            color=f"C{row}")
+        for t in starts[(starts >= a_t) & (starts <= b_t)]:
+            ax.axvline(t, color="k", lw=0.8, ls="--")
         ax.set_yticks(np.arange(len(feet)) + 0.5, list(feet))
         ax.invert_yaxis()
         ax.set_xlim(a_t, b_t)
-    k = np.asarray(r.k_p)
-    starts = r.t[np.flatnonzero((k[1:] == 0) & (k[:-1] != 0)) + 1]
-    for ax, (a_t, b_t) in zip(axes, windows):
-        for t in starts[(starts >= a_t) & (starts <= b_t)]:
-            ax.axvline(t, color="k", lw=0.8, ls="--")
     axes[0].set_title(f"{title or 'foot contact (gait diagram)'}: the start from rest",
                       fontsize=9)
     axes[1].set_title(f"the last {windows[1][1] - windows[1][0]:.1f} s of "
