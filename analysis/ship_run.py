@@ -6,8 +6,8 @@
 
 Shipping exports the milestone checkpoints as ``NAME_<milestone>.pt`` — the stages the paper's
 claims name for the run's case (ferl_drake/evaluation/claims.py: 2.4 M for the FERL cases,
-3.6 M for rl; 2.4 M for a case without claims), each at the multiple of the run's
-``runtime.keep_every`` nearest to it, where the checkpoints are kept — copies the final policy
+3.6 M for rl; 2.4 M for a case without claims), each the checkpoint nearest to it that
+training keeps (``training.checkpoint.milestone_steps``) — copies the final policy
 as ``NAME_8M.pt`` (the milestone named from its step count), the run's config, record and
 curves as ``NAME.config.yaml``, ``NAME.run.json``, ``NAME_curves.csv``, rewrites the manifest
 (analysis/policy_manifest.py) and removes ``models/resume/NAME`` (the carry is no longer
@@ -50,16 +50,16 @@ def _milestone_name(steps: int) -> str:
     return f"{steps / 1e6:.1f}".rstrip("0").rstrip(".") + "M"
 
 
-def milestones(run: Path) -> dict[str, int]:
-    """Milestone label → its step, for the run's case (see the module doc)."""
-    from ferl_drake.evaluation.claims import CLAIMS
+def milestones(run: Path) -> dict[str, Path]:
+    """Milestone label → its checkpoint folder in the run (training's ``milestone_steps`` and
+    ``milestone_folder``: the folder may be gone, e.g. after a carry)."""
+    from ferl_drake.training.checkpoint import milestone_folder, milestone_steps
     from ferl_drake.training.config import load_config
 
     cfg = load_config(run / "config.yaml")
-    every = int(cfg.runtime.keep_every)
-    labels = sorted({c.milestone for c in CLAIMS.values()
-                     if c.case == cfg.case and c.milestone != "8M"}) or ["2.4M"]
-    return {m: every * max(1, round(float(m[:-1]) * 1e6 / every)) for m in labels}
+    interval = cfg.runtime.checkpoint_interval
+    return {label: milestone_folder(run / "checkpoints", step, interval)
+            for label, step in milestone_steps(cfg.case, interval).items()}
 
 
 def _carried(label: str) -> str:
@@ -67,7 +67,7 @@ def _carried(label: str) -> str:
 
 
 def carry(run: Path, name: str) -> Path:
-    from ferl_drake.training.checkpoint import CheckpointError, find_checkpoint, step_folder
+    from ferl_drake.training.checkpoint import CheckpointError, find_checkpoint
 
     try:
         newest = find_checkpoint(run, repair=False)[0]
@@ -84,8 +84,7 @@ def carry(run: Path, name: str) -> Path:
         shutil.copy2(run / "policy.pt", tmp / "policy.pt")
     else:
         shutil.copytree(newest, tmp / "checkpoints" / Path(newest).name)
-    for label, step in milestones(run).items():
-        milestone = step_folder(run / "checkpoints", step)
+    for label, milestone in milestones(run).items():
         if milestone.is_dir() and milestone.name != Path(newest).name:
             # a milestone travels as its policy file, not as a checkpoint with optimizer
             from ferl_drake.training.export import export_checkpoint
@@ -185,7 +184,6 @@ def ship(run: Path, name: str, replace: bool = False, manifest: bool = True) -> 
 
     from ferl_drake.control.policy import PolicyFile
     from ferl_drake.manifest import sha256_of
-    from ferl_drake.training.checkpoint import step_folder
     from ferl_drake.training.export import export_checkpoint
 
     final = run / "policy.pt"
@@ -195,8 +193,7 @@ def ship(run: Path, name: str, replace: bool = False, manifest: bool = True) -> 
         if not (run / f).is_file():
             raise SystemExit(f"{run}: no {f}")
     stages = milestones(run)
-    for label, step in stages.items():
-        milestone = step_folder(run / "checkpoints", step)
+    for label, milestone in stages.items():
         if not (milestone.is_dir() or (run / _carried(label)).is_file()):
             raise SystemExit(f"{run}: no {label} milestone (checkpoint {milestone.name} nor "
                              f"{_carried(label)})")
@@ -218,8 +215,7 @@ def ship(run: Path, name: str, replace: bool = False, manifest: bool = True) -> 
         head = _head()
         for p in old:
             p.unlink()  # a milestone the new run lacks must not stay beside it
-    for label, step in stages.items():
-        milestone = step_folder(run / "checkpoints", step)
+    for label, milestone in stages.items():
         if milestone.is_dir():
             export_checkpoint(milestone, targets[label])
         else:  # exported when the run was carried

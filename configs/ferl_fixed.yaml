@@ -40,4 +40,4 @@ runtime:
   sync_steps: 64
   checkpoint_interval: 409600
   keep_checkpoints: 3
-  keep_every: 2457600  # never prune these (the ~2.4 M milestone)
+  keep_every: 2457600  # also never pruned (the claims' milestones always are: checkpoint.milestone_steps)

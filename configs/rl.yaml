@@ -39,4 +39,4 @@ runtime:
   sync_steps: 64
   checkpoint_interval: 409600
   keep_checkpoints: 3
-  keep_every: 1228800  # never prune these: 2.46 M and 3.69 M (the paper's 3.6 M RL milestone) among them
+  keep_every: 1228800  # also never pruned (the claims' milestones always are: checkpoint.milestone_steps)

@@ -155,3 +155,27 @@ def test_a_checkpoint_commits_in_order_with_every_fsync(tmp_path, monkeypatch):
     assert any(e == ("fsync_dir", "checkpoints") for e in events[renamed:at(
         ("write_json", "latest.json"))])
     assert renamed < at(("write_json", "latest.json"))
+
+
+def test_pruning_keeps_each_cases_milestones_whatever_its_keep_every(tmp_path):
+    """The milestones are the claims' stages (checkpoint.milestone_steps), not keep_every's
+    multiples: the quadruped's rl config sets no keep_every (2,457,600 by default), and its
+    3.6 M checkpoint was pruned before this rule (its "3.6M" file was the 2.4 M one)."""
+    from ferl_drake.training.checkpoint import milestone_steps, prune, step_folder
+    from ferl_drake.training.config import load_config
+    from ferl_drake.training.train import _keeping
+
+    root = Path(__file__).parents[1]
+    for name, case, label, step in (("quadruped_rl", "rl", "3.6M", 3_686_400),
+                                    ("rl", "rl", "3.6M", 3_686_400),
+                                    ("quadruped_ferl_varied", "ferl_varied", "2.4M", 2_457_600)):
+        cfg = load_config(root / "configs" / f"{name}.yaml")
+        assert milestone_steps(case, cfg.runtime.checkpoint_interval) == {label: step}
+        assert _keeping(cfg)["milestones"] == (step,)
+    ckpts = tmp_path / "checkpoints"
+    steps = [409_600 * k for k in range(1, 13)]  # up to 4.9 M, one checkpoint per interval
+    for s in steps:
+        step_folder(ckpts, s).mkdir(parents=True)
+    prune(ckpts, keep=2, keep_every=2_457_600, interval=409_600, milestones=(3_686_400,))
+    assert sorted(int(p.name[5:]) for p in ckpts.iterdir()) == \
+        [2_457_600, 3_686_400, 4_505_600, 4_915_200]

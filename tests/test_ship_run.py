@@ -53,12 +53,17 @@ def test_a_run_ships_once_and_a_replacement_names_what_it_replaced(shipping, tmp
 
 def test_an_rl_run_ships_the_milestone_its_claims_name(shipping, tmp_path):
     """rl's claims are at 3.6 M and 8 M (claims.py): its run ships NAME_3.6M.pt, the checkpoint
-    at 3 × keep_every (1,228,800 in configs/rl.yaml), and refuses a run that lacks it; a
-    replacement removes the 2.4 M file a run shipped wrongly before would have left."""
+    at 9 × the 409,600-step checkpoint interval whatever the config's keep_every (the
+    quadruped's rl config has none: before, its "3.6M" was the 2.4 M checkpoint), and refuses
+    a run that lacks it; a replacement removes the 2.4 M file a run shipped wrongly before
+    would have left."""
     m, policies = shipping
     run = _run(tmp_path / "a", 0)
-    (run / "config.yaml").write_text("case: rl\nruntime:\n  keep_every: 1228800\n")
-    assert m.milestones(run) == {"3.6M": 3_686_400}
+    (run / "config.yaml").write_text("case: rl\nruntime:\n  keep_every: 2457600\n")
+    assert {k: p.name for k, p in m.milestones(run).items()} == {"3.6M": "step_003686400"}
+    (run / "checkpoints" / "step_003706880").mkdir(parents=True)  # past the interval's start
+    assert {k: p.name for k, p in m.milestones(run).items()} == {"3.6M": "step_003706880"}
+    (run / "checkpoints" / "step_003706880").rmdir()
     with pytest.raises(SystemExit, match="no 3.6M milestone .*step_003686400.*milestone_3.6M"):
         m.ship(run, "r_s0", manifest=False)
     assert not any(policies.iterdir())
@@ -66,7 +71,7 @@ def test_an_rl_run_ships_the_milestone_its_claims_name(shipping, tmp_path):
     (policies / "r_s0_2.4M.pt").write_bytes(b"old")
     m.ship(run, "r_s0", replace=True, manifest=False)
     assert sorted(p.name for p in policies.glob("*.pt")) == ["r_s0_3.6M.pt", "r_s0_8M.pt"]
-    assert m.milestones(_run(tmp_path / "b", 1)) == {"2.4M": 2_457_600}  # a FERL case
+    assert m.milestones(_run(tmp_path / "b", 1))["2.4M"].name == "step_002457600"  # a FERL case
 
 
 def test_an_unfinished_or_incomplete_run_is_refused_before_anything_is_written(shipping,

@@ -81,8 +81,11 @@ def clean_stale(ckpts: Path) -> list[Path]:
 
 
 def save_checkpoint(run: Path, model, venv, keep: int, keep_every: int = 0,
-                    config: dict | None = None) -> Path:
-    """Commits the model and normalization at ``model.num_timesteps``; see the module doc."""
+                    config: dict | None = None, interval: int = 0,
+                    milestones: tuple[int, ...] = ()) -> Path:
+    """Commits the model and normalization at ``model.num_timesteps``; see the module doc.
+    Pruning then keeps the newest ``keep`` checkpoints, multiples of ``keep_every`` and the
+    ``milestones`` (target steps, each kept as the checkpoint of its ``interval``)."""
     ckpts = Path(run) / "checkpoints"
     ckpts.mkdir(parents=True, exist_ok=True)
     clean_stale(ckpts)
@@ -113,18 +116,45 @@ def save_checkpoint(run: Path, model, venv, keep: int, keep_every: int = 0,
     _fault("renamed", step)
     atomic.write_json(ckpts / "latest.json", {"dir": final.name, "timesteps": step})
     _fault("pointer_written", step)
-    prune(ckpts, keep, keep_every)
+    prune(ckpts, keep, keep_every, interval, milestones)
     _fault("pruned", step)
     return final
 
 
-def prune(ckpts: Path, keep: int, keep_every: int = 0) -> None:
-    """Keeps the newest ``keep`` step folders and the milestones (multiples of keep_every)."""
+def prune(ckpts: Path, keep: int, keep_every: int = 0, interval: int = 0,
+          milestones: tuple[int, ...] = ()) -> None:
+    """Keeps the newest ``keep`` step folders, multiples of ``keep_every`` and each milestone's
+    checkpoint (``milestone_folder``)."""
     steps = sorted((s, p) for p in ckpts.iterdir() if (s := step_of(p)) is not None)
+    kept = {milestone_folder(ckpts, m, interval).name for m in milestones} if interval else set()
     for s, p in steps[:-keep] if keep > 0 else steps:
-        if keep_every and s % keep_every == 0:
+        if (keep_every and s % keep_every == 0) or p.name in kept:
             continue  # a milestone (e.g. the paper's ~2.4 M policies)
         shutil.rmtree(p, ignore_errors=True)
+
+
+def milestone_steps(case: str, interval: int) -> dict[str, int]:
+    """Label → target step of the case's milestones before the end of a run: the stages its
+    claims name (ferl_drake/evaluation/claims.py: 2.4 M for the FERL cases, 3.6 M for rl; 2.4 M
+    for a case without claims), each at the multiple of ``interval`` nearest to it (2,457,600
+    and 3,686,400 for the default 409,600). The one home of which checkpoints are milestones:
+    training never prunes them, shipping and carrying export them (analysis/ship_run.py)."""
+    from ferl_drake.evaluation.claims import CLAIMS
+
+    labels = sorted({c.milestone for c in CLAIMS.values()
+                     if c.case == case and c.milestone != "8M"}) or ["2.4M"]
+    return {m: interval * max(1, round(float(m[:-1]) * 1e6 / interval)) for m in labels}
+
+
+def milestone_folder(ckpts: Path, step: int, interval: int) -> Path:
+    """The checkpoint of the milestone at target ``step``: the first folder in [step, step +
+    interval) — a checkpoint is written at the first rollout boundary past each multiple of
+    the interval — else the ``step_<N>`` folder the target names (absent)."""
+    for p in sorted(Path(ckpts).glob("step_*")):
+        s = step_of(p)
+        if s is not None and step <= s < step + interval:
+            return p
+    return step_folder(ckpts, step)
 
 
 MAX_TIMESTEPS = 10 ** 12  # far beyond any run; a larger count is a damaged or forged state

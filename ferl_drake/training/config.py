@@ -108,7 +108,9 @@ class Runtime:
     sync_steps: int = 64
     checkpoint_interval: int = 409_600  # env steps between checkpoints (20 updates)
     keep_checkpoints: int = 3
-    keep_every: int = 2_457_600  # checkpoints at multiples of this are never pruned (~2.4 M)
+    # checkpoints at multiples of this are never pruned, beside the milestones the claims name
+    # (checkpoint.milestone_steps, always kept)
+    keep_every: int = 2_457_600
 
 
 @dataclasses.dataclass(frozen=True)

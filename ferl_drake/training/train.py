@@ -39,6 +39,7 @@ from ferl_drake.training.checkpoint import (
     CheckpointError,
     find_checkpoint,
     load_into,
+    milestone_steps,
     save_checkpoint,
 )
 from ferl_drake.training.config import TrainConfig, load_config, save_config
@@ -163,6 +164,14 @@ def configure_model(model: PPO, config: TrainConfig) -> None:
 
 
 # -- checkpoints and the run lock -------------------------------------------------------------
+def _keeping(config: TrainConfig) -> dict:
+    """save_checkpoint's pruning arguments from the config: its milestones are never pruned."""
+    r = config.runtime
+    steps = milestone_steps(config.case, r.checkpoint_interval)
+    return dict(keep=r.keep_checkpoints, keep_every=r.keep_every, config=config.to_dict(),
+                interval=r.checkpoint_interval, milestones=tuple(steps.values()))
+
+
 def latest_checkpoint(run: Path) -> Path:
     """The newest intact checkpoint folder of a run (training/checkpoint.py)."""
     try:
@@ -242,8 +251,7 @@ class TrainingCallback(BaseCallback):
         self.update_steps = self.num_timesteps
         if self.num_timesteps >= self.next_checkpoint:
             save_checkpoint(self.run, self.model, self.model.get_env(),
-                            self.config.runtime.keep_checkpoints, self.config.runtime.keep_every,
-                            self.config.to_dict())
+                            **_keeping(self.config))
             interval = self.config.runtime.checkpoint_interval
             self.next_checkpoint = (self.num_timesteps // interval + 1) * interval
 
@@ -462,8 +470,7 @@ def _learn(run, config, model, venv, progress, wall_offset=0.0, on_update=None, 
             model.learn(total_timesteps=remaining, reset_num_timesteps=False, callback=callback)
         if callback.stop_requested:
             model.num_timesteps = callback.update_steps  # the partial rollout is not learned
-        save_checkpoint(run, model, venv, config.runtime.keep_checkpoints,
-                        config.runtime.keep_every, config.to_dict())
+        save_checkpoint(run, model, venv, **_keeping(config))
         if callback.stop_requested:
             raise Interrupted(f"stopped at {model.num_timesteps} steps with a checkpoint; "
                               f"continue with `ferl train --resume {run}`")
