@@ -72,15 +72,18 @@ def verdicts(results: dict) -> dict:
 
 
 def table(results: dict) -> str:
-    rows = ["| policy | falls (95 % CI) | gaits | speed m/s | T_step s | speed–period r |",
-            "|---|---|---|---|---|---|"]
+    rows = ["| policy | falls (95 % CI) | gaits | speed m/s | T_step s | speed–period r | "
+            "body on the ground |", "|---|---|---|---|---|---|---|"]
     for name, ev in sorted(results.items(), key=lambda x: (x[0] != PEER, x[0])):
         lo, hi = ev["falls_ci"]
         gaits = ", ".join(f"{g} {100 * k / ev['episodes']:.0f} %" for g, k in ev["gaits"].items())
-        r = ev.get("speed_period_correlation")
+        r, body = ev.get("speed_period_correlation"), ev.get("body_on_ground")
+        # rl has no feedforward: the clock's period it reports steers nothing
+        period = "—" if ev.get("case") == "rl" else f"{ev['mean_t_step']:.3f}"
         rows.append(f"| {name} | {100 * ev['falls'] / ev['episodes']:.0f} % ({100 * lo:.0f}–"
                     f"{100 * hi:.0f}) | {gaits} | {ev['mean_vx']:.2f} | "
-                    f"{ev['mean_t_step']:.3f} | {'—' if r is None else f'{r:+.2f}'} |")
+                    f"{period} | {'—' if r is None else f'{r:+.2f}'} | "
+                    f"{'—' if body is None else f'{100 * body:.0f} %'} |")
     rows += ["", "Their mean footfall patterns (episodes without a fall, after the first "
              "second; feet LF/RF/LH/RH, phases after LF's touchdown as a fraction of its "
              "stride; 1 stride per feedforward cycle is a gait that follows the trot state "
@@ -149,8 +152,9 @@ def main():
 
     cached = json.loads(CACHE.read_text()) if CACHE.is_file() else {}
     names = policies()
-    # an entry without the footfall pattern predates it: measured again
-    results = {n: cached[n] for n in [*names, PEER] if "footfalls" in cached.get(n, {})}
+    # an entry without the body-on-the-ground fraction (and its "drag" class) predates it:
+    # measured again
+    results = {n: cached[n] for n in [*names, PEER] if "body_on_ground" in cached.get(n, {})}
     if PEER not in results:  # the peer, measured once with the same protocol
         results[PEER] = evaluate_robot(zero_policy())
         atomic.write_text(CACHE, json.dumps(results, indent=1) + "\n")

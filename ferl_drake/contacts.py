@@ -18,7 +18,20 @@ class FootContacts:
     def __init__(self, plant, feet=FOOT_BODIES):
         self.plant = plant
         self._feet = [int(plant.GetBodyByName(n).index()) for n in feet]
+        self._world = int(plant.world_body().index())
         self._port = plant.get_contact_results_output_port()
+
+    def body_on_ground(self, plant_context) -> bool:
+        """Does any body other than the feet touch the ground (the world) in the last step?
+        A torso or shank dragging on it, which the feet's flags do not show."""
+        results = self._port.Eval(plant_context)
+        feet, world = set(self._feet), self._world
+        for i in range(results.num_point_pair_contacts()):
+            info = results.point_pair_contact_info(i)
+            a, b = int(info.bodyA_index()), int(info.bodyB_index())
+            if (a == world and b not in feet) or (b == world and a not in feet):
+                return True
+        return False
 
     def all_flags(self, plant_context) -> tuple[bool, ...]:
         """One flag per foot (any number of feet, in the order given)."""

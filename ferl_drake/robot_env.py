@@ -212,4 +212,5 @@ class RobotEnv(DiagramEnv):
             info["contacts"] = flags
             for foot, f in zip(self.spec_.feet, flags):
                 info[f"{foot}_contact"] = f
+            info["body_contact"] = self._contacts.body_on_ground(self._plant_context)
         return info

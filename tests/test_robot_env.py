@@ -171,3 +171,33 @@ def test_a_spec_robot_renders_for_record_video_and_meshcat(tmp_path):
     assert human.viewer.meshcat.HasPath("/drake/visualizer")
     with pytest.raises(ValueError, match="render_mode must be one of"):
         gym.make(ferl_drake.ROBOT_ENV_ID, spec=spec, render_mode="rgb")
+
+
+
+def test_the_env_reports_a_body_other_than_the_feet_on_the_ground():
+    """``info["body_contact"]`` (contacts.FootContacts.body_on_ground): False while the
+    quadruped stands on its feet, True once it lies on its back, the torso on the ground and
+    the feet in the air, from the plant's contact results."""
+    from ferl_drake.contacts import FootContacts
+    from ferl_drake.robot_diagram import build_robot_diagram
+
+    env = RobotEnv(spec="quadruped", case="rl")
+    env.reset(seed=0)
+    zero = np.zeros(env.action_space.shape, np.float32)
+    for _ in range(50):
+        _, _, terminated, _, info = env.step(zero)
+        assert not info["body_contact"] and not terminated
+    assert all(info["contacts"])
+    rd = build_robot_diagram(env.spec_, "rl")
+    context = rd.diagram.CreateDefaultContext()
+    pc = rd.plant.GetMyMutableContextFromRoot(context)
+    q = rd.start_positions()
+    b = rd.layout.q_base
+    q[b:b + 4] = [0.0, 1.0, 0.0, 0.0]  # rolled over, 180° about x
+    q[b + 6] = 0.25
+    rd.plant.SetPositions(pc, q)
+    rd.diagram.GetInputPort("action").FixValue(context, np.zeros(rd.action_dim))
+    sim = rd.simulator(context)
+    sim.AdvanceTo(1.0)
+    contacts = FootContacts(rd.plant, env.spec_.feet)
+    assert contacts.body_on_ground(pc) and not any(contacts.all_flags(pc))

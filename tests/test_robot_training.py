@@ -108,6 +108,20 @@ def test_the_episode_gait_of_four_feet_is_hildebrands_class():
     assert episode_gait(pace, vx, fell=False) == "pace"
     assert episode_gait(trot, vx, fell=True) == "fall"
     assert episode_gait(trot[:150], vx[:150], fell=False) == "too short"
+    # A body other than the feet on the ground in >= 20 % of the ticks after the first second
+    # is a drag whatever the feet do (the quadruped's rl seed 0 crawls on its torso); a foot
+    # that never steps is "stand" only when the robot does not move.
+    body = np.zeros(600, bool)
+    body[100:200] = True  # 100 of the 500 ticks after the first second
+    assert episode_gait(trot, vx, fell=False, body=body) == "drag"
+    body[100] = False
+    assert episode_gait(trot, vx, fell=False, body=body) == "trot"
+    body[:100] = True  # the start from rest is left out
+    assert episode_gait(trot, vx, fell=False, body=body) == "trot"
+    lame = trot.copy()
+    lame[:, 2:] = False  # the hind feet never touch down
+    assert episode_gait(lame, vx, fell=False) == "irregular"
+    assert episode_gait(lame, np.full(600, 0.05), fell=False) == "stand"
 
 
 def test_the_episode_footfalls_count_strides_per_feedforward_cycle():

@@ -5,7 +5,10 @@ The same protocol as Ranger Max's (ferl_drake.evaluation.evaluate): deterministi
 interval, each episode's gait after its first second: for two feet the biped classifier
 (stand / hop / skip / walk / run), for four Hildebrand's pattern and ``quadruped_gait`` (walk /
 trot / pace / bound / pronk / gallop / irregular), for other counts the pattern alone
-("irregular"). The varied case's mean T_step and its correlation with the episode's speed
+("irregular"). Before the feet are read, an episode whose robot rests a body other than its
+feet on the ground (a torso or shank dragging) in at least DRAG_FRACTION of its ticks is a
+"drag"; one where a foot never steps is "stand" below the biped's STAND_SPEED, else
+"irregular". The varied case's mean T_step and its correlation with the episode's speed
 say whether the period shortens as the robot speeds up. The footfall pattern itself (stride,
 duty factors, phases, and strides per feedforward cycle: 1 when the feet follow the state
 machine, 2 when they land once per state) is averaged over the episodes without a fall.
@@ -22,12 +25,15 @@ from ferl_drake.control.policy import PolicyFile
 from ferl_drake.evaluation.evaluate import EVAL_SEED, wilson
 
 SKIP = 1.0  # s: the start from rest, left out of the gait
+DRAG_FRACTION = 0.2  # of the ticks after SKIP with a body other than the feet on the ground
 
 
-def episode_gait(contact: np.ndarray, vx: np.ndarray, fell: bool, dt: float = 0.01) -> str:
-    """One episode's gait class from its (N, F) contact flags and forward speeds."""
+def episode_gait(contact: np.ndarray, vx: np.ndarray, fell: bool, dt: float = 0.01,
+                 body: np.ndarray | None = None) -> str:
+    """One episode's gait class from its (N, F) contact flags and forward speeds, and, given
+    `body` (N flags: a body other than the feet on the ground), whether it drags."""
     from ferl_drake.gait.footfalls import footfall_pattern, quadruped_gait
-    from ferl_drake.gait.metrics import classify, gait_metrics
+    from ferl_drake.gait.metrics import STAND_SPEED, classify, gait_metrics
 
     if fell:
         return "fall"
@@ -35,12 +41,14 @@ def episode_gait(contact: np.ndarray, vx: np.ndarray, fell: bool, dt: float = 0.
     contact, vx = contact[k:], vx[k:]
     if len(contact) < 100:
         return "too short"
+    if body is not None and float(np.mean(body[k:])) >= DRAG_FRACTION:
+        return "drag"
     if contact.shape[1] == 2:
         return classify(gait_metrics(contact, dt, vx))[0]
     try:
         pattern = footfall_pattern(contact, dt)
-    except ValueError:  # a foot that never steps
-        return "stand"
+    except ValueError:  # a foot that never steps: standing, or moving on the others
+        return "stand" if abs(float(np.mean(vx))) < STAND_SPEED else "irregular"
     return quadruped_gait(pattern) if contact.shape[1] == 4 else "irregular"
 
 
@@ -118,14 +126,15 @@ def robot_episodes(env, act, episodes: int, seed: int = EVAL_SEED, seconds: floa
     feet = len(env.unwrapped.spec_.feet)
     steps = int(round(seconds / 0.01))
     feedforward = env.unwrapped.case.feedforward
-    gaits, speeds, periods, lengths, patterns = [], [], [], [], []
+    gaits, speeds, periods, lengths, patterns, on_ground = [], [], [], [], [], []
     falls = 0
     for i in range(episodes):
         obs, info = env.reset(seed=seed + i)
-        contact, vx, t_step, k_p, fell = [], [], [], [], False
+        contact, vx, t_step, k_p, body, fell = [], [], [], [], [], False
         for _ in range(steps):
             obs, _, terminated, truncated, info = env.step(act(obs))
             contact.append(info["contacts"])
+            body.append(info["body_contact"])
             vx.append(info["vx"])
             t_step.append(info["t_step"])
             k_p.append(info["k_p"])
@@ -134,7 +143,10 @@ def robot_episodes(env, act, episodes: int, seed: int = EVAL_SEED, seconds: floa
                 break
         contact = np.array(contact, bool).reshape(-1, feet)
         falls += fell
-        gaits.append(episode_gait(contact, np.array(vx), fell))
+        body = np.array(body, bool)
+        gaits.append(episode_gait(contact, np.array(vx), fell, body=body))
+        if not fell and len(body) > int(round(SKIP / 0.01)):
+            on_ground.append(float(np.mean(body[int(round(SKIP / 0.01)):])))
         patterns.append(episode_footfalls(contact, k_p if feedforward else None, fell))
         speeds.append(float(np.mean(vx)))
         periods.append(float(np.mean(t_step)))
@@ -148,7 +160,10 @@ def robot_episodes(env, act, episodes: int, seed: int = EVAL_SEED, seconds: floa
             "falls_ci": [lo, hi], "gaits": dict(collections.Counter(gaits).most_common()),
             "mean_vx": float(np.mean(speeds)), "mean_t_step": float(np.mean(periods)),
             "speed_period_correlation": corr, "mean_episode_s": float(np.mean(lengths)),
-            "footfalls": mean_footfalls(patterns)}
+            "footfalls": mean_footfalls(patterns),
+            # mean fraction of the ticks after the first second with a body other than the
+            # feet on the ground, over the episodes without a fall (None: every one fell)
+            "body_on_ground": float(np.mean(on_ground)) if on_ground else None}
 
 
 def footfall_text(f: dict) -> str:
@@ -182,6 +197,9 @@ def summary(ev: dict, name: str) -> str:
     if ev["speed_period_correlation"] is not None:
         lines.append(f"  speed–period correlation over episodes "
                      f"{ev['speed_period_correlation']:+.2f}")
+    if ev.get("body_on_ground"):
+        lines.append(f"  dragging   a body other than the feet on the ground "
+                     f"{100 * ev['body_on_ground']:.0f} % of the time")
     if ev.get("footfalls"):
         lines.append(f"  footfalls  {footfall_text(ev['footfalls'])} (over "
                      f"{ev['footfalls']['episodes']} episodes without a fall)")

@@ -46,6 +46,7 @@ class RobotRollout:
     fell: bool
     fell_at: float
     start_height: float
+    body: np.ndarray | None = None  # (N,) a body other than the feet on the ground
 
 
 def closed_loop(policy):
@@ -79,7 +80,7 @@ def record_robot(rd, seconds: float, seed: int = 0, init_noise: float = 0.01) ->
     sim = rd.simulator(context)
     sim.Initialize()
     z0 = float(q0[layout.q_base + 6])
-    rows = {k: [] for k in ("t", "k_p", "t_step", "q", "v", "contact", "vx")}
+    rows = {k: [] for k in ("t", "k_p", "t_step", "q", "v", "contact", "vx", "body")}
     fell, fell_at = False, float("nan")
     for tick in range(int(round(seconds / 0.01)) + 1):
         if tick:
@@ -88,14 +89,15 @@ def record_robot(rd, seconds: float, seed: int = 0, init_noise: float = 0.01) ->
         k, _, held = ff.get_discrete_state_vector().value()
         for key, val in (("t", tick * 0.01), ("k_p", int(k)), ("t_step", held), ("q", q),
                          ("v", v), ("contact", contacts.all_flags(pc)),
-                         ("vx", v[layout.v_base + 3])):
+                         ("vx", v[layout.v_base + 3]), ("body", contacts.body_on_ground(pc))):
             rows[key].append(val)
         if q[layout.q_base + 6] < z0 - spec.fall_drop:
             fell, fell_at = True, tick * 0.01
             break
     arr = {k: np.array(v) for k, v in rows.items()}
     return RobotRollout(arr["t"], arr["k_p"], arr["t_step"], arr["q"], arr["v"],
-                        arr["contact"].astype(bool), arr["vx"], fell, fell_at, z0)
+                        arr["contact"].astype(bool), arr["vx"], fell, fell_at, z0,
+                        arr["body"].astype(bool))
 
 
 class RobotReturnMap:
@@ -207,7 +209,7 @@ def dynamics_of(rd, r: RobotRollout, *, ks=(1, 2, 3, 4),
     k0 = int(round(after / 0.01))
     out = {"robot": rd.spec.name, "case": rd.case.name,
            "rollout_seconds": float(r.fell_at if r.fell else r.t[-1]), "fell": r.fell,
-           "gait": episode_gait(r.contact, r.vx, r.fell),
+           "gait": episode_gait(r.contact, r.vx, r.fell, body=r.body),
            "mean_vx": float(r.vx[k0:].mean()) if len(r.vx) > k0 else None}
     try:
         p = footfall_pattern(r.contact[k0:], 0.01)
@@ -301,7 +303,8 @@ def analyze_robot(policy, out, seconds: float = 30.0, limit_cycle: bool = True,
         from ferl_drake.evaluation.robot import episode_gait
 
         result = {"robot": rd.spec.name, "case": rd.case.name, "fell": r.fell,
-                  "gait": episode_gait(r.contact, r.vx, r.fell), "verdict": "not computed",
+                  "gait": episode_gait(r.contact, r.vx, r.fell, body=r.body),
+                  "verdict": "not computed",
                   "mean_vx": float(r.vx.mean())}
     out.mkdir(parents=True, exist_ok=True)
     atomic.write_text(out / "analysis.json", json.dumps(result, indent=2, default=float) + "\n")
