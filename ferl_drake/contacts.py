@@ -21,29 +21,29 @@ class FootContacts:
         self._world = int(plant.world_body().index())
         self._port = plant.get_contact_results_output_port()
 
-    def body_on_ground(self, plant_context) -> bool:
-        """Does any body other than the feet touch the ground (the world) in the last step?
-        A torso or shank dragging on it, which the feet's flags do not show."""
+    def feet_and_body(self, plant_context) -> tuple[tuple[bool, ...], bool]:
+        """One pass over the contact pairs: a flag per foot (in the order given), and whether
+        any body other than the feet touches the ground (the world) — a torso or shank
+        dragging on it, which the feet's flags do not show."""
         results = self._port.Eval(plant_context)
-        feet, world = set(self._feet), self._world
-        for i in range(results.num_point_pair_contacts()):
-            info = results.point_pair_contact_info(i)
-            a, b = int(info.bodyA_index()), int(info.bodyB_index())
-            if (a == world and b not in feet) or (b == world and a not in feet):
-                return True
-        return False
-
-    def all_flags(self, plant_context) -> tuple[bool, ...]:
-        """One flag per foot (any number of feet, in the order given)."""
-        results = self._port.Eval(plant_context)
-        feet, out = self._feet, [False] * len(self._feet)
+        feet, world = self._feet, self._world
+        out, body = [False] * len(feet), False
         for i in range(results.num_point_pair_contacts()):
             info = results.point_pair_contact_info(i)
             a, b = int(info.bodyA_index()), int(info.bodyB_index())
             for k, f in enumerate(feet):
                 if a == f or b == f:
                     out[k] = True
-        return tuple(out)
+            body = body or (a == world and b not in feet) or (b == world and a not in feet)
+        return tuple(out), body
+
+    def body_on_ground(self, plant_context) -> bool:
+        """Does any body other than the feet touch the ground in the last step?"""
+        return self.feet_and_body(plant_context)[1]
+
+    def all_flags(self, plant_context) -> tuple[bool, ...]:
+        """One flag per foot (any number of feet, in the order given)."""
+        return self.feet_and_body(plant_context)[0]
 
     def forces(self, plant_context) -> np.ndarray:
         """[left, right] total contact force magnitudes on each foot (N)."""

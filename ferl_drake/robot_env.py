@@ -208,9 +208,8 @@ class RobotEnv(DiagramEnv):
         info = {"vx": self._base_vx(values), "base_height": values[self._n_obs],
                 "t_step": t_step, "k_p": int(phase[0])}
         if self.contact_info:
-            flags = self._contacts.all_flags(self._plant_context)
+            flags, info["body_contact"] = self._contacts.feet_and_body(self._plant_context)
             info["contacts"] = flags
             for foot, f in zip(self.spec_.feet, flags):
                 info[f"{foot}_contact"] = f
-            info["body_contact"] = self._contacts.body_on_ground(self._plant_context)
         return info

@@ -250,8 +250,9 @@ def test_the_gait_verdict_names_an_unstable_orbit_and_its_agreement_with_the_str
     chaos, calm = {"interval": [0.98, 1.58]}, {"interval": [-0.5, 0.1]}
     strides = {"interval": [0.86, 1.04]}
     unstable = {"orbit": {"max_multiplier": 3.3}, "lyapunov": chaos, "stride_estimate": strides}
-    assert gait_verdict(unstable) == ("periodic orbit (unstable; the strides wander chaotically "
-                                  "near it; outside the stride estimate's interval)")
+    assert gait_verdict(unstable) == ("periodic orbit (unstable; the strides wander "
+                                      "chaotically near it; outside the stride estimate's "
+                                      "interval)")
     stable = {"orbit": {"max_multiplier": 0.9}, "lyapunov": calm, "stride_estimate": strides}
     assert gait_verdict(stable) == "periodic orbit (consistent with the strides)"
     assert gait_verdict({**stable, "stride_estimate": {"error": "15 strides"}}) == "periodic orbit"

@@ -173,7 +173,6 @@ def test_a_spec_robot_renders_for_record_video_and_meshcat(tmp_path):
         gym.make(ferl_drake.ROBOT_ENV_ID, spec=spec, render_mode="rgb")
 
 
-
 def test_the_env_reports_a_body_other_than_the_feet_on_the_ground():
     """``info["body_contact"]`` (contacts.FootContacts.body_on_ground): False while the
     quadruped stands on its feet, True once it lies on its back, the torso on the ground and

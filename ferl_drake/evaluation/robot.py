@@ -124,7 +124,7 @@ def robot_episodes(env, act, episodes: int, seed: int = EVAL_SEED, seconds: floa
     """
     _check(episodes, seconds)
     feet = len(env.unwrapped.spec_.feet)
-    steps = int(round(seconds / 0.01))
+    steps, skip = int(round(seconds / 0.01)), int(round(SKIP / 0.01))
     feedforward = env.unwrapped.case.feedforward
     gaits, speeds, periods, lengths, patterns, on_ground = [], [], [], [], [], []
     falls = 0
@@ -145,8 +145,8 @@ def robot_episodes(env, act, episodes: int, seed: int = EVAL_SEED, seconds: floa
         falls += fell
         body = np.array(body, bool)
         gaits.append(episode_gait(contact, np.array(vx), fell, body=body))
-        if not fell and len(body) > int(round(SKIP / 0.01)):
-            on_ground.append(float(np.mean(body[int(round(SKIP / 0.01)):])))
+        if not fell and len(body) > skip:
+            on_ground.append(float(np.mean(body[skip:])))
         patterns.append(episode_footfalls(contact, k_p if feedforward else None, fell))
         speeds.append(float(np.mean(vx)))
         periods.append(float(np.mean(t_step)))

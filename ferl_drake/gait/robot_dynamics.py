@@ -87,9 +87,10 @@ def record_robot(rd, seconds: float, seed: int = 0, init_noise: float = 0.01) ->
             sim.AdvanceTo(tick * 0.01)
         q, v = plant.GetPositions(pc), plant.GetVelocities(pc)
         k, _, held = ff.get_discrete_state_vector().value()
+        feet, body = contacts.feet_and_body(pc)
         for key, val in (("t", tick * 0.01), ("k_p", int(k)), ("t_step", held), ("q", q),
-                         ("v", v), ("contact", contacts.all_flags(pc)),
-                         ("vx", v[layout.v_base + 3]), ("body", contacts.body_on_ground(pc))):
+                         ("v", v), ("contact", feet), ("vx", v[layout.v_base + 3]),
+                         ("body", body)):
             rows[key].append(val)
         if q[layout.q_base + 6] < z0 - spec.fall_drop:
             fell, fell_at = True, tick * 0.01
