@@ -37,6 +37,18 @@ class FootContacts:
             body = body or (a == world and b not in feet) or (b == world and a not in feet)
         return tuple(out), body
 
+    def any_on_ground(self, plant_context) -> bool:
+        """Does any of the bodies given touch the ground (the world) in the last step? A pair
+        with another of the robot's bodies does not count."""
+        results = self._port.Eval(plant_context)
+        mine, world = self._feet, self._world
+        for i in range(results.num_point_pair_contacts()):
+            info = results.point_pair_contact_info(i)
+            a, b = int(info.bodyA_index()), int(info.bodyB_index())
+            if (a == world and b in mine) or (b == world and a in mine):
+                return True
+        return False
+
     def body_on_ground(self, plant_context) -> bool:
         """Does any body other than the feet touch the ground in the last step?"""
         return self.feet_and_body(plant_context)[1]

@@ -66,6 +66,9 @@ class RobotSpec:
     reward: tuple[str, ...] = REWARD_TERMS  # the paper's 1 − 0.05(|p|+|r|+|y|) + v_x
     upright_weight: float = 0.05
     fall_drop: float = 0.4  # m below the start height ends an episode
+    # bodies whose touching the ground also ends one (legged_gym's terminate_after_contacts_on;
+    # empty: the paper's fall rule alone)
+    terminate_on_contact: tuple[str, ...] = ()
     # rad at |a| = 1 per joint: the FERL feedback (empty: 0.3 each) and rl's offsets (empty:
     # 1.0 each); the fixed period and the varied case's T_step range (s)
     feedback_scale: tuple[float, ...] = ()
@@ -129,6 +132,10 @@ def check_fields(spec: RobotSpec) -> None:
                         f"{list(REWARD_TERMS)}")
     if not (_finite(spec.fall_drop) and spec.fall_drop > 0):
         raise SpecError(f"{spec.name}: fall_drop must be > 0 m, got {spec.fall_drop}")
+    ends = spec.terminate_on_contact
+    if len(set(ends)) != len(ends) or set(ends) & set(spec.feet):
+        raise SpecError(f"{spec.name}: terminate_on_contact must be distinct bodies other than "
+                        f"the feet (a foot's touchdown would end every episode), got {ends}")
     if not (_finite(spec.upright_weight) and spec.upright_weight >= 0):
         raise SpecError(f"{spec.name}: upright_weight must be >= 0, got {spec.upright_weight}")
     for key in ("feedback_scale", "rl_scale"):
@@ -192,6 +199,13 @@ def check(spec: RobotSpec) -> None:
             raise SpecError(f"{spec.name}: foot {foot!r} is not a body of the model")
         if not plant.GetCollisionGeometriesForBody(plant.GetBodyByName(foot)):
             raise SpecError(f"{spec.name}: foot {foot!r} has no collision geometry")
+    for body in spec.terminate_on_contact:
+        if body not in bodies:
+            raise SpecError(f"{spec.name}: terminate_on_contact: {body!r} is not a body of the "
+                            f"model")
+        if not plant.GetCollisionGeometriesForBody(plant.GetBodyByName(body)):
+            raise SpecError(f"{spec.name}: terminate_on_contact: {body!r} has no collision "
+                            f"geometry, so it never touches the ground")
     floating = plant.GetBodyByName(spec.base_body).is_floating_base_body()
     base_parts = [p for p in spec.observation if p.startswith("base_")]
     if base_parts and not floating:

@@ -97,6 +97,8 @@ class RobotDiagram:
     plant_options: PlantOptions
     joint_scale: tuple[float, ...]
     initial_phase: np.ndarray  # the feedforward's state at reset: first state, t 0, T
+    # spec.terminate_on_contact's bodies (FootContacts), None when the spec names none
+    ending_contacts: object = None
 
     @property
     def action_dim(self) -> int:
@@ -118,6 +120,19 @@ class RobotDiagram:
         plant.SetPositions(context, q)
         q[layout.q_base + 6] = -lowest_foot_point(plant, self.scene_graph, context, spec.feet)
         return q
+
+    def fall(self, plant_context, z0: float, z: float | None = None) -> str | None:
+        """The spec's termination, the one rule of the env, record_robot and the return map:
+        why the robot fell, or None. It fell when its base is more than spec.fall_drop below
+        `z0` (its start height; `z`, the base height, is read from the plant if not given), or
+        when a body of spec.terminate_on_contact touches the ground."""
+        if z is None:
+            z = self.plant.GetPositions(plant_context)[self.layout.q_base + 6]
+        if z < z0 - self.spec.fall_drop:
+            return f"the base dropped more than {self.spec.fall_drop} m"
+        if self.ending_contacts is not None and self.ending_contacts.any_on_ground(plant_context):
+            return f"one of {list(self.spec.terminate_on_contact)} touched the ground"
+        return None
 
     def reset_feedforward(self, root_context) -> None:
         self.feedforward.GetMyMutableContextFromRoot(root_context).SetDiscreteState(
@@ -280,5 +295,10 @@ def build_robot_diagram(spec: RobotSpec, case: str = "ferl_fixed", *,
     diagram = builder.Build()
     diagram.set_name(f"{spec.name}_{case_.name}")
     initial = np.array([0.0, 0.0, spec.fixed_t_step])
+    ending = None
+    if spec.terminate_on_contact:
+        from ferl_drake.contacts import FootContacts
+
+        ending = FootContacts(plant, spec.terminate_on_contact)
     return RobotDiagram(diagram, plant, scene_graph, ff, spec, case_, layout, plant_options,
-                        joint_scale, initial)
+                        joint_scale, initial, ending)

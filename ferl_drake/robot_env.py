@@ -39,7 +39,8 @@ class RobotEnv(DiagramEnv):
     :param max_episode_steps: the time limit (``truncated``)
     :param init_noise: rad, uniform on every joint's start angle
 
-    ``terminated``: the base dropped spec.fall_drop below its start height. ``truncated``: the
+    ``terminated``: the base dropped spec.fall_drop below its start height, or a body of
+    spec.terminate_on_contact touched the ground (``RobotDiagram.fall``). ``truncated``: the
     time limit, or a diverged simulation (``info["sim_error"]``). The reward is the spec's
     terms: alive 1, upright −w(|pitch| + |roll| + |yaw|), forward_velocity v_x (the paper's).
     ``info``: vx, base_height, t_step, k_p, ``contacts`` (one flag per foot, spec order) and
@@ -173,7 +174,7 @@ class RobotEnv(DiagramEnv):
                 self._q_base + 4, 0.8 * self._z0)
 
     def _terminated(self, values) -> bool:
-        return bool(values[self._n_obs] < self._z0 - self.spec_.fall_drop)
+        return self.rd.fall(self._plant_context, self._z0, values[self._n_obs]) is not None
 
     def _reward(self, values) -> float:
         if self._quat is not None:

@@ -200,3 +200,47 @@ def test_the_env_reports_a_body_other_than_the_feet_on_the_ground():
     sim.AdvanceTo(1.0)
     contacts = FootContacts(rd.plant, env.spec_.feet)
     assert contacts.body_on_ground(pc) and not any(contacts.all_flags(pc))
+
+
+def _on_its_back(rd, context, fix_action=True):
+    """The quadruped dropped onto its back and left lying for 1 s (zero action)."""
+    pc = rd.plant.GetMyMutableContextFromRoot(context)
+    q = rd.start_positions()
+    b = rd.layout.q_base
+    q[b:b + 4] = [0.0, 1.0, 0.0, 0.0]  # rolled over, 180° about x
+    q[b + 6] = 0.25
+    rd.plant.SetPositions(pc, q)
+    if fix_action:
+        rd.diagram.GetInputPort("action").FixValue(context, np.zeros(rd.action_dim))
+    rd.simulator(context).AdvanceTo(context.get_time() + 1.0)
+    return pc
+
+
+def test_a_spec_can_end_episodes_on_a_bodys_contact_with_the_ground():
+    """spec.terminate_on_contact (legged_gym's terminate_after_contacts_on) through the one
+    fall rule, RobotDiagram.fall: the torso on the ground is a fall only where the spec names
+    it (with a fall_drop too deep to fire); the paper's drop fires for either; standing on the
+    feet is no fall; the env's `terminated` follows the same rule."""
+    from ferl_drake.robot_diagram import build_robot_diagram
+
+    paper = RobotEnv(spec="quadruped", case="rl").spec_
+    deep = dataclasses.replace(paper, fall_drop=5.0)
+    ending = dataclasses.replace(deep, terminate_on_contact=("torso",))
+    for spec in (paper, deep, ending):
+        rd = build_robot_diagram(spec, "rl")
+        pc = _on_its_back(rd, rd.diagram.CreateDefaultContext())
+        why = rd.fall(pc, z0=rd.start_positions()[rd.layout.q_base + 6])
+        if spec is paper:
+            assert why.startswith("the base dropped more than 0.2 m"), why
+        elif spec is deep:
+            assert why is None
+        else:
+            assert why == "one of ['torso'] touched the ground", why
+    env = RobotEnv(spec=ending, case="rl")
+    env.reset(seed=0)
+    zero = np.zeros(env.action_space.shape, np.float32)
+    for _ in range(50):
+        _, _, terminated, _, info = env.step(zero)
+        assert not terminated and not info["body_contact"]
+    _on_its_back(env.rd, env._context, fix_action=False)
+    assert env.step(zero)[2]

@@ -28,6 +28,10 @@ def test_ranger_max_as_a_spec_is_what_the_code_uses():
     ({"base_body": "pelvis"}, "base_body 'pelvis'"),
     ({"model": "ranger_max_v9"}, "no shipped robot model"),
     ({"model": "/nonexistent/robot.sdf"}, "model file not found"),
+    ({"terminate_on_contact": ("torso", "left_elbow")},
+     "terminate_on_contact: 'left_elbow' is not a body"),
+    ({"terminate_on_contact": ("left_thigh",)}, "'left_thigh' has no collision geometry"),
+    ({"terminate_on_contact": ("torso", "left_shank")}, None),  # knee caps collide
 ])
 def test_a_spec_that_does_not_fit_its_model_is_named(change, match):
     spec = dataclasses.replace(RANGER_MAX, **change)
@@ -60,7 +64,11 @@ def test_bad_observation_reward_and_gains_are_named(tmp_path):
                           ({"reward": ("alive", "style")}, "unknown reward terms"),
                           ({"kp": 0.0}, "kp must be > 0"),
                           ({"stance": (0.0,) * 7}, "one finite angle per joint"),
-                          ({"fall_drop": float("nan")}, "fall_drop")]:
+                          ({"fall_drop": float("nan")}, "fall_drop"),
+                          ({"terminate_on_contact": ("torso", "left_foot")},
+                           "terminate_on_contact must be distinct bodies other than the feet"),
+                          ({"terminate_on_contact": ("torso", "torso")},
+                           "terminate_on_contact must be distinct")]:
         with pytest.raises(SpecError, match=match):
             check_fields(dataclasses.replace(RANGER_MAX, **change))
 

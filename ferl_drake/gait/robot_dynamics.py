@@ -92,7 +92,7 @@ def record_robot(rd, seconds: float, seed: int = 0, init_noise: float = 0.01) ->
                          ("v", v), ("contact", feet), ("vx", v[layout.v_base + 3]),
                          ("body", body)):
             rows[key].append(val)
-        if q[layout.q_base + 6] < z0 - spec.fall_drop:
+        if rd.fall(pc, z0, q[layout.q_base + 6]):
             fell, fell_at = True, tick * 0.01
             break
     arr = {k: np.array(v) for k, v in rows.items()}
@@ -159,10 +159,9 @@ class RobotReturnMap:
         return self.from_state(self.rd.plant.GetPositions(pc), self.rd.plant.GetVelocities(pc))
 
     def _fell(self, context):
-        z = self.rd.plant.GetPositions(self.rd.plant.GetMyContextFromRoot(context))[
-            self.rd.layout.q_base + 6]
-        if z < self._height0 - self.rd.spec.fall_drop:
-            return f"the robot fell {context.get_time():.2f} s after the section"
+        why = self.rd.fall(self.rd.plant.GetMyContextFromRoot(context), self._height0)
+        if why:
+            return f"the robot fell {context.get_time():.2f} s after the section ({why})"
         return None
 
     def __call__(self, x):
