@@ -173,6 +173,20 @@ def test_a_spec_robot_renders_for_record_video_and_meshcat(tmp_path):
         gym.make(ferl_drake.ROBOT_ENV_ID, spec=spec, render_mode="rgb")
 
 
+def _on_its_back(rd, context, fix_action=True):
+    """The quadruped dropped onto its back and left lying for 1 s (zero action)."""
+    pc = rd.plant.GetMyMutableContextFromRoot(context)
+    q = rd.start_positions()
+    b = rd.layout.q_base
+    q[b:b + 4] = [0.0, 1.0, 0.0, 0.0]  # rolled over, 180° about x
+    q[b + 6] = 0.25
+    rd.plant.SetPositions(pc, q)
+    if fix_action:
+        rd.diagram.GetInputPort("action").FixValue(context, np.zeros(rd.action_dim))
+    rd.simulator(context).AdvanceTo(context.get_time() + 1.0)
+    return pc
+
+
 def test_the_env_reports_a_body_other_than_the_feet_on_the_ground():
     """``info["body_contact"]`` (contacts.FootContacts.body_on_ground): False while the
     quadruped stands on its feet, True once it lies on its back, the torso on the ground and
@@ -188,32 +202,9 @@ def test_the_env_reports_a_body_other_than_the_feet_on_the_ground():
         assert not info["body_contact"] and not terminated
     assert all(info["contacts"])
     rd = build_robot_diagram(env.spec_, "rl")
-    context = rd.diagram.CreateDefaultContext()
-    pc = rd.plant.GetMyMutableContextFromRoot(context)
-    q = rd.start_positions()
-    b = rd.layout.q_base
-    q[b:b + 4] = [0.0, 1.0, 0.0, 0.0]  # rolled over, 180° about x
-    q[b + 6] = 0.25
-    rd.plant.SetPositions(pc, q)
-    rd.diagram.GetInputPort("action").FixValue(context, np.zeros(rd.action_dim))
-    sim = rd.simulator(context)
-    sim.AdvanceTo(1.0)
+    pc = _on_its_back(rd, rd.diagram.CreateDefaultContext())
     contacts = FootContacts(rd.plant, env.spec_.feet)
     assert contacts.body_on_ground(pc) and not any(contacts.all_flags(pc))
-
-
-def _on_its_back(rd, context, fix_action=True):
-    """The quadruped dropped onto its back and left lying for 1 s (zero action)."""
-    pc = rd.plant.GetMyMutableContextFromRoot(context)
-    q = rd.start_positions()
-    b = rd.layout.q_base
-    q[b:b + 4] = [0.0, 1.0, 0.0, 0.0]  # rolled over, 180° about x
-    q[b + 6] = 0.25
-    rd.plant.SetPositions(pc, q)
-    if fix_action:
-        rd.diagram.GetInputPort("action").FixValue(context, np.zeros(rd.action_dim))
-    rd.simulator(context).AdvanceTo(context.get_time() + 1.0)
-    return pc
 
 
 def test_a_spec_can_end_episodes_on_a_bodys_contact_with_the_ground():
