@@ -82,6 +82,12 @@ def test_broyden_updates_spare_jacobians_and_an_evaluation_budget_is_counted():
     b = find_periodic_orbit(P, start, newton_steps=30, tol=1e-10, max_evaluations=30)
     assert b.outcome == "BudgetExhausted" and "30 map evaluations" in b.reason
     assert np.isfinite(b.residual)
+    # Whatever the budget, a search that reached the tolerance has found its orbit: a budget
+    # that runs out in the fresh-Jacobian step polishing a Broyden-converged one keeps it.
+    for m in range(30, o.evaluations):
+        b = find_periodic_orbit(P, start, newton_steps=30, tol=1e-10, max_evaluations=m)
+        assert b.found == (b.residual < 1e-10), (m, b.reason)
+        assert b.found or b.outcome == "BudgetExhausted", (m, b.reason)
 
 
 # -- piecewise-smooth maps: a tick structure like the FERL stride's ---------------------------

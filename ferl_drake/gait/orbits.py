@@ -173,12 +173,17 @@ def find_periodic_orbit(P, starts, *, newton_steps: int = 6, fd_step: float = 1e
             X, F, period, res = cand, Fc, pc, rc
         if res < tol and not fresh:
             # Converged on an updated Jacobian: one Newton step with a fresh one gives the
-            # state Newton's quadratic last step would (Broyden stops at the tolerance).
-            dX = np.linalg.lstsq(jacobian(X, pieces), -F.ravel(), rcond=None)[0].reshape(k, n)
-            Fc, pc, pieces_c = residual(X + dX)
-            rc = float(np.max(np.abs(Fc))) / scale
-            if pieces_c == pieces and rc < res:
-                X, F, period, res = X + dX, Fc, pc, rc
+            # state Newton's quadratic last step would (Broyden stops at the tolerance). It
+            # only polishes an orbit already found, so a budget running out here keeps it.
+            try:
+                dX = np.linalg.lstsq(jacobian(X, pieces), -F.ravel(),
+                                     rcond=None)[0].reshape(k, n)
+                Fc, pc, pieces_c = residual(X + dX)
+                rc = float(np.max(np.abs(Fc))) / scale
+                if pieces_c == pieces and rc < res:
+                    X, F, period, res = X + dX, Fc, pc, rc
+            except (BudgetExhausted, NoCrossing, PieceChanged):
+                pass
     except NoCrossing as e:
         return PeriodicOrbit(k, False, f"no section crossing: {e}", float("nan"),
                              float("nan"), iterations=it, evaluations=step.evaluations,
