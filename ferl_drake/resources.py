@@ -89,9 +89,9 @@ def model_file(name: str) -> Path:
     return path
 
 
-def robot_spec(name: str):
-    """A shipped robot spec by name (models/robots/<name>.yaml), e.g. ``"quadruped"``."""
-    from ferl_drake.robot import SpecError, load_spec
+def robot_spec_path(name: str) -> Path:
+    """A shipped robot spec's file by name (models/robots/<name>.yaml), e.g. ``"quadruped"``."""
+    from ferl_drake.robot import SpecError
 
     if not (isinstance(name, str) and MODEL_NAME.fullmatch(name)):
         raise SpecError(f"a robot spec name is letters, digits and _, got {name!r}")
@@ -99,7 +99,14 @@ def robot_spec(name: str):
     if not path.is_file():
         known = sorted(p.stem for p in (data_dir() / "robots").glob("*.yaml"))
         raise SpecError(f"no shipped robot spec {name!r}; shipped: {known}")
-    return load_spec(path)
+    return path
+
+
+def robot_spec(name: str):
+    """A shipped robot spec by name (models/robots/<name>.yaml), e.g. ``"quadruped"``."""
+    from ferl_drake.robot import load_spec
+
+    return load_spec(robot_spec_path(name))
 
 
 def find_robot_spec(ref):

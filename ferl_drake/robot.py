@@ -276,9 +276,17 @@ def spec_to_dict(spec: RobotSpec) -> dict:
     return {f.name: plain(getattr(spec, f.name)) for f in dataclasses.fields(spec)}
 
 
-def load_spec(path: str | Path) -> RobotSpec:
+MAX_EXTENDS = 8  # a spec's chain of `extends` (a variant of a variant …) is at most this long
+
+
+def load_spec(path: str | Path, _chain: tuple[Path, ...] = ()) -> RobotSpec:
     """A robot spec from a YAML file (the strict loader of the training config); a relative
-    ``model`` path is taken from the spec file's folder."""
+    ``model`` path is taken from the spec file's folder.
+
+    ``extends: BASE`` (a shipped spec's name, or a spec file's path from this file's folder)
+    makes the file a variant: the base spec's fields, with the ones this file gives replacing
+    them whole (e.g. ``extends: quadruped``, a new ``name`` and ``terminate_on_contact:
+    [torso]``), so a variant does not copy its robot."""
     from ferl_drake.training.config import ConfigError, parse_yaml
 
     path = Path(path)
@@ -286,11 +294,33 @@ def load_spec(path: str | Path) -> RobotSpec:
         raise SpecError(f"robot spec not found: {path}")
     if path.stat().st_size > 1_000_000:
         raise SpecError(f"robot spec {path} is over 1,000,000 bytes")
+    where = f"robot spec {path}"
     try:
-        data = parse_yaml(path.read_text(errors="replace"), f"robot spec {path}")
+        data = parse_yaml(path.read_text(errors="replace"), where)
     except ConfigError as e:
         raise SpecError(str(e)) from None
-    spec = spec_from_dict(data, f"robot spec {path}")
+    if isinstance(data, dict) and "extends" in data:
+        data = dict(data)
+        base = data.pop("extends")
+        if not (isinstance(base, str) and base):
+            raise SpecError(f"{where}: extends must be a shipped spec's name or a spec file's "
+                            f"path, got {base!r}"[:300])
+        chain = _chain + (path.resolve(),)
+        if Path(base).suffix:
+            base_path = path.parent / base
+        else:
+            from ferl_drake.resources import robot_spec_path
+
+            base_path = robot_spec_path(base)
+        if base_path.resolve() in chain:
+            raise SpecError(f"{where}: extends {base!r} goes round in a circle")
+        if len(chain) >= MAX_EXTENDS:
+            raise SpecError(f"{where}: more than {MAX_EXTENDS} specs extend one another")
+        inherited = spec_to_dict(load_spec(base_path, chain))
+        if Path(inherited["model"]).suffix:  # the base's file, found from the base's folder
+            inherited["model"] = str(Path(inherited["model"]).resolve())
+        data = {**inherited, **data}
+    spec = spec_from_dict(data, where)
     model = Path(spec.model)
     if model.suffix and not model.is_absolute():
         spec = dataclasses.replace(spec, model=str(path.parent / model))

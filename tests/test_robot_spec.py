@@ -119,3 +119,31 @@ def test_the_spec_feedforward_is_the_shipped_machine_bit_for_bit(varied, ds):
         logs.append(np.array(rows))
     assert np.array_equal(logs[0], logs[1])
     assert len(set(logs[0][:, 0])) == 4  # every state visited
+
+
+def test_a_spec_file_can_extend_another_and_replace_fields(tmp_path):
+    """``extends``: the shipped quadruped_contact_end is the quadruped with two fields
+    replaced; a variant of a file-based base keeps that base's model found from the base's
+    folder; a circle, a missing base and a bad value are named."""
+    from ferl_drake.resources import find_robot_spec
+    from ferl_drake.robot import load_spec
+
+    base, variant = find_robot_spec("quadruped"), find_robot_spec("quadruped_contact_end")
+    assert variant.terminate_on_contact == ("torso",) and variant.name == "quadruped_contact_end"
+    assert dataclasses.replace(variant, name=base.name, terminate_on_contact=()) == base
+    check(variant)
+    # a base in another folder whose model path is relative to it
+    (tmp_path / "robots").mkdir()
+    (tmp_path / "robots" / "dog.yaml").write_text(
+        "extends: quadruped\nname: dog\nmodel: ../dog.sdf\n")
+    (tmp_path / "robots" / "heavy.yaml").write_text("extends: dog.yaml\nname: heavy\nkp: 300\n")
+    heavy = load_spec(tmp_path / "robots" / "heavy.yaml")
+    assert heavy.kp == 300.0 and heavy.model == str((tmp_path / "dog.sdf").resolve())
+    assert heavy.states == base.states
+    for text, match in [("extends: loop.yaml\nname: loop\n", "goes round in a circle"),
+                        ("extends: poodle\nname: p\n", "no shipped robot spec 'poodle'"),
+                        ("extends: [quadruped]\nname: p\n", "extends must be"),
+                        ("extends: quadruped\nwings: 2\n", r"unknown fields \['wings'\]")]:
+        (tmp_path / "loop.yaml").write_text(text)
+        with pytest.raises(SpecError, match=match):
+            load_spec(tmp_path / "loop.yaml")
