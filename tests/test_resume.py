@@ -49,7 +49,8 @@ def _cli_train(cfg: TrainConfig, run: Path, tmp_path: Path, fault: str | None = 
 def test_a_kill_at_each_commit_point_resumes_to_the_right_step(tmp_path, point):
     """Killed while committing the 512-step checkpoint (keep 1, so pruning runs too); the
     resume must end at 768 steps with one curve row per update, nothing left over."""
-    cfg = tiny(steps=768, **{"runtime.keep_checkpoints": 1, "runtime.keep_every": 0})
+    cfg = tiny(steps=768, **{"runtime.keep_checkpoints": 1, "runtime.keep_every": 0,
+                             "runtime.env_processes": 1})  # the trainer's commits are the point
     run = tmp_path / "run"
     if point == "old_moved":
         # A save meets an existing folder of its step only on a resume that repeats it: the
