@@ -194,18 +194,14 @@ def check(spec: RobotSpec) -> None:
     unactuated = [j for j in spec.joints if j not in actuated]
     if unactuated:
         raise SpecError(f"{spec.name}: joints {unactuated} have no actuator in the model")
-    for foot in spec.feet:
-        if foot not in bodies:
-            raise SpecError(f"{spec.name}: foot {foot!r} is not a body of the model")
-        if not plant.GetCollisionGeometriesForBody(plant.GetBodyByName(foot)):
-            raise SpecError(f"{spec.name}: foot {foot!r} has no collision geometry")
-    for body in spec.terminate_on_contact:
-        if body not in bodies:
-            raise SpecError(f"{spec.name}: terminate_on_contact: {body!r} is not a body of the "
-                            f"model")
-        if not plant.GetCollisionGeometriesForBody(plant.GetBodyByName(body)):
-            raise SpecError(f"{spec.name}: terminate_on_contact: {body!r} has no collision "
-                            f"geometry, so it never touches the ground")
+    # the feet and the bodies whose contact ends an episode: bodies that can touch the ground
+    for field, names in (("foot", spec.feet), ("terminate_on_contact:", spec.terminate_on_contact)):
+        for name in names:
+            if name not in bodies:
+                raise SpecError(f"{spec.name}: {field} {name!r} is not a body of the model")
+            if not plant.GetCollisionGeometriesForBody(plant.GetBodyByName(name)):
+                raise SpecError(f"{spec.name}: {field} {name!r} has no collision geometry, so "
+                                f"it never touches the ground")
     floating = plant.GetBodyByName(spec.base_body).is_floating_base_body()
     base_parts = [p for p in spec.observation if p.startswith("base_")]
     if base_parts and not floating:
