@@ -147,3 +147,10 @@ def test_a_spec_file_can_extend_another_and_replace_fields(tmp_path):
         (tmp_path / "loop.yaml").write_text(text)
         with pytest.raises(SpecError, match=match):
             load_spec(tmp_path / "loop.yaml")
+    # a chain of distinct files is bounded too (one line, not Python's recursion limit)
+    for i in range(12):
+        base = "quadruped" if i == 0 else f"v{i - 1}.yaml"
+        (tmp_path / f"v{i}.yaml").write_text(f"extends: {base}\nname: v{i}\n")
+    assert load_spec(tmp_path / "v6.yaml").name == "v6"
+    with pytest.raises(SpecError, match="more than 8 specs extend one another"):
+        load_spec(tmp_path / "v11.yaml")
