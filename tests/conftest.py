@@ -71,3 +71,10 @@ def analysis_script(name: str):
     from ferl_drake.resources import checkout_script
 
     return checkout_script(f"analysis/{name}.py")
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _sb3_logs_in_a_temporary_folder(tmp_path_factory):
+    """SB3's `learn` without a logger writes an SB3-<time> folder into the system's temporary
+    folder, one per call; the suite's go into pytest's own, which it prunes."""
+    os.environ["SB3_LOGDIR"] = str(tmp_path_factory.mktemp("sb3"))

@@ -136,14 +136,13 @@ def test_a_replay_follows_the_robot_for_its_whole_length(browser, tmp_path):
     from ferl_drake.gait.record import record, replay_meshcat, write_replay
     from ferl_drake.resources import shipped_policy
 
-    for follow in (True, False):
-        meshcat = replay_meshcat()
-        fd = build_diagram("ferl_varied", feedback=shipped_policy("ferl_varied_v2_ds0_s2_8M"),
-                           meshcat=meshcat)
-        r = record(fd, seconds=5.0)
-        assert r.base_pose[-1, 4] > 8.0
-        write_replay(meshcat, tmp_path / f"{'follow' if follow else 'fixed'}.html",
-                     follow=r if follow else None)
+    meshcat = replay_meshcat()
+    fd = build_diagram("ferl_varied", feedback=shipped_policy("ferl_varied_v2_ds0_s2_8M"),
+                       meshcat=meshcat)
+    r = record(fd, seconds=5.0)
+    assert r.base_pose[-1, 4] > 8.0
+    write_replay(meshcat, tmp_path / "fixed.html")  # one recording, written as it is, then
+    write_replay(meshcat, tmp_path / "follow.html", follow=r)  # with the tracking shot
     follow, fixed = tmp_path / "follow.html", tmp_path / "fixed.html"
     assert screenshot_robot_pixels(follow, tmp_path, 4800) > 30
     assert screenshot_robot_pixels(fixed, tmp_path, 4800) < 5

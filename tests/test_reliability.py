@@ -175,7 +175,8 @@ def _alive(pid: int) -> bool:
 
 def _start_training(tmp_path, steps=1_000_000):
     cfg_path = tmp_path / "cfg.yaml"
-    cfg_path.write_text(yaml.safe_dump(tiny(steps=steps).to_dict()))
+    cfg_path.write_text(yaml.safe_dump(tiny(steps=steps, **{"runtime.env_processes": 2})
+                                       .to_dict()))  # worker processes to be killed with it
     run = tmp_path / "run"
     proc = subprocess.Popen(FERL + ["train", "--config", str(cfg_path), "--out", str(run),
                                     "--no-progress"], stdout=subprocess.PIPE,

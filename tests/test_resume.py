@@ -19,7 +19,7 @@ from test_training import tiny
 from ferl_drake.control.policy import PolicyFile
 from ferl_drake.training.checkpoint import FAULT_POINTS, find_checkpoint
 from ferl_drake.training.config import TrainConfig
-from ferl_drake.training.train import run_lock, train
+from ferl_drake.training.train import resume, run_lock, train
 
 FERL = [sys.executable, "-m", "ferl_drake.cli"]
 
@@ -46,11 +46,11 @@ def _cli_train(cfg: TrainConfig, run: Path, tmp_path: Path, fault: str | None = 
 
 
 @pytest.mark.parametrize("point", FAULT_POINTS)
-def test_a_kill_at_each_commit_point_resumes_to_the_right_step(tmp_path, point):
+def test_a_kill_at_each_commit_point_resumes_to_the_right_step(tmp_path, point, capsys):
     """Killed while committing the 512-step checkpoint (keep 1, so pruning runs too); the
-    resume must end at 768 steps with one curve row per update, nothing left over."""
-    cfg = tiny(steps=768, **{"runtime.keep_checkpoints": 1, "runtime.keep_every": 0,
-                             "runtime.env_processes": 1})  # the trainer's commits are the point
+    resume (in this process: only the killed runs need one of their own) must end at 768 steps
+    with one curve row per update, nothing left over."""
+    cfg = tiny(steps=768, **{"runtime.keep_checkpoints": 1, "runtime.keep_every": 0})
     run = tmp_path / "run"
     if point == "old_moved":
         # A save meets an existing folder of its step only on a resume that repeats it: the
@@ -62,10 +62,10 @@ def test_a_kill_at_each_commit_point_resumes_to_the_right_step(tmp_path, point):
     else:
         r = _cli_train(cfg, run, tmp_path, fault=f"{point}@512")
     assert r.returncode == 137, r.stderr[-2000:]
-    r = _cli_train(cfg, run, tmp_path, resume=True)
-    assert r.returncode == 0, r.stderr[-2000:]
+    capsys.readouterr()
+    resume(run, progress=False)
     resumed_from = 256 if point in ("files_written", "old_moved") else 512
-    assert f"({resumed_from} steps)" in r.stdout
+    assert f"({resumed_from} steps)" in capsys.readouterr().out
     ckpt, state, skipped = find_checkpoint(run)
     assert state["timesteps"] == 768 and not skipped
     assert json.loads((run / "checkpoints" / "latest.json").read_text())["timesteps"] == 768

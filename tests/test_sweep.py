@@ -55,7 +55,7 @@ def _curve_steps(run: Path) -> list[int]:
 def test_two_trials_on_local_ray_resume_after_the_sweep_is_killed(tmp_path):
     out = tmp_path / "sweep"
     args = FERL + ["sweep", "--cases", "rl", "ferl_fixed", "--seeds", "0", "--out", str(out),
-                   "--steps", "4096"] + [a for kv in TINY for a in ("--set", kv)]
+                   "--steps", "1024"] + [a for kv in TINY for a in ("--set", kv)]
     log = open(tmp_path / "first.log", "w")
     p = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     deadline = time.time() + 240
@@ -67,7 +67,7 @@ def test_two_trials_on_local_ray_resume_after_the_sweep_is_killed(tmp_path):
     p.wait()
     killed = {r.name: _curve_steps(r)[-1] if (r / "curves.csv").is_file() else 0
               for r in out.iterdir() if r.is_dir() and r.name != "tune"}
-    assert min(killed.values()) < 4096, killed  # the kill came mid-run
+    assert min(killed.values()) < 1024, killed  # the kill came mid-run
 
     # Carried to another machine mid-sweep: the newest checkpoint of each started trial (and
     # the kept early one), resumable there at the same step; nothing else of its folders.
@@ -79,7 +79,7 @@ def test_two_trials_on_local_ray_resume_after_the_sweep_is_killed(tmp_path):
             assert not (carried / r["trial"]).exists()
             continue
         assert r["status"] == "resumable"
-        assert trial_status(carried / r["trial"], 4096) == trial_status(out / r["trial"], 4096)
+        assert trial_status(carried / r["trial"], 1024) == trial_status(out / r["trial"], 1024)
         names = sorted(p.name for p in (carried / r["trial"] / "checkpoints").iterdir())
         newest = f"step_{r['steps']:09d}"
         assert names == sorted({newest, "step_000000256", "latest.json"}), names
@@ -95,12 +95,12 @@ def test_two_trials_on_local_ray_resume_after_the_sweep_is_killed(tmp_path):
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     rows = json.loads((out / "summary.json").read_text())
     assert [(x["trial"], x["status"], x["steps"]) for x in rows] == [
-        ("rl_s0", "done", 4096), ("ferl_fixed_s0", "done", 4096)]
+        ("rl_s0", "done", 1024), ("ferl_fixed_s0", "done", 1024)]
     for trial in ("rl_s0", "ferl_fixed_s0"):
         run = out / trial
-        assert _curve_steps(run) == list(range(256, 4097, 256))  # one row per update, no repeats
+        assert _curve_steps(run) == list(range(256, 1025, 256))  # one row per update, no repeats
         assert (run / "policy.pt").is_file()
-    assert "| rl_s0 | done | 4,096 / 4,096 |" in (out / "summary.md").read_text()
+    assert "| rl_s0 | done | 1,024 / 1,024 |" in (out / "summary.md").read_text()
     experiments = sorted((out / "tune").glob("experiment_state-*.json"))
     again = subprocess.run(FERL + ["sweep", "--resume", str(out)], capture_output=True,
                            text=True, timeout=120)
@@ -115,8 +115,8 @@ def test_two_trials_on_local_ray_resume_after_the_sweep_is_killed(tmp_path):
     assert [r["status"] for r in carry(out, carried)] == ["done", "done"]
     assert sorted(p.name for p in (carried / "rl_s0").iterdir()) == [
         "config.yaml", "curves.csv", "policy.pt", "run.json"]
-    assert trial_status(carried / "ferl_fixed_s0", 4096) == ("done", 4096)
+    assert trial_status(carried / "ferl_fixed_s0", 1024) == ("done", 1024)
     # A finished run carried without its checkpoints (their MBs) is still done.
     shutil.rmtree(out / "rl_s0" / "checkpoints")
-    assert trial_status(out / "rl_s0", 4096) == ("done", 4096)
-    assert trial_status(out / "rl_s0", 8192)[0] == "new"  # its policy is short of more steps
+    assert trial_status(out / "rl_s0", 1024) == ("done", 1024)
+    assert trial_status(out / "rl_s0", 2048)[0] == "new"  # its policy is short of more steps

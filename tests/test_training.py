@@ -28,9 +28,11 @@ FERL = [sys.executable, "-m", "ferl_drake.cli"]
 
 
 def tiny(case="ferl_fixed", steps=512, **more):
-    """Table-1 structure at toy size: 4 envs in 2 processes, 2 updates of 256."""
+    """Table-1 structure at toy size: 4 envs, 2 updates of 256. The envs step in the trainer's
+    process (each worker process costs seconds to start); the tests of worker processes, and
+    the layout test below, ask for 2."""
     changes = {
-        "case": case, "max_steps": steps, "runtime.n_envs": 4, "runtime.env_processes": 2,
+        "case": case, "max_steps": steps, "runtime.n_envs": 4, "runtime.env_processes": 1,
         "runtime.torch_threads": 1, "runtime.checkpoint_interval": 256,
         "hyperparameters.buffer_size": 256, "hyperparameters.batch_size": 64,
         "network_settings.hidden_units": 32, "network_settings.num_layers": 2,
@@ -209,9 +211,9 @@ def test_existing_run_folder_is_never_overwritten(tmp_path):
         resume(run, progress=False)
 
 
-def test_same_seed_gives_the_same_first_update(tmp_path):
-    a = train(tiny(steps=256), tmp_path / "a", progress=False)
-    b = train(tiny(steps=256), tmp_path / "b", progress=False)
+def test_same_seed_gives_the_same_first_update_in_any_process_layout(tmp_path):
+    a = train(tiny(steps=256, **{"runtime.env_processes": 2}), tmp_path / "a", progress=False)
+    b = train(tiny(steps=256), tmp_path / "b", progress=False)  # every env in the trainer
     c = train(tiny(steps=256, seed=1), tmp_path / "c", progress=False)
     pa, pb, pc = (PolicyFile.load(r / "policy.pt") for r in (a, b, c))
     for k in pa.state_dict:
