@@ -6,7 +6,9 @@ The evaluation's contact flags count a foot as down when any contact pair involv
 small its force. Here each policy's episodes (the evaluation's seeds) are classified again with
 a foot down only while its normal force exceeds 0, 5 N and 25 N, beside the evaluation's rule
 (any contact pair that involves the foot, whatever its force), the same 20 ms
-gap rule (chatter debounced) applied after the threshold. Cached in
+gap rule (chatter debounced) applied after the threshold; and by the force-aware gap rule
+(`gait.metrics.loaded_contact`: down from a force above 25 N until the foot's last contact
+pair, so a load break inside a stance is no lift-off). Cached in
 docs/figures/contact_threshold.json; the table between the markers of docs/evaluation.md.
 """
 
@@ -21,6 +23,7 @@ import numpy as np
 ROOT = Path(__file__).parents[1]
 CACHE = ROOT / "docs" / "figures" / "contact_threshold.json"
 THRESHOLDS = (0.0, 5.0, 25.0)  # N
+LOADED = "loaded 25 N"  # the force-aware gap rule's key, touching down at 25 N
 DEFAULT = ("ferl_varied_v2_ds0_s0_8M", "ferl_varied_v2_ds0_s1_8M", "ferl_varied_v2_ds0_s2_8M",
            "rl_v2_s1_8M")
 
@@ -29,7 +32,7 @@ def measure(name: str, episodes: int) -> dict:
     from ferl_drake.control.feedforward import CONTROL_PERIOD
     from ferl_drake.evaluation.episodes import run_episodes
     from ferl_drake.evaluation.evaluate import EVAL_SEED, SKIP
-    from ferl_drake.gait.metrics import gait_metrics
+    from ferl_drake.gait.metrics import gait_metrics, loaded_contact
 
     rows = []
 
@@ -40,27 +43,31 @@ def measure(name: str, episodes: int) -> dict:
                      *[plant.EvalBodyPoseInWorld(pc, f).translation()[0] for f in feet],
                      plant.GetPositions(pc)[4], info["left_contact"], info["right_contact"]))
 
-    counts = {t: collections.Counter() for t in ("pairs", *THRESHOLDS)}
+    rules = ("pairs", *THRESHOLDS, LOADED)
+    counts = {t: collections.Counter() for t in rules}
     for e in run_episodes(name, range(EVAL_SEED, EVAL_SEED + episodes), on_step=on_step,
                           on_reset=lambda env, obs, info: rows.clear()):
         a = np.array(rows)
         k = min(int(SKIP / CONTROL_PERIOD), max(0, len(a) - 20))
-        for t in ("pairs", *THRESHOLDS):
-            down = a[k:, 6:8] > 0.5 if t == "pairs" else a[k:, :2] > t
+        pairs = a[k:, 6:8] > 0.5
+        for t in rules:
+            down = (pairs if t == "pairs" else loaded_contact(pairs, a[k:, :2], 25.0)
+                    if t == LOADED else a[k:, :2] > t)
             m = gait_metrics(down, CONTROL_PERIOD, a[k:, 2], a[k:, 3:5],
                              fell=e.terminated, body_x=a[k:, 5])
             counts[t][m.gait_before_fall] += 1
     return {str(t): {g: c / episodes for g, c in counts[t].most_common()}
-            for t in ("pairs", *THRESHOLDS)} | {"episodes": episodes}
+            for t in rules} | {"episodes": episodes}
 
 
 def table(results: dict) -> str:
     lines = ["| policy | episodes | any contact pair (the evaluation's flags) | "
-             + " | ".join(f"force > {t:g} N" for t in THRESHOLDS) + " |",
-             "|---|---|---|" + "---|" * len(THRESHOLDS)]
+             + " | ".join(f"force > {t:g} N" for t in THRESHOLDS)
+             + " | force-aware gaps: down from > 25 N until the last pair |",
+             "|---|---|---|" + "---|" * (len(THRESHOLDS) + 1)]
     for name, r in sorted(results.items()):
         cells = [", ".join(f"{g} {s:.0%}" for g, s in r[str(t)].items())
-                 for t in ("pairs", *THRESHOLDS)]
+                 for t in ("pairs", *THRESHOLDS, LOADED)]
         lines.append(f"| {name} | {r['episodes']} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -73,7 +80,8 @@ def main():
     from ferl_drake import atomic
     from ferl_drake.figures import cached_results, write_doc_blocks
 
-    results, todo = cached_results(CACHE, list(DEFAULT), only=args.only)
+    results, todo = cached_results(CACHE, list(DEFAULT), only=args.only,
+                                   valid=lambda r: LOADED in r)  # older entries lack the rule
     for name in todo:
         results[name] = measure(name, args.episodes)
         atomic.write_json(CACHE, results)

@@ -1,7 +1,8 @@
 import numpy as np
 import pytest
 
-from ferl_drake.gait.metrics import gait_metrics, rollout_metrics, stance_bounces
+from ferl_drake.gait.metrics import (gait_metrics, loaded_contact, rollout_metrics,
+                                     stance_bounces)
 
 DT = 0.01
 
@@ -187,3 +188,29 @@ def test_phase_offset_bands_at_their_boundaries(shift, gait):
     (a hop band of 0.1 calls 0.15 a skip), 0.45 / 0.35 around the symmetric band."""
     m = gait_metrics(sequence(1.0, 0.62, 0.62, shift), 0.01)
     assert m.gait == gait, (shift, m.phase_offset, m.reason)
+
+
+def test_the_force_aware_gap_rule_fills_load_breaks_and_keeps_lift_offs():
+    """A run whose stances each carry a 50-ms load break (the foot touching, no force): a
+    25-N threshold alone splits every stance in two and calls it a skip; the
+    force-aware rule (down from > 25 N until the last contact pair) gives the run back, while a
+    foot that really leaves the ground, even for one tick, lifts off."""
+    pairs = sequence(0.7, 0.35, 0.35, 0.5)
+    force = np.where(pairs, 400.0, 0.0)
+    for f in (0, 1):
+        starts = np.flatnonzero(np.diff(pairs[:, f].astype(int)) == 1) + 1
+        for a in starts:
+            force[a + 10:a + 15, f] = 2.0  # mid-stance, still touching
+    assert gait_metrics(force > 25.0, DT, vx=np.full(len(pairs), 3.5)).gait == "skip"
+    down = loaded_contact(pairs, force, 25.0)
+    np.testing.assert_array_equal(down, pairs)  # every load break filled, nothing else
+    m = gait_metrics(down, DT, vx=np.full(len(down), 3.5))
+    assert m.gait == "run", m.reason
+    # A real one-tick lift-off ends the stance; the touchdown after it needs the force again.
+    p1, f1 = np.array([[1], [1], [0], [1], [1], [1]], bool), np.array([[90], [90], [0], [3],
+                                                                      [30], [90]], float)
+    assert loaded_contact(p1, f1, 25.0)[:, 0].tolist() == [1, 1, 0, 0, 1, 1]
+    # A foot touching with too little force never touches down.
+    assert not loaded_contact(np.ones((5, 1), bool), np.full((5, 1), 10.0), 25.0).any()
+    with pytest.raises(ValueError, match="one shape"):
+        loaded_contact(pairs, force[:, :1], 25.0)

@@ -90,6 +90,26 @@ def debounce(contact: np.ndarray, dt: float, max_gap: float = CHATTER_GAP) -> np
     return out
 
 
+def loaded_contact(pairs: np.ndarray, force: np.ndarray, touchdown_force: float) -> np.ndarray:
+    """Contact with a force-aware gap rule (a Schmitt trigger): a foot touches down when its
+    normal force first exceeds `touchdown_force` and stays down until it has no contact pair
+    left. A load break inside a stance (the foot still touching, its force near 0) is then no
+    lift-off; a foot that leaves the ground is, however briefly, and touches down again only
+    once it carries the force. `pairs` (N, F) bool: any contact pair of the foot; `force`
+    (N, F): its normal force (N)."""
+    pairs = np.asarray(pairs, dtype=bool)
+    force = np.asarray(force, dtype=float)
+    if pairs.shape != force.shape or pairs.ndim != 2:
+        raise ValueError(f"pairs and force must have one shape (N, F), got {pairs.shape} "
+                         f"and {force.shape}")
+    out = np.zeros_like(pairs)
+    down = np.zeros(pairs.shape[1], dtype=bool)
+    for i in range(len(pairs)):
+        down = pairs[i] & (down | (force[i] > touchdown_force))
+        out[i] = down
+    return out
+
+
 def touchdowns(contact: np.ndarray) -> list[np.ndarray]:
     """Sample indices where each foot goes from air to contact."""
     c = contact.astype(int)
