@@ -54,6 +54,7 @@ def expected() -> dict[str, dict[str, str]]:
         put("docs/gait.md", {"stride-stability": m.block(c)})
     for name, doc, key in (("contact_threshold", "docs/evaluation.md", "contact-threshold"),
                            ("fall_blocks", "docs/evaluation.md", "fall-blocks"),
+                           ("hop_or_skip", "docs/evaluation.md", "hop-or-skip"),
                            ("quadruped", "docs/evaluation.md", "quadruped"),
                            ("quadruped", "docs/results.md", "quadruped"),
                            ("quadruped_dynamics", "docs/gait.md", "quadruped-dynamics"),

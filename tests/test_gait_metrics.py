@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from ferl_drake.gait.metrics import (gait_metrics, loaded_contact, rollout_metrics,
-                                     stance_bounces)
+from ferl_drake.gait.metrics import (gait_metrics, loaded_contact, motion_phase,
+                                     rollout_metrics, stance_bounces)
 
 DT = 0.01
 
@@ -214,3 +214,19 @@ def test_the_force_aware_gap_rule_fills_load_breaks_and_keeps_lift_offs():
     assert not loaded_contact(np.ones((5, 1), bool), np.full((5, 1), 10.0), 25.0).any()
     with pytest.raises(ValueError, match="one shape"):
         loaded_contact(pairs, force[:, :1], 25.0)
+
+
+def test_the_swing_phase_in_a_stride_band_ignores_a_slow_sway():
+    """A hop (both legs swinging together at 3 Hz) under a larger anti-phase sway of the legs
+    at 0.5 Hz: the dominant swing frequency is the sway's, whose offset (1/2) is no hop; with
+    the search kept to 0.75 Hz and above (a stride of at most 4 touchdowns of a 3-Hz foot)
+    the hop's offset and period come back (rl_v2_s1_8M's replaced file, analysis/hop_or_skip.py)."""
+    t = np.arange(0.0, 8.0, DT)
+    hop = 0.1 * np.sin(2 * np.pi * 3.0 * t)
+    sway = 0.25 * np.sin(2 * np.pi * 0.5 * t)
+    feet = np.stack([hop + sway, hop - sway], axis=1)
+    body = 1.5 * t  # the torso moves on; the feet with it
+    off, period = motion_phase(feet + body[:, None], body, DT)
+    assert off == pytest.approx(0.5, abs=0.02) and period == pytest.approx(2.0, rel=0.05)
+    off, period = motion_phase(feet + body[:, None], body, DT, min_freq=3.0 / 4)
+    assert min(off, 1 - off) < 0.02 and period == pytest.approx(1 / 3.0, rel=0.05)

@@ -174,9 +174,11 @@ def phase_offset(td: list[np.ndarray], dt: float) -> tuple[float, float]:
     return (mean / (2 * math.pi)) % 1.0, float(np.mean(strides))
 
 
-def motion_phase(foot_x: np.ndarray, body_x: np.ndarray, dt: float) -> tuple[float, float]:
+def motion_phase(foot_x: np.ndarray, body_x: np.ndarray, dt: float,
+                 min_freq: float = 0.0) -> tuple[float, float]:
     """(phase offset of the right foot's fore-aft swing behind the left's, its period) from
-    the cross-spectrum at the dominant frequency of the feet's motion relative to the body.
+    the cross-spectrum at the dominant frequency of the feet's motion relative to the body,
+    searched at `min_freq` (Hz) and above.
 
     Touchdowns alone mislead when a stance foot bounces (short extra flights that are not
     steps); the swing of each foot relative to the torso does not see those bounces."""
@@ -187,7 +189,7 @@ def motion_phase(foot_x: np.ndarray, body_x: np.ndarray, dt: float) -> tuple[flo
     X = np.fft.rfft((rel - rel.mean(axis=0)) * np.hanning(n)[:, None], axis=0)
     freq = np.fft.rfftfreq(n, dt)
     power = (np.abs(X) ** 2).sum(axis=1)
-    power[freq < 2.0 / (n * dt)] = 0.0  # at least two cycles in the window
+    power[freq < max(2.0 / (n * dt), min_freq)] = 0.0  # at least two cycles in the window
     if not power.any():
         return float("nan"), float("nan")
     k = int(np.argmax(power))
