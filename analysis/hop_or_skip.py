@@ -64,8 +64,14 @@ def measure(pf, first_seed: int, episodes: int) -> dict:
     from ferl_drake.control.feedforward import CONTROL_PERIOD
     from ferl_drake.evaluation.episodes import run_episodes
     from ferl_drake.evaluation.evaluate import SKIP
-    from ferl_drake.gait.metrics import (SYNC_WINDOW, classify, debounce, gait_metrics,
-                                         motion_phase, touchdowns)
+    from ferl_drake.gait.metrics import (
+        SYNC_WINDOW,
+        classify,
+        debounce,
+        gait_metrics,
+        motion_phase,
+        touchdowns,
+    )
 
     rows, per, disagreed = [], [], False
 
@@ -123,11 +129,11 @@ def _pictured(label: str, block: str) -> bool:
 
 
 def _circular_mean(x) -> float:
+    """`gait.footfalls.circular_mean` of the finite offsets (NaN where an episode had none)."""
+    from ferl_drake.gait.footfalls import circular_mean
+
     x = [v for v in x if math.isfinite(v)]
-    if not x:
-        return float("nan")
-    z = np.mean(np.exp(2j * np.pi * np.array(x)))
-    return float((np.angle(z) / (2 * np.pi)) % 1.0)
+    return circular_mean(x) if x else float("nan")
 
 
 def table(results: dict) -> str:
@@ -165,8 +171,8 @@ def figure(results: dict, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ferl_drake import atomic
     from ferl_drake.control.feedforward import CONTROL_PERIOD
+    from ferl_drake.figures import save_figure
 
     labels = [label for label in results if label.startswith(NAME)]
     fig, axes = plt.subplots(len(labels), 1, figsize=(9, 2.6 * len(labels)), squeeze=False)
@@ -189,10 +195,7 @@ def figure(results: dict, path: Path) -> None:
         ax.legend(loc="upper right", fontsize=7)
     axes[-1, 0].set_xlabel("time in the episode (s)")
     fig.tight_layout()
-    with tempfile.TemporaryDirectory() as tmp:
-        fig.savefig(Path(tmp) / "f.png", dpi=90)
-        atomic.write_bytes(path, (Path(tmp) / "f.png").read_bytes())
-    plt.close(fig)
+    save_figure(fig, path, dpi=90)
 
 
 def main():

@@ -1,8 +1,13 @@
 import numpy as np
 import pytest
 
-from ferl_drake.gait.metrics import (gait_metrics, loaded_contact, motion_phase,
-                                     rollout_metrics, stance_bounces)
+from ferl_drake.gait.metrics import (
+    gait_metrics,
+    loaded_contact,
+    motion_phase,
+    rollout_metrics,
+    stance_bounces,
+)
 
 DT = 0.01
 
