@@ -9,10 +9,12 @@ between the feet (`gait.metrics`: hop within 0.2 of 0 or 1, skip between 0.2 and
 (`motion_phase`), where a touchdown-based judge takes it from the touchdowns (`phase_offset`).
 So each episode is classified both ways, on the judge's seeds and this project's evaluation
 seeds, for the shipped file (trained in the mended physics) and for the file it replaced
-(read from git at the commit docs/figures/replaced.json names; run in today's mended env), with
-the episodes' phase offsets both ways, the share of touchdown events where both feet land
-together (within `SYNC_WINDOW`), and a picture of 4 s of contacts and swings per file
-(docs/figures/hop_or_skip.png). Cached in docs/figures/hop_or_skip.json.
+(read from git at the commit docs/figures/replaced.json names; run in today's mended env), for
+the other rl files and for eight walkers, runners and skippers (`GAITED`: the stride band must
+not read a harmonic of their strides), with the episodes' phase offsets both ways, the share
+of touchdown events where both feet land together (within `SYNC_WINDOW`), and a picture of
+4 s of contacts and swings per file (docs/figures/hop_or_skip.png). Cached in
+docs/figures/hop_or_skip.json.
 """
 
 from __future__ import annotations
@@ -35,18 +37,24 @@ FIGURE = ROOT / "docs" / "figures" / "hop_or_skip.png"
 REPLACED = ROOT / "docs" / "figures" / "replaced.json"
 NAME = "rl_v2_s1_8M"
 OTHERS = ("rl_v2_s0_3.6M", "rl_v2_s0_8M", "rl_v2_s1_3.6M", "rl_v2_s2_3.6M", "rl_v2_s2_8M")
+# Walkers, runners and skippers: where a stance's bounces could push the band's lower edge
+# above the stride frequency and the band read a harmonic (the check before adopting it).
+GAITED = ("ferl_varied_v2_ds0_s0_2.4M", "ferl_varied_v2_ds0_s1_2.4M", "ferl_fixed_v2_ds0_s1_2.4M",
+          "ferl_varied_v2_ds0_s0_8M", "ferl_varied_v2_ds0_s1_8M", "ferl_varied_v2_ds0_s2_8M",
+          "ferl_fixed_v2_s0_8M", "ferl_varied_v2_s0_8M")
 SEED_BLOCKS = {"judge's seeds": 5000, "evaluation seeds": 10000}
 MAX_TOUCHDOWNS_PER_STRIDE = 4  # the stride band: a stance with at most three bounces
 WINDOW = (3.0, 7.0)  # s of the pictured episode (of the judge's block)
 
 
 def policies() -> dict:
-    """Label -> PolicyFile: the shipped file and each file it replaced (from git)."""
+    """Label -> PolicyFile: the shipped file, each file it replaced (from git), the other rl
+    files and the gaited ones."""
     from ferl_drake.control.policy import PolicyFile
     from ferl_drake.resources import shipped_policy
 
     out = {f"{NAME} (shipped)": PolicyFile.load(shipped_policy(NAME))}
-    out |= {name: PolicyFile.load(shipped_policy(name)) for name in OTHERS}
+    out |= {name: PolicyFile.load(shipped_policy(name)) for name in OTHERS + GAITED}
     replaced = json.loads(REPLACED.read_text()).get(NAME, {}) if REPLACED.is_file() else {}
     for sha, r in replaced.items():
         blob = subprocess.run(["git", "show", f"{r['commit']}:models/policies/{NAME}.pt"],
