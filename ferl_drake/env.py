@@ -112,6 +112,19 @@ class DiagramEnv(gym.Env):
         if episode_domain.push is not None or self._forces is not None:
             self._set_forces(0.0)
 
+    def _begin_episode(self):
+        """Reset's last part, the state set: a zero action, the simulator initialized at
+        step 0, and the first observation and info (gymnasium's return of reset)."""
+        a = np.zeros(self.action_space.shape)
+        self._action.GetMutableData().get_mutable_value().SetFromVector(a)
+        self._simulator.Initialize()
+        self._steps = 0
+        self._obs, values = self._observation()
+        self._last_info = self._info(values, a)
+        if self.render_mode == "human":
+            self.render()
+        return self._obs.copy(), dict(self._last_info)
+
     def _reset_options(self, options, keys: tuple[str, ...]):
         """Checks reset's options: ([the option of each key, or None], the episode's domain,
         the joint-angle noise); anything else is an error naming what is known."""
@@ -328,15 +341,7 @@ class RangerMaxEnv(DiagramEnv):
         self._z0 = float(q[6])
         if start is not None:  # a recorded state: falls still count from the stance height
             self._set_start(start)
-        a = np.zeros(self.case.action_dim)
-        self._action.GetMutableData().get_mutable_value().SetFromVector(a)
-        self._simulator.Initialize()
-        self._steps = 0
-        self._obs, values = self._observation()
-        self._last_info = self._info(values, a)
-        if self.render_mode == "human":
-            self.render()
-        return self._obs.copy(), dict(self._last_info)
+        return self._begin_episode()
 
     def _terminated(self, values: list[float]) -> bool:
         return fell(values[OBS_DIM], self._z0)  # values[OBS_DIM]: the base height

@@ -152,15 +152,7 @@ class RobotEnv(DiagramEnv):
         q[self.rd.layout.q_joints] += self.np_random.uniform(-noise, noise, n)
         self.rd.plant.SetPositions(self._plant_context, q)
         self._z0 = float(q[self._q_base + 6])
-        a = np.zeros(self.rd.action_dim)
-        self._action.GetMutableData().get_mutable_value().SetFromVector(a)
-        self._simulator.Initialize()
-        self._steps = 0
-        self._obs, values = self._observation()
-        self._last_info = self._info(values, a)
-        if self.render_mode == "human":
-            self.render()
-        return self._obs.copy(), dict(self._last_info)
+        return self._begin_episode()
 
     @property
     def plant(self):
