@@ -33,18 +33,27 @@ def main_gait_without_falls(ev: dict) -> str:
     return max(rest, key=rest.get) if rest else "fall"
 
 
-def passes(claim: str, ev: dict, fixed: dict | None = None) -> bool | None:
+# Q2's outcome for a seed whose verdict hangs on its ferl_fixed seed, not trained yet
+WAITS = "waits"
+
+
+def passes(claim: str, ev: dict, fixed: dict | None = None) -> bool | str | None:
     """Q1/Q2/Q3 for one seed's 8 M evaluation (Q2 needs the same seed's ferl_fixed one); None:
-    the seed falls in more than half its episodes (no gait verdict)."""
+    the seed falls in more than half its episodes (no gait verdict); WAITS: Q2 passes only if
+    it is faster than its ferl_fixed seed, which is not evaluated yet."""
     if ev["falls"] / ev["episodes"] > TOO_MANY_FALLS:
         return None
     if claim == "Q1":
         return share(ev, "trot") >= 0.5 and ev["mean_vx"] > 0.2
     if claim == "Q2":
         corr = ev.get("speed_period_correlation")
-        faster = fixed is not None and ev["mean_vx"] > fixed["mean_vx"]
-        shorter = ev["mean_t_step"] < FIXED_T_STEP and faster
-        return share(ev, "trot") >= 0.5 and (shorter or (corr is not None and corr <= -0.3))
+        if share(ev, "trot") < 0.5:
+            return False
+        if corr is not None and corr <= -0.3:
+            return True
+        if ev["mean_t_step"] >= FIXED_T_STEP:
+            return False
+        return WAITS if fixed is None else ev["mean_vx"] > fixed["mean_vx"]
     if claim == "Q3":
         return main_gait_without_falls(ev) != "trot"
     raise ValueError(f"unknown claim {claim!r}")
@@ -65,8 +74,9 @@ def verdicts(results: dict) -> dict:
         for s in seeds:
             fixed = results.get(f"quadruped_ferl_fixed_s{s}_8M")
             outcome.append(passes(claim, results[f"quadruped_{case}_s{s}_8M"], fixed))
-        held = sum(o is True for o in outcome)
-        verdict = ("open" if len(seeds) < 3 else "holds" if held >= 2 else "fails")
+        held, waiting = sum(o is True for o in outcome), sum(o == WAITS for o in outcome)
+        verdict = ("open" if len(seeds) < 3 or held < 2 <= held + waiting else
+                   "holds" if held >= 2 else "fails")
         out[claim] = (verdict, outcome)
     return out
 
@@ -103,7 +113,8 @@ def table(results: dict) -> str:
     for claim, (verdict, outcome) in verdicts({k: v for k, v in results.items()
                                                if k != PEER}).items():
         case, text = CLAIMS[claim]
-        per = ", ".join({True: "yes", False: "no", None: "falls"}[o] for o in outcome) or "—"
+        per = ", ".join({True: "yes", False: "no", None: "falls",
+                         WAITS: "waits for its ferl_fixed seed"}[o] for o in outcome) or "—"
         rows.append(f"| {claim}: {text} | {case} | **{verdict}** | {per} |")
     return "\n".join(rows)
 

@@ -24,6 +24,11 @@ def test_each_claim_at_its_edges(q):
     assert not q.passes("Q2", ev({"trot": 50}, vx=0.4, t_step=0.2), fixed)  # not faster
     assert q.passes("Q2", ev({"trot": 50}, vx=0.4, t_step=0.3, corr=-0.3), fixed)
     assert not q.passes("Q2", ev({"trot": 50}, vx=0.4, t_step=0.3, corr=-0.29), fixed)
+    # Without its ferl_fixed seed a shorter period is not yet a pass nor a fail
+    assert q.passes("Q2", ev({"trot": 50}, vx=0.6, t_step=0.2)) == q.WAITS
+    assert q.passes("Q2", ev({"trot": 50}, vx=0.6, t_step=0.2, corr=-0.5)) is True
+    assert q.passes("Q2", ev({"trot": 50}, vx=0.6, t_step=0.3)) is False
+    assert q.passes("Q2", ev({"pace": 50}, vx=0.6, t_step=0.2)) is False
     assert q.passes("Q3", ev({"fall": 20, "bound": 16, "trot": 14}, falls=20))
     assert not q.passes("Q3", ev({"trot": 30, "bound": 20}))
 
@@ -36,6 +41,18 @@ def test_verdicts_need_three_seeds_and_two_passing(q):
     results["quadruped_ferl_fixed_s1_8M"] = ev({"fall": 40, "trot": 10}, falls=40)
     assert q.verdicts(results)["Q1"] == ("fails", [True, None, False])
     assert "Q1: FERL fixed trots" in q.table(results)
+
+
+def test_a_seed_waiting_for_its_ferl_fixed_seed_keeps_q2_open_only_where_it_decides(q):
+    fixed = {f"quadruped_ferl_fixed_s{s}_8M": ev({"pace": 50}, vx=0.5) for s in range(2)}
+    varied = {f"quadruped_ferl_varied_s{s}_8M": ev({"trot": 50}, vx=0.6, t_step=0.2)
+              for s in range(3)}
+    assert q.verdicts(fixed | varied)["Q2"] == ("holds", [True, True, q.WAITS])
+    varied["quadruped_ferl_varied_s1_8M"] = ev({"pace": 50})
+    assert q.verdicts(fixed | varied)["Q2"] == ("open", [True, False, q.WAITS])
+    assert "waits for its ferl_fixed seed" in q.table(fixed | varied)
+    varied["quadruped_ferl_varied_s0_8M"] = ev({"pace": 50})
+    assert q.verdicts(fixed | varied)["Q2"] == ("fails", [False, False, q.WAITS])
 
 
 def test_the_peer_policy_is_the_feedforward_alone(q):
