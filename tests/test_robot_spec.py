@@ -1,6 +1,7 @@
 """The robot spec: Ranger Max as data, and every bad field named before any simulation."""
 
 import dataclasses
+from pathlib import Path
 
 import pytest
 
@@ -132,6 +133,15 @@ def test_a_spec_file_can_extend_another_and_replace_fields(tmp_path):
     assert variant.terminate_on_contact == ("torso",) and variant.name == "quadruped_contact_end"
     assert dataclasses.replace(variant, name=base.name, terminate_on_contact=()) == base
     check(variant)
+    # its rl config is the quadruped's but for the robot (the name its runs ship under)
+    from ferl_drake.resources import parse_policy_name
+    from ferl_drake.training.config import load_config
+
+    configs = Path(__file__).parents[1] / "configs"
+    ended = load_config(configs / "quadruped_contact_end_rl.yaml")
+    assert ended.env.robot == "quadruped_contact_end"
+    assert ended.replace(**{"env.robot": "quadruped"}) == load_config(configs / "quadruped_rl.yaml")
+    assert parse_policy_name("quadruped_contact_end_rl_s0_8M")["robot"] == "quadruped_contact_end"
     # a base in another folder whose model path is relative to it
     (tmp_path / "robots").mkdir()
     (tmp_path / "robots" / "dog.yaml").write_text(
