@@ -122,6 +122,19 @@ def test_the_spec_feedforward_is_the_shipped_machine_bit_for_bit(varied, ds):
     assert len(set(logs[0][:, 0])) == 4  # every state visited
 
 
+def test_the_contact_end_rl_config_is_the_quadrupeds_but_for_its_robot():
+    """configs/quadruped_contact_end_rl.yaml changes only env.robot, and its runs' name
+    (quadruped_contact_end_rl_sN) parses to that robot."""
+    from ferl_drake.resources import parse_policy_name
+    from ferl_drake.training.config import load_config
+
+    configs = Path(__file__).parents[1] / "configs"
+    ended = load_config(configs / "quadruped_contact_end_rl.yaml")
+    assert ended.env.robot == "quadruped_contact_end"
+    assert ended.replace(**{"env.robot": "quadruped"}) == load_config(configs / "quadruped_rl.yaml")
+    assert parse_policy_name("quadruped_contact_end_rl_s0_8M")["robot"] == "quadruped_contact_end"
+
+
 def test_a_spec_file_can_extend_another_and_replace_fields(tmp_path):
     """``extends``: the shipped quadruped_contact_end is the quadruped with two fields
     replaced; a variant of a file-based base keeps that base's model found from the base's
@@ -133,15 +146,6 @@ def test_a_spec_file_can_extend_another_and_replace_fields(tmp_path):
     assert variant.terminate_on_contact == ("torso",) and variant.name == "quadruped_contact_end"
     assert dataclasses.replace(variant, name=base.name, terminate_on_contact=()) == base
     check(variant)
-    # its rl config is the quadruped's but for the robot (the name its runs ship under)
-    from ferl_drake.resources import parse_policy_name
-    from ferl_drake.training.config import load_config
-
-    configs = Path(__file__).parents[1] / "configs"
-    ended = load_config(configs / "quadruped_contact_end_rl.yaml")
-    assert ended.env.robot == "quadruped_contact_end"
-    assert ended.replace(**{"env.robot": "quadruped"}) == load_config(configs / "quadruped_rl.yaml")
-    assert parse_policy_name("quadruped_contact_end_rl_s0_8M")["robot"] == "quadruped_contact_end"
     # a base in another folder whose model path is relative to it
     (tmp_path / "robots").mkdir()
     (tmp_path / "robots" / "dog.yaml").write_text(
