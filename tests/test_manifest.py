@@ -171,6 +171,18 @@ def test_every_shipped_run_was_trained_as_its_setting_says():
         assert c == want, f"{run} was not trained as its setting {e.setting!r} says"
 
 
+def test_every_current_policy_was_trained_in_the_unit_quaternion_physics():
+    """The README's promise: the drifting quaternion (drake issue 14800) is history, each
+    policy trained in it superseded; a file exported before the mend records no plant."""
+    from ferl_drake.manifest import current
+
+    entries = current()
+    assert entries
+    drifting = [e.name for e in entries
+                if not PolicyFile.load(mf.fetch(e.name)).trained_mended]
+    assert not drifting, f"trained in the drifting physics: {drifting}"
+
+
 @pytest.mark.parametrize("case, name, setting", [
     ("ferl_varied", "pushes", "robust_pushes"), ("ferl_varied", "long", "robust_long"),
     ("ferl_varied", "starts", "robust_starts"), ("ferl_varied", "ramp", "robust_ramp"),
