@@ -1,6 +1,7 @@
 """The fast PPO path (training/fast.py) learns what SB3's PPO learns."""
 
 import json
+import types
 
 import numpy as np
 import pytest
@@ -140,3 +141,83 @@ def test_the_fast_path_refuses_what_it_cannot_run_instead_of_falling_back():
     with pytest.raises(FastPathError, match="a SplitVecEnv inside the VecNormalize"):
         model.learn(8)
     venv.close()
+
+
+def test_mirror_augmentation_learns_from_the_rollout_and_its_mirror_image(monkeypatch):
+    """hyperparameters.mirror_augmentation: the update's buffer is the rollout and its mirror
+    image — mirrored observations (the feedforward state half a cycle on, read back through
+    the normalization its step used) and actions, their log-probabilities under the policy
+    that collected them, the same advantages and returns — and the statistics stay
+    mirror-symmetric."""
+    from ferl_drake.control.observation import (
+        MIRROR_OBS_INDEX,
+        MIRROR_OBS_SIGN,
+        OBS,
+        mirror_action,
+    )
+
+    seen = []
+    original = FastPPO.mirrored_buffer
+
+    def spy(self, rb):
+        aug = original(self, rb)
+        with torch.no_grad():
+            _, lp, _ = self.policy.evaluate_actions(
+                torch.as_tensor(aug.observations.reshape(-1, 28)),
+                torch.as_tensor(aug.actions.reshape(-1, aug.actions.shape[-1])))
+        kept = {k: getattr(aug, k).copy() for k in (
+            "observations", "actions", "log_probs", "rewards", "returns", "advantages",
+            "episode_starts")}  # the update flattens the buffer's arrays in place
+        seen.append((types.SimpleNamespace(**kept), rb.observations.copy(),
+                     self._kp_stats.copy(), lp.numpy()))
+        return aug
+
+    monkeypatch.setattr(FastPPO, "mirrored_buffer", spy)
+    c = tiny("ferl_varied", steps=512, **{
+        "hyperparameters.mirror_augmentation": True, "runtime.sync_steps": 8,
+        "hyperparameters.buffer_size": 512, "hyperparameters.batch_size": 128,
+        "hyperparameters.learning_rate_schedule": "constant"})
+    venv = build_venv(c, c.seed)
+    try:
+        model = build_model(c, venv)
+        assert model.mirror
+        model.learn(total_timesteps=512)  # 128 steps an env: three feedforward states or more
+        rms = venv.obs_rms
+    finally:
+        venv.close()
+    (aug, obs, kp_stats, log_probs), = seen
+    n, e = obs.shape[:2]
+    assert aug.observations.shape == (n, 2 * e, 28) and aug.actions.shape == (n, 2 * e, 9)
+    np.testing.assert_array_equal(aug.observations[:, :e], obs)
+    # The statistics are mirror-symmetric, so the signs and swaps commute with normalizing...
+    for i, j in enumerate(MIRROR_OBS_INDEX):
+        if i != OBS["k_p"]:
+            np.testing.assert_allclose(rms.mean[i], MIRROR_OBS_SIGN[i] * rms.mean[j], atol=1e-9)
+            np.testing.assert_allclose(rms.var[i], rms.var[j], rtol=1e-9)
+    np.testing.assert_array_equal(aug.observations[:, e:, MIRROR_OBS_INDEX != np.arange(28)],
+                                  (obs[..., MIRROR_OBS_INDEX] * MIRROR_OBS_SIGN)[
+                                      ..., MIRROR_OBS_INDEX != np.arange(28)])
+    # ...and the feedforward state is the raw one half a cycle on.
+    i, scale = OBS["k_p"], np.sqrt(kp_stats[:, 1:] + 1e-8)
+    k = obs[..., i] * scale + kp_stats[:, :1]
+    k_mirrored = aug.observations[:, e:, i] * scale + kp_stats[:, :1]
+    np.testing.assert_allclose(k, np.rint(k), atol=1e-4)  # the raw states 0..3 read back
+    assert len(set(np.rint(k).ravel())) >= 3
+    np.testing.assert_allclose(k_mirrored, np.mod(np.rint(k) + 2, 4), atol=1e-4)
+    np.testing.assert_array_equal(aug.actions[:, e:], mirror_action(aug.actions[:, :e]))
+    for name in ("rewards", "returns", "advantages", "episode_starts"):
+        a = getattr(aug, name)
+        np.testing.assert_array_equal(a[:, e:], a[:, :e])
+    # The log-probabilities are those of the policy that collected the rollout (the spy ran
+    # before the update): the importance ratio of the mirrored samples starts at 1.
+    np.testing.assert_allclose(aug.log_probs.reshape(-1), log_probs, rtol=1e-5, atol=1e-5)
+    assert not np.allclose(aug.log_probs[:, e:], aug.log_probs[:, :e])
+
+
+def test_mirror_augmentation_is_ranger_maxs_and_the_fast_paths():
+    with pytest.raises(ConfigError, match="mirror_augmentation needs the fast path"):
+        tiny("ferl_varied", **{"hyperparameters.mirror_augmentation": True,
+                               "runtime.fast_path": False})
+    with pytest.raises(ConfigError, match="mirror_augmentation knows Ranger Max's mirror"):
+        tiny("ferl_varied", **{"hyperparameters.mirror_augmentation": True,
+                               "env.robot": "quadruped"})

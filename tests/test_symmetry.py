@@ -4,8 +4,10 @@ is the policy's, not the model's."""
 
 import gymnasium as gym
 import numpy as np
+import pytest
 
 import ferl_drake
+from ferl_drake.control.observation import mirror_action, mirror_observation
 
 # Plant state x = [q (15); v (14)]: q = base quaternion (w, x, y, z), base position, joints
 # (left hip roll, hip pitch, knee, ankle, then the right ones); v = base angular velocity,
@@ -34,12 +36,13 @@ def rollout(case, actions, k_p=0):
     start = dict(base_pose=q[:7], base_velocity=np.zeros(6), joint_angles=q[7:15],
                  joint_velocities=np.zeros(8), k_p=k_p, t_p=0.0, t_step=0.4)
     env.reset(seed=0, options={"init_noise": 0.0, "start": start})
-    xs = []
+    xs, observations = [], []
     for a in actions:
-        env.step(a)
+        obs, *_ = env.step(a)
         xs.append(np.r_[env.plant.GetPositions(env.plant_context),
                         env.plant.GetVelocities(env.plant_context)])
-    return np.array(xs)
+        observations.append(obs)
+    return np.array(xs), np.array(observations)
 
 
 def test_mirrored_joint_targets_give_the_mirrored_motion():
@@ -48,8 +51,9 @@ def test_mirrored_joint_targets_give_the_mirrored_motion():
     through 2 s of contacts in which the base drifts sideways and sinks."""
     rng = np.random.default_rng(1)
     actions = 0.3 * np.clip(np.cumsum(rng.normal(0, 0.05, (200, 8)), 0), -1, 1)
-    swapped = np.c_[actions[:, 4:], actions[:, :4]]
-    a, b = rollout("rl", actions), rollout("rl", swapped)
+    swapped = mirror_action(actions)
+    np.testing.assert_array_equal(swapped, np.c_[actions[:, 4:], actions[:, :4]])
+    (a, _), (b, _) = rollout("rl", actions), rollout("rl", swapped)
     assert abs(a[-1, 5]) > 0.05  # it moved sideways: the mirror is not trivially the same
     np.testing.assert_allclose(a, mirrored(b), rtol=0, atol=1e-9)
 
@@ -59,6 +63,19 @@ def test_the_feedforwards_right_lift_is_its_left_lift_mirrored():
     started in the left lift, over 2 s of stepping and falling; with the same start the two
     differ, so the comparison can see a side's targets."""
     zeros = np.zeros((200, 8))
-    left, right = rollout("ferl_fixed", zeros, k_p=0), rollout("ferl_fixed", zeros, k_p=2)
+    (left, obs_left), (right, obs_right) = (rollout("ferl_fixed", zeros, k_p=0),
+                                            rollout("ferl_fixed", zeros, k_p=2))
     np.testing.assert_allclose(left, mirrored(right), rtol=0, atol=1e-9)
     assert np.abs(left - right).max() > 0.1
+    # What a policy sees of the mirrored run is mirror_observation of what it sees of the run
+    # (the feedforward's state half a cycle on): what the mirrored training samples rest on.
+    np.testing.assert_allclose(obs_right, mirror_observation(obs_left), rtol=0, atol=1e-9)
+    assert set(obs_left[:, 26]) == {0, 1, 2, 3} and np.any(obs_left[:, 26] != obs_right[:, 26])
+    np.testing.assert_array_equal(mirror_observation(mirror_observation(obs_left)), obs_left)
+
+
+def test_the_mirror_keeps_the_varied_period_and_rejects_other_actions():
+    a = np.arange(9.0)
+    np.testing.assert_array_equal(mirror_action(a), [4, 5, 6, 7, 0, 1, 2, 3, 8])
+    with pytest.raises(ValueError, match="8 or 9 entries"):
+        mirror_action(np.zeros(12))

@@ -68,3 +68,38 @@ def upright_reward(qw: float, qx: float, qy: float, qz: float, vx: float) -> flo
 def reward(obs) -> float:
     """The paper's reward of a 28-observation (quaternion obs[0:4], v_x obs[7])."""
     return upright_reward(*(float(v) for v in obs[:4]), float(obs[7]))
+
+
+# -- the sagittal mirror ---------------------------------------------------------------------
+# Ranger Max, its contacts and the feedforward are mirror images of themselves
+# (tests/test_symmetry.py): reflected through the world's x-z plane, a motion stays a motion
+# of the same closed loop with the legs swapped and the feedforward half a cycle on (its right
+# lift is its left lift mirrored). The hip-roll axes are mirrored in the model, so the joint
+# angles and the actions carry over from one leg to the other unchanged.
+_LEGS = len(JOINT_NAMES) // 2
+_SWAP = np.r_[np.arange(_LEGS, 2 * _LEGS), np.arange(_LEGS)]  # a joint vector, legs swapped
+_MIRROR_SIGN_OBS = ("quat_x", "quat_z", "omega_x", "omega_z", "v_y")  # roll, yaw; sideways
+MIRROR_OBS_INDEX = np.r_[np.arange(10), 10 + _SWAP, 18 + _SWAP, 26, 27]
+MIRROR_OBS_SIGN = np.array([-1.0 if n in _MIRROR_SIGN_OBS else 1.0 for n in OBS_NAMES])
+FEEDFORWARD_STATES = 4  # left lift, double stance, right lift, double stance
+
+
+def mirror_observation(obs):
+    """The observations of the mirrored states (rows of 28 raw observations): roll, yaw and
+    the sideways velocities negated, the legs' joints swapped, the feedforward's state half a
+    cycle on (k_p + 2 mod 4), its time in that state unchanged. An involution."""
+    obs = np.asarray(obs, dtype=float)
+    out = obs[..., MIRROR_OBS_INDEX] * MIRROR_OBS_SIGN
+    out[..., OBS["k_p"]] = np.mod(np.rint(out[..., OBS["k_p"]]) + FEEDFORWARD_STATES // 2,
+                                  FEEDFORWARD_STATES)
+    return out
+
+
+def mirror_action(action):
+    """The mirrored actions (rows of 8 joint actions, or 9 with ferl_varied's T_step, which
+    the mirror leaves as it is): the legs' actions swapped."""
+    action = np.asarray(action)
+    n = action.shape[-1]
+    if n not in (2 * _LEGS, 2 * _LEGS + 1):
+        raise ValueError(f"a Ranger Max action has 8 or 9 entries, got {n}")
+    return action[..., np.r_[_SWAP, np.arange(2 * _LEGS, n)]]

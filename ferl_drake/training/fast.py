@@ -17,6 +17,13 @@ Same algorithm, same semantics as stable-baselines3's PPO (docs/PERFORMANCE.md#t
   in three model-v1 runs, and on model v2 (three seeds, with 32 envs) returns 11 % under the
   fp32 seeds' and deterministic 2.46 M policies that fall in 94–100 % of episodes against
   20–74 % (docs/PERFORMANCE.md#learning-with-the-fast-path), so fp32 is the default.
+- **Mirror augmentation, opt-in** (``mirror=True``; Ranger Max only, whose closed loop is its
+  own mirror image: tests/test_symmetry.py): each update learns from the rollout's samples
+  and their mirror images (legs swapped, roll and yaw negated, the feedforward half a cycle
+  on), with the same advantages and returns and the mirrored actions' log-probabilities
+  under the policy that collected them, so the ratio stays exact; the normalization
+  statistics see both, so they stay mirror-symmetric. Beyond the paper (the robust
+  setting's candidate F, docs/evaluation.md).
 """
 
 from __future__ import annotations
@@ -33,6 +40,14 @@ from stable_baselines3.common.torch_layers import MlpExtractor
 from stable_baselines3.common.utils import obs_as_tensor
 
 from ferl_drake.control.actor import ActorSpec, activation_name
+from ferl_drake.control.observation import (
+    FEEDFORWARD_STATES,
+    MIRROR_OBS_INDEX,
+    MIRROR_OBS_SIGN,
+    OBS,
+    mirror_action,
+    mirror_observation,
+)
 
 # bf16: the hidden layers of both nets; bf16-actor: the actor's only (the critic's value
 # regression keeps fp32); auto: bf16-actor where the CPU has native bf16, else fp32.
@@ -128,16 +143,24 @@ class FastPPO(PPO):
 
     eval_chunk: int = 4096  # rows per batched forward pass (bounds its memory)
 
-    def __init__(self, *args, sync_steps: int = 1, batch_threads: int = 1, **kwargs):
+    def __init__(self, *args, sync_steps: int = 1, batch_threads: int = 1,
+                 mirror: bool = False, **kwargs):
         """:param sync_steps: steps the workers run between two syncs (1: SB3's PPO exactly)
         :param batch_threads: torch threads of the batched pass after a rollout
+        :param mirror: learn from each sample's mirror image too (Ranger Max's 28
+            observations; see the module doc)
         The other arguments are SB3's PPO's."""
         if not (isinstance(sync_steps, int) and sync_steps >= 1
                 and isinstance(batch_threads, int) and batch_threads >= 1):
             raise ValueError(f"sync_steps and batch_threads must be whole numbers >= 1, got "
                              f"{sync_steps!r} and {batch_threads!r}")
         super().__init__(*args, **kwargs)
-        self.sync_steps, self.batch_threads = sync_steps, batch_threads
+        self.sync_steps, self.batch_threads, self.mirror = sync_steps, batch_threads, mirror
+        if mirror and self.observation_space.shape != (len(MIRROR_OBS_INDEX),):
+            raise FastPathError(f"mirror augmentation knows Ranger Max's "
+                                f"{len(MIRROR_OBS_INDEX)} observations, not "
+                                f"{self.observation_space.shape}")
+        self._kp_stats = None  # mirror: per rollout step, the k_p (mean, var) it was normalized by
 
     def _workers(self, env):
         """The SplitVecEnv whose workers run the rollout; FastPathError names the first of the
@@ -205,13 +228,22 @@ class FastPPO(PPO):
             # SB3 draws one (n_envs, act_dim) standard normal per step from torch's RNG.
             noise = np.stack([torch.empty(n_envs, act_dim).normal_().numpy() for _ in range(k)])
             workers.send_chunk(rms.mean.copy(), rms.var.copy(), noise)
+            sent_stats.append((k, rms.mean[OBS["k_p"]], rms.var[OBS["k_p"]]) if self.mirror
+                              else (k, 0.0, 1.0))
             return start + k
+
+        sent_stats = []  # (steps, k_p mean, k_p var) of each chunk sent, oldest first
+        kp_stats = np.zeros((n_rollout_steps, 2))
 
         sent = send(0)
         while n_steps < n_rollout_steps:
             obs_n, actions, raw, rewards, dones_k, infos_k = workers.recv_chunk()
+            k, kp_mean, kp_var = sent_stats.pop(0)
+            kp_stats[n_steps:n_steps + k] = kp_mean, kp_var
             if update_rms:  # k = 1: SB3's update exactly; else one update with the chunk
-                rms.update(raw[0] if len(raw) == 1 else raw.reshape(-1, raw.shape[-1]))
+                batch = raw[0] if len(raw) == 1 else raw.reshape(-1, raw.shape[-1])
+                rms.update(np.concatenate([batch, mirror_observation(batch)]) if self.mirror
+                           else batch)
             if sent < n_rollout_steps:  # the workers run the next chunk while this one is filed
                 sent = send(sent)
             for j in range(len(raw)):
@@ -247,9 +279,80 @@ class FastPPO(PPO):
         rb.log_probs[:] = log_probs
         rb.pos, rb.full = rb.buffer_size, True
         rb.compute_returns_and_advantage(last_values=last_values, dones=dones)
+        self._kp_stats = kp_stats
         callback.update_locals(locals())
         callback.on_rollout_end()
         return True
+
+    def _setup_learn(self, total_timesteps, callback=None, reset_num_timesteps=True,
+                     tb_log_name="run", progress_bar=False):
+        """SB3's; with ``mirror``, the statistics also see the first reset's mirror image
+        (VecNormalize.reset updated them with the reset observations)."""
+        resets = reset_num_timesteps or self._last_obs is None
+        out = super()._setup_learn(total_timesteps, callback, reset_num_timesteps,
+                                   tb_log_name, progress_bar)
+        env = self._vec_normalize_env
+        if self.mirror and resets and env is not None and env.training and env.norm_obs:
+            env.obs_rms.update(mirror_observation(env.get_original_obs()))
+        return out
+
+    def train(self) -> None:
+        """SB3's PPO update; with ``mirror``, over the rollout and its mirror image together
+        (twice the samples, minibatches twice as large: the same number of gradient steps)."""
+        if not self.mirror:
+            return super().train()
+        rb, batch_size = self.rollout_buffer, self.batch_size
+        self.rollout_buffer, self.batch_size = self.mirrored_buffer(rb), 2 * batch_size
+        try:
+            super().train()
+        finally:
+            self.rollout_buffer, self.batch_size = rb, batch_size
+
+    def mirror_normalized(self, obs: np.ndarray) -> np.ndarray:
+        """The mirror images of a rollout's normalized observations (n_steps, n_envs, 28).
+        The statistics are mirror-symmetric (they are updated with both), so normalizing
+        commutes with the mirror's signs and swaps; the feedforward state k_p is read back,
+        moved half a cycle on and normalized again with the statistics its step used."""
+        out = obs[..., MIRROR_OBS_INDEX] * MIRROR_OBS_SIGN.astype(obs.dtype)
+        env = self.get_env()
+        if env is None or not env.norm_obs:
+            return mirror_observation(obs).astype(obs.dtype)
+        i = OBS["k_p"]
+        mean, var = self._kp_stats[:, :1], self._kp_stats[:, 1:]
+        scale = np.sqrt(var + env.epsilon)
+        k = np.mod(np.rint(obs[..., i] * scale + mean) + FEEDFORWARD_STATES // 2,
+                   FEEDFORWARD_STATES)
+        out[..., i] = np.clip((k - mean) / scale, -env.clip_obs, env.clip_obs)
+        return out
+
+    @torch.no_grad()
+    def mirrored_buffer(self, rb):
+        """A rollout buffer of twice the envs: the rollout, then its mirror image — the same
+        rewards, advantages and returns (the reward and the fall are mirror-symmetric), the
+        mirrored actions' values and log-probabilities under the policy that collected them."""
+        from stable_baselines3.common.buffers import RolloutBuffer
+
+        n, e = rb.buffer_size, rb.n_envs
+        aug = RolloutBuffer(n, rb.observation_space, rb.action_space, device=rb.device,
+                            gae_lambda=rb.gae_lambda, gamma=rb.gamma, n_envs=2 * e)
+        obs = self.mirror_normalized(rb.observations)
+        acts = mirror_action(rb.actions)
+        values, log_probs = np.empty((n, e), np.float32), np.empty((n, e), np.float32)
+        flat_o, flat_a = obs.reshape(n * e, -1), acts.reshape(n * e, -1)
+        with torch_threads(self.batch_threads):
+            for lo in range(0, n * e, self.eval_chunk):
+                hi = min(lo + self.eval_chunk, n * e)
+                v, lp, _ = self.policy.evaluate_actions(
+                    obs_as_tensor(flat_o[lo:hi], self.device), torch.as_tensor(flat_a[lo:hi]))
+                values.reshape(-1)[lo:hi] = v.flatten().numpy()
+                log_probs.reshape(-1)[lo:hi] = lp.numpy()
+        mirrored = dict(observations=obs, actions=acts, values=values, log_probs=log_probs)
+        for name in ("observations", "actions", "rewards", "returns", "episode_starts",
+                     "values", "log_probs", "advantages"):
+            own = getattr(rb, name)
+            setattr(aug, name, np.concatenate([own, mirrored.get(name, own)], axis=1))
+        aug.pos, aug.full = n, True
+        return aug
 
     @torch.no_grad()
     def _batched_pass(self, rb, last_obs, terminal_obs):
