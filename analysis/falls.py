@@ -10,10 +10,11 @@ the episode); the direction its torso tips, where its tilt first passes 25° (on
 sectors), or "sinks" if it never does (the legs fold under an upright torso); the onset, the
 last time the torso's height and leans were all inside the band the episodes that did not fall
 keep (their 0.5–99.5 % after the first second); the feedforward state at the onset and whether
-the foot it lifts was still on the ground. Cached per policy in docs/figures/falls.json
-(`--only` re-runs the matching ones); writes the tables between the markers of docs/falls.md
-and docs/figures/falls.png (height and leans of every fall against time to the fall, over the
-non-falling band).
+the foot it lifts was still on the ground; and, over all the episodes, how the torso's
+lean forward changes over each side's lift (`ferl_drake.gait.falls.lift_lean`). Cached per
+policy in docs/figures/falls.json (`--only` re-runs the matching ones); writes the tables
+between the markers of docs/falls.md and docs/figures/falls.png (height and leans of every
+fall against time to the fall, over the non-falling band).
 """
 
 from __future__ import annotations
@@ -52,9 +53,10 @@ def rollouts(name: str, episodes: int):
 
 def analyse(name: str, episodes: int) -> dict:
     from ferl_drake.env import CONTROL_PERIOD
-    from ferl_drake.gait.falls import fall_anatomy
+    from ferl_drake.gait.falls import fall_anatomy, lift_lean
 
-    return fall_anatomy(rollouts(name, episodes), CONTROL_PERIOD)
+    series = rollouts(name, episodes)
+    return {**fall_anatomy(series, CONTROL_PERIOD), "lifts": lift_lean(series, CONTROL_PERIOD)}
 
 
 START = 2.5  # s: the start from rest (the evaluation's steady speed counts from 2 s, ≥ 2.5 s)
@@ -62,12 +64,15 @@ START = 2.5  # s: the start from rest (the evaluation's steady speed counts from
 
 def table(results: dict) -> str:
     lines = ["| policy | falls | when (s into the episode) | direction | onset before the fall "
-             "(median, range) | feedforward state at the onset | lifting foot still down |",
-             "|---|---|---|---|---|---|---|"]
+             "(median, range) | feedforward state at the onset | lifting foot still down | "
+             "lean forward over a lift after 2.5 s, left / right (° ± s.e.) |",
+             "|---|---|---|---|---|---|---|---|"]
     for name, res in results.items():
         f = res["falls"]
+        lifts = " / ".join(f"{m:+.1f} ± {se:.1f}" for m, se, _ in
+                           (res["lifts"]["left"], res["lifts"]["right"]))
         if not f:
-            lines.append(f"| {name} | 0 of {res['episodes']} | — | — | — | — | — |")
+            lines.append(f"| {name} | 0 of {res['episodes']} | — | — | — | — | — | {lifts} |")
             continue
         times = [x["time"] for x in f]
         onset = [x["onset_before"] for x in f]
@@ -81,7 +86,7 @@ def table(results: dict) -> str:
             + ", ".join(f"{d} {c}" for d, c in dirs.most_common())
             + f" | {np.median(onset):.2f} s ({min(onset):.2f}–{max(onset):.2f}) | "
             + ", ".join(f"{s} {c}" for s, c in states.most_common())
-            + f" | {sum(down)} of {len(down)} |")
+            + f" | {sum(down)} of {len(down)} | {lifts} |")
     return "\n".join(lines)
 
 
@@ -139,7 +144,8 @@ def main():
     if unknown:
         raise SystemExit(f"no shipped policy named {unknown} (models/policies/)")
     results, todo = cached_results(CACHE, shipped, wanted, args.only,
-                                   valid=lambda r: r["episodes"] == args.episodes)
+                                   valid=lambda r: r["episodes"] == args.episodes
+                                   and "lifts" in r)
     for name in todo:
         results[name] = analyse(name, args.episodes)
         atomic.write_text(CACHE, json.dumps(dict(sorted(results.items()))))  # compact: traces

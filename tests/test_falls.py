@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from ferl_drake.gait.falls import COLUMNS, direction_name, fall_anatomy, lean
+from ferl_drake.gait.falls import COLUMNS, direction_name, fall_anatomy, lean, lift_lean
 
 DT = 0.01
 
@@ -75,3 +75,36 @@ def test_a_fall_without_tipping_sinks_and_all_falls_have_no_band():
         fall_anatomy([(np.zeros((10, 3)), True)], DT)
     with pytest.raises(ValueError, match="at least one"):
         fall_anatomy([], DT)
+
+
+def rocking(ticks, lift, double, rock_deg, offset=0):
+    """A gait's series (COLUMNS) whose feedforward cycles left lift, double stance, right
+    lift, double stance (`lift` and `double` ticks) and whose lean forward grows by rock_deg
+    over each right lift and falls back over each left lift."""
+    r = np.zeros((ticks, len(COLUMNS)))
+    cycle = [0] * lift + [1] * double + [2] * lift + [3] * double
+    k = np.array([cycle[(t + offset) % len(cycle)] for t in range(ticks)])
+    r[:, COLUMNS.index("k_p")] = k
+    step = math.radians(rock_deg) / lift
+    rate = np.where(k == 2, step, np.where(k == 0, -step, 0.0))
+    r[:, COLUMNS.index("forward")] = 0.05 + np.cumsum(rate)
+    return r
+
+
+def test_lift_lean_reads_a_torso_rocking_once_per_stride():
+    eps = [(rocking(1000, 40, 10, 6.0, offset=o), False) for o in (0, 7, 23)]
+    out = lift_lean(eps, DT)
+    assert out["left"][0] == pytest.approx(-6.0) and out["right"][0] == pytest.approx(6.0)
+    assert out["left"][1] == pytest.approx(0.0, abs=1e-9)
+    # The lifts after the 2.5 s start, whole ones only: 7.5 s of 1 s cycles, each episode's
+    # series ending inside or after a lift.
+    assert 7 * 3 <= out["left"][2] <= 8 * 3 and 7 * 3 <= out["right"][2] <= 8 * 3
+    # A mirror-symmetric gait leans alike over both; a fall's last 1.5 s is left out.
+    sym = rocking(1000, 40, 10, 0.0)
+    sym[:, COLUMNS.index("forward")] = 0.05
+    falling = rocking(600, 40, 10, 0.0)
+    falling[:, COLUMNS.index("forward")] = 0.05
+    falling[450:, COLUMNS.index("forward")] = np.linspace(0.05, 1.5, 150)  # the fall
+    out = lift_lean([(sym, False), (falling, True)], DT)
+    assert out["left"][0] == pytest.approx(0.0) and out["right"][0] == pytest.approx(0.0)
+    assert lift_lean([(sym[:100], False)], DT)["left"][2] == 0  # all of it before 2.5 s

@@ -82,3 +82,37 @@ def fall_anatomy(episodes: list[tuple[np.ndarray, bool]], dt: float, settle: flo
                       "vx_at_onset": float(r[onset, COLUMNS.index("vx")])})
         traces.append(np.round(r[-int(round(window / dt)):, idx], 4).tolist())  # for figures
     return {"episodes": len(episodes), "falls": falls, "band": band, "traces": traces}
+
+
+def lift_lean(episodes: list[tuple[np.ndarray, bool]], dt: float, settle: float = 2.5,
+              before_fall: float = 1.5) -> dict:
+    """How the torso's forward lean changes over each side's lift: for every complete left
+    and right lift (a run of k_p 0 or 2) after `settle` s and, in an episode that fell, ended
+    `before_fall` s before its fall, the lean forward at its last tick less at the tick
+    before its first.
+    {side: [mean, standard error, lifts]} in degrees. A gait that is its own mirror image
+    half a cycle on leans the same over both lifts; one that rocks the torso once per stride
+    leans forward over one and back over the other."""
+    kp, fwd = COLUMNS.index("k_p"), COLUMNS.index("forward")
+    changes = {0: [], 2: []}
+    for r, fell in episodes:
+        end = len(r) - (int(round(before_fall / dt)) if fell else 0)
+        k = np.rint(r[:end, kp]).astype(int)
+        i = int(round(settle / dt))
+        if i > 0:  # start at a state change: the first lift must be whole
+            while 0 < i < end and k[i] == k[i - 1]:
+                i += 1
+        while i < end:
+            j = i
+            while j < end and k[j] == k[i]:
+                j += 1
+            if j < end and k[i] in changes:  # a lift that ended before the series did
+                # from the tick before its first to its last: the lean over its ticks
+                changes[k[i]].append(math.degrees(r[j - 1, fwd] - r[max(i - 1, 0), fwd]))
+            i = j
+    out = {}
+    for side, name in ((0, "left"), (2, "right")):
+        c = np.array(changes[side])
+        out[name] = ([float(c.mean()), float(c.std(ddof=1) / math.sqrt(len(c))) if len(c) > 1
+                      else float("nan"), len(c)] if len(c) else [float("nan"), float("nan"), 0])
+    return out
