@@ -23,7 +23,9 @@ Same algorithm, same semantics as stable-baselines3's PPO (docs/PERFORMANCE.md#t
   on), with the same advantages and returns and the mirrored actions' log-probabilities
   under the policy that collected them, so the ratio stays exact; the normalization
   statistics see both, so they stay mirror-symmetric. Beyond the paper (the robust
-  setting's candidate F, docs/evaluation.md).
+  setting's candidate F, docs/evaluation.md). Known to diverge: from an asymmetric policy
+  some mirrored actions have log-probabilities of −1,000 nats and worse, and their ratios
+  overflow in the update (its first run, 1.37 M steps; docs/results.md#status).
 """
 
 from __future__ import annotations
