@@ -99,9 +99,8 @@ def lift_lean(episodes: list[tuple[np.ndarray, bool]], dt: float, settle: float 
         end = len(r) - (int(round(before_fall / dt)) if fell else 0)
         k = np.rint(r[:end, kp]).astype(int)
         i = int(round(settle / dt))
-        if i > 0:  # start at a state change: the first lift must be whole
-            while 0 < i < end and k[i] == k[i - 1]:
-                i += 1
+        while 0 < i < end and k[i] == k[i - 1]:  # start at a state change: whole lifts only
+            i += 1
         while i < end:
             j = i
             while j < end and k[j] == k[i]:

@@ -230,6 +230,8 @@ class FastPPO(PPO):
             # SB3 draws one (n_envs, act_dim) standard normal per step from torch's RNG.
             noise = np.stack([torch.empty(n_envs, act_dim).normal_().numpy() for _ in range(k)])
             workers.send_chunk(rms.mean.copy(), rms.var.copy(), noise)
+            # k_p's statistics where the mirror reads k_p back (other robots lay out their
+            # observations otherwise)
             sent_stats.append((k, rms.mean[OBS["k_p"]], rms.var[OBS["k_p"]]) if self.mirror
                               else (k, 0.0, 1.0))
             return start + k
@@ -315,10 +317,10 @@ class FastPPO(PPO):
         The statistics are mirror-symmetric (they are updated with both), so normalizing
         commutes with the mirror's signs and swaps; the feedforward state k_p is read back,
         moved half a cycle on and normalized again with the statistics its step used."""
-        out = obs[..., MIRROR_OBS_INDEX] * MIRROR_OBS_SIGN.astype(obs.dtype)
         env = self.get_env()
         if env is None or not env.norm_obs:
             return mirror_observation(obs).astype(obs.dtype)
+        out = obs[..., MIRROR_OBS_INDEX] * MIRROR_OBS_SIGN.astype(obs.dtype)
         i = OBS["k_p"]
         mean, var = self._kp_stats[:, :1], self._kp_stats[:, 1:]
         scale = np.sqrt(var + env.epsilon)
@@ -339,15 +341,8 @@ class FastPPO(PPO):
                             gae_lambda=rb.gae_lambda, gamma=rb.gamma, n_envs=2 * e)
         obs = self.mirror_normalized(rb.observations)
         acts = mirror_action(rb.actions)
-        values, log_probs = np.empty((n, e), np.float32), np.empty((n, e), np.float32)
-        flat_o, flat_a = obs.reshape(n * e, -1), acts.reshape(n * e, -1)
         with torch_threads(self.batch_threads):
-            for lo in range(0, n * e, self.eval_chunk):
-                hi = min(lo + self.eval_chunk, n * e)
-                v, lp, _ = self.policy.evaluate_actions(
-                    obs_as_tensor(flat_o[lo:hi], self.device), torch.as_tensor(flat_a[lo:hi]))
-                values.reshape(-1)[lo:hi] = v.flatten().numpy()
-                log_probs.reshape(-1)[lo:hi] = lp.numpy()
+            values, log_probs = self._evaluate(obs, acts)
         mirrored = dict(observations=obs, actions=acts, values=values, log_probs=log_probs)
         for name in ("observations", "actions", "rewards", "returns", "episode_starts",
                      "values", "log_probs", "advantages"):
@@ -357,11 +352,11 @@ class FastPPO(PPO):
         return aug
 
     @torch.no_grad()
-    def _batched_pass(self, rb, last_obs, terminal_obs):
-        """Values and log-probabilities of the whole rollout, as SB3 computes them per step."""
-        n, e = rb.buffer_size, rb.n_envs
-        obs = rb.observations.reshape(n * e, -1)
-        acts = rb.actions.reshape(n * e, -1)
+    def _evaluate(self, obs: np.ndarray, acts: np.ndarray):
+        """Values and log-probabilities of (n_steps, n_envs, ·) observations and actions, in
+        chunks of eval_chunk rows; each (n_steps, n_envs)."""
+        n, e = obs.shape[:2]
+        obs, acts = obs.reshape(n * e, -1), acts.reshape(n * e, -1)
         values, log_probs = np.empty(n * e, np.float32), np.empty(n * e, np.float32)
         for lo in range(0, n * e, self.eval_chunk):
             hi = min(lo + self.eval_chunk, n * e)
@@ -369,7 +364,13 @@ class FastPPO(PPO):
             v, lp, _ = self.policy.evaluate_actions(o, torch.as_tensor(acts[lo:hi]))
             values[lo:hi] = v.flatten().numpy()
             log_probs[lo:hi] = lp.numpy()
+        return values.reshape(n, e), log_probs.reshape(n, e)
+
+    @torch.no_grad()
+    def _batched_pass(self, rb, last_obs, terminal_obs):
+        """Values and log-probabilities of the whole rollout, as SB3 computes them per step."""
+        e = rb.n_envs
+        values, log_probs = self._evaluate(rb.observations, rb.actions)
         extra = np.concatenate([last_obs] + [t[None] for t in terminal_obs]).astype(np.float32)
         tail = self.policy.predict_values(obs_as_tensor(extra, self.device)).flatten()
-        return (values.reshape(n, e), log_probs.reshape(n, e), tail[:e].reshape(e, 1),
-                tail[e:].numpy())
+        return values, log_probs, tail[:e].reshape(e, 1), tail[e:].numpy()
