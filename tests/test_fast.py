@@ -1,7 +1,7 @@
 """The fast PPO path (training/fast.py) learns what SB3's PPO learns."""
 
+import copy
 import json
-import types
 
 import numpy as np
 import pytest
@@ -143,81 +143,122 @@ def test_the_fast_path_refuses_what_it_cannot_run_instead_of_falling_back():
     venv.close()
 
 
-def test_mirror_augmentation_learns_from_the_rollout_and_its_mirror_image(monkeypatch):
-    """hyperparameters.mirror_augmentation: the update's buffer is the rollout and its mirror
-    image — mirrored observations (the feedforward state half a cycle on, read back through
-    the normalization its step used) and actions, their log-probabilities under the policy
-    that collected them, the same advantages and returns — and the statistics stay
-    mirror-symmetric."""
-    from ferl_drake.control.observation import (
-        MIRROR_OBS_INDEX,
-        MIRROR_OBS_SIGN,
-        OBS,
-        mirror_action,
-    )
-
-    seen = []
-    original = FastPPO.mirrored_buffer
-
-    def spy(self, rb):
-        aug = original(self, rb)
-        with torch.no_grad():
-            _, lp, _ = self.policy.evaluate_actions(
-                torch.as_tensor(aug.observations.reshape(-1, 28)),
-                torch.as_tensor(aug.actions.reshape(-1, aug.actions.shape[-1])))
-        kept = {k: getattr(aug, k).copy() for k in (
-            "observations", "actions", "log_probs", "rewards", "returns", "advantages",
-            "episode_starts")}  # the update flattens the buffer's arrays in place
-        seen.append((types.SimpleNamespace(**kept), rb.observations.copy(),
-                     self._kp_stats.copy(), lp.numpy()))
-        return aug
-
-    monkeypatch.setattr(FastPPO, "mirrored_buffer", spy)
-    c = tiny("ferl_varied", steps=512, **{
-        "hyperparameters.mirror_augmentation": True, "runtime.sync_steps": 8,
+def mirror_run(weight, spy, steps=512):
+    """A tiny ferl_varied run with the mirror loss whose update is ``spy(model, train)``."""
+    c = tiny("ferl_varied", steps=steps, **{
+        "hyperparameters.mirror_loss": weight, "runtime.sync_steps": 8,
         "hyperparameters.buffer_size": 512, "hyperparameters.batch_size": 128,
         "hyperparameters.learning_rate_schedule": "constant"})
     venv = build_venv(c, c.seed)
     try:
         model = build_model(c, venv)
-        assert model.mirror
-        model.learn(total_timesteps=512)  # 128 steps an env: three feedforward states or more
-        rms = venv.obs_rms
+        assert model.mirror and model.mirror_loss == weight
+        original = model.train
+        model.train = lambda: spy(model, original)
+        model.learn(total_timesteps=steps)  # 128 steps an env: three feedforward states or more
+        return venv.obs_rms
     finally:
         venv.close()
-    (aug, obs, kp_stats, log_probs), = seen
-    n, e = obs.shape[:2]
-    assert aug.observations.shape == (n, 2 * e, 28) and aug.actions.shape == (n, 2 * e, 9)
-    np.testing.assert_array_equal(aug.observations[:, :e], obs)
-    # The statistics are mirror-symmetric, so the signs and swaps commute with normalizing...
+
+
+def symmetry_error(model, rollout) -> float:
+    """mean ‖μ(s) − M_a μ(M_o s)‖² over a rollout's (steps, envs, 28) normalized observations:
+    what the mirror loss weighs."""
+    from ferl_drake.control.observation import mirror_action
+
+    with torch.no_grad():
+        obs = rollout.reshape(-1, 28)
+        mirrored = model.mirror_normalized(rollout).reshape(-1, 28)
+        mean = model.policy.get_distribution(torch.as_tensor(obs)).distribution.mean.numpy()
+        m = model.policy.get_distribution(torch.as_tensor(mirrored)).distribution.mean.numpy()
+    return float(np.mean(np.sum((mean - mirror_action(m)) ** 2, axis=1)))
+
+
+def test_mirror_loss_update_is_sb3s_update_plus_the_symmetry_term():
+    """With a vanishing weight, FastPPO's mirror-loss update is SB3's PPO.train: the same
+    minibatches, losses, KL, clipping and step (run from the same state and random draws)."""
+    from stable_baselines3 import PPO
+
+    results = []
+
+    def spy(model, own):
+        p = model.policy
+        state = ({k: v.clone() for k, v in p.state_dict().items()},
+                 copy.deepcopy(p.optimizer.state_dict()), np.random.get_state())
+        own()
+        mine = {k: v.clone() for k, v in p.state_dict().items()}
+        p.load_state_dict(state[0])
+        p.optimizer.load_state_dict(state[1])
+        np.random.set_state(state[2])
+        PPO.train(model)
+        results.append((state[0], mine, {k: v.clone() for k, v in p.state_dict().items()}))
+
+    mirror_run(1e-12, spy)
+    (before, mine, sb3), = results
+    moved = sum(float((sb3[k] - before[k]).norm() ** 2) for k in before) ** 0.5
+    apart = sum(float((mine[k] - sb3[k]).norm() ** 2) for k in before) ** 0.5
+    assert moved > 1e-2 and apart < 1e-5 * moved
+
+
+def test_mirror_loss_pulls_the_policy_towards_its_mirror_image():
+    """The term does what it is for: from the same rollout, the weighted update leaves the
+    policy far nearer its own mirror image than PPO's update alone; and the statistics stay
+    mirror-symmetric, the feedforward state read back and moved half a cycle on, so the
+    mirror of a normalized observation is exact."""
+    from ferl_drake.control.observation import MIRROR_OBS_INDEX, MIRROR_OBS_SIGN, OBS
+
+    seen = []
+
+    def spy(model, own):
+        p = model.policy
+        state = ({k: v.clone() for k, v in p.state_dict().items()},
+                 copy.deepcopy(p.optimizer.state_dict()), np.random.get_state())
+        rollout = model.rollout_buffer.observations.copy()  # SB3's update flattens it
+        before = symmetry_error(model, rollout)
+        model.mirror_loss, model.mirror = 0.0, False
+        rb = model.rollout_buffer
+        arrays = {k: getattr(rb, k).copy() for k in (
+            "observations", "actions", "rewards", "returns", "episode_starts", "values",
+            "log_probs", "advantages")}
+        own()  # PPO's update alone
+        plain = symmetry_error(model, rollout)
+        model.mirror_loss, model.mirror = 100.0, True
+        for k, v in arrays.items():
+            setattr(rb, k, v)
+        rb.generator_ready = False
+        p.load_state_dict(state[0])
+        p.optimizer.load_state_dict(state[1])
+        np.random.set_state(state[2])
+        own()
+        seen.append((before, plain, symmetry_error(model, rollout), rollout,
+                     model.mirror_normalized(rollout), model._kp_stats.copy()))
+
+    rms = mirror_run(100.0, spy)
+    (before, plain, weighted, obs, mirrored, kp_stats), = seen
+    assert plain > before > weighted and weighted < 0.5 * plain  # measured: 0.19 of plain
     for i, j in enumerate(MIRROR_OBS_INDEX):
         if i != OBS["k_p"]:
             np.testing.assert_allclose(rms.mean[i], MIRROR_OBS_SIGN[i] * rms.mean[j], atol=1e-9)
             np.testing.assert_allclose(rms.var[i], rms.var[j], rtol=1e-9)
-    np.testing.assert_array_equal(aug.observations[:, e:, MIRROR_OBS_INDEX != np.arange(28)],
-                                  (obs[..., MIRROR_OBS_INDEX] * MIRROR_OBS_SIGN)[
-                                      ..., MIRROR_OBS_INDEX != np.arange(28)])
-    # ...and the feedforward state is the raw one half a cycle on.
+    other = MIRROR_OBS_INDEX != np.arange(28)
+    np.testing.assert_array_equal(mirrored[..., other],
+                                  (obs[..., MIRROR_OBS_INDEX] * MIRROR_OBS_SIGN)[..., other])
     i, scale = OBS["k_p"], np.sqrt(kp_stats[:, 1:] + 1e-8)
     k = obs[..., i] * scale + kp_stats[:, :1]
-    k_mirrored = aug.observations[:, e:, i] * scale + kp_stats[:, :1]
     np.testing.assert_allclose(k, np.rint(k), atol=1e-4)  # the raw states 0..3 read back
     assert len(set(np.rint(k).ravel())) >= 3
-    np.testing.assert_allclose(k_mirrored, np.mod(np.rint(k) + 2, 4), atol=1e-4)
-    np.testing.assert_array_equal(aug.actions[:, e:], mirror_action(aug.actions[:, :e]))
-    for name in ("rewards", "returns", "advantages", "episode_starts"):
-        a = getattr(aug, name)
-        np.testing.assert_array_equal(a[:, e:], a[:, :e])
-    # The log-probabilities are those of the policy that collected the rollout (the spy ran
-    # before the update): the importance ratio of the mirrored samples starts at 1.
-    np.testing.assert_allclose(aug.log_probs.reshape(-1), log_probs, rtol=1e-5, atol=1e-5)
-    assert not np.allclose(aug.log_probs[:, e:], aug.log_probs[:, :e])
+    np.testing.assert_allclose(mirrored[..., i] * scale + kp_stats[:, :1],
+                               np.mod(np.rint(k) + 2, 4), atol=1e-4)
 
 
-def test_mirror_augmentation_is_ranger_maxs_and_the_fast_paths():
-    with pytest.raises(ConfigError, match="mirror_augmentation needs the fast path"):
-        tiny("ferl_varied", **{"hyperparameters.mirror_augmentation": True,
+def test_mirror_loss_is_ranger_maxs_and_the_fast_paths():
+    with pytest.raises(ConfigError, match="mirror_loss must be >= 0"):
+        tiny("ferl_varied", **{"hyperparameters.mirror_loss": -1.0})
+    with pytest.raises(ValueError, match="mirror_loss must be a finite number"):
+        FastPPO("MlpPolicy", "Pendulum-v1", mirror_loss=float("nan"))
+    with pytest.raises(ConfigError, match="mirror_loss needs the fast path"):
+        tiny("ferl_varied", **{"hyperparameters.mirror_loss": 4.0,
                                "runtime.fast_path": False})
-    with pytest.raises(ConfigError, match="mirror_augmentation knows Ranger Max's mirror"):
-        tiny("ferl_varied", **{"hyperparameters.mirror_augmentation": True,
+    with pytest.raises(ConfigError, match="mirror_loss knows Ranger Max's mirror"):
+        tiny("ferl_varied", **{"hyperparameters.mirror_loss": 4.0,
                                "env.robot": "quadruped"})

@@ -95,11 +95,15 @@ def mirror_observation(obs):
     return out
 
 
-def mirror_action(action):
-    """The mirrored actions (rows of 8 joint actions, or 9 with ferl_varied's T_step, which
-    the mirror leaves as it is): the legs' actions swapped."""
-    action = np.asarray(action)
-    n = action.shape[-1]
+def mirror_action_index(n: int) -> np.ndarray:
+    """The index that mirrors an action of n entries (8 joint actions, or 9 with ferl_varied's
+    T_step, which the mirror leaves as it is): the legs' actions swapped, no signs."""
     if n not in (2 * _LEGS, 2 * _LEGS + 1):
         raise ValueError(f"a Ranger Max action has 8 or 9 entries, got {n}")
-    return action[..., np.r_[_SWAP, np.arange(2 * _LEGS, n)]]
+    return np.r_[_SWAP, np.arange(2 * _LEGS, n)]
+
+
+def mirror_action(action):
+    """The mirrored actions (rows of 8 or 9 entries; ``mirror_action_index``)."""
+    action = np.asarray(action)
+    return action[..., mirror_action_index(action.shape[-1])]

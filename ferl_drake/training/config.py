@@ -35,9 +35,9 @@ class Hyperparameters:
     lambd: float = 0.95  # GAE lambda
     num_epoch: int = 3
     gamma: float = 0.99  # ML-Agents: reward_signals.extrinsic.gamma
-    # Beyond Table 1: learn from each sample's mirror image too (the legs swapped; Ranger Max,
-    # fast path only; training/fast.py). The robust setting's candidate F.
-    mirror_augmentation: bool = False
+    # Beyond Table 1: the weight of Yu et al.'s (2018) symmetry term in the PPO loss, 0 for
+    # none (Ranger Max, fast path only; training/fast.py). The robust setting's candidate F.
+    mirror_loss: float = 0.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -189,10 +189,12 @@ class TrainConfig:
              f"env.t_step_ramp must be in [0, 60] s, got {e.t_step_ramp}"),
             (e.t_step_ramp == 0 or self.case == "ferl_varied",
              f"env.t_step_ramp ramps the policy's period: ferl_varied only, not {self.case}"),
-            (not h.mirror_augmentation or r.fast_path,
-             "hyperparameters.mirror_augmentation needs the fast path (runtime.fast_path: true)"),
-            (not h.mirror_augmentation or not e.robot,
-             "hyperparameters.mirror_augmentation knows Ranger Max's mirror only; leave it off "
+            (h.mirror_loss >= 0,
+             f"hyperparameters.mirror_loss must be >= 0, got {h.mirror_loss}"),
+            (not h.mirror_loss or r.fast_path,
+             "hyperparameters.mirror_loss needs the fast path (runtime.fast_path: true)"),
+            (not h.mirror_loss or not e.robot,
+             "hyperparameters.mirror_loss knows Ranger Max's mirror only; leave it at 0 "
              "with env.robot"),
         ]
         for ok, msg in checks:

@@ -17,15 +17,17 @@ Same algorithm, same semantics as stable-baselines3's PPO (docs/PERFORMANCE.md#t
   in three model-v1 runs, and on model v2 (three seeds, with 32 envs) returns 11 % under the
   fp32 seeds' and deterministic 2.46 M policies that fall in 94–100 % of episodes against
   20–74 % (docs/PERFORMANCE.md#learning-with-the-fast-path), so fp32 is the default.
-- **Mirror augmentation, opt-in** (``mirror=True``; Ranger Max only, whose closed loop is its
-  own mirror image: tests/test_symmetry.py): each update learns from the rollout's samples
-  and their mirror images (legs swapped, roll and yaw negated, the feedforward half a cycle
-  on), with the same advantages and returns and the mirrored actions' log-probabilities
-  under the policy that collected them, so the ratio stays exact; the normalization
-  statistics see both, so they stay mirror-symmetric. Beyond the paper (the robust
-  setting's candidate F, docs/evaluation.md). Known to diverge: from an asymmetric policy
-  some mirrored actions have log-probabilities of −1,000 nats and worse, and their ratios
-  overflow in the update (its first run, 1.37 M steps; docs/results.md#status).
+- **Mirror loss, opt-in** (``mirror_loss=w > 0``; Ranger Max only, whose closed loop is its
+  own mirror image: tests/test_symmetry.py): each minibatch's PPO loss gets Yu, Turk & Liu's
+  (2018) symmetry term w · mean ‖μ(s) − M_a μ(M_o s)‖², μ the action mean, M_o the mirror of
+  an observation (legs swapped, roll and yaw negated, the feedforward half a cycle on) and
+  M_a that of an action (legs swapped), so the policy is pulled towards acting as its own
+  mirror image. The normalization statistics also see every observation's mirror image, so
+  they stay mirror-symmetric and the mirror of a normalized observation is exact. Beyond the
+  paper (the robust setting's candidate F, docs/evaluation.md). It replaced augmenting the
+  rollout with its mirror image, which diverged: from an asymmetric policy some mirrored
+  actions had log-probabilities of −1,000 nats and worse, and their importance ratios
+  overflowed (its first run, 1.37 M steps; docs/results.md#status). The loss has no ratio.
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ from gymnasium import spaces
 from stable_baselines3 import PPO
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import MlpExtractor
-from stable_baselines3.common.utils import obs_as_tensor
+from stable_baselines3.common.utils import explained_variance, obs_as_tensor
 
 from ferl_drake.control.actor import ActorSpec, activation_name
 from ferl_drake.control.observation import (
@@ -47,7 +49,7 @@ from ferl_drake.control.observation import (
     MIRROR_OBS_INDEX,
     MIRROR_OBS_SIGN,
     OBS,
-    mirror_action,
+    mirror_action_index,
     mirror_observation,
 )
 
@@ -146,20 +148,23 @@ class FastPPO(PPO):
     eval_chunk: int = 4096  # rows per batched forward pass (bounds its memory)
 
     def __init__(self, *args, sync_steps: int = 1, batch_threads: int = 1,
-                 mirror: bool = False, **kwargs):
+                 mirror_loss: float = 0.0, **kwargs):
         """:param sync_steps: steps the workers run between two syncs (1: SB3's PPO exactly)
         :param batch_threads: torch threads of the batched pass after a rollout
-        :param mirror: learn from each sample's mirror image too (Ranger Max's 28
-            observations; see the module doc)
+        :param mirror_loss: the weight of the symmetry term (0: none; Ranger Max's 28
+            observations; see the module doc and ``train``)
         The other arguments are SB3's PPO's."""
         if not (isinstance(sync_steps, int) and sync_steps >= 1
                 and isinstance(batch_threads, int) and batch_threads >= 1):
             raise ValueError(f"sync_steps and batch_threads must be whole numbers >= 1, got "
                              f"{sync_steps!r} and {batch_threads!r}")
+        if not (isinstance(mirror_loss, (int, float)) and 0 <= mirror_loss < float("inf")):
+            raise ValueError(f"mirror_loss must be a finite number >= 0, got {mirror_loss!r}")
         super().__init__(*args, **kwargs)
-        self.sync_steps, self.batch_threads, self.mirror = sync_steps, batch_threads, mirror
-        if mirror and self.observation_space.shape != (len(MIRROR_OBS_INDEX),):
-            raise FastPathError(f"mirror augmentation knows Ranger Max's "
+        self.sync_steps, self.batch_threads = sync_steps, batch_threads
+        self.mirror_loss, self.mirror = float(mirror_loss), mirror_loss > 0
+        if self.mirror and self.observation_space.shape != (len(MIRROR_OBS_INDEX),):
+            raise FastPathError(f"the mirror loss knows Ranger Max's "
                                 f"{len(MIRROR_OBS_INDEX)} observations, not "
                                 f"{self.observation_space.shape}")
         self._kp_stats = None  # mirror: per rollout step, the k_p (mean, var) it was normalized by
@@ -301,16 +306,85 @@ class FastPPO(PPO):
         return out
 
     def train(self) -> None:
-        """SB3's PPO update; with ``mirror``, over the rollout and its mirror image together
-        (twice the samples, minibatches twice as large: the same number of gradient steps)."""
+        """SB3's PPO update; with ``mirror_loss`` w, each minibatch's loss also has the
+        symmetry term w · mean over the minibatch of ‖μ(s) − M_a μ(M_o s)‖² (Yu et al. 2018).
+
+        Otherwise as SB3's ``PPO.train``: per epoch, minibatches of a random permutation of the
+        rollout; normalized advantages, the clipped surrogate, the (optionally clipped) value
+        loss, the entropy bonus, the KL early stop, gradient clipping and the same logs, plus
+        ``train/symmetry_loss``; the same minibatches too (the rollout flattened env-major and
+        permuted by the same draw), so with a vanishing weight it is SB3's update (tested)."""
         if not self.mirror:
             return super().train()
-        rb, batch_size = self.rollout_buffer, self.batch_size
-        self.rollout_buffer, self.batch_size = self.mirrored_buffer(rb), 2 * batch_size
-        try:
-            super().train()
-        finally:
-            self.rollout_buffer, self.batch_size = rb, batch_size
+        p, rb = self.policy, self.rollout_buffer
+        p.set_training_mode(True)
+        self._update_learning_rate(p.optimizer)
+        clip = self.clip_range(self._current_progress_remaining)
+        clip_vf = (None if self.clip_range_vf is None
+                   else self.clip_range_vf(self._current_progress_remaining))
+        n = rb.buffer_size * rb.n_envs
+
+        def rows(a):  # RolloutBuffer.swap_and_flatten's order: env-major
+            return torch.as_tensor(np.asarray(a, np.float32).swapaxes(0, 1).reshape(n, -1))
+
+        obs, mirrored, actions = (rows(rb.observations),
+                                  rows(self.mirror_normalized(rb.observations)),
+                                  rows(rb.actions))
+        old_values, old_log_probs, advantages, returns = (
+            rows(a).flatten() for a in (rb.values, rb.log_probs, rb.advantages, rb.returns))
+        swap = torch.as_tensor(mirror_action_index(actions.shape[1]))
+        logs = {k: [] for k in ("entropy_loss", "policy_gradient_loss", "value_loss",
+                                "clip_fraction", "symmetry_loss")}
+        for epoch in range(self.n_epochs):
+            kls, stop = [], False
+            for idx in torch.as_tensor(np.random.permutation(n)).split(self.batch_size):
+                dist = p.get_distribution(obs[idx])
+                log_prob, entropy = dist.log_prob(actions[idx]), dist.entropy()
+                values = p.predict_values(obs[idx]).flatten()
+                adv = advantages[idx]
+                if self.normalize_advantage and len(adv) > 1:
+                    adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+                log_ratio = log_prob - old_log_probs[idx]
+                ratio = torch.exp(log_ratio)
+                policy_loss = -torch.min(adv * ratio,
+                                         adv * torch.clamp(ratio, 1 - clip, 1 + clip)).mean()
+                if clip_vf is not None:
+                    values = old_values[idx] + torch.clamp(values - old_values[idx],
+                                                           -clip_vf, clip_vf)
+                value_loss = torch.nn.functional.mse_loss(returns[idx], values)
+                entropy_loss = -torch.mean(entropy)
+                mirror_mean = p.get_distribution(mirrored[idx]).distribution.mean[:, swap]
+                symmetry_loss = (dist.distribution.mean - mirror_mean).square().sum(1).mean()
+                loss = (policy_loss + self.ent_coef * entropy_loss + self.vf_coef * value_loss
+                        + self.mirror_loss * symmetry_loss)
+                with torch.no_grad():
+                    kls.append(torch.mean((ratio - 1) - log_ratio).item())
+                for k, v in (("entropy_loss", entropy_loss), ("policy_gradient_loss",
+                             policy_loss), ("value_loss", value_loss),
+                             ("symmetry_loss", symmetry_loss),
+                             ("clip_fraction", (torch.abs(ratio - 1) > clip).float().mean())):
+                    logs[k].append(v.item())
+                if self.target_kl is not None and kls[-1] > 1.5 * self.target_kl:
+                    stop = True
+                    break
+                p.optimizer.zero_grad()
+                loss.backward()
+                torch.nn.utils.clip_grad_norm_(p.parameters(), self.max_grad_norm)
+                p.optimizer.step()
+            self._n_updates += 1
+            if stop:
+                break
+        for k, v in logs.items():
+            self.logger.record(f"train/{k}", np.mean(v))
+        self.logger.record("train/approx_kl", np.mean(kls))
+        self.logger.record("train/loss", loss.item())
+        self.logger.record("train/explained_variance", explained_variance(
+            rb.values.flatten(), rb.returns.flatten()))
+        self.logger.record("train/std", torch.exp(p.log_std).mean().item())
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/clip_range", clip)
+        if clip_vf is not None:
+            self.logger.record("train/clip_range_vf", clip_vf)
 
     def mirror_normalized(self, obs: np.ndarray) -> np.ndarray:
         """The mirror images of a rollout's normalized observations (n_steps, n_envs, 28).
@@ -328,28 +402,6 @@ class FastPPO(PPO):
                    FEEDFORWARD_STATES)
         out[..., i] = np.clip((k - mean) / scale, -env.clip_obs, env.clip_obs)
         return out
-
-    @torch.no_grad()
-    def mirrored_buffer(self, rb):
-        """A rollout buffer of twice the envs: the rollout, then its mirror image — the same
-        rewards, advantages and returns (the reward and the fall are mirror-symmetric), the
-        mirrored actions' values and log-probabilities under the policy that collected them."""
-        from stable_baselines3.common.buffers import RolloutBuffer
-
-        n, e = rb.buffer_size, rb.n_envs
-        aug = RolloutBuffer(n, rb.observation_space, rb.action_space, device=rb.device,
-                            gae_lambda=rb.gae_lambda, gamma=rb.gamma, n_envs=2 * e)
-        obs = self.mirror_normalized(rb.observations)
-        acts = mirror_action(rb.actions)
-        with torch_threads(self.batch_threads):
-            values, log_probs = self._evaluate(obs, acts)
-        mirrored = dict(observations=obs, actions=acts, values=values, log_probs=log_probs)
-        for name in ("observations", "actions", "rewards", "returns", "episode_starts",
-                     "values", "log_probs", "advantages"):
-            own = getattr(rb, name)
-            setattr(aug, name, np.concatenate([own, mirrored.get(name, own)], axis=1))
-        aug.pos, aug.full = n, True
-        return aug
 
     @torch.no_grad()
     def _evaluate(self, obs: np.ndarray, acts: np.ndarray):

@@ -143,7 +143,7 @@ def build_model(config: TrainConfig, venv) -> PPO:
     layers = [n.hidden_units] * n.num_layers
     cls, policy = (FastPPO, FerlPolicy) if r.fast_path else (PPO, "MlpPolicy")
     fast = dict(sync_steps=r.sync_steps, batch_threads=r.torch_threads,
-                mirror=h.mirror_augmentation) if r.fast_path else {}
+                mirror_loss=h.mirror_loss) if r.fast_path else {}
     model = cls(
         policy, venv,
         n_steps=config.n_steps, batch_size=h.batch_size, n_epochs=h.num_epoch,
