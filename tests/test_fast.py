@@ -251,6 +251,18 @@ def test_mirror_loss_pulls_the_policy_towards_its_mirror_image():
                                np.mod(np.rint(k) + 2, 4), atol=1e-4)
 
 
+def test_runs_written_before_the_mirror_loss_still_load():
+    """hyperparameters.mirror_augmentation, retired: off (what every run before wrote) loads;
+    on names its successor."""
+    from ferl_drake.training.config import from_dict
+
+    assert from_dict({"hyperparameters": {"mirror_augmentation": False}}).hyperparameters \
+        == TrainConfig().hyperparameters
+    with pytest.raises(ConfigError, match="mirror_augmentation was replaced by "
+                                          "hyperparameters.mirror_loss"):
+        from_dict({"hyperparameters": {"mirror_augmentation": True}})
+
+
 def test_mirror_loss_is_ranger_maxs_and_the_fast_paths():
     with pytest.raises(ConfigError, match="mirror_loss must be >= 0"):
         tiny("ferl_varied", **{"hyperparameters.mirror_loss": -1.0})

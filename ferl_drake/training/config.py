@@ -334,9 +334,21 @@ def _coerce(value, typ, where: str):
     raise TypeError(typ)
 
 
+# Keys a former version wrote: (the value that meant "off", why it is gone). A run or file
+# written then still loads where the key is off; on, it names its successor.
+RETIRED = {"hyperparameters.mirror_augmentation": (
+    False, "was replaced by hyperparameters.mirror_loss (its importance ratios overflowed: "
+           "docs/results.md#status)")}
+
+
 def _build(cls, data, prefix: str):
     if not isinstance(data, dict):
         raise ConfigError(f"{prefix or 'config'} must be a mapping, got {type(data).__name__}")
+    for key in [k for k in data if f"{prefix}.{k}" in RETIRED]:
+        off, why = RETIRED[f"{prefix}.{key}"]
+        if data[key] is not off:
+            raise ConfigError(f"{prefix}.{key} {why}")
+        data = {k: v for k, v in data.items() if k != key}
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted((k for k in data if k not in fields), key=str)
