@@ -189,6 +189,7 @@ def measure(name: str, have: dict | None = None, full: bool = True,
     if "blocks" not in out:
         out.update({k: v for k, v in _fall_blocks_cached(name).items() if k not in out})
     if "blocks" not in out:
+        _progress(name, "3 blocks of 100 ten-second episodes")
         out.update(fb.run(name))  # the blocks of analysis/fall_blocks.py, as there
     if "gaits" not in out:
         out.update(_averaged([(b["episodes"], b["gaits"], b["steady_vx"])
@@ -196,13 +197,25 @@ def measure(name: str, have: dict | None = None, full: bool = True,
     if blocks_only or not (full or meets_rate(out)):
         return out
     if "long" not in out:
+        _progress(name, "100 sixty-second episodes")
         out["long"] = fb.run_long(name)  # the goal's 100 sixty-second episodes, as there
     if "variants" not in out:
         done = _evaluated_variants(name)  # analysis/evaluation_table.py's, the same episodes
         pf = fb.policy_file(name)
+        todo = [v for v in SIM_TO_SIM if not v.startswith("nominal") and v not in done]
+        if todo:
+            _progress(name, f"sim-to-sim, 50 episodes under each of {', '.join(todo)}")
         out["variants"] = {v: done[v] if v in done else evaluate_variant(pf, v, 50).fall_rate
                            for v in SIM_TO_SIM if not v.startswith("nominal")}
     return out
+
+
+def _progress(name: str, part: str) -> None:
+    """One line a part (each takes minutes), so a log shows where a long judge stands."""
+    import sys
+    import time
+
+    print(f"{time.strftime('%H:%M:%S')} {name}: {part}", file=sys.stderr, flush=True)
 
 
 def _evaluated_variants(name: str) -> dict[str, float]:
