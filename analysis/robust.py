@@ -301,6 +301,20 @@ def screening(results: dict, case: str, candidate: str,
     mine = _seeds(results, [policy_name(candidate, s, case) for s in range(SCREEN_SEEDS)])
     setting = setting_seeds(results, case) if setting is None else setting
     peers = {s: m for s, (*_, m) in setting.items() if s < SCREEN_SEEDS}
+    if mine and len(peers) == SCREEN_SEEDS and len(mine) < SCREEN_SEEDS:
+        # Settled before its other seeds where even fall-free ones (as many episodes as a
+        # measured seed) cannot pool its falls below the peers' beyond the intervals: the
+        # rule's first test, whatever the missing seeds give.
+        blocks = next(iter(mine.values()))["blocks"]
+        best = pool(list(mine.values()) + [
+            {"blocks": [dict(b, falls=0) for b in blocks], "gaits": {}, "steady_vx": 0.0}
+        ] * (SCREEN_SEEDS - len(mine)))
+        rate, _, hi, _ = pooled(best)
+        peer_rate, peer_lo, _, _ = pooled(pool(list(peers.values())))
+        if not (rate < peer_rate and hi < peer_lo):
+            return False, (f"falls not lower beyond their intervals whatever its other seed "
+                           f"gives ({len(mine)} of {SCREEN_SEEDS} seeds; fall-free, it would "
+                           f"pool to {100 * rate:.1f} %, upper bound {100 * hi:.1f} %)")
     if len(mine) < SCREEN_SEEDS or len(peers) < SCREEN_SEEDS:
         return None, (f"open ({len(mine)} of {SCREEN_SEEDS} seeds; the setting's peers: "
                       f"{len(peers)} of {SCREEN_SEEDS})")

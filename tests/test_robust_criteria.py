@@ -77,6 +77,15 @@ def test_screening_pools_two_seeds_of_the_candidate_and_of_its_peers(robust):
                            results[robust.setting_name("ferl_varied", 0)])[0]
     results[robust.policy_name("D", 1)] = m([1, 1, 1])
     assert robust.screening(results, "ferl_varied", "D") == (True, "kept")
+    # Settled on one seed where even a fall-free second seed cannot pool its falls below
+    # the peers' (46 of 600, lower bound 5.8 %) beyond the intervals: 90 of 600 is 15 %...
+    del results[robust.policy_name("D", 1)]
+    results[robust.policy_name("D", 0)] = m([30, 30, 30])
+    kept, why = robust.screening(results, "ferl_varied", "D")
+    assert kept is False and "whatever its other seed gives" in why and "15.0 %" in why
+    # ...while 8 of 300 (a fall-free seed 1: 8 of 600, upper bound 2.6 %) still waits.
+    results[robust.policy_name("D", 0)] = m([3, 3, 2])
+    assert robust.screening(results, "ferl_varied", "D")[0] is None
     # the pool weighs each seed by its episodes
     both = robust.pool([m([1], gaits={"run": 1.0}, steady=4.0),
                         m([0, 0, 0], gaits={"skip": 1.0}, steady=2.0)])
