@@ -102,11 +102,17 @@ def pool(ms: list[dict]) -> dict:
                          for m in ms])}
 
 
-def kept(candidate: dict, peer: dict) -> tuple[bool, str]:
-    """The screening rule on (pooled) measurements: (kept, why)."""
+def falls_lower(candidate: dict, peer: dict) -> bool:
+    """The screening rule's first test: the candidate's pooled falls lower than the peer's,
+    the Wilson intervals not overlapping."""
     rate, _, hi, _ = pooled(candidate)
     peer_rate, peer_lo, _, _ = pooled(peer)
-    if not (rate < peer_rate and hi < peer_lo):  # lower, the intervals not overlapping
+    return rate < peer_rate and hi < peer_lo
+
+
+def kept(candidate: dict, peer: dict) -> tuple[bool, str]:
+    """The screening rule on (pooled) measurements: (kept, why)."""
+    if not falls_lower(candidate, peer):
         return False, "falls not lower beyond their intervals"
     main = max(peer["gaits"], key=peer["gaits"].get)
     if candidate["gaits"].get(main, 0.0) < 0.5:
@@ -309,9 +315,8 @@ def screening(results: dict, case: str, candidate: str,
         best = pool(list(mine.values()) + [
             {"blocks": [dict(b, falls=0) for b in blocks], "gaits": {}, "steady_vx": 0.0}
         ] * (SCREEN_SEEDS - len(mine)))
-        rate, _, hi, _ = pooled(best)
-        peer_rate, peer_lo, _, _ = pooled(pool(list(peers.values())))
-        if not (rate < peer_rate and hi < peer_lo):
+        if not falls_lower(best, pool(list(peers.values()))):
+            rate, _, hi, _ = pooled(best)
             return False, (f"falls not lower beyond their intervals whatever its other seed "
                            f"gives ({len(mine)} of {SCREEN_SEEDS} seeds; fall-free, it would "
                            f"pool to {100 * rate:.1f} %, upper bound {100 * hi:.1f} %)")

@@ -174,6 +174,19 @@ def symmetry_error(model, rollout) -> float:
     return float(np.mean(np.sum((mean - mirror_action(m)) ** 2, axis=1)))
 
 
+def snapshot(model):
+    """The policy's parameters, its optimizer's state and numpy's RNG (the minibatch draw)."""
+    p = model.policy
+    return ({k: v.clone() for k, v in p.state_dict().items()},
+            copy.deepcopy(p.optimizer.state_dict()), np.random.get_state())
+
+
+def restore(model, state):
+    model.policy.load_state_dict(state[0])
+    model.policy.optimizer.load_state_dict(state[1])
+    np.random.set_state(state[2])
+
+
 def test_mirror_loss_update_is_sb3s_update_plus_the_symmetry_term():
     """With a vanishing weight, FastPPO's mirror-loss update is SB3's PPO.train: the same
     minibatches, losses, KL, clipping and step (run from the same state and random draws)."""
@@ -182,16 +195,12 @@ def test_mirror_loss_update_is_sb3s_update_plus_the_symmetry_term():
     results = []
 
     def spy(model, own):
-        p = model.policy
-        state = ({k: v.clone() for k, v in p.state_dict().items()},
-                 copy.deepcopy(p.optimizer.state_dict()), np.random.get_state())
+        state = snapshot(model)
         own()
-        mine = {k: v.clone() for k, v in p.state_dict().items()}
-        p.load_state_dict(state[0])
-        p.optimizer.load_state_dict(state[1])
-        np.random.set_state(state[2])
+        mine = snapshot(model)[0]
+        restore(model, state)
         PPO.train(model)
-        results.append((state[0], mine, {k: v.clone() for k, v in p.state_dict().items()}))
+        results.append((state[0], mine, snapshot(model)[0]))
 
     mirror_run(1e-12, spy)
     (before, mine, sb3), = results
@@ -210,25 +219,21 @@ def test_mirror_loss_pulls_the_policy_towards_its_mirror_image():
     seen = []
 
     def spy(model, own):
-        p = model.policy
-        state = ({k: v.clone() for k, v in p.state_dict().items()},
-                 copy.deepcopy(p.optimizer.state_dict()), np.random.get_state())
+        state = snapshot(model)
         rollout = model.rollout_buffer.observations.copy()  # SB3's update flattens it
         before = symmetry_error(model, rollout)
-        model.mirror_loss, model.mirror = 0.0, False
+        model.mirror_loss = 0.0
         rb = model.rollout_buffer
         arrays = {k: getattr(rb, k).copy() for k in (
             "observations", "actions", "rewards", "returns", "episode_starts", "values",
             "log_probs", "advantages")}
         own()  # PPO's update alone
         plain = symmetry_error(model, rollout)
-        model.mirror_loss, model.mirror = 100.0, True
+        model.mirror_loss = 100.0
         for k, v in arrays.items():
             setattr(rb, k, v)
         rb.generator_ready = False
-        p.load_state_dict(state[0])
-        p.optimizer.load_state_dict(state[1])
-        np.random.set_state(state[2])
+        restore(model, state)
         own()
         seen.append((before, plain, symmetry_error(model, rollout), rollout,
                      model.mirror_normalized(rollout), model._kp_stats.copy()))

@@ -162,12 +162,17 @@ class FastPPO(PPO):
             raise ValueError(f"mirror_loss must be a finite number >= 0, got {mirror_loss!r}")
         super().__init__(*args, **kwargs)
         self.sync_steps, self.batch_threads = sync_steps, batch_threads
-        self.mirror_loss, self.mirror = float(mirror_loss), mirror_loss > 0
+        self.mirror_loss = float(mirror_loss)
         if self.mirror and self.observation_space.shape != (len(MIRROR_OBS_INDEX),):
             raise FastPathError(f"the mirror loss knows Ranger Max's "
                                 f"{len(MIRROR_OBS_INDEX)} observations, not "
                                 f"{self.observation_space.shape}")
         self._kp_stats = None  # mirror: per rollout step, the k_p (mean, var) it was normalized by
+
+    @property
+    def mirror(self) -> bool:
+        """Whether the mirror loss is on (its statistics and update)."""
+        return self.mirror_loss > 0
 
     def _workers(self, env):
         """The SplitVecEnv whose workers run the rollout; FastPathError names the first of the
@@ -335,7 +340,7 @@ class FastPPO(PPO):
         swap = torch.as_tensor(mirror_action_index(actions.shape[1]))
         logs = {k: [] for k in ("entropy_loss", "policy_gradient_loss", "value_loss",
                                 "clip_fraction", "symmetry_loss")}
-        for epoch in range(self.n_epochs):
+        for _ in range(self.n_epochs):
             kls, stop = [], False
             for idx in torch.as_tensor(np.random.permutation(n)).split(self.batch_size):
                 dist = p.get_distribution(obs[idx])
