@@ -187,8 +187,8 @@ def test_every_current_policy_was_trained_in_the_unit_quaternion_physics():
     ("ferl_varied", "pushes", "robust_pushes"), ("ferl_varied", "long", "robust_long"),
     ("ferl_varied", "starts", "robust_starts"), ("ferl_varied", "ramp", "robust_ramp"),
     ("ferl_varied", "horizon", "robust_horizon"), ("ferl_varied", "mirror", "robust_mirror"),
-    ("ferl_fixed", "long", "robust_fixed_long"),
-    ("ferl_fixed", "horizon", "robust_fixed_horizon")])
+    ("ferl_varied", "step", "robust_step"), ("ferl_fixed", "long", "robust_fixed_long"),
+    ("ferl_fixed", "horizon", "robust_fixed_horizon"), ("ferl_fixed", "step", "robust_fixed_step")])
 def test_each_robust_config_is_its_manifest_setting(case, name, setting):
     from ferl_drake.manifest import load_groups
     from ferl_drake.training.config import load_config

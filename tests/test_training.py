@@ -1,3 +1,4 @@
+import dataclasses
 import json
 import os
 import signal
@@ -315,3 +316,42 @@ def test_train_case_means_the_shipped_config_of_the_case(monkeypatch, tmp_path):
     for case in ("rl", "ferl_fixed"):
         args.case = case
         assert cli.train_config(args).case == case
+
+
+def test_the_plant_step_travels_from_the_config_to_the_envs_and_the_policy_file(tmp_path):
+    """env.plant_step (the robust candidate G): the training envs step the plant at it while
+    the control period stays 0.01 s, the exported file makes the env and the diagram do the
+    same, and a step that does not divide the control period is refused."""
+    from ferl_drake.diagram import build_diagram
+    from ferl_drake.env import RangerMaxEnv
+
+    config = tiny("ferl_fixed", steps=256, **{"env.plant_step": 0.0025,
+                                             "runtime.fast_path": False})
+    norm = build_venv(config, 0)
+    env = norm.venv.local.envs[0].unwrapped
+    assert env.fd.plant.time_step() == 0.0025
+    norm.close()
+
+    run = train(config, tmp_path / "run", progress=False)
+    pf = export_checkpoint(latest_checkpoint(run), tmp_path / "p.pt")
+    assert pf.plant_options.time_step == 0.0025
+    assert pf.trained_setting.plant.time_step == 0.0025
+    assert pf.trained_setting.control_period == 0.01
+    assert build_diagram("ferl_fixed", feedback=tmp_path / "p.pt").plant.time_step() == 0.0025
+
+    def rollout(env):
+        obs, _ = env.reset(seed=0)
+        for _ in range(50):
+            obs, *_ = env.step(env.policy_action(obs))
+        return obs, env.context.get_time()
+
+    fine, t = rollout(RangerMaxEnv(policy=PolicyFile.load(tmp_path / "p.pt")))
+    assert t == pytest.approx(0.5)  # 50 control steps of 0.01 s, 200 plant steps
+    coarse, _ = rollout(RangerMaxEnv(policy=pf, plant_options=dataclasses.replace(
+        pf.plant_options, time_step=0.01)))
+    assert np.abs(fine - coarse).max() > 1e-4  # the finer plant is other physics
+
+    for bad, match in ((0.003, "divide the control period"), (0.02, "divide the control"),
+                       (0.0, "positive"), (float("nan"), "finite")):
+        with pytest.raises(ConfigError, match=match):
+            TrainConfig().replace(**{"env.plant_step": bad})

@@ -9,9 +9,10 @@ from pathlib import Path
 
 import yaml
 
-from ferl_drake.control.feedforward import FeedforwardParams
+from ferl_drake.control.feedforward import CONTROL_PERIOD, FeedforwardParams
 from ferl_drake.diagram import CASES, ActionScale
 from ferl_drake.domain import Randomization, Starts
+from ferl_drake.model import PlantOptions
 from ferl_drake.resources import CURRENT_MODEL, model_file
 
 # The per-case feedback range lives with the case (diagram.Case.default_joint_scale).
@@ -74,6 +75,11 @@ class EnvSettings:
     # episode's first seconds (ActionScale.t_step_ramp; the robust setting's candidate D).
     # 0: off, the paper's.
     t_step_ramp: float = ActionScale.t_step_ramp
+    # s: the plant's discrete step (PlantOptions.time_step); the control period (0.01 s)
+    # stays, so it must divide it. The paper's simulation steps at the control period; a
+    # finer step is the robust setting's candidate G (docs/falls.md#the-plant-step). Saved in
+    # the exported policy file, so the env and diagrams step the policy's own plant.
+    plant_step: float = PlantOptions.time_step
 
 
 _FF = FeedforwardParams()
@@ -135,8 +141,10 @@ class TrainConfig:
     def __post_init__(self):
         h, r, n = self.hyperparameters, self.runtime, self.network_settings
         e = self.env
-        first = [  # checked before the others: those divide by n_envs
+        first = [  # checked before the others: those divide by these
             (r.n_envs >= 1, f"runtime.n_envs must be >= 1, got {r.n_envs}"),
+            (math.isfinite(e.plant_step) and e.plant_step > 0,
+             f"env.plant_step must be a positive number of seconds, got {e.plant_step!r}"),
         ]
         for ok, msg in first:
             if not ok:
@@ -189,6 +197,10 @@ class TrainConfig:
              f"env.t_step_ramp must be in [0, 60] s, got {e.t_step_ramp}"),
             (e.t_step_ramp == 0 or self.case == "ferl_varied",
              f"env.t_step_ramp ramps the policy's period: ferl_varied only, not {self.case}"),
+            (abs(CONTROL_PERIOD / e.plant_step - round(CONTROL_PERIOD / e.plant_step)) < 1e-9
+             and e.plant_step <= CONTROL_PERIOD,
+             f"env.plant_step must divide the control period {CONTROL_PERIOD} s (0.01, 0.005, "
+             f"0.0025, …), got {e.plant_step}"),
             (h.mirror_loss >= 0,
              f"hyperparameters.mirror_loss must be >= 0, got {h.mirror_loss}"),
             (not h.mirror_loss or r.fast_path,
@@ -252,12 +264,16 @@ class TrainConfig:
         """The ActionScale this config trains with: its joint scales and T_step ramp."""
         return ActionScale(joint=self.joint_scale, t_step_ramp=float(self.env.t_step_ramp))
 
+    def plant_options(self) -> PlantOptions:
+        """The plant this config trains in: the defaults with its plant step."""
+        return PlantOptions(time_step=float(self.env.plant_step))
+
     def setting(self):
         """The Setting this config trains in (ferl_drake.setting): what the policy file stores."""
         from ferl_drake.setting import Setting
 
         return Setting(case=self.case, model=self.env.model, feedforward=self.feedforward.params(),
-                       action_scale=self.action_scale())
+                       action_scale=self.action_scale(), plant=self.plant_options())
 
     @property
     def n_steps(self) -> int:

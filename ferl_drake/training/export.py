@@ -15,7 +15,6 @@ import torch
 from ferl_drake.control.actor import actor_state, normalize
 from ferl_drake.control.observation import OBS_DIM
 from ferl_drake.control.policy import PolicyFile, PolicyFileError
-from ferl_drake.model import PlantOptions
 from ferl_drake.training.checkpoint import CheckpointError, read_checkpoint
 from ferl_drake.training.config import ConfigError, from_dict, load_config
 
@@ -64,7 +63,7 @@ def export_checkpoint(checkpoint: str | Path, out: str | Path) -> PolicyFile:
             act_dim=int(last.shape[0]), obs_mean=np.asarray(mean, float),
             obs_var=np.asarray(var, float), clip_obs=float(clip),
             epsilon=VEC_NORMALIZE_EPSILON, activation=n.activation, case=config.case,
-            model=spec.model, meta=meta, plant=dataclasses.asdict(PlantOptions()),
+            model=spec.model, meta=meta, plant=dataclasses.asdict(config.plant_options()),
             robot=spec_to_dict(spec))
         pf.save(out)
         return pf
@@ -75,7 +74,7 @@ def export_checkpoint(checkpoint: str | Path, out: str | Path) -> PolicyFile:
         activation=n.activation, case=config.case, model=config.env.model,
         feedforward=dataclasses.asdict(config.feedforward.params()),
         action_scale=config.action_scale().to_dict(), meta=meta,
-        plant=dataclasses.asdict(PlantOptions()), setting=config.setting().to_dict())
+        plant=dataclasses.asdict(config.plant_options()), setting=config.setting().to_dict())
     pf.save(out)  # validates before writing
     return pf
 
