@@ -222,8 +222,9 @@ def build_diagram(
     policy file was trained with, else models/ranger_max.sdf and the default FeedforwardParams.
     `plant_options`: the physics; None: those a policy file was trained in, else PlantOptions().
     `hang_height` welds the torso at that height (the paper's robot hung in the air).
-    The feedforward ticks every `control_period` (the paper's 0.01 s); a NeuralPolicy acts
-    at every plant step, so it matches the env exactly when the plant step equals it (default).
+    The feedforward ticks every `control_period` (the paper's 0.01 s); a policy file's
+    NeuralPolicy acts at each control tick and holds its action over finer plant steps, as the
+    env does (a user's own feedback system acts whenever the plant reads it).
     `setting` (a ferl_drake.setting.Setting; default: a policy file's trained setting) gives
     every one of these at once; an argument given beside it replaces its field (explicitly).
     `case`: None is the setting's or policy's case, else ferl_fixed.
@@ -251,7 +252,8 @@ def build_diagram(
     if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
         raise ValueError(f"control_period {control_period} must be a whole multiple of the "
                          f"plant step {plant_options.time_step}")
-    feedback = _feedback_system(feedback, case_)
+    # A policy acts once a control tick, in a plant that may step finer (env.plant_step).
+    feedback = _feedback_system(feedback, case_, None if round(ratio) == 1 else control_period)
     action_scale = _resolve_action_scale(action_scale, feedback, case_)
     builder = DiagramBuilder()
     plant, scene_graph = add_ranger_max(builder, plant_options, model_path, hang_height)
@@ -303,8 +305,9 @@ def trained_setting(policy: PolicyFile | None, model_path, feedforward, plant_op
     return model_path, feedforward, plant_options
 
 
-def _feedback_system(feedback, case: Case):
-    """A PolicyFile as a NeuralPolicy system, checked against the case."""
+def _feedback_system(feedback, case: Case, period: float | None = None):
+    """A PolicyFile as a NeuralPolicy system (holding its action for ``period``; None: every
+    plant step), checked against the case."""
     if isinstance(feedback, PolicyFile):
         if feedback.case and feedback.case != case.name:
             raise ValueError(f"the policy was trained for case {feedback.case!r}, not "
@@ -314,7 +317,7 @@ def _feedback_system(feedback, case: Case):
             raise ValueError(
                 f"policy outputs {feedback.act_dim} actions but case {case.name!r} takes "
                 f"{case.action_dim}")
-        feedback = NeuralPolicy(feedback)
+        feedback = NeuralPolicy(feedback, period)
     return feedback
 
 

@@ -284,7 +284,8 @@ def build_robot_diagram(spec: RobotSpec, case: str = "ferl_fixed", *,
                 raise ValueError(f"the policy was trained on {feedback.robot.get('name')!r} "
                                  f"in case {feedback.case!r}, not {spec.name!r} in "
                                  f"{case_.name!r}")
-            feedback = NeuralPolicy(feedback)
+            # once a control tick, held over finer plant steps (as the env acts)
+            feedback = NeuralPolicy(feedback, None if round(ratio) == 1 else control_period)
         builder.AddNamedSystem("feedback", feedback)
         builder.Connect(obs_split.get_output_port(0), feedback.GetInputPort("observation"))
         builder.Connect(feedback.GetOutputPort("action"), clip.get_input_port())

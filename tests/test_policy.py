@@ -274,3 +274,26 @@ def test_policy_names_parse_and_every_shipped_name_tells_its_file_truly():
         for field in ("double_stance_fraction", "theta_down", "theta_up"):
             want = changes.get(f"feedforward.{field}", getattr(default, field))
             assert getattr(pf.feedforward_params, field) == pytest.approx(want), (path, field)
+
+
+def test_the_diagram_holds_the_policy_action_over_a_control_period_of_finer_plant_steps():
+    """A policy trained in a plant finer than the control period (env.plant_step) acts once a
+    control tick in the env; its NeuralPolicy in the diagram holds its action as long, so the
+    closed loops agree. Acting at every plant step instead is other control."""
+    import dataclasses
+
+    from ferl_drake.model import PlantOptions
+
+    pf = random_policy(seed=3)
+    pf.plant = dataclasses.asdict(PlantOptions(time_step=0.0025))
+    env = gym.make(ferl_drake.ENV_ID, case="ferl_varied", plant_options=pf.plant_options).unwrapped
+    assert env.fd.plant.time_step() == 0.0025
+    env_obs = env_observations(env, pf, 60)
+    fd, diag_obs = closed_loop_observations("ferl_varied", pf, env._q_start, 60)
+    assert fd.plant.time_step() == 0.0025
+    np.testing.assert_allclose(diag_obs, env_obs, atol=1e-9)
+
+    policy = fd.diagram.GetSubsystemByName(fd.feedback.get_name())
+    assert policy.period == pytest.approx(0.01)
+    every_step = NeuralPolicy(pf)  # the PolicyFile's plain system acts at every plant step
+    assert every_step.period is None

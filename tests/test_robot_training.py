@@ -243,3 +243,33 @@ def test_a_quadruped_policy_enters_the_manifest_under_its_robot(quadruped_run, t
     ckpt = sorted((quadruped_run / "checkpoints").glob("step_*"))[0]
     pf = export_checkpoint(ckpt, tmp_path / "quadruped_ferl_varied_s0_2.4M.pt")
     assert pf.robot_spec == robot_spec("quadruped") and pf.case == "ferl_varied"
+
+
+def test_a_robot_policy_in_a_finer_plant_acts_once_a_control_tick_as_in_the_env(quadruped_run):
+    """env.plant_step on another robot: its diagram's policy holds each action over the plant
+    steps of a control period, as the env does, so the closed loops agree."""
+    import dataclasses
+
+    from ferl_drake.control.policy import NeuralPolicy
+    from ferl_drake.gait.robot_dynamics import closed_loop
+
+    pf = PolicyFile.load(quadruped_run / "policy.pt")
+    pf.plant = dataclasses.asdict(dataclasses.replace(pf.plant_options, time_step=0.0025))
+    env = RobotEnv(policy=pf, init_noise=0.0)
+    obs, _ = env.reset(seed=0)
+    env_obs, policy = [obs], NeuralPolicy(pf)  # float64 actions, as the diagram's
+    for _ in range(40):
+        obs, *_ = env.step(policy.act(obs))
+        env_obs.append(obs)
+    rd = closed_loop(pf)
+    assert rd.plant.time_step() == 0.0025
+    ctx = rd.diagram.CreateDefaultContext()
+    rd.plant.SetPositions(rd.plant.GetMyMutableContextFromRoot(ctx), rd.start_positions())
+    sim = rd.simulator(ctx)
+    sim.Initialize()
+    port = rd.diagram.GetOutputPort("observation")
+    diag_obs = [port.Eval(ctx).copy()]
+    for k in range(1, 41):
+        sim.AdvanceTo(k * 0.01)
+        diag_obs.append(port.Eval(ctx).copy())
+    np.testing.assert_allclose(np.array(diag_obs), np.array(env_obs), atol=1e-9)

@@ -379,17 +379,27 @@ class NeuralPolicy(LeafSystem):
     """Deterministic MLP feedback a = clip(MLP(normalize(obs)), −1, 1).
 
     Input ``observation`` (the paper's 28); output ``action`` (8 or 9). The output is direct
-    feedthrough: the diagram evaluates it once per plant step from the state at the start of
-    the step, exactly as the Gymnasium env applies an action.
+    feedthrough: the diagram evaluates it from the state at the start of each plant step, as
+    the Gymnasium env applies an action. With ``period`` (the control period, where the plant
+    steps finer: a config's ``env.plant_step``) it acts at each control tick and holds that
+    action until the next, as the env does; None: it acts at every plant step.
     """
 
-    def __init__(self, policy: PolicyFile):
+    def __init__(self, policy: PolicyFile, period: float | None = None):
         super().__init__()
         policy.validate()
+        if period is not None and not (math.isfinite(period) and period > 0):
+            raise ValueError(f"period must be a positive number of seconds, got {period!r}")
         self.policy = policy
+        self.period = period
         self._net = policy.build_mlp()
         self._obs = self.DeclareVectorInputPort("observation", policy.obs_dim)
-        self.DeclareVectorOutputPort("action", policy.act_dim, self._calc_action)
+        self._action = self.DeclareVectorOutputPort("action", policy.act_dim, self._calc_action)
+        if period is not None:
+            # Why an unrestricted update: it runs beside the plant's step at a tick, from the
+            # same pre-step context, so the held action is the one the plant stepped with.
+            self._held = self.DeclareDiscreteState(policy.act_dim)
+            self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._hold)
 
     def observation(self, context) -> np.ndarray:
         return self._obs.Eval(context)
@@ -399,5 +409,15 @@ class NeuralPolicy(LeafSystem):
             a = self._net(torch.from_numpy(self.policy.normalize(obs))).numpy()
         return np.clip(a, -1.0, 1.0)
 
+    def _on_tick(self, t: float) -> bool:
+        k = t / self.period
+        return abs(k - round(k)) < 1e-6
+
+    def _hold(self, context, state):
+        state.get_mutable_discrete_state(self._held).SetFromVector(self._action.Eval(context))
+
     def _calc_action(self, context, output):
+        if self.period is not None and not self._on_tick(context.get_time()):
+            output.SetFromVector(context.get_discrete_state(self._held).value())
+            return
         output.SetFromVector(self.act(self.observation(context)))
