@@ -59,7 +59,9 @@ def expected() -> dict[str, dict[str, str]]:
                            ("quadruped", "docs/results.md", "quadruped"),
                            ("quadruped_dynamics", "docs/gait.md", "quadruped-dynamics"),
                            ("quadruped_dynamics", "docs/results.md", "quadruped-dynamics"),
-                           ("byo_robot", "docs/robots.md", "byo-robot")):
+                           ("byo_robot", "docs/robots.md", "byo-robot"),
+                           ("plant_step", "docs/falls.md", "plant-step"),
+                           ("mirror_check", "docs/falls.md", "mirror-check")):
         m = script(name)
         if (c := _cache(m)) is not None:
             put(doc, {key: m.table(c)})

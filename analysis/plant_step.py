@@ -1,0 +1,205 @@
+"""Falls against the plant's step: the judged 8 M policies in finer plants → docs/falls.md.
+
+    python analysis/plant_step.py [--only GLOB] [--episodes 50]
+
+The paper simulates at "a fixed timestep of 0.01 s", one plant step per control tick, and
+every paper-faithful policy here trained so. Each policy of the two cases the robust goal
+names (the runner's shipped ds0 setting and ferl_fixed's paper setting, seeds 0–2: the
+peers of analysis/robust.py) runs the evaluation protocol's episodes (10 s from rest, seeds
+from EVAL_SEED) with only its plant's step changed — 0.01 s (its own), 0.005 s and 0.0025 s —
+the 0.01-s control period, the observation and the policy kept. The robust candidate G's
+policies (trained at 0.0025 s, docs/evaluation.md) run the same steps once shipped: whether
+what they learned needs the finer plant. A step's measurement is taken from
+docs/figures/evaluation.json where `ferl evaluate`'s protocol has run it already (the
+nominal and "0.005 s plant step" variants: the same seeds and episodes), so it is not run
+twice. Cached in docs/figures/plant_step.json; the block ``plant-step`` in docs/falls.md and
+the figure docs/figures/plant_step.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import fnmatch
+import json
+from pathlib import Path
+
+ROOT = Path(__file__).parents[1]
+CACHE = ROOT / "docs" / "figures" / "plant_step.json"
+FIGURE = ROOT / "docs" / "figures" / "plant_step.png"
+DOC = ROOT / "docs" / "falls.md"
+EVALUATION = ROOT / "docs" / "figures" / "evaluation.json"
+STEPS = (0.01, 0.005, 0.0025)
+# evaluation.json's variants that change no more than the plant's step (or nothing)
+_EVALUATED = ("nominal", "0.005 s plant step")
+
+
+def _robust():
+    from ferl_drake.resources import checkout_script
+
+    return checkout_script("analysis/robust.py")
+
+
+def policies() -> list[str]:
+    """The peers (each case's judged setting, seeds 0–2) and G's shipped policies."""
+    from ferl_drake.manifest import load_manifest
+
+    robust = _robust()
+    shipped = set(load_manifest())
+    names = [robust.setting_name(case, s) for case in robust.SETTINGS for s in range(3)]
+    names += [robust.policy_name("G", s, case) for case in robust.SETTINGS for s in range(10)]
+    return [n for n in names if n in shipped]
+
+
+def _entry(ev: dict) -> dict:
+    falls = int(round(ev["fall_rate"] * ev["episodes"]))
+    gaits = ev["gait_share"]
+    main = max(gaits, key=gaits.get) if gaits else "none"
+    return {"episodes": ev["episodes"], "seed": ev["seed"], "falls": falls,
+            "steady_vx": ev["steady_vx"], "main_gait": main, "main_share": gaits.get(main, 0.0),
+            "sim_errors": ev.get("sim_errors", 0)}
+
+
+def reused(name: str, step: float, episodes: int, evaluated: dict) -> dict | None:
+    """evaluation.json's measurement of the policy at this step, where it is this one (the
+    same seeds and episodes, the plant's step as asked)."""
+    from ferl_drake.evaluation.evaluate import EVAL_SEED
+
+    for variant in _EVALUATED:
+        ev = evaluated.get(f"{name}|{variant}")
+        if ev and ev["episodes"] == episodes and ev["seed"] == EVAL_SEED and \
+                ev["plant"]["time_step"] == step and not ev.get("variant", {}).get("domain"):
+            return _entry(ev)
+    return None
+
+
+def run(name: str, step: float, episodes: int) -> dict:
+    from ferl_drake.control.policy import PolicyFile
+    from ferl_drake.evaluation.evaluate import EVAL_SEED, evaluate
+    from ferl_drake.resources import shipped_policy
+
+    pf = PolicyFile.load(shipped_policy(name))
+    ev = evaluate(pf, episodes, EVAL_SEED,
+                  plant_options=dataclasses.replace(pf.plant_options, time_step=step))
+    return _entry({**dataclasses.asdict(ev), "plant": {"time_step": step}})
+
+
+def table(results: dict) -> str:
+    from ferl_drake.evaluation.evaluate import wilson
+
+    def cell(r):
+        if r is None:
+            return "—"
+        lo, hi = wilson(r["falls"], r["episodes"])
+        return (f"{100 * r['falls'] / r['episodes']:.0f} % ({100 * lo:.0f}–{100 * hi:.0f}), "
+                f"{r['steady_vx']:.2f} m/s, {r['main_gait']} {100 * r['main_share']:.0f} %")
+
+    head = " | ".join(f"{s:g} s" for s in STEPS)
+    rows = [f"| policy (trained at) | {head} |", "|---|" + "---|" * len(STEPS)]
+    pooled: dict[tuple[str, float], list[int]] = {}
+    for name, r in sorted(results.items()):
+        trained = r["trained_step"]
+        rows.append(f"| {name} ({trained:g} s) | " + " | ".join(
+            cell(r.get(f"{s:g}")) for s in STEPS) + " |")
+        group = name.rsplit("_s", 1)[0]
+        for s in STEPS:
+            if (m := r.get(f"{s:g}")) is not None:
+                k, n = pooled.setdefault((group, s), [0, 0])
+                pooled[group, s] = [k + m["falls"], n + m["episodes"]]
+    groups = sorted({g for g, _ in pooled})
+    lines = []
+    for g in groups:
+        parts = []
+        for s in STEPS:
+            if (g, s) in pooled:
+                k, n = pooled[g, s]
+                lo, hi = wilson(k, n)
+                parts.append(f"{s:g} s {100 * k / n:.1f} % ({100 * lo:.1f}–{100 * hi:.1f}, "
+                             f"{k} of {n})")
+        lines.append(f"- {g}_s*, pooled over its seeds: " + "; ".join(parts) + ".")
+    return "\n".join(rows + ["", "Falls from rest (Wilson 95 %), steady speed after 2 s and "
+                             "the main gait with its share, per plant step; the control "
+                             "period 0.01 s throughout.", ""] + lines)
+
+
+def figure(results: dict) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ferl_drake.evaluation.evaluate import wilson
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    colours = {"ferl_varied": "tab:red", "ferl_fixed": "tab:blue"}
+    for name, r in sorted(results.items()):
+        xs, ys, los, his = [], [], [], []
+        for s in STEPS:
+            if (m := r.get(f"{s:g}")) is not None:
+                lo, hi = wilson(m["falls"], m["episodes"])
+                p = m["falls"] / m["episodes"]
+                xs.append(s)
+                ys.append(100 * p)
+                los.append(100 * (p - lo))
+                his.append(100 * (hi - p))
+        case = "ferl_varied" if name.startswith("ferl_varied") else "ferl_fixed"
+        g = r["trained_step"] != STEPS[0]
+        ax.errorbar(xs, ys, yerr=[los, his], marker="s" if g else "o", capsize=3,
+                    color=colours[case], ls="--" if g else "-", alpha=0.8, label=name)
+    ax.set_xscale("log")
+    ax.set_xticks(STEPS, [f"{s:g}" for s in STEPS])
+    ax.minorticks_off()
+    ax.invert_xaxis()
+    ax.set_xlabel("plant step (s); control period 0.01 s")
+    ax.set_ylabel("falls in 10-s episodes from rest (%)")
+    ax.set_title("Falls against the plant step (Wilson 95 %)")
+    ax.legend(fontsize=6.5, ncol=2)
+    fig.tight_layout()
+    from ferl_drake import atomic
+
+    with atomic.atomic_path(FIGURE) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--only", help="glob of policy names to (re)run; default: steps not cached")
+    ap.add_argument("--episodes", type=int, default=50, help="episodes per step (default 50, "
+                                                              "the protocol's)")
+    ap.add_argument("--table-only", action="store_true", help="run nothing: block and figure "
+                                                              "from the cache")
+    args = ap.parse_args()
+    from ferl_drake import atomic
+    from ferl_drake.figures import write_doc_blocks
+
+    cached = json.loads(CACHE.read_text()) if CACHE.is_file() else {}
+    evaluated = json.loads(EVALUATION.read_text()) if EVALUATION.is_file() else {}
+    names = policies()
+    results = {n: cached[n] for n in names if n in cached}
+    for name in [] if args.table_only else names:
+        redo = bool(args.only) and fnmatch.fnmatch(name, args.only)
+        if args.only and not redo:
+            continue
+        if name not in results or redo:
+            from ferl_drake.control.policy import PolicyFile
+            from ferl_drake.resources import shipped_policy
+
+            results[name] = {"trained_step": PolicyFile.load(
+                shipped_policy(name)).plant_options.time_step}
+        for s in STEPS:
+            key = f"{s:g}"
+            if key in results[name] and not redo:
+                continue
+            m = None if redo else reused(name, s, args.episodes, evaluated)
+            results[name][key] = m if m is not None else run(name, s, args.episodes)
+            print(name, key, results[name][key], flush=True)
+            atomic.write_text(CACHE, json.dumps(results, indent=1) + "\n")  # resumable
+    if results:
+        write_doc_blocks(DOC, {"plant-step": table(results)})
+        figure(results)
+        print(f"wrote {DOC} and {FIGURE}")
+
+
+if __name__ == "__main__":
+    main()
