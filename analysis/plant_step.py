@@ -143,9 +143,11 @@ def figure(results: dict) -> None:
                 los.append(100 * (p - lo))
                 his.append(100 * (hi - p))
         case = "ferl_varied" if name.startswith("ferl_varied") else "ferl_fixed"
-        g = r["trained_step"] != STEPS[0]
-        ax.errorbar(xs, ys, yerr=[los, his], marker="s" if g else "o", capsize=3,
-                    color=colours[case], ls="--" if g else "-", alpha=0.8, label=name)
+        g = r["trained_step"] != STEPS[0]  # G's: trained in the finer plant
+        seed = int(name.rsplit("_s", 1)[1].split("_")[0])
+        ax.errorbar(xs, ys, yerr=[los, his], marker="os^v"[seed % 4], capsize=3,
+                    color=colours[case], ls="--" if g else "-", alpha=0.8, label=name,
+                    markerfacecolor="white" if g else colours[case])
     ax.set_xscale("log")
     ax.set_xticks(STEPS, [f"{s:g}" for s in STEPS])
     ax.minorticks_off()

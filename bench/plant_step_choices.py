@@ -131,6 +131,8 @@ def main():
         "similar, 0.01 s": (PlantOptions(discrete_contact_approximation="similar"), MODEL_PATH,
                             False),
         "lagged, 0.005 s": (PlantOptions(time_step=0.005), MODEL_PATH, False),
+        "lagged, 0.0025 s (robust candidate G)": (PlantOptions(time_step=0.0025), MODEL_PATH,
+                                                  False),
         "lagged, 0.001 s (reference)": (PlantOptions(time_step=0.001), MODEL_PATH, False),
         "no self-collision": (PlantOptions(), MODEL_PATH, True),
         "no joint limits": (PlantOptions(), no_limits, False),
