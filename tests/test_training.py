@@ -352,6 +352,7 @@ def test_the_plant_step_travels_from_the_config_to_the_envs_and_the_policy_file(
     assert np.abs(fine - coarse).max() > 1e-4  # the finer plant is other physics
 
     for bad, match in ((0.003, "divide the control period"), (0.02, "divide the control"),
-                       (0.0, "positive"), (float("nan"), "finite")):
+                       (0.0, "positive"), (1e-320, "positive"),
+                       (float("nan"), "finite")):
         with pytest.raises(ConfigError, match=match):
             TrainConfig().replace(**{"env.plant_step": bad})

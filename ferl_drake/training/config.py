@@ -143,8 +143,9 @@ class TrainConfig:
         e = self.env
         first = [  # checked before the others: those divide by these
             (r.n_envs >= 1, f"runtime.n_envs must be >= 1, got {r.n_envs}"),
-            (math.isfinite(e.plant_step) and e.plant_step > 0,
-             f"env.plant_step must be a positive number of seconds, got {e.plant_step!r}"),
+            (math.isfinite(e.plant_step) and e.plant_step >= 1e-6,  # the divide check's floor
+             f"env.plant_step must be a positive number of seconds (≥ 1e-6), got "
+             f"{e.plant_step!r}"),
         ]
         for ok, msg in first:
             if not ok:
