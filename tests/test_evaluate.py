@@ -73,6 +73,7 @@ def test_ferl_evaluate_prints_a_table_or_json_and_takes_a_manifest_name(capsys, 
                      "--no-progress", "--json", str(tmp_path / "e.json")]) == 0
     out = capsys.readouterr().out
     assert "falls" in out and "Wilson 95 %" in out and "unit quaternion" in out
+    assert "plant step 0.01 s, lagged contact" in out  # the plant the policy ran in
     assert json.loads((tmp_path / "e.json").read_text())["episodes"] == 1
     assert cli.main(["evaluate", "ferl_varied_v2_ds0_s2_8M", "--episodes", "1",
                      "--no-progress", "--json", "-", "--variant", "step-0.005"]) == 0

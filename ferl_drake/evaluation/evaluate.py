@@ -264,8 +264,10 @@ def summary_table(ev: Evaluation, name: str = "") -> str:
         ("touchdowns per foot per stride", f"{ev.touchdowns_per_stride:.2f}"
          if math.isfinite(ev.touchdowns_per_stride) else "—"),
         ("T_step median (5–95 %)", f"{p[2] * 1e3:.0f} ms ({p[0] * 1e3:.0f}–{p[4] * 1e3:.0f})"),
-        ("physics", "unit quaternion" if ev.plant.get("unit_quaternion", True)
-         else "drifting quaternion (as trained before the mend)"),
+        ("physics", ("unit quaternion" if ev.plant.get("unit_quaternion", True)
+                     else "drifting quaternion (as trained before the mend)")
+         + f", plant step {ev.plant.get('time_step', 0.01):g} s, "
+           f"{ev.plant.get('discrete_contact_approximation', 'lagged')} contact"),
     ]
     if ev.variant:
         rows.insert(2, ("variant", str(ev.variant.get("name"))))
