@@ -71,6 +71,8 @@ def expected() -> dict[str, dict[str, str]]:
     m = script("humanlike")
     if (c := _cache(m)) is not None:
         put("docs/humanlike.md", m.blocks(c))
+    m = script("checkpoint_spread")  # its runs come from now on: the block waits for them
+    put("docs/falls.md", {"checkpoint-spread": m.table(_cache(m) or {})})
     m = script("robust")
     put("docs/evaluation.md", {"robust": m.table(_cache(m) or {})})
     m = script("results")
