@@ -30,6 +30,7 @@ EPISODES = 100
 # The robust goal's second part (docs/evaluation.md#the-robust-setting…), run for a policy
 # whose pooled rate meets the first: 100 sixty-second episodes on seeds 40,000+.
 LONG_SEED, LONG_EPISODES, LONG_SECONDS = 40_000, 100, 60.0
+LONG_CHUNK = 25  # episodes a saved part of the 60-s run (a G policy's takes ~10 min here)
 
 
 def chi2_sf(x: float, df: int) -> float:
@@ -96,19 +97,24 @@ def policy_file(name: str) -> Path:
     return path if name.endswith(".pt") and path.is_file() else shipped_policy(name)
 
 
-def run(name: str) -> dict:
+def run(name: str, done: list[dict] | None = None, save=None) -> dict:
     """The policy's BLOCKS × EPISODES ten-second episodes: per block its falls, gait shares
-    and steady speed."""
+    and steady speed. `done`: blocks already run (kept, not run again); `save(blocks)` after
+    each block, so a judge cut off loses at most one."""
     from ferl_drake.evaluation.evaluate import evaluate
 
-    blocks = []
+    blocks = [b for b in done or [] if b.get("seed") in BLOCKS]
     for seed in BLOCKS:
+        if any(b["seed"] == seed for b in blocks):
+            continue
         ev = evaluate(policy_file(name), EPISODES, seed)
         blocks.append({"seed": seed, "episodes": ev.episodes,
                        "falls": int(round(ev.fall_rate * ev.episodes)),
                        "sim_errors": ev.sim_errors, "gaits": ev.gait_share,
                        "steady_vx": ev.steady_vx})
-    return {"blocks": blocks}
+        if save is not None:
+            save(list(blocks))
+    return {"blocks": sorted(blocks, key=lambda b: BLOCKS.index(b["seed"]))}
 
 
 def reusable(measured: dict | None) -> dict | None:
@@ -121,13 +127,35 @@ def reusable(measured: dict | None) -> dict | None:
     return {k: measured[k] for k in ("blocks", "long") if k in measured}
 
 
-def run_long(name: str) -> dict:
+def run_long(name: str, done: list[dict] | None = None, save=None) -> dict:
+    """The goal's LONG_EPISODES sixty-second episodes, in chunks of LONG_CHUNK (`done`: the
+    chunks already run; `save(chunks)` after each). Episodes carry nothing between them, so
+    the chunks are the one run's episodes."""
+    import collections
+
     from ferl_drake.evaluation.evaluate import evaluate
 
-    ev = evaluate(policy_file(name), LONG_EPISODES, LONG_SEED, seconds=LONG_SECONDS)
-    return {"seed": LONG_SEED, "episodes": ev.episodes, "seconds": LONG_SECONDS,
-            "falls": int(round(ev.fall_rate * ev.episodes)), "main_gait": ev.main_gait,
-            "fall_times": list(ev.fall_times)}  # s into each falling episode: when they fall
+    chunks = [c for c in done or [] if c.get("seconds") == LONG_SECONDS]
+    for seed in range(LONG_SEED, LONG_SEED + LONG_EPISODES, LONG_CHUNK):
+        if any(c["seed"] == seed for c in chunks):
+            continue
+        n = min(LONG_CHUNK, LONG_SEED + LONG_EPISODES - seed)
+        ev = evaluate(policy_file(name), n, seed, seconds=LONG_SECONDS)
+        chunks.append({"seed": seed, "episodes": ev.episodes, "seconds": LONG_SECONDS,
+                       "falls": int(round(ev.fall_rate * ev.episodes)),
+                       "gaits": ev.gait_share, "fall_times": list(ev.fall_times)})
+        if save is not None:
+            save(list(chunks))
+    chunks.sort(key=lambda c: c["seed"])
+    gaits = collections.Counter()
+    for c in chunks:
+        for g, share in c["gaits"].items():
+            gaits[g] += share * c["episodes"]
+    return {"seed": LONG_SEED, "episodes": sum(c["episodes"] for c in chunks),
+            "seconds": LONG_SECONDS, "falls": sum(c["falls"] for c in chunks),
+            "main_gait": max(gaits, key=gaits.get) if gaits else "none",
+            # s into each falling episode: when they fall
+            "fall_times": [t for c in chunks for t in c["fall_times"]]}
 
 
 def meets_rate_goal(r: dict) -> bool:

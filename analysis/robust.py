@@ -182,37 +182,53 @@ def complete(m: dict, full: bool = True) -> bool:
 
 
 def measure(name: str, have: dict | None = None, full: bool = True,
-            blocks_only: bool = False) -> dict:
+            blocks_only: bool = False, save=None) -> dict:
     """The policy's screening and goal measurements, each part run only where `have` (its
     cached ones) and analysis/fall_blocks.py's cache lack it: 3 × 100 ten-second episodes
     (gaits and steady speed pooled), the goal's 100 sixty-second episodes and every
     sim-to-sim variant's falls (50 episodes); without `full`, the last two only when the
-    falls from rest meet the goal; `blocks_only`: the blocks alone (saved before the rest)."""
+    falls from rest meet the goal; `blocks_only`: the blocks alone (saved before the rest).
+    A part's pieces (a block, a chunk of 60-s episodes, a variant) go to `save(out)` as they
+    finish, under ``partial``, so a judge cut off goes on where it stopped."""
     from ferl_drake.evaluation.evaluate import SIM_TO_SIM, evaluate_variant
 
     fb = _blocks_module()
     out = dict(have or {})
+    partial = dict(out.pop("partial", {}))
+
+    def keep(key, value):
+        partial[key] = value
+        if save is not None:
+            save(dict(out, partial=partial))
+
     if "blocks" not in out:
         out.update({k: v for k, v in _fall_blocks_cached(name).items() if k not in out})
     if "blocks" not in out:
         _progress(name, "3 blocks of 100 ten-second episodes")
-        out.update(fb.run(name))  # the blocks of analysis/fall_blocks.py, as there
+        # the blocks of analysis/fall_blocks.py, as there
+        out.update(fb.run(name, done=partial.pop("blocks", None),
+                          save=lambda b: keep("blocks", b)))
     if "gaits" not in out:
         out.update(_averaged([(b["episodes"], b["gaits"], b["steady_vx"])
                               for b in out["blocks"]]))
     if blocks_only or not (full or meets_rate(out)):
-        return out
+        return dict(out, partial=partial) if partial else out
     if "long" not in out:
         _progress(name, "100 sixty-second episodes")
-        out["long"] = fb.run_long(name)  # the goal's 100 sixty-second episodes, as there
+        # the goal's 100 sixty-second episodes, as there
+        out["long"] = fb.run_long(name, done=partial.pop("long", None),
+                                  save=lambda c: keep("long", c))
     if "variants" not in out:
         done = _evaluated_variants(name)  # analysis/evaluation_table.py's, the same episodes
+        done.update(partial.pop("variants", {}))
         pf = fb.policy_file(name)
         todo = [v for v in SIM_TO_SIM if not v.startswith("nominal") and v not in done]
         if todo:
             _progress(name, f"sim-to-sim, 50 episodes under each of {', '.join(todo)}")
-        out["variants"] = {v: done[v] if v in done else evaluate_variant(pf, v, 50).fall_rate
-                           for v in SIM_TO_SIM if not v.startswith("nominal")}
+        for v in todo:
+            done[v] = evaluate_variant(pf, v, 50).fall_rate
+            keep("variants", {k: done[k] for k in SIM_TO_SIM if k in done})
+        out["variants"] = {v: done[v] for v in SIM_TO_SIM if not v.startswith("nominal")}
     return out
 
 
@@ -278,8 +294,9 @@ def _cells(m: dict) -> tuple[str, ...]:
 
 
 def _seeds(results: dict, names: list[str]) -> dict[int, dict]:
-    """Seed -> measurement, for the names of seeds 0, 1, … that are measured."""
-    return {s: results[n] for s, n in enumerate(names) if n in results}
+    """Seed -> measurement, for the names of seeds 0, 1, … that are measured (a judge cut
+    off before its blocks have all run has only ``partial`` ones: not measured yet)."""
+    return {s: results[n] for s, n in enumerate(names) if "blocks" in results.get(n, {})}
 
 
 def setting_seeds(results: dict, case: str) -> dict[int, tuple[str, str, dict]]:
@@ -288,12 +305,12 @@ def setting_seeds(results: dict, case: str) -> dict[int, tuple[str, str, dict]]:
     out = {}
     for s in range(10):
         name = setting_name(case, s)
-        if name in results and results[name].get("trained_mended"):
+        if "blocks" in results.get(name, {}) and results[name].get("trained_mended"):
             out[s] = (name, name, results[name])
             continue
         run = name.rsplit("_", 1)[0]
         waiting = [k for k in results if k.endswith(".pt") and f"/{run}/" in f"/{k}"
-                   and results[k].get("trained_mended")]
+                   and results[k].get("trained_mended") and "blocks" in results[k]]
         if waiting:
             out[s] = (f"{run} (not shipped yet)", waiting[0], results[waiting[0]])
     return out
@@ -443,11 +460,16 @@ def main():
         have = {} if again else results.get(name, {})
         changed = again or not complete(have, full)
         if changed:
+            def save(part, name=name, mended=mended):  # each piece: a cut-off judge resumes
+                results[name] = _stamped(name, part, mended)
+                atomic.write_text(CACHE, json.dumps(results, indent=1) + "\n")
+
             if "blocks" not in have:  # saved first: the long parts may outlast a session
                 have = results[name] = _stamped(name, measure(name, have, full,
-                                                              blocks_only=True), mended)
+                                                              blocks_only=True, save=save),
+                                                mended)
                 atomic.write_text(CACHE, json.dumps(results, indent=1) + "\n")
-            results[name] = measure(name, have, full)
+            results[name] = measure(name, have, full, save=save)
             print(name, results[name], flush=True)
         stamped = _stamped(name, results[name], mended)
         changed = changed or stamped != results[name]

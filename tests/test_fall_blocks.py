@@ -80,3 +80,31 @@ def test_robusts_blocks_of_the_same_policy_are_reused_only_when_they_are_these(f
     assert fb.reusable({"blocks": [b | {"seed": b["seed"] + 1} for b in blocks]}) is None
     assert fb.reusable({"blocks": [{k: v for k, v in b.items() if k != "gaits"}
                                    for b in blocks]}) is None  # an older format
+
+
+def test_the_long_episodes_run_in_chunks_that_merge_into_the_one_run(fb, monkeypatch):
+    """100 sixty-second episodes as 4 saved chunks of 25: falls, fall times and the main gait
+    over all 100, and chunks already run are not run again."""
+    import ferl_drake.evaluation.evaluate as ev
+
+    monkeypatch.setattr(fb, "policy_file", lambda name: name)
+    shares = {40_000: {"run": 0.2, "skip": 0.8}, 40_025: {"run": 0.6, "skip": 0.4},
+              40_050: {"run": 1.0}, 40_075: {"run": 0.6, "skip": 0.4}}
+    calls = []
+
+    def evaluate(pf, episodes, seed, seconds=10.0):
+        calls.append(seed)
+        falls = seed % 1000 // 25  # 0, 1, 2, 3
+        return type("E", (), {"episodes": episodes, "fall_rate": falls / episodes,
+                              "gait_share": shares[seed],
+                              "fall_times": [float(seed % 100)] * falls})()
+
+    monkeypatch.setattr(ev, "evaluate", evaluate)
+    saved = []
+    out = fb.run_long("x", save=saved.append)
+    assert calls == [40_000, 40_025, 40_050, 40_075] and len(saved) == 4
+    assert out["episodes"] == 100 and out["falls"] == 6 and out["seconds"] == 60.0
+    assert out["main_gait"] == "run"  # 60 of 100 episodes, though chunk 1 is mostly skip
+    assert out["fall_times"] == [25.0, 50.0, 50.0, 75.0, 75.0, 75.0]
+    calls.clear()
+    assert fb.run_long("x", done=saved[1]) == out and calls == [40_050, 40_075]

@@ -99,8 +99,9 @@ def test_measure_runs_only_the_parts_it_lacks(robust, monkeypatch):
     calls = []
     fb = robust._blocks_module()
     monkeypatch.setattr(robust, "_blocks_module", lambda: fb)
-    monkeypatch.setattr(fb, "run", lambda name: calls.append("blocks"))
-    monkeypatch.setattr(fb, "run_long", lambda name: calls.append("long") or {"falls": 1})
+    monkeypatch.setattr(fb, "run", lambda name, **kw: calls.append("blocks"))
+    monkeypatch.setattr(fb, "run_long", lambda name, **kw: calls.append("long") or
+                        {"falls": 1})
     import ferl_drake.evaluation.evaluate as ev
     import ferl_drake.resources as res
 
@@ -158,7 +159,7 @@ def test_measure_reuses_the_fall_blocks_episodes(robust, tmp_path, monkeypatch):
     fb = robust._blocks_module()
     monkeypatch.setattr(robust, "_blocks_module", lambda: fb)
     calls = []
-    monkeypatch.setattr(fb, "run", lambda name: calls.append(name) or m([9, 9, 9]))
+    monkeypatch.setattr(fb, "run", lambda name, **kw: calls.append(name) or m([9, 9, 9]))
     blocks = [{"seed": s, "episodes": 100, "falls": 3, "gaits": {"skip": 1.0},
                "steady_vx": 2.0} for s in fb.BLOCKS]
     (tmp_path / "fb.json").write_text(json.dumps({"x_8M": {"blocks": blocks},
@@ -226,3 +227,55 @@ def test_the_two_caches_agree_on_every_sim_to_sim_evaluation_they_share(robust):
                 shared += 1
     if not shared:
         pytest.skip("no variant in both caches yet")
+
+
+def test_a_judge_cut_off_goes_on_where_it_stopped(robust, tmp_path, monkeypatch):
+    """Each finished block, chunk of 60-s episodes and variant is saved under ``partial``; a
+    judge stopped mid-part runs only what is missing, and a policy with only partial blocks
+    is not measured yet."""
+    import ferl_drake.evaluation.evaluate as ev
+    import ferl_drake.resources as res
+
+    fb = robust._blocks_module()
+    monkeypatch.setattr(robust, "_blocks_module", lambda: fb)
+    monkeypatch.setattr(robust, "FALL_BLOCKS", tmp_path / "none.json")
+    monkeypatch.setattr(robust, "_evaluated_variants", lambda name: {})
+    monkeypatch.setattr(res, "shipped_policy", lambda name: name)
+    runs, stop = [], {"at": 2}
+
+    def evaluate(pf, episodes, seed, seconds=10.0):
+        if len(runs) == stop["at"]:
+            raise KeyboardInterrupt  # the session ends
+        runs.append((seed, seconds))
+        return type("E", (), {"episodes": episodes, "fall_rate": 0.0, "sim_errors": 0,
+                              "gait_share": {"run": 1.0}, "steady_vx": 4.0,
+                              "fall_times": []})()
+
+    def variant(pf, v, n):
+        if len(runs) == stop["at"]:
+            raise KeyboardInterrupt
+        runs.append(v)
+        return type("E", (), {"fall_rate": 0.02})()
+
+    monkeypatch.setattr(ev, "evaluate", evaluate)
+    monkeypatch.setattr(ev, "evaluate_variant", variant)
+    saved = []
+    with pytest.raises(KeyboardInterrupt):
+        robust.measure("x_8M", save=saved.append)
+    assert [b["seed"] for b in saved[-1]["partial"]["blocks"]] == list(fb.BLOCKS[:2])
+    assert robust._seeds({"x_8M": saved[-1]}, ["x_8M"]) == {}  # not measured yet
+    stop["at"] = 6  # the third block and 3 of the 4 chunks of 60-s episodes
+    with pytest.raises(KeyboardInterrupt):
+        robust.measure("x_8M", saved[-1], save=saved.append)
+    assert runs[2] == (fb.BLOCKS[2], 10.0) and "blocks" in saved[-1]
+    assert [c["seed"] for c in saved[-1]["partial"]["long"]] == [40_000, 40_025, 40_050]
+    stop["at"] = 9  # the last chunk and two variants
+    with pytest.raises(KeyboardInterrupt):
+        robust.measure("x_8M", saved[-1], save=saved.append)
+    assert runs[6] == (40_075, 60.0) and len(saved[-1]["partial"]["variants"]) == 2
+    stop["at"] = None
+    out = robust.measure("x_8M", saved[-1], save=saved.append)
+    assert "partial" not in out and out["long"]["episodes"] == 100
+    assert out["long"]["seed"] == 40_000 and out["long"]["main_gait"] == "run"
+    assert len(runs) == 3 + 4 + len(out["variants"])  # every piece ran once
+    assert len(set(map(str, runs))) == len(runs)
