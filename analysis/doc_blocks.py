@@ -61,7 +61,8 @@ def expected() -> dict[str, dict[str, str]]:
                            ("quadruped_dynamics", "docs/results.md", "quadruped-dynamics"),
                            ("byo_robot", "docs/robots.md", "byo-robot"),
                            ("plant_step", "docs/falls.md", "plant-step"),
-                           ("mirror_check", "docs/falls.md", "mirror-check")):
+                           ("mirror_check", "docs/falls.md", "mirror-check"),
+                           ("policy_sensitivity", "docs/falls.md", "policy-sensitivity")):
         m = script(name)
         if (c := _cache(m)) is not None:
             put(doc, {key: m.table(c)})
