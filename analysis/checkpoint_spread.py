@@ -40,14 +40,15 @@ def last_checkpoints(run: Path, last: int = LAST) -> list[Path]:
     return [p for _, p in folders[-last:]]
 
 
-def measure(checkpoint: Path, episodes: int = EPISODES, seed: int = VALIDATION_SEED) -> dict:
+def measure(checkpoint: Path, episodes: int = EPISODES, seed: int = VALIDATION_SEED,
+            workers: int = 1) -> dict:
     """One checkpoint's validation episodes: falls, gaits, steady speed and its plant step."""
     from ferl_drake.evaluation.evaluate import evaluate
     from ferl_drake.training.export import export_checkpoint
 
     with tempfile.TemporaryDirectory() as tmp:
         pf = export_checkpoint(checkpoint, Path(tmp) / "policy.pt")
-        ev = evaluate(pf, episodes, seed)
+        ev = evaluate(pf, episodes, seed, workers=workers)
     return {"timesteps": int(pf.meta["timesteps"]), "episodes": ev.episodes, "seed": seed,
             "falls": int(round(ev.fall_rate * ev.episodes)), "sim_errors": ev.sim_errors,
             "gaits": ev.gait_share, "steady_vx": ev.steady_vx,
@@ -111,6 +112,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("runs", nargs="*", type=Path, help="run folders (runs/NAME)")
     ap.add_argument("--table-only", action="store_true")
+    ap.add_argument("--workers", type=int, default=1, help="processes per checkpoint's "
+                    "episodes (default 1; the figures are the same)")
     args = ap.parse_args()
     from ferl_drake import atomic
     from ferl_drake.figures import write_doc_blocks
@@ -126,7 +129,7 @@ def main():
         for folder in folders:
             if step_of(folder) in done:
                 continue
-            entry["checkpoints"].append(measure(folder))
+            entry["checkpoints"].append(measure(folder, workers=args.workers))
             entry["checkpoints"].sort(key=lambda c: c["timesteps"])
             print(name, entry["checkpoints"][-1], flush=True)
             atomic.write_text(CACHE, json.dumps(results, indent=1) + "\n")  # resumable

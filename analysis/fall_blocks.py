@@ -97,17 +97,17 @@ def policy_file(name: str) -> Path:
     return path if name.endswith(".pt") and path.is_file() else shipped_policy(name)
 
 
-def run(name: str, done: list[dict] | None = None, save=None) -> dict:
+def run(name: str, done: list[dict] | None = None, save=None, workers: int = 1) -> dict:
     """The policy's BLOCKS × EPISODES ten-second episodes: per block its falls, gait shares
     and steady speed. `done`: blocks already run (kept, not run again); `save(blocks)` after
-    each block, so a judge cut off loses at most one."""
+    each block, so a judge cut off loses at most one; `workers`: processes per evaluation."""
     from ferl_drake.evaluation.evaluate import evaluate
 
     blocks = [b for b in done or [] if b.get("seed") in BLOCKS]
     for seed in BLOCKS:
         if any(b["seed"] == seed for b in blocks):
             continue
-        ev = evaluate(policy_file(name), EPISODES, seed)
+        ev = evaluate(policy_file(name), EPISODES, seed, workers=workers)
         blocks.append({"seed": seed, "episodes": ev.episodes,
                        "falls": int(round(ev.fall_rate * ev.episodes)),
                        "sim_errors": ev.sim_errors, "gaits": ev.gait_share,
@@ -127,7 +127,7 @@ def reusable(measured: dict | None) -> dict | None:
     return {k: measured[k] for k in ("blocks", "long") if k in measured}
 
 
-def run_long(name: str, done: list[dict] | None = None, save=None) -> dict:
+def run_long(name: str, done: list[dict] | None = None, save=None, workers: int = 1) -> dict:
     """The goal's LONG_EPISODES sixty-second episodes, in chunks of LONG_CHUNK (`done`: the
     chunks already run; `save(chunks)` after each). Episodes carry nothing between them, so
     the chunks are the one run's episodes."""
@@ -140,7 +140,7 @@ def run_long(name: str, done: list[dict] | None = None, save=None) -> dict:
         if any(c["seed"] == seed for c in chunks):
             continue
         n = min(LONG_CHUNK, LONG_SEED + LONG_EPISODES - seed)
-        ev = evaluate(policy_file(name), n, seed, seconds=LONG_SECONDS)
+        ev = evaluate(policy_file(name), n, seed, seconds=LONG_SECONDS, workers=workers)
         chunks.append({"seed": seed, "episodes": ev.episodes, "seconds": LONG_SECONDS,
                        "falls": int(round(ev.fall_rate * ev.episodes)),
                        "gaits": ev.gait_share, "fall_times": list(ev.fall_times)})

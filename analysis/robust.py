@@ -182,14 +182,15 @@ def complete(m: dict, full: bool = True) -> bool:
 
 
 def measure(name: str, have: dict | None = None, full: bool = True,
-            blocks_only: bool = False, save=None) -> dict:
+            blocks_only: bool = False, save=None, workers: int = 1) -> dict:
     """The policy's screening and goal measurements, each part run only where `have` (its
     cached ones) and analysis/fall_blocks.py's cache lack it: 3 × 100 ten-second episodes
     (gaits and steady speed pooled), the goal's 100 sixty-second episodes and every
     sim-to-sim variant's falls (50 episodes); without `full`, the last two only when the
     falls from rest meet the goal; `blocks_only`: the blocks alone (saved before the rest).
     A part's pieces (a block, a chunk of 60-s episodes, a variant) go to `save(out)` as they
-    finish, under ``partial``, so a judge cut off goes on where it stopped."""
+    finish, under ``partial``, so a judge cut off goes on where it stopped; `workers`: the
+    processes each evaluation's episodes are shared among (the figures the same)."""
     from ferl_drake.evaluation.evaluate import SIM_TO_SIM, evaluate_variant
 
     fb = _blocks_module()
@@ -207,7 +208,7 @@ def measure(name: str, have: dict | None = None, full: bool = True,
         _progress(name, "3 blocks of 100 ten-second episodes")
         # the blocks of analysis/fall_blocks.py, as there
         out.update(fb.run(name, done=partial.pop("blocks", None),
-                          save=lambda b: keep("blocks", b)))
+                          save=lambda b: keep("blocks", b), workers=workers))
     if "gaits" not in out:
         out.update(_averaged([(b["episodes"], b["gaits"], b["steady_vx"])
                               for b in out["blocks"]]))
@@ -217,7 +218,7 @@ def measure(name: str, have: dict | None = None, full: bool = True,
         _progress(name, "100 sixty-second episodes")
         # the goal's 100 sixty-second episodes, as there
         out["long"] = fb.run_long(name, done=partial.pop("long", None),
-                                  save=lambda c: keep("long", c))
+                                  save=lambda c: keep("long", c), workers=workers)
     if "variants" not in out:
         done = _evaluated_variants(name)  # analysis/evaluation_table.py's, the same episodes
         done.update(partial.pop("variants", {}))
@@ -226,7 +227,7 @@ def measure(name: str, have: dict | None = None, full: bool = True,
         if todo:
             _progress(name, f"sim-to-sim, 50 episodes under each of {', '.join(todo)}")
         for v in todo:
-            done[v] = evaluate_variant(pf, v, 50).fall_rate
+            done[v] = evaluate_variant(pf, v, 50, workers=workers).fall_rate
             keep("variants", {k: done[k] for k in SIM_TO_SIM if k in done})
         out["variants"] = {v: done[v] for v in SIM_TO_SIM if not v.startswith("nominal")}
     return out
@@ -429,6 +430,8 @@ def main():
     ap.add_argument("--only", help="glob of policy names to (re)measure; default: missing ones")
     ap.add_argument("--table-only", action="store_true", help="measure nothing: the block from "
                                                               "the cache")
+    ap.add_argument("--workers", type=int, default=1, help="processes each evaluation's "
+                    "episodes are shared among (default 1; the figures are the same)")
     ap.add_argument("--policy", nargs="+", default=[], metavar="PATH",
                     help="also measure these policy files, not shipped yet (a setting's seed "
                          "waiting for its others): cached by path with their SHA-256, so the "
@@ -466,10 +469,10 @@ def main():
 
             if "blocks" not in have:  # saved first: the long parts may outlast a session
                 have = results[name] = _stamped(name, measure(name, have, full,
-                                                              blocks_only=True, save=save),
-                                                mended)
+                                                              blocks_only=True, save=save,
+                                                              workers=args.workers), mended)
                 atomic.write_text(CACHE, json.dumps(results, indent=1) + "\n")
-            results[name] = measure(name, have, full, save=save)
+            results[name] = measure(name, have, full, save=save, workers=args.workers)
             print(name, results[name], flush=True)
         stamped = _stamped(name, results[name], mended)
         changed = changed or stamped != results[name]

@@ -127,3 +127,27 @@ def test_episodes_of_another_length_for_the_long_run_criterion(capsys):
         cli.main(["evaluate", "ferl_varied_v2_ds0_s0_8M", "--seconds", "-1"])
     assert e.value.code == 2
     assert "--seconds must be in" in capsys.readouterr().err
+
+
+def test_episodes_shared_among_processes_give_the_one_loops_figures(capsys):
+    """workers=2 runs each episode in a spawned process: every figure, the falls and the
+    progress calls are those of the one loop (episodes carry nothing between them); a bad
+    number of workers is refused (rc 2 and one line from the CLI)."""
+    from ferl_drake import cli
+    from ferl_drake.resources import shipped_policy
+
+    pf = shipped_policy("ferl_varied_v2_ds0_s2_8M")
+    one, two = [], []
+    a = evaluate(pf, 3, 20_000, seconds=3.0, on_episode=lambda i, f: one.append((i, f)))
+    b = evaluate(pf, 3, 20_000, seconds=3.0, on_episode=lambda i, f: two.append((i, f)),
+                 workers=2)
+    assert json.dumps(a.to_dict()) == json.dumps(b.to_dict())  # NaN included
+    assert [i for i, _ in two] == [0, 1, 2] and sorted(f for _, f in one) == \
+        sorted(f for _, f in two)
+    for bad in (0, True, 257, 1.5):
+        with pytest.raises(ValueError, match="workers must be"):
+            evaluate(pf, 1, workers=bad)
+    with pytest.raises(SystemExit) as e:
+        cli.main(["evaluate", "ferl_varied_v2_ds0_s2_8M", "--workers", "0"])
+    assert e.value.code == 2 and "--workers must be a positive whole number" in \
+        capsys.readouterr().err

@@ -92,7 +92,7 @@ def test_the_long_episodes_run_in_chunks_that_merge_into_the_one_run(fb, monkeyp
               40_050: {"run": 1.0}, 40_075: {"run": 0.6, "skip": 0.4}}
     calls = []
 
-    def evaluate(pf, episodes, seed, seconds=10.0):
+    def evaluate(pf, episodes, seed, seconds=10.0, **kw):
         calls.append(seed)
         falls = seed % 1000 // 25  # 0, 1, 2, 3
         return type("E", (), {"episodes": episodes, "fall_rate": falls / episodes,

@@ -106,7 +106,7 @@ def test_measure_runs_only_the_parts_it_lacks(robust, monkeypatch):
     import ferl_drake.resources as res
 
     monkeypatch.setattr(res, "shipped_policy", lambda name: name)
-    monkeypatch.setattr(ev, "evaluate_variant", lambda pf, v, n: calls.append(v) or
+    monkeypatch.setattr(ev, "evaluate_variant", lambda pf, v, n, **kw: calls.append(v) or
                         type("E", (), {"fall_rate": 0.1})())
     have = m([1, 1, 1])
     out = robust.measure("x", have)
@@ -243,7 +243,7 @@ def test_a_judge_cut_off_goes_on_where_it_stopped(robust, tmp_path, monkeypatch)
     monkeypatch.setattr(res, "shipped_policy", lambda name: name)
     runs, stop = [], {"at": 2}
 
-    def evaluate(pf, episodes, seed, seconds=10.0):
+    def evaluate(pf, episodes, seed, seconds=10.0, **kw):
         if len(runs) == stop["at"]:
             raise KeyboardInterrupt  # the session ends
         runs.append((seed, seconds))
@@ -251,7 +251,7 @@ def test_a_judge_cut_off_goes_on_where_it_stopped(robust, tmp_path, monkeypatch)
                               "gait_share": {"run": 1.0}, "steady_vx": 4.0,
                               "fall_times": []})()
 
-    def variant(pf, v, n):
+    def variant(pf, v, n, **kw):
         if len(runs) == stop["at"]:
             raise KeyboardInterrupt
         runs.append(v)

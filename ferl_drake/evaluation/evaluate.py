@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import itertools
 import json
 import math
 import sys
@@ -98,32 +99,17 @@ class Evaluation:
         return max(self.gait_share, key=self.gait_share.get) if self.gait_share else "none"
 
 
-def evaluate(policy: str | Path | PolicyFile, episodes: int = 50, seed: int = EVAL_SEED,
-             case: str | None = None, plant_options: PlantOptions | None = None,
-             domain=None, variant: dict | None = None, on_episode=None,
-             seconds: float = 10.0) -> Evaluation:
-    """`episodes` deterministic episodes of `seconds` each (a fall ends one early) of the policy
-    in the env it was trained in (its case and action scale), in the plant `plant_options`
-    describes (None: the policy's own) and the `domain` given. `on_episode(i, fell)` runs
-    after each episode (progress)."""
-    if not (isinstance(episodes, int) and episodes >= 1):
-        raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
-    if isinstance(seconds, bool) or not (isinstance(seconds, (int, float))
-                                         and math.isfinite(seconds) and seconds >= 0.01):
-        raise ValueError(f"seconds must be >= 0.01, got {seconds!r}")
-    pf = policy if isinstance(policy, PolicyFile) else PolicyFile.load(policy)
-    if case is not None and case != pf.default_case:
-        raise ValueError(f"the policy was trained for case {pf.default_case!r}, not {case!r}")
-    returns, lengths, mean_vx, t_steps = [], [], [], []
-    touch, alternations, duration = np.zeros(2), [], 0.0
-    gaits, per_stride, steady_vx, fall_times = collections.Counter(), [], [], []
-    sim_errors = 0
+def _episodes(pf: PolicyFile, seeds, plant_options, domain, steps: int,
+              on_record=None) -> tuple[list, dict]:
+    """The deterministic episodes of `seeds` in one env, one record each (what `evaluate`
+    summarizes; `on_record(record)` after each), and the plant options the env ran with.
+    Episodes carry nothing between them, so records from several processes are the records
+    of one loop."""
+    records, series, used = [], {}, {}
     k_steady = int(round(STEADY_AFTER / CONTROL_PERIOD))
-    series = {}  # this episode's per-step values, filled by on_step
-    used = {}
 
     def on_reset(env, obs, info):
-        series.update(contact=[], vx=[], foot_x=[], body_x=[], total=0.0)
+        series.update(contact=[], vx=[], foot_x=[], body_x=[], t_step=[], total=0.0)
         if not used:
             used["plant_options"] = env.fd.plant_options
             used["feet"] = [env.fd.plant.GetBodyByName(n) for n in FOOT_BODIES]
@@ -133,44 +119,108 @@ def evaluate(policy: str | Path | PolicyFile, episodes: int = 50, seed: int = EV
         series["total"] += r
         series["contact"].append((info["left_contact"], info["right_contact"]))
         series["vx"].append(info["vx"])
-        t_steps.append(info["t_step"])
+        series["t_step"].append(info["t_step"])
         series["foot_x"].append([plant.EvalBodyPoseInWorld(pc, f).translation()[0]
                                  for f in used["feet"]])
         series["body_x"].append(plant.GetPositions(pc)[4])
 
-    runs = run_episodes(pf, range(seed, seed + episodes), on_step=on_step, on_reset=on_reset,
-                        plant_options=plant_options, domain=domain,
-                        max_episode_steps=max(1, int(round(seconds / CONTROL_PERIOD))))
-    for ep, e in enumerate(runs):
+    for e in run_episodes(pf, seeds, on_step=on_step, on_reset=on_reset,
+                          plant_options=plant_options, domain=domain, max_episode_steps=steps):
         n, term = e.steps, e.terminated
-        if term:
-            fall_times.append(round(n * CONTROL_PERIOD, 6))
-        sim_errors += e.sim_error is not None
         contact = np.array(series["contact"], dtype=bool)
         vx = series["vx"]
         # The gait analysis' touchdowns: contact chatter (≤ 20 ms) is not a step.
         td = touchdowns(debounce(contact, CONTROL_PERIOD))
-        touch += [len(x) for x in td]
         order = [f for _, f in sorted([(i, 0) for i in td[0]] + [(i, 1) for i in td[1]])]
-        alternations += [a != b for a, b in zip(order, order[1:])]
         k = min(int(SKIP / CONTROL_PERIOD), max(0, n - 20))
         m = gait_metrics(contact[k:], CONTROL_PERIOD, np.array(vx[k:]),
                          np.array(series["foot_x"][k:]), fell=bool(term),
                          body_x=np.array(series["body_x"][k:]))
-        gaits[m.gait_before_fall] += 1
-        per_stride.append(m.touchdowns_per_stride)
-        returns.append(series["total"])
-        lengths.append(n)
-        mean_vx.append(float(np.mean(vx)))
-        if n * CONTROL_PERIOD >= STEADY_AFTER + STEADY_MIN - 1e-9:
-            steady_vx.append(float(np.mean(vx[k_steady:])))
-        duration += n * CONTROL_PERIOD
-        if on_episode is not None:
-            on_episode(ep, bool(term))
+        steady = n * CONTROL_PERIOD >= STEADY_AFTER + STEADY_MIN - 1e-9
+        records.append({
+            "steps": n, "fell": bool(term), "sim_error": e.sim_error is not None,
+            "touchdowns": [len(x) for x in td],
+            "alternations": [a != b for a, b in zip(order, order[1:])],
+            "gait": m.gait_before_fall, "per_stride": m.touchdowns_per_stride,
+            "return": series["total"], "mean_vx": float(np.mean(vx)),
+            "steady_vx": float(np.mean(vx[k_steady:])) if steady else None,
+            "t_step": list(series["t_step"])})
+        if on_record is not None:
+            on_record(records[-1])
+    return records, dataclasses.asdict(used["plant_options"])
+
+
+def _episodes_worker(args):
+    return _episodes(*args)
+
+
+def evaluate(policy: str | Path | PolicyFile, episodes: int = 50, seed: int = EVAL_SEED,
+             case: str | None = None, plant_options: PlantOptions | None = None,
+             domain=None, variant: dict | None = None, on_episode=None,
+             seconds: float = 10.0, workers: int = 1) -> Evaluation:
+    """`episodes` deterministic episodes of `seconds` each (a fall ends one early) of the policy
+    in the env it was trained in (its case and action scale), in the plant `plant_options`
+    describes (None: the policy's own) and the `domain` given.
+
+    :param on_episode: ``on_episode(i, fell)`` after each episode (progress; with workers, in
+        the order they finish)
+    :param workers: processes the episodes are shared among (1: this one); the result is the
+        same whatever the number
+    """
+    if not (isinstance(episodes, int) and episodes >= 1):
+        raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
+    if isinstance(seconds, bool) or not (isinstance(seconds, (int, float))
+                                         and math.isfinite(seconds) and seconds >= 0.01):
+        raise ValueError(f"seconds must be >= 0.01, got {seconds!r}")
+    if isinstance(workers, bool) or not (isinstance(workers, int) and 1 <= workers <= 256):
+        raise ValueError(f"workers must be a whole number from 1 to 256, got {workers!r}")
+    pf = policy if isinstance(policy, PolicyFile) else PolicyFile.load(policy)
+    if case is not None and case != pf.default_case:
+        raise ValueError(f"the policy was trained for case {pf.default_case!r}, not {case!r}")
+    steps = max(1, int(round(seconds / CONTROL_PERIOD)))
+    seeds = list(range(seed, seed + episodes))
+    if workers == 1:
+        finished = itertools.count()
+        records, plant = _episodes(pf, seeds, plant_options, domain, steps,
+                                   None if on_episode is None else
+                                   lambda r: on_episode(next(finished), r["fell"]))
+    else:
+        import concurrent.futures
+        import multiprocessing
+
+        ctx = multiprocessing.get_context("spawn")  # Drake's threads do not survive a fork
+        records: list = [None] * episodes
+        with concurrent.futures.ProcessPoolExecutor(min(workers, episodes), ctx) as pool:
+            jobs = {pool.submit(_episodes_worker, (pf, [s], plant_options, domain, steps)): i
+                    for i, s in enumerate(seeds)}
+            for k, job in enumerate(concurrent.futures.as_completed(jobs)):
+                (r,), plant = job.result()
+                records[jobs[job]] = r
+                if on_episode is not None:
+                    on_episode(k, r["fell"])
+    return _summary(records, seed, seconds, variant, plant)
+
+
+def _summary(records: list[dict], seed: int, seconds: float, variant, plant: dict
+             ) -> Evaluation:
+    episodes = len(records)
+    fall_times = [round(r["steps"] * CONTROL_PERIOD, 6) for r in records if r["fell"]]
+    returns = [r["return"] for r in records]
+    mean_vx = [r["mean_vx"] for r in records]
+    steady_vx = [r["steady_vx"] for r in records if r["steady_vx"] is not None]
+    per_stride = [r["per_stride"] for r in records]
+    alternations = [a for r in records for a in r["alternations"]]
+    t_steps = [t for r in records for t in r["t_step"]]
+    touch = np.sum([r["touchdowns"] for r in records], axis=0)
+    duration = 0.0
+    for r in records:  # summed as the one loop did, so the figures are its to the last bit
+        duration += r["steps"] * CONTROL_PERIOD
+    gaits = collections.Counter(r["gait"] for r in records)
     return Evaluation(
         episodes=episodes, seed=seed, mean_return=float(np.mean(returns)),
         return_ci=bootstrap_mean(returns), std_return=float(np.std(returns)),
-        mean_length=float(np.mean(lengths)), mean_vx=float(np.mean(mean_vx)),
+        mean_length=float(np.mean([r["steps"] for r in records])),
+        mean_vx=float(np.mean(mean_vx)),
         vx_ci=bootstrap_mean(mean_vx), fall_rate=len(fall_times) / episodes,
         steady_vx=float(np.mean(steady_vx)) if steady_vx else float("nan"),
         steady_vx_ci=bootstrap_mean(steady_vx),
@@ -184,7 +234,7 @@ def evaluate(policy: str | Path | PolicyFile, episodes: int = 50, seed: int = EV
         mean_t_step=float(np.mean(t_steps)),
         t_step_percentiles=tuple(float(x) for x in np.percentile(t_steps, [5, 25, 50, 75, 95])),
         variant=dict(variant or {}), fall_times=tuple(fall_times),
-        plant=dataclasses.asdict(used["plant_options"]), sim_errors=sim_errors,
+        plant=plant, sim_errors=sum(r["sim_error"] for r in records),
         seconds=float(seconds))
 
 
@@ -209,7 +259,8 @@ VARIANT_SLUGS = {"nominal": "nominal (lagged, 0.01 s)", "sap": "sap", "similar":
 
 
 def evaluate_variant(policy, name: str, episodes: int = 50, seed: int = EVAL_SEED,
-                     base: PlantOptions | None = None, on_episode=None, seconds: float = 10.0):
+                     base: PlantOptions | None = None, on_episode=None, seconds: float = 10.0,
+                     workers: int = 1):
     """One sim-to-sim variant of SIM_TO_SIM (the 0.01 s control period is always kept),
     applied to ``base`` (None: the plant the policy was trained in)."""
     name = VARIANT_SLUGS.get(name, name)
@@ -219,7 +270,7 @@ def evaluate_variant(policy, name: str, episodes: int = 50, seed: int = EVAL_SEE
     pf = policy if isinstance(policy, PolicyFile) else PolicyFile.load(policy)
     base = base if base is not None else pf.plant_options
     return evaluate(pf, episodes, seed, plant_options=dataclasses.replace(base, **plant_changes),
-                    on_episode=on_episode, seconds=seconds,
+                    on_episode=on_episode, seconds=seconds, workers=workers,
                     domain=domain, variant={"name": name, **plant_changes, "domain": domain})
 
 
@@ -332,6 +383,9 @@ def main(argv=None):
     ap.add_argument("--json", metavar="FILE", help="also write the figures to FILE as JSON "
                                                    "('-': print them instead of the table)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ap.add_argument("--workers", type=_whole("--workers", 1), default=1,
+                    help="processes the episodes are shared among (default 1; the figures "
+                         "are the same whatever the number)")
     ap.add_argument("--drifting-quaternion", action="store_true",
                     help="the physics every policy shipped before the unit-quaternion mend was "
                          "trained in: Drake's unnormalized base quaternion "
@@ -339,13 +393,15 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if args.seed + args.episodes > 2**32:
         ap.error(f"--seed + --episodes must stay below 2**32, got {args.seed + args.episodes}")
+    if args.workers > 256:
+        ap.error(f"--workers must be at most 256, got {args.workers}")
     if 0 <= args.seed < 16:
         print(f"note: seed {args.seed} is one of the training seeds (0–15)", file=sys.stderr)
     pf = PolicyFile.load(args.policy)
     if pf.robot:  # another robot's policy: its protocol (evaluation/robot.py)
-        if args.variant or args.drifting_quaternion:
-            ap.error("--variant and --drifting-quaternion are Ranger Max's; this policy is "
-                     f"the robot {pf.robot.get('name')!r}'s")
+        if args.variant or args.drifting_quaternion or args.workers > 1:
+            ap.error("--variant, --drifting-quaternion and --workers are Ranger Max's; this "
+                     f"policy is the robot {pf.robot.get('name')!r}'s")
         return _main_robot(pf, args)
     base = dataclasses.replace(pf.plant_options, unit_quaternion=False) \
         if args.drifting_quaternion else None
@@ -357,9 +413,10 @@ def main(argv=None):
 
     try:
         ev = evaluate_variant(pf, args.variant, args.episodes, args.seed, base=base,
-                              on_episode=on_episode, seconds=args.seconds) if args.variant else \
+                              on_episode=on_episode, seconds=args.seconds,
+                              workers=args.workers) if args.variant else \
             evaluate(pf, args.episodes, args.seed, plant_options=base, on_episode=on_episode,
-                     seconds=args.seconds)
+                     seconds=args.seconds, workers=args.workers)
     finally:
         if bar is not None:
             bar.close()
