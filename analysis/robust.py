@@ -207,8 +207,9 @@ def measure(name: str, have: dict | None = None, full: bool = True,
     if "blocks" not in out:
         _progress(name, "3 blocks of 100 ten-second episodes")
         # the blocks of analysis/fall_blocks.py, as there
-        out.update(fb.run(name, done=partial.pop("blocks", None),
+        out.update(fb.run(name, done=partial.get("blocks"),
                           save=lambda b: keep("blocks", b), workers=workers))
+    partial.pop("blocks", None)  # whole now: its pieces are not kept beside it
     if "gaits" not in out:
         out.update(_averaged([(b["episodes"], b["gaits"], b["steady_vx"])
                               for b in out["blocks"]]))
@@ -217,11 +218,12 @@ def measure(name: str, have: dict | None = None, full: bool = True,
     if "long" not in out:
         _progress(name, "100 sixty-second episodes")
         # the goal's 100 sixty-second episodes, as there
-        out["long"] = fb.run_long(name, done=partial.pop("long", None),
+        out["long"] = fb.run_long(name, done=partial.get("long"),
                                   save=lambda c: keep("long", c), workers=workers)
+    partial.pop("long", None)
     if "variants" not in out:
         done = _evaluated_variants(name)  # analysis/evaluation_table.py's, the same episodes
-        done.update(partial.pop("variants", {}))
+        done.update(partial.get("variants", {}))
         pf = fb.policy_file(name)
         todo = [v for v in SIM_TO_SIM if not v.startswith("nominal") and v not in done]
         if todo:

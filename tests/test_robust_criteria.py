@@ -268,11 +268,13 @@ def test_a_judge_cut_off_goes_on_where_it_stopped(robust, tmp_path, monkeypatch)
     with pytest.raises(KeyboardInterrupt):
         robust.measure("x_8M", saved[-1], save=saved.append)
     assert runs[2] == (fb.BLOCKS[2], 10.0) and "blocks" in saved[-1]
+    assert "blocks" not in saved[-1]["partial"]  # whole: its pieces are not kept beside it
     assert [c["seed"] for c in saved[-1]["partial"]["long"]] == [40_000, 40_025, 40_050]
     stop["at"] = 9  # the last chunk and two variants
     with pytest.raises(KeyboardInterrupt):
         robust.measure("x_8M", saved[-1], save=saved.append)
     assert runs[6] == (40_075, 60.0) and len(saved[-1]["partial"]["variants"]) == 2
+    assert "long" not in saved[-1]["partial"] and saved[-1]["long"]["episodes"] == 100
     stop["at"] = None
     out = robust.measure("x_8M", saved[-1], save=saved.append)
     assert "partial" not in out and out["long"]["episodes"] == 100
