@@ -52,19 +52,23 @@ def jacobians(net, x: np.ndarray) -> np.ndarray:
 
 def measure(name: str, episodes: int) -> dict:
     from ferl_drake.control.policy import PolicyFile
-    from ferl_drake.env import RangerMaxEnv
+    from ferl_drake.evaluation.episodes import run_episodes
     from ferl_drake.evaluation.evaluate import EVAL_SEED
     from ferl_drake.resources import shipped_policy
 
     pf = PolicyFile.load(shipped_policy(name))
-    env, seen = RangerMaxEnv(policy=pf), []
-    for e in range(episodes):
-        obs, _ = env.reset(seed=EVAL_SEED + e)
-        for _ in range(STEPS):
-            seen.append(pf.normalize(obs))
-            obs, _, terminated, truncated, _ = env.step(env.policy_action(obs))
-            if terminated or truncated:
-                break
+    seen, last = [], {}  # the observations the policy acted on (not an episode's last)
+
+    def on_reset(env, obs, info):
+        last["obs"] = obs
+
+    def on_step(env, obs, r, info):
+        seen.append(pf.normalize(last["obs"]))
+        last["obs"] = obs
+
+    for _ in run_episodes(pf, range(EVAL_SEED, EVAL_SEED + episodes), on_step=on_step,
+                          on_reset=on_reset, max_episode_steps=STEPS):
+        pass
     J = jacobians(pf.build_mlp(), np.array(seen))
     frobenius = (J ** 2).sum(axis=(1, 2))
     spectral = np.linalg.norm(J, ord=2, axis=(1, 2))
