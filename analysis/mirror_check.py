@@ -15,7 +15,6 @@ in docs/figures/mirror_check.json; the block ``mirror-check`` in docs/falls.md.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
@@ -92,14 +91,10 @@ def main():
     ap.add_argument("--episodes", type=int, default=3)
     ap.add_argument("--table-only", action="store_true")
     args = ap.parse_args()
-    from ferl_drake import atomic
-    from ferl_drake.figures import write_doc_blocks
+    from ferl_drake.figures import measure_into_cache, write_doc_blocks
 
-    results = json.loads(CACHE.read_text()) if CACHE.is_file() else {}
-    for name in [] if args.table_only else POLICIES:
-        results[name] = measure(name, args.episodes)
-        print(name, results[name], flush=True)
-        atomic.write_text(CACHE, json.dumps(results, indent=1) + "\n")
+    results = measure_into_cache(CACHE, [] if args.table_only else POLICIES,
+                                 lambda name: measure(name, args.episodes))
     if results:
         write_doc_blocks(DOC, {"mirror-check": table(results)})
         print(f"wrote {DOC}")

@@ -17,7 +17,6 @@ policies that share a feedforward. Cached in docs/figures/policy_sensitivity.jso
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import numpy as np
@@ -116,16 +115,12 @@ def main():
     ap.add_argument("--episodes", type=int, default=3)
     ap.add_argument("--table-only", action="store_true")
     args = ap.parse_args()
-    from ferl_drake import atomic
-    from ferl_drake.figures import write_doc_blocks
+    from ferl_drake.figures import measure_into_cache, write_doc_blocks
 
-    results = json.loads(CACHE.read_text()) if CACHE.is_file() else {}
-    for name in [] if args.table_only else [n for g in GROUPS.values() for n in g]:
-        if results.get(name, {}).get("episodes") == args.episodes:
-            continue
-        results[name] = measure(name, args.episodes)
-        print(name, results[name], flush=True)
-        atomic.write_text(CACHE, json.dumps(results, indent=1) + "\n")
+    results = measure_into_cache(
+        CACHE, [] if args.table_only else [n for g in GROUPS.values() for n in g],
+        lambda name: measure(name, args.episodes),
+        cached=lambda r: r.get("episodes") == args.episodes)
     if results:
         write_doc_blocks(DOC, {"policy-sensitivity": table(results)})
         print(f"wrote {DOC}")

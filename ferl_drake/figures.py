@@ -51,3 +51,18 @@ def cached_results(cache: str | Path, names: list[str], wanted: list[str] | None
     todo = [n for n in (names if wanted is None else wanted)
             if (fnmatch.fnmatch(n, only) if only else n not in results)]
     return results, todo
+
+
+def measure_into_cache(cache: str | Path, names, measure, cached=None) -> dict:
+    """An analysis script's loop: each of `names` that `cached(result)` does not accept (by
+    default none is) is measured with `measure(name)`, printed and saved at once (an atomic
+    write, so a long run cut off keeps what it finished). Returns the whole cache."""
+    cache = Path(cache)
+    results = json.loads(cache.read_text()) if cache.is_file() else {}
+    for name in names:
+        if cached is not None and name in results and cached(results[name]):
+            continue
+        results[name] = measure(name)
+        print(name, results[name], flush=True)
+        atomic.write_text(cache, json.dumps(results, indent=1) + "\n")
+    return results

@@ -40,3 +40,27 @@ def test_the_block_correlates_within_a_group_and_skips_unmeasured_policies():
     text = m.table(results, falls)
     assert names[0] not in text and "over 3 policies" in text
     assert "runners" not in text  # a group with nothing measured has no rows
+
+
+def test_the_cache_loop_measures_what_it_lacks_and_saves_each_at_once(tmp_path):
+    """ferl_drake.figures.measure_into_cache, the scripts' loop: a cached result it accepts is
+    kept, the rest measured in order, and the file holds each as soon as it is measured."""
+    import json
+
+    from ferl_drake.figures import measure_into_cache
+
+    cache = tmp_path / "c.json"
+    cache.write_text(json.dumps({"a": {"episodes": 3}, "b": {"episodes": 1}}))
+    seen = []
+
+    def measure(name):
+        seen.append((name, json.loads(cache.read_text())["b"]))
+        return {"episodes": 3}
+
+    out = measure_into_cache(cache, ["a", "b", "c"], measure,
+                             cached=lambda r: r["episodes"] == 3)
+    assert [n for n, _ in seen] == ["b", "c"]
+    assert seen[0][1] == {"episodes": 1} and seen[1][1] == {"episodes": 3}  # b saved first
+    assert json.loads(cache.read_text()) == out == {n: {"episodes": 3} for n in "abc"}
+    measure_into_cache(cache, ["a"], measure)  # no `cached`: measured again
+    assert [n for n, _ in seen] == ["b", "c", "a"]
