@@ -34,7 +34,7 @@ GROUPS = {
         "ferl_varied_v2_s0_8M", "ferl_varied_v2_s1_8M", "ferl_varied_v2_s2_8M"),
     "ferl_fixed skippers": (
         "ferl_fixed_v2_s0_8M", "ferl_fixed_v2_s1_8M", "ferl_fixed_v2_s2_8M",
-        "ferl_fixed_v2_robust_fixed_long_s0_8M"),
+        "ferl_fixed_v2_robust_fixed_long_s0_8M", "ferl_fixed_v2_robust_fixed_horizon_s0_8M"),
 }
 STEPS = 600  # 6 s an episode
 
