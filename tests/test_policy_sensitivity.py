@@ -1,5 +1,7 @@
 """analysis/policy_sensitivity.py: the Jacobian it measures and the block's rank correlations."""
 
+import math
+
 import numpy as np
 import pytest
 import torch
@@ -34,11 +36,12 @@ def test_the_block_correlates_within_a_group_and_skips_unmeasured_policies():
                for i, n in enumerate(names)}
     falls = {n: {"blocks": [{"episodes": 100, "falls": 10 * i}]} for i, n in enumerate(names)}
     text = m.table(results, falls)
+    n = len(names)  # a perfect rank order: only it and its reverse are as extreme
     assert "ferl_fixed skippers: Spearman's ρ between the mean spectral norm and the falls " \
-           "+1.00 over 4 policies (exact permutation p = 0.08" in text
+           f"+1.00 over {n} policies (exact permutation p = {2 / math.factorial(n):.2f}" in text
     del falls[names[0]]  # falls not measured: not in the row or the correlation
     text = m.table(results, falls)
-    assert names[0] not in text and "over 3 policies" in text
+    assert names[0] not in text and f"over {n - 1} policies" in text
     assert "runners" not in text  # a group with nothing measured has no rows
 
 
