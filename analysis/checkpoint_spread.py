@@ -125,16 +125,16 @@ def main():
         name = run.resolve().name
         entry = results.setdefault(name, {"measured": len(results), "checkpoints": []})
         done = {c["timesteps"]: c for c in entry["checkpoints"]}
-        entry["checkpoints"] = [done[s] for f in folders if (s := step_of(f)) in done]
-        for folder in folders:
-            if step_of(folder) in done:
-                continue
-            entry["checkpoints"].append(measure(folder, workers=args.workers))
+        steps = {step_of(f): f for f in folders}
+        entry["checkpoints"] = [done[s] for s in steps if s in done]
+        for s in (s for s in steps if s not in done):
+            entry["checkpoints"].append(measure(steps[s], workers=args.workers))
             entry["checkpoints"].sort(key=lambda c: c["timesteps"])
             print(name, entry["checkpoints"][-1], flush=True)
             atomic.write_text(CACHE, json.dumps(results, indent=1) + "\n")  # resumable
-    write_doc_blocks(DOC, {"checkpoint-spread": table(results)})
-    print(table(results))
+    block = table(results)
+    write_doc_blocks(DOC, {"checkpoint-spread": block})
+    print(block)
 
 
 if __name__ == "__main__":

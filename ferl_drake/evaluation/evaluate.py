@@ -150,10 +150,6 @@ def _episodes(pf: PolicyFile, seeds, plant_options, domain, steps: int,
     return records, dataclasses.asdict(used["plant_options"])
 
 
-def _episodes_worker(args):
-    return _episodes(*args)
-
-
 def evaluate(policy: str | Path | PolicyFile, episodes: int = 50, seed: int = EVAL_SEED,
              case: str | None = None, plant_options: PlantOptions | None = None,
              domain=None, variant: dict | None = None, on_episode=None,
@@ -191,7 +187,7 @@ def evaluate(policy: str | Path | PolicyFile, episodes: int = 50, seed: int = EV
         ctx = multiprocessing.get_context("spawn")  # Drake's threads do not survive a fork
         records: list = [None] * episodes
         with concurrent.futures.ProcessPoolExecutor(min(workers, episodes), ctx) as pool:
-            jobs = {pool.submit(_episodes_worker, (pf, [s], plant_options, domain, steps)): i
+            jobs = {pool.submit(_episodes, pf, [s], plant_options, domain, steps): i
                     for i, s in enumerate(seeds)}
             for k, job in enumerate(concurrent.futures.as_completed(jobs)):
                 (r,), plant = job.result()
