@@ -24,8 +24,10 @@ ROOT = Path(__file__).parents[1]
 CACHE = ROOT / "docs" / "figures" / "contact_threshold.json"
 THRESHOLDS = (0.0, 5.0, 25.0)  # N
 LOADED = "loaded 25 N"  # the force-aware gap rule's key, touching down at 25 N
+# the runners, rl's boundary case, and the robust candidate G's runner, whose swing foot
+# scuffs the ground (docs/evaluation.md#the-contact-force-threshold)
 DEFAULT = ("ferl_varied_v2_ds0_s0_8M", "ferl_varied_v2_ds0_s1_8M", "ferl_varied_v2_ds0_s2_8M",
-           "rl_v2_s1_8M")
+           "rl_v2_s1_8M", "ferl_varied_v2_robust_step_s0_8M")
 
 
 def measure(name: str, episodes: int) -> dict:

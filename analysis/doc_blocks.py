@@ -53,6 +53,7 @@ def expected() -> dict[str, dict[str, str]]:
     if (c := _cache(m)) is not None:
         put("docs/gait.md", {"stride-stability": m.block(c)})
     for name, doc, key in (("contact_threshold", "docs/evaluation.md", "contact-threshold"),
+                           ("swing_scuffs", "docs/evaluation.md", "swing-scuffs"),
                            ("fall_blocks", "docs/evaluation.md", "fall-blocks"),
                            ("hop_or_skip", "docs/evaluation.md", "hop-or-skip"),
                            ("quadruped", "docs/evaluation.md", "quadruped"),

@@ -7,6 +7,7 @@ from ferl_drake.gait.metrics import (
     motion_phase,
     rollout_metrics,
     stance_bounces,
+    swing_scuffs,
 )
 
 DT = 0.01
@@ -176,6 +177,36 @@ def test_stance_bounces_counts_relandings_within_a_stance():
     assert s2 == stances + 1 and len(b2) == len(bounces)  # the right foot's extra landing
     with pytest.raises(ValueError, match="lifting must have the contact's shape"):
         stance_bounces(np.stack([left, right], axis=1), lifting[:10], DT)
+
+
+def test_swing_scuffs_are_short_contacts_inside_the_other_stance():
+    """A run (0.5-s stride, duty 0.3) whose left foot brushes the ground for 20 ms in the
+    middle of every right stance: those contacts are found, the classifier calls the gait a
+    skip (the scuff breaks the alternation), and without them it is the run again."""
+    run = sequence(0.5, 0.3, 0.3, 0.5)
+    assert gait_metrics(run, DT).gait == "run"
+    scuffed = run.copy()
+    t = np.arange(len(run)) * DT
+    mid_right = np.isclose((t - 0.25 - 0.07) % 0.5, 0.0, atol=1e-9)  # 70 ms into each stance
+    starts = np.flatnonzero(mid_right)
+    for i in starts:
+        scuffed[i:i + 2, 0] = True
+    found = swing_scuffs(scuffed, DT)
+    inner = [i for i in starts if 0 < i and i + 2 < len(run)]
+    assert [(f, a, b) for f, a, b in found] == [(0, i, i + 2) for i in inner]
+    assert gait_metrics(scuffed, DT).gait == "skip"
+    cleaned = scuffed.copy()
+    for f, a, b in found:
+        cleaned[a:b, f] = False
+    assert gait_metrics(cleaned, DT).gait == "run"
+    # A 40-ms contact is a step, not a scuff; so is a short one that outlasts the other stance.
+    long = run.copy()
+    long[starts[1]:starts[1] + 4, 0] = True
+    assert not swing_scuffs(long, DT)
+    late = run.copy()
+    end_right = starts[1] + 8  # the right stance (0.25–0.40 s of the stride) ends here
+    late[end_right - 1:end_right + 1, 0] = True
+    assert not swing_scuffs(late, DT)
 
 
 @pytest.mark.parametrize("duty, gait", [(0.46, "run"), (0.54, "walk"), (0.42, "run"),

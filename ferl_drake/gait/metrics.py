@@ -143,6 +143,25 @@ def stance_bounces(contact: np.ndarray, lifting: np.ndarray, dt: float
     return bounces, stances
 
 
+SCUFF_MAX = 0.03  # s: a contact this short inside the other foot's stance is a scuff, not a step
+
+
+def swing_scuffs(contact: np.ndarray, dt: float, max_duration: float = SCUFF_MAX
+                 ) -> list[tuple[int, int, int]]:
+    """A swing foot brushing the ground: (foot, start, end) of each contact of a (N, 2)
+    sequence (chatter debounced first) lasting at most `max_duration` that begins and ends
+    while the other foot is down. Such a contact is a touchdown to the classifier (it breaks
+    the feet's alternation) though the body never rests on that foot."""
+    c = debounce(np.asarray(contact, dtype=bool), dt)
+    longest = int(round(max_duration / dt))
+    out = []
+    for foot in (0, 1):
+        other = c[:, 1 - foot]
+        out += [(foot, a, b) for a, b in _inner_runs(c[:, foot], True)
+                if b - a <= longest and other[a - 1:b + 1].all()]
+    return sorted(out, key=lambda s: s[1])
+
+
 def _events(td: list[np.ndarray], dt: float) -> list[tuple[float, int]]:
     """Touchdown events in time order; near-simultaneous touchdowns of both feet → foot 2."""
     ev = sorted([(i * dt, 0) for i in td[0]] + [(i * dt, 1) for i in td[1]])
