@@ -9,7 +9,8 @@ peers of analysis/robust.py) runs the evaluation protocol's episodes (10 s from 
 from EVAL_SEED) with only its plant's step changed — 0.01 s (its own), 0.005 s and 0.0025 s —
 the 0.01-s control period, the observation and the policy kept. The robust candidate G's
 policies (trained at 0.0025 s, docs/evaluation.md) run the same steps once shipped: whether
-what they learned needs the finer plant. A step's measurement is taken from
+what they learned needs the finer plant; so do I's (trained across the three steps): whether
+they hold in each. A step's measurement is taken from
 docs/figures/evaluation.json where `ferl evaluate`'s protocol has run it already (the
 nominal and "0.005 s plant step" variants: the same seeds and episodes), so it is not run
 twice. Cached in docs/figures/plant_step.json; the block ``plant-step`` in docs/falls.md and
@@ -41,13 +42,14 @@ def _robust():
 
 
 def policies() -> list[str]:
-    """The peers (each case's judged setting, seeds 0–2) and G's shipped policies."""
+    """The peers (each case's judged setting, seeds 0–2), G's and I's shipped policies."""
     from ferl_drake.manifest import load_manifest
 
     robust = _robust()
     shipped = set(load_manifest())
     names = [robust.setting_name(case, s) for case in robust.SETTINGS for s in range(3)]
-    names += [robust.policy_name("G", s, case) for case in robust.SETTINGS for s in range(10)]
+    names += [robust.policy_name(c, s, case) for c in ("G", "I") for case in robust.SETTINGS
+              for s in range(10)]
     return [n for n in names if n in shipped]
 
 
@@ -91,8 +93,10 @@ def table(results: dict) -> str:
         if r is None:
             return "—"
         lo, hi = wilson(r["falls"], r["episodes"])
+        vx = r["steady_vx"]  # NaN where every episode fell before the steady window
+        speed = f"{vx:.2f} m/s" if vx == vx else "no steady speed (all fell first)"
         return (f"{100 * r['falls'] / r['episodes']:.0f} % ({100 * lo:.0f}–{100 * hi:.0f}), "
-                f"{r['steady_vx']:.2f} m/s, {r['main_gait']} {100 * r['main_share']:.0f} %")
+                f"{speed}, {r['main_gait']} {100 * r['main_share']:.0f} %")
 
     head = " | ".join(f"{s:g} s" for s in STEPS)
     rows = [f"| policy (trained at) | {head} |", "|---|" + "---|" * len(STEPS)]

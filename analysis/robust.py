@@ -37,7 +37,7 @@ CACHE = ROOT / "docs" / "figures" / "robust.json"
 DOC = ROOT / "docs" / "evaluation.md"
 # configs/ferl_varied_robust_<suffix>.yaml; the manifest's settings robust_<suffix>
 CANDIDATES = {"A": "pushes", "B": "long", "C": "starts", "D": "ramp", "E": "horizon",
-              "F": "mirror", "G": "step"}
+              "F": "mirror", "G": "step", "I": "plants"}
 # Seeds a candidate and its peers are screened on (pooled): see the docstring for why 2.
 SCREEN_SEEDS = 2
 # Each case's own setting judged as a recipe, over its seeds trained mended: (label, name).

@@ -356,3 +356,24 @@ def test_the_plant_step_travels_from_the_config_to_the_envs_and_the_policy_file(
                        (float("nan"), "finite")):
         with pytest.raises(ConfigError, match=match):
             TrainConfig().replace(**{"env.plant_step": bad})
+
+
+def test_plant_steps_are_dealt_over_the_training_envs_and_the_file_keeps_plant_step(tmp_path):
+    """env.plant_steps (the robust candidate I): env i steps its plant at plant_steps[i mod
+    len], while the exported file keeps env.plant_step, the plant it is judged in."""
+    config = tiny("ferl_fixed", steps=256, **{"env.plant_steps": [0.01, 0.005, 0.0025],
+                                             "runtime.n_envs": 4, "runtime.fast_path": False})
+    norm = build_venv(config, 0)
+    steps = [e.unwrapped.fd.plant.time_step() for e in norm.venv.local.envs]
+    norm.close()
+    assert steps == [0.01, 0.005, 0.0025, 0.01]
+    run = train(config, tmp_path / "run", progress=False)
+    pf = export_checkpoint(latest_checkpoint(run), tmp_path / "p.pt")
+    assert pf.plant_options.time_step == 0.01 == pf.trained_setting.plant.time_step
+    assert TrainConfig().env_plant_options() == [TrainConfig().plant_options()] * 16
+    for bad, match in (([0.01, 0.003], "plant_steps must be steps that divide"),
+                       ([0.02], "plant_steps must be steps that divide"),
+                       ([0.0], "plant_steps must be steps that divide"),
+                       ([0.01] * 17, "17 steps for 16 envs"), (["x"], "must be a number")):
+        with pytest.raises(ConfigError, match=match):
+            TrainConfig().replace(**{"env.plant_steps": bad})

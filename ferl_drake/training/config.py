@@ -80,9 +80,21 @@ class EnvSettings:
     # finer step is the robust setting's candidate G (docs/falls.md#the-plant-step). Saved in
     # the exported policy file, so the env and diagrams step the policy's own plant.
     plant_step: float = PlantOptions.time_step
+    # s: the training envs' plant steps, dealt over them in turn (env i at
+    # plant_steps[i mod len]), each dividing the control period; empty: every env at
+    # plant_step. The policy file keeps plant_step, the plant it is judged in: training across
+    # steps is the robust setting's candidate I, after G's policy fell in a coarser plant
+    # (docs/evaluation.md#the-robust-setting…).
+    plant_steps: tuple[float, ...] = ()
 
 
 _FF = FeedforwardParams()
+
+
+def _divides(step: float) -> bool:
+    """A plant step the control period holds a whole number of (and at least 1e-6 s)."""
+    return (math.isfinite(step) and 1e-6 <= step <= CONTROL_PERIOD
+            and abs(CONTROL_PERIOD / step - round(CONTROL_PERIOD / step)) < 1e-9)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -202,6 +214,12 @@ class TrainConfig:
              and e.plant_step <= CONTROL_PERIOD,
              f"env.plant_step must divide the control period {CONTROL_PERIOD} s (0.01, 0.005, "
              f"0.0025, …), got {e.plant_step}"),
+            (all(_divides(x) for x in e.plant_steps),
+             f"env.plant_steps must be steps that divide the control period {CONTROL_PERIOD} s "
+             f"(0.01, 0.005, 0.0025, …), got {list(e.plant_steps)}"),
+            (len(e.plant_steps) <= r.n_envs,
+             f"env.plant_steps has {len(e.plant_steps)} steps for {r.n_envs} envs "
+             "(runtime.n_envs): every step needs an env"),
             (h.mirror_loss >= 0,
              f"hyperparameters.mirror_loss must be >= 0, got {h.mirror_loss}"),
             (not h.mirror_loss or r.fast_path,
@@ -266,8 +284,16 @@ class TrainConfig:
         return ActionScale(joint=self.joint_scale, t_step_ramp=float(self.env.t_step_ramp))
 
     def plant_options(self) -> PlantOptions:
-        """The plant this config trains in: the defaults with its plant step."""
+        """The plant this config trains in and its policy is judged in: the defaults with its
+        plant step."""
         return PlantOptions(time_step=float(self.env.plant_step))
+
+    def env_plant_options(self) -> list[PlantOptions]:
+        """Each training env's plant: env.plant_steps dealt over the envs in turn, else
+        plant_options() for all."""
+        steps = self.env.plant_steps or (self.env.plant_step,)
+        return [PlantOptions(time_step=float(steps[i % len(steps)]))
+                for i in range(self.runtime.n_envs)]
 
     def setting(self):
         """The Setting this config trains in (ferl_drake.setting): what the policy file stores."""

@@ -116,19 +116,20 @@ def make_robot_env(case: str, spec, env_kwargs: dict, randomization=None):
 def build_venv(config: TrainConfig, seed: int) -> VecNormalize:
     env_kwargs = dataclasses.asdict(config.env)
     del env_kwargs["joint_scale"], env_kwargs["robot"], env_kwargs["t_step_ramp"]  # in the scale
-    del env_kwargs["plant_step"]
-    env_kwargs["plant_options"] = config.plant_options()
+    del env_kwargs["plant_step"], env_kwargs["plant_steps"]  # each env's plant, below
+    plants = config.env_plant_options()
     spec = config.robot_spec()
     if spec is not None:  # another robot: its spec carries model, feedforward and scales
         del env_kwargs["model"]
-        fns = [functools.partial(make_robot_env, config.case, spec, env_kwargs,
-                                 config.randomization) for _ in range(config.runtime.n_envs)]
+        fns = [functools.partial(make_robot_env, config.case, spec,
+                                 {**env_kwargs, "plant_options": p}, config.randomization)
+               for p in plants]
     else:
         env_kwargs["model_path"] = model_file(env_kwargs.pop("model"))
         env_kwargs["feedforward"] = config.feedforward.params()
         env_kwargs["action_scale"] = config.action_scale()
-        fns = [functools.partial(make_env, config.case, env_kwargs, config.randomization,
-                                 config.starts) for _ in range(config.runtime.n_envs)]
+        fns = [functools.partial(make_env, config.case, {**env_kwargs, "plant_options": p},
+                                 config.randomization, config.starts) for p in plants]
     venv = SplitVecEnv(fns, processes=config.runtime.env_processes,
                        local=not config.runtime.fast_path)
     venv.seed(seed)
