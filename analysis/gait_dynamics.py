@@ -39,9 +39,14 @@ def human_cv(gait: str) -> str:
 
 def gaits_to_analyse() -> dict[str, str]:
     """Policy name -> its main gait, for every shipped (the manifest's current) walker and
-    runner: the cases' current settings, the ablation's and the robust candidates' alike."""
+    runner: the cases' current settings, the ablation's and the robust candidates' alike; and
+    the robust runner candidates' 8 M policies whatever their class (trained as runners, they
+    belong to chaos-and-falls' runners: G's skips by its toe stubs, docs/evaluation.md)."""
     from ferl_drake.manifest import current
+    from ferl_drake.resources import checkout_script
 
+    robust = checkout_script("analysis/robust.py")
+    runners = {robust.policy_name(c, s) for c in robust.CANDIDATES for s in range(10)}
     shipped = {e.name for e in current()}
     ev = json.loads(EVALUATION.read_text())
     out = {}
@@ -52,7 +57,7 @@ def gaits_to_analyse() -> dict[str, str]:
         if not e.get("plant", {}).get("unit_quaternion"):
             continue
         gait = max(e["gait_share"], key=e["gait_share"].get)
-        if gait in GAITS:
+        if gait in GAITS or name in runners:
             out[name] = gait
     return out
 
