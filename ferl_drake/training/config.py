@@ -210,8 +210,7 @@ class TrainConfig:
              f"env.t_step_ramp must be in [0, 60] s, got {e.t_step_ramp}"),
             (e.t_step_ramp == 0 or self.case == "ferl_varied",
              f"env.t_step_ramp ramps the policy's period: ferl_varied only, not {self.case}"),
-            (abs(CONTROL_PERIOD / e.plant_step - round(CONTROL_PERIOD / e.plant_step)) < 1e-9
-             and e.plant_step <= CONTROL_PERIOD,
+            (_divides(e.plant_step),
              f"env.plant_step must divide the control period {CONTROL_PERIOD} s (0.01, 0.005, "
              f"0.0025, …), got {e.plant_step}"),
             (all(_divides(x) for x in e.plant_steps),
