@@ -54,7 +54,7 @@ def measure(policy: str, step: float | None, episodes: int) -> dict:
     from ferl_drake.control.policy import PolicyFile
     from ferl_drake.evaluation.episodes import run_episodes
     from ferl_drake.evaluation.evaluate import EVAL_SEED, SKIP
-    from ferl_drake.gait.metrics import debounce, gait_metrics, swing_scuffs
+    from ferl_drake.gait.metrics import debounce, gait_metrics, swing_scuffs, touchdowns
     from ferl_drake.model import FOOT_BODIES
     from ferl_drake.resources import shipped_policy
 
@@ -62,10 +62,14 @@ def measure(policy: str, step: float | None, episodes: int) -> dict:
     kw = {} if step is None else {
         "plant_options": dataclasses.replace(pf.plant_options, time_step=step)}
     rows: list[tuple] = []
+    feet: list = []
+
+    def on_reset(env, obs, info):
+        rows.clear()
+        feet[:] = [env.fd.plant.GetBodyByName(n) for n in FOOT_BODIES]
 
     def on_step(env, obs, r, info):
         plant, pc = env.fd.plant, env.plant_context
-        feet = [plant.GetBodyByName(n) for n in FOOT_BODIES]
         poses = [plant.EvalBodyPoseInWorld(pc, f) for f in feet]
         toe = [False, False]
         results = plant.get_contact_results_output_port().Eval(pc)
@@ -81,7 +85,7 @@ def measure(policy: str, step: float | None, episodes: int) -> dict:
     gaits, cleaned = collections.Counter(), collections.Counter()
     scuffs, steps, delays, forces, toes = [0, 0], [0, 0], [], [], []
     for e in run_episodes(pf, range(EVAL_SEED, EVAL_SEED + episodes), on_step=on_step,
-                          on_reset=lambda env, obs, info: rows.clear(), **kw):
+                          on_reset=on_reset, **kw):
         a = np.array(rows, dtype=float)
         k = min(int(SKIP / CONTROL_PERIOD), max(0, len(a) - 20))
         a = a[k:]
@@ -97,9 +101,8 @@ def measure(policy: str, step: float | None, episodes: int) -> dict:
                 delays.append((s - before[-1]) * CONTROL_PERIOD)
             forces.append(float(a[s:t, 2 + f].max()))
             toes.append(bool(a[s:t, 4 + f].any()))
-        for f in (0, 1):  # the foot's touchdowns that are steps: all, less its scuffs
-            steps[f] += int((np.diff(c[:, f].astype(int)) == 1).sum()) - \
-                sum(1 for g, _, _ in found if g == f)
+        for f, td in enumerate(touchdowns(c)):  # the foot's steps: its touchdowns less scuffs
+            steps[f] += len(td) - sum(1 for g, _, _ in found if g == f)
         m = [gait_metrics(x, CONTROL_PERIOD, a[:, 9], a[:, 6:8], fell=e.terminated,
                           body_x=a[:, 8]) for x in (contact, out)]
         gaits[m[0].gait_before_fall] += 1
@@ -148,19 +151,14 @@ def main():
     args = ap.parse_args()
     if args.episodes < 1:
         ap.error("--episodes must be at least 1")
-    from ferl_drake import atomic
-    from ferl_drake.figures import cached_results, write_doc_blocks
+    from ferl_drake.figures import cached_results, measure_into_cache, write_doc_blocks
 
-    rows = entries()
-    results, todo = cached_results(CACHE, [r[0] for r in rows], only=args.only)
-    for label, policy, step in rows:
-        if label in todo:
-            results[label] = measure(policy, step, args.episodes)
-            atomic.write_json(CACHE, results)
-            print(label, results[label], flush=True)
-    results = {r[0]: results[r[0]] for r in rows if r[0] in results}
-    write_doc_blocks(DOC, {"swing-scuffs": table(results)})
-    print(table(results))
+    rows = {label: (policy, step) for label, policy, step in entries()}
+    _, todo = cached_results(CACHE, list(rows), only=args.only)
+    results = measure_into_cache(CACHE, todo, lambda label: measure(*rows[label], args.episodes))
+    block = table({label: results[label] for label in rows if label in results})
+    write_doc_blocks(DOC, {"swing-scuffs": block})
+    print(block)
 
 
 if __name__ == "__main__":
