@@ -46,7 +46,7 @@ def gaits_to_analyse() -> dict[str, str]:
     from ferl_drake.resources import checkout_script
 
     robust = checkout_script("analysis/robust.py")
-    runners = {robust.policy_name(c, s) for c in robust.CANDIDATES for s in range(10)}
+    runners = {n for c in robust.CANDIDATES for n in robust.candidate_names(c)}
     shipped = {e.name for e in current()}
     ev = json.loads(EVALUATION.read_text())
     out = {}

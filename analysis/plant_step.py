@@ -42,14 +42,15 @@ def _robust():
 
 
 def policies() -> list[str]:
-    """The peers (each case's judged setting, seeds 0–2), G's and I's shipped policies."""
+    """The peers (each case's judged setting, seeds 0–2), and the shipped policies of the
+    candidates that change the plant step (G, I, D+I)."""
     from ferl_drake.manifest import load_manifest
 
     robust = _robust()
     shipped = set(load_manifest())
     names = [robust.setting_name(case, s) for case in robust.SETTINGS for s in range(3)]
-    names += [robust.policy_name(c, s, case) for c in ("G", "I") for case in robust.SETTINGS
-              for s in range(10)]
+    names += [n for c in ("G", "I", "D+I") for case in robust.SETTINGS
+              for n in robust.candidate_names(c, case)]
     return [n for n in names if n in shipped]
 
 

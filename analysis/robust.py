@@ -36,8 +36,11 @@ ROOT = Path(__file__).parents[1]
 CACHE = ROOT / "docs" / "figures" / "robust.json"
 DOC = ROOT / "docs" / "evaluation.md"
 # configs/ferl_varied_robust_<suffix>.yaml; the manifest's settings robust_<suffix>
+# (D+I: a combination of kept changes, registered 2026-12-24 before its runs.)
 CANDIDATES = {"A": "pushes", "B": "long", "C": "starts", "D": "ramp", "E": "horizon",
-              "F": "mirror", "G": "step", "I": "plants"}
+              "F": "mirror", "G": "step", "I": "plants", "D+I": "ramp_plants"}
+# The seeds a shipped run's name may carry (_s0 … _s9).
+NAMED_SEEDS = range(10)
 # Seeds a candidate and its peers are screened on (pooled): see the docstring for why 2.
 SCREEN_SEEDS = 2
 # Each case's own setting judged as a recipe, over its seeds trained mended: (label, name).
@@ -57,6 +60,11 @@ def policy_name(candidate: str, seed: int, case: str = "ferl_varied") -> str:
     setting = f"robust_{CANDIDATES[candidate]}" if case == "ferl_varied" else \
         f"robust_fixed_{CANDIDATES[candidate]}"
     return f"{case}_v2_{setting}_s{seed}_8M"
+
+
+def candidate_names(candidate: str, case: str = "ferl_varied") -> list[str]:
+    """A candidate's 8 M policy names, seed s at index s (shipped or not)."""
+    return [policy_name(candidate, s, case) for s in NAMED_SEEDS]
 
 
 def setting_name(case: str, seed: int) -> str:
@@ -306,7 +314,7 @@ def setting_seeds(results: dict, case: str) -> dict[int, tuple[str, str, dict]]:
     """Seed -> (label, cache key, measurement) of a case's own setting, its seeds trained
     mended only: shipped, or a policy file measured before it ships (--policy; labelled so)."""
     out = {}
-    for s in range(10):
+    for s in NAMED_SEEDS:
         name = setting_name(case, s)
         if "blocks" in results.get(name, {}) and results[name].get("trained_mended"):
             out[s] = (name, name, results[name])
@@ -364,7 +372,7 @@ def table(results: dict) -> str:
                 rows.append(f"| {prefix}peer: {label}, seed {s} | {shown} | " +
                             " | ".join(_cells(m)) + f" | {cost(key)} | — |")
         for c in CANDIDATES:
-            names = [policy_name(c, s, case) for s in range(10)]
+            names = candidate_names(c, case)
             seeds = _seeds(results, names)
             if case != "ferl_varied" and not seeds:
                 continue  # ferl_fixed's candidates appear once one is measured
@@ -444,9 +452,9 @@ def main():
     from ferl_drake.manifest import current
 
     shipped = {e.name for e in current(milestone="8M")}
-    wanted = [(policy_name(c, s, case), True) for case in SETTINGS for c in CANDIDATES
-              for s in range(10) if policy_name(c, s, case) in shipped]
-    wanted += [(n, False) for case in SETTINGS for s in range(10)
+    wanted = [(n, True) for case in SETTINGS for c in CANDIDATES
+              for n in candidate_names(c, case) if n in shipped]
+    wanted += [(n, False) for case in SETTINGS for s in NAMED_SEEDS
                if (n := setting_name(case, s)) in shipped]
     for path in args.policy:
         if not Path(path).is_file():

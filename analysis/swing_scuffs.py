@@ -45,8 +45,7 @@ def entries() -> list[tuple[str, str, float | None]]:
 
     robust = checkout_script("analysis/robust.py")
     shipped = set(load_manifest())
-    g = [robust.policy_name("G", s, "ferl_varied") for s in range(10)]
-    return FIXED + [(n, n, None) for n in g if n in shipped]
+    return FIXED + [(n, n, None) for n in robust.candidate_names("G") if n in shipped]
 
 
 def measure(policy: str, step: float | None, episodes: int) -> dict:

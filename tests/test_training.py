@@ -377,3 +377,16 @@ def test_plant_steps_are_dealt_over_the_training_envs_and_the_file_keeps_plant_s
                        ([0.01] * 17, "17 steps for 16 envs"), (["x"], "must be a number")):
         with pytest.raises(ConfigError, match=match):
             TrainConfig().replace(**{"env.plant_steps": bad})
+
+
+def test_the_ramp_and_the_plant_steps_combine_in_every_training_env():
+    """The combination D + I (configs/ferl_varied_robust_ramp_plants.yaml): each env keeps its
+    own plant step and every one ramps T_step; neither change overrides the other."""
+    config = tiny("ferl_varied", steps=256, **{"env.plant_steps": [0.01, 0.005],
+                                              "env.t_step_ramp": 2.0, "runtime.n_envs": 2,
+                                              "runtime.fast_path": False})
+    norm = build_venv(config, 0)
+    envs = [e.unwrapped for e in norm.venv.local.envs]
+    norm.close()
+    assert [e.fd.plant.time_step() for e in envs] == [0.01, 0.005]
+    assert [e.fd.action_scale.t_step_ramp for e in envs] == [2.0, 2.0]
