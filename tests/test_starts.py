@@ -74,3 +74,27 @@ def test_the_curriculum_draws_recorded_starts_reproducibly(recording):
     with pytest.raises(ConfigError, match="starts.rollouts"):
         TrainConfig().replace(**{"starts.rollouts": [str(path) + ".missing"],
                                  "starts.probability": 0.3})
+
+
+@pytest.mark.parametrize("config", ["ferl_varied_robust_starts.yaml",
+                                    "ferl_fixed_robust_starts.yaml"])
+def test_each_starts_config_draws_on_recordings_of_its_own_case(config):
+    """Candidate C's shipped recordings (analysis/record_starts.py): each config starts its
+    case's episodes only from that case's own gaits, at its feedforward's period, with at least
+    20 s of usable states per recording."""
+    from pathlib import Path
+
+    from ferl_drake.gait.record import Rollout
+    from ferl_drake.training.config import load_config
+
+    root = Path(__file__).parents[1]
+    c = load_config(root / "configs" / config)
+    assert c.starts.active and len(c.starts.rollouts) == 3
+    for path in c.starts.rollouts:
+        r = Rollout.load(root / path)
+        assert r.case == c.case, path
+        usable = Starts(rollouts=(str(root / path),), probability=1.0,
+                        after=c.starts.after).states()
+        assert len(usable) * r.dt >= 20.0, path
+        if c.case == "ferl_fixed":
+            assert {s["t_step"] for s in usable} == {0.4}
