@@ -20,7 +20,8 @@ falls under every sim-to-sim variant. The cases' own settings (SETTINGS) are jud
 recipes too, on their seeds trained in the mended physics. Their 60-s and sim-to-sim parts
 run only for a seed whose falls from rest meet the goal; `--policy PATH` measures a
 seed's file before it ships (its results follow it, analysis/ship_run.py). Cached in
-docs/figures/robust.json; the block ``robust`` in docs/evaluation.md.
+docs/figures/robust.json; the block ``robust`` in docs/evaluation.md and its figure,
+docs/figures/robust.png.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from ferl_drake.resources import checkout_script
 
 ROOT = Path(__file__).parents[1]
 CACHE = ROOT / "docs" / "figures" / "robust.json"
+FIGURE = ROOT / "docs" / "figures" / "robust.png"
 DOC = ROOT / "docs" / "evaluation.md"
 # configs/ferl_varied_robust_<suffix>.yaml; the manifest's settings robust_<suffix>
 # (D+I: a combination of kept changes, registered 2026-12-24 before its runs.)
@@ -423,6 +425,78 @@ def table(results: dict) -> str:
     return "\n".join(rows)
 
 
+def figure_rows(results: dict) -> list[tuple[str, str, dict, bool | str | None]]:
+    """The figure's rows, top to bottom: (case, label, measurement, status) for each case's
+    own setting's seeds trained mended (status "peer") and each measured candidate seed
+    (status: its screening's kept, None while open)."""
+    rows = []
+    for case in SETTINGS:
+        peers = setting_seeds(results, case)
+        for s, (*_, m) in sorted(peers.items()):
+            rows.append((case, f"{SETTINGS[case][0].split(',')[0]} s{s}", m, "peer"))
+        for c in CANDIDATES:
+            for s, m in sorted(_seeds(results, candidate_names(c, case)).items()):
+                rows.append((case, f"{c}: {CANDIDATES[c]} s{s}", m,
+                             screening(results, case, c, peers)[0]))
+    return rows
+
+
+def figure(results: dict, path: Path) -> list[str]:
+    """docs/figures/robust.png: per measured seed, its pooled falls from rest (95 % interval),
+    its 60-s episodes without a fall and its worst sim-to-sim falls, each beside the goal's
+    line; coloured by the screening. Returns the row labels."""
+    import matplotlib.pyplot as plt
+
+    from ferl_drake.figures import save_figure
+
+    rows = figure_rows(results)
+    colour = {"peer": "0.25", None: "tab:blue", True: "tab:green", False: "tab:red"}
+    fig, axes = plt.subplots(1, 3, figsize=(12, 0.32 * len(rows) + 2.0), sharey=True,
+                             gridspec_kw={"width_ratios": [2, 1, 1]})
+    y = list(range(len(rows)))[::-1]
+    for yi, (case, label, m, kept_) in zip(y, rows):
+        rate, lo, hi, _ = pooled(m)
+        axes[0].errorbar([100 * rate], [yi], xerr=[[100 * (rate - lo)], [100 * (hi - rate)]],
+                         fmt="o" if max(m["gaits"], key=m["gaits"].get) == "run" else "s",
+                         color=colour[kept_], capsize=2, ms=5)
+        bars = [(axes[1], 100 * (1 - m["long"]["falls"] / m["long"]["episodes"]))
+                if m.get("long") else None,
+                (axes[2], 100 * max(m["variants"].values())) if m.get("variants") else None]
+        for ax, v in filter(None, bars):  # its value beside it: a bar of 0 shows nothing
+            ax.barh(yi, v, color=colour[kept_], height=0.6)
+            ax.text(min(v, 88) + 1.5, yi, f"{v:.0f}", va="center", fontsize=7)
+    for x in (100 * GOAL_RATE, 100 * GOAL_UPPER):
+        axes[0].axvline(x, color="k", lw=0.8, ls="--" if x > 100 * GOAL_RATE else "-")
+    axes[1].axvline(100 * GOAL_LONG, color="k", lw=0.8)
+    axes[2].axvline(100 * GOAL_VARIANT, color="k", lw=0.8)
+    axes[0].set_xscale("symlog", linthresh=1.0)
+    axes[0].set_xlim(0, 100)
+    ticks = [0, 1, 2, 5, 10, 20, 50, 100]
+    axes[0].set_xticks(ticks, [str(t) for t in ticks])
+    axes[0].set_xlabel("falls from rest, 300 × 10 s (%)\ngoal ≤ 2 (line), upper bound ≤ 5 (dashes)")
+    axes[1].set_xlabel("60-s episodes without a fall (%)\ngoal ≥ 95")
+    axes[2].set_xlabel("worst sim-to-sim falls (%)\ngoal ≤ 10")
+    axes[1].set_xlim(0, 100)
+    axes[2].set_xlim(0, 100)
+    axes[0].set_yticks(y, [f"{'fixed ' if case == 'ferl_fixed' else ''}{label}"
+                           for case, label, *_ in rows])
+    for i in range(1, len(rows)):  # a line between the cases
+        if rows[i][0] != rows[i - 1][0]:
+            for ax in axes:
+                ax.axhline(y[i] + 0.5, color="0.7", lw=0.8)
+    from matplotlib.lines import Line2D
+
+    handles = [Line2D([], [], color=colour[k], marker="o", ls="", label=t) for k, t in
+               (("peer", "a case's own setting"), (True, "candidate kept"),
+                (False, "candidate not kept"), (None, "candidate open"))]
+    handles += [Line2D([], [], color="0.25", marker=mk, ls="", mfc="none", label=t)
+                for mk, t in (("o", "main gait run"), ("s", "another main gait"))]
+    fig.legend(handles=handles, loc="lower center", ncol=6, fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
+    save_figure(fig, path, dpi=90)
+    return [label for _, label, *_ in rows]
+
+
 def _stamped(name: str, m: dict, mended: bool) -> dict:
     """The measurement with what the other scripts need of it: whether its policy trained
     mended (settings count only such seeds) and, for a policy file, its SHA-256 (so
@@ -491,6 +565,7 @@ def main():
             atomic.write_text(CACHE, json.dumps(results, indent=1) + "\n")  # resumable
     block = table(results)
     write_doc_blocks(DOC, {"robust": block})
+    figure(results, FIGURE)
     print(block)
 
 

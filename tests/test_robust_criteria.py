@@ -281,3 +281,26 @@ def test_a_judge_cut_off_goes_on_where_it_stopped(robust, tmp_path, monkeypatch)
     assert out["long"]["seed"] == 40_000 and out["long"]["main_gait"] == "run"
     assert len(runs) == 3 + 4 + len(out["variants"])  # every piece ran once
     assert len(set(map(str, runs))) == len(runs)
+
+
+def test_the_figure_has_a_row_per_measured_seed_coloured_by_its_screening(robust, tmp_path):
+    """docs/figures/robust.png's rows: each case's mended setting seeds ("peer"), then each
+    measured candidate seed with its screening (kept, not kept, None while open); a seed
+    trained before the mend, or not measured, draws no row."""
+    mended = {"trained_mended": True}
+    results = {robust.setting_name("ferl_varied", 0): m([1, 0, 1]) | mended,
+               robust.setting_name("ferl_varied", 1): m([15, 14, 15]) | mended,
+               robust.setting_name("ferl_fixed", 0): m([0, 0, 0]) | {"trained_mended": False},
+               robust.policy_name("D", 0): m([4, 5, 4]), robust.policy_name("D", 1): m([1, 1, 1]),
+               robust.policy_name("F", 0): m([50, 55, 60]),
+               robust.policy_name("G", 0): m([0, 0, 0], gaits={"skip": 1.0}, long=0,
+                                             variants={"sap": 0.6}),
+               robust.policy_name("I", 0): {"partial": {}}}
+    rows = robust.figure_rows(results)
+    assert [(case, label, status) for case, label, _, status in rows] == [
+        ("ferl_varied", "ds0 s0", "peer"), ("ferl_varied", "ds0 s1", "peer"),
+        ("ferl_varied", "D: ramp s0", True), ("ferl_varied", "D: ramp s1", True),
+        ("ferl_varied", "F: mirror s0", False), ("ferl_varied", "G: step s0", None)]
+    path = tmp_path / "robust.png"
+    assert robust.figure(results, path) == [label for _, label, *_ in rows]
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
