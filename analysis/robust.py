@@ -446,6 +446,7 @@ def figure(results: dict, path: Path) -> list[str]:
     its 60-s episodes without a fall and its worst sim-to-sim falls, each beside the goal's
     line; coloured by the screening. Returns the row labels."""
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
 
     from ferl_drake.figures import save_figure
 
@@ -484,8 +485,6 @@ def figure(results: dict, path: Path) -> list[str]:
         if rows[i][0] != rows[i - 1][0]:
             for ax in axes:
                 ax.axhline(y[i] + 0.5, color="0.7", lw=0.8)
-    from matplotlib.lines import Line2D
-
     handles = [Line2D([], [], color=colour[k], marker="o", ls="", label=t) for k, t in
                (("peer", "a case's own setting"), (True, "candidate kept"),
                 (False, "candidate not kept"), (None, "candidate open"))]
