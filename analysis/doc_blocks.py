@@ -69,7 +69,8 @@ def expected() -> dict[str, dict[str, str]]:
             put(doc, {key: m.table(c)})
     m = script("falls")
     if (c := _cache(m)) is not None:
-        put("docs/falls.md", {"falls": m.table(dict(sorted(c.items())))})
+        put("docs/falls.md", {"falls": m.table(dict(sorted(c.items()))),
+                              "rock-and-falls": m.rock_and_falls(dict(sorted(c.items())))})
     m = script("humanlike")
     if (c := _cache(m)) is not None:
         put("docs/humanlike.md", m.blocks(c))

@@ -13,8 +13,9 @@ keep (their 0.5–99.5 % after the first second); the feedforward state at the o
 the foot it lifts was still on the ground; and, over all the episodes, how the torso's
 lean forward changes over each side's lift (`ferl_drake.gait.falls.lift_lean`). Cached per
 policy in docs/figures/falls.json (`--only` re-runs the matching ones); writes the tables
-between the markers of docs/falls.md and docs/figures/falls.png (height and leans of every
-fall against time to the fall, over the non-falling band).
+between the markers of docs/falls.md (the falls; the rock beside the falls over seed blocks)
+and docs/figures/falls.png (height and leans of every fall against time to the fall, over the
+non-falling band).
 """
 
 from __future__ import annotations
@@ -90,12 +91,69 @@ def table(results: dict) -> str:
     return "\n".join(lines)
 
 
-def figure(results: dict, path: Path):
+def rock(res: dict) -> float:
+    """How far the torso rocks once per stride (°): half the difference between its lean
+    forward over a right and over a left lift (the block's last column)."""
+    return abs(res["lifts"]["right"][0] - res["lifts"]["left"][0]) / 2
+
+
+def rock_and_falls(results: dict, falls: dict[str, dict] | None = None,
+                   plant_steps: dict[str, float] | None = None) -> str:
+    """docs/falls.md's block: each policy's rock beside its pooled falls from rest over the
+    seed blocks (300 episodes where the robust judge measured it; `falls`, by default
+    analysis/gait_dynamics.fall_measurements()), per case, and Spearman's ρ of the two with its
+    exact permutation p; for the runners also over those trained and judged in the paper's
+    0.01-s plant (`plant_steps`: policy -> its file's plant step, by default read from the
+    files), the plant the reading of 2026-12-18 was written in."""
+    from ferl_drake.resources import checkout_script, parse_policy_name
+
+    gd = checkout_script("analysis/gait_dynamics.py")
+    pooled = checkout_script("analysis/robust.py").pooled
+    falls = gd.fall_measurements() if falls is None else falls
+    if plant_steps is None:
+        from ferl_drake.control.policy import PolicyFile
+
+        policy_file = checkout_script("analysis/fall_blocks.py").policy_file
+        plant_steps = {n: PolicyFile.load(policy_file(n)).plant_options.time_step
+                       for n in results if n in falls}
+    lines = ["| case | policy | rock (°) | plant step | pooled falls from rest (95 % CI) |",
+             "|---|---|---|---|---|"]
+    groups: dict[str, list[tuple[str, float, float]]] = {}
+    for name, res in sorted(results.items()):
+        if name not in falls:
+            continue
+        case = parse_policy_name(name)["case"]
+        r, lo, hi, _ = pooled(falls[name])
+        n = sum(b["episodes"] for b in falls[name]["blocks"])
+        groups.setdefault(case, []).append((name, rock(res), r))
+        lines.append(f"| {case} | {name} | {rock(res):.1f} | {plant_steps[name]:g} s | "
+                     f"{100 * r:.1f} % ({100 * lo:.1f}–{100 * hi:.1f}), {n} episodes |")
+    lines.append("")
+
+    def rho_line(label, rows):
+        if not 3 <= len(rows) <= 8:
+            return f"- {label}: {len(rows)} policies, no rank correlation (3 to 8 needed)."
+        r, p = gd.spearman_exact([x for _, x, _ in rows], [y for *_, y in rows])
+        return (f"- {label}: Spearman's ρ between the rock and the falls {r:+.2f} over "
+                f"{len(rows)} policies (exact permutation p = {p:.3f}, two-sided).")
+
+    for case, rows in sorted(groups.items()):
+        lines.append(rho_line(f"{case}, all", rows))
+        paper = [x for x in rows if plant_steps[x[0]] == 0.01]
+        if len(paper) < len(rows):
+            lines.append(rho_line(f"{case}, trained and judged in the 0.01-s plant", paper))
+    return "\n".join(lines)
+
+
+def figure(results: dict, path: Path) -> list[str]:
+    """docs/figures/falls.png: every fall of each policy of the block (`results`, the whole
+    cache, whichever policies this call measured) that falls, aligned at the fall line.
+    Returns the policies drawn."""
     from ferl_drake.env import CONTROL_PERIOD
     from ferl_drake.figures import plt, save_figure
 
-    names = list(results)
-    fig, axes = plt.subplots(3, len(names), figsize=(2.8 * len(names), 6.5), sharex=True,
+    names = [n for n, r in results.items() if r["falls"]]  # a policy without falls draws none
+    fig, axes = plt.subplots(3, len(names), figsize=(2.1 * len(names), 6.5), sharex=True,
                              sharey="row", squeeze=False)
     labels = (("height", "height − start (m)", 1.0), ("forward", "lean forward (°)",
               180 / math.pi), ("left", "lean to the left (°)", 180 / math.pi))
@@ -115,13 +173,17 @@ def figure(results: dict, path: Path):
             if col == 0:
                 ax.set_ylabel(label, fontsize=8)
             if row == 0:
-                ax.set_title(f"{name}\n{len(res['falls'])} falls of {res['episodes']}",
-                             fontsize=8)
+                short = name.removesuffix("_8M").replace("_v2_", " v2\n", 1)
+                ax.set_title(f"{short}\n{len(res['falls'])} falls of {res['episodes']}",
+                             fontsize=7)
             if row == 2:
                 ax.set_xlabel("s before the fall", fontsize=8)
     fig.suptitle("every fall of the 50 evaluation episodes, aligned at the fall line (grey: the "
-                 "band the episodes that did not fall keep)", fontsize=9)
-    save_figure(fig, path, dpi=100)
+                 "band the episodes that did not fall keep; policies without a fall left out)",
+                 fontsize=9)
+    fig.tight_layout(rect=(0, 0, 1, 0.96))
+    save_figure(fig, path, dpi=90)
+    return names
 
 
 def main():
@@ -151,9 +213,9 @@ def main():
         atomic.write_text(CACHE, json.dumps(dict(sorted(results.items()))))  # compact: traces
         print(table({name: results[name]}).splitlines()[-1], flush=True)
     results = dict(sorted(results.items()))
-    shown = {n: r for n, r in results.items() if n in wanted}
-    figure(shown, ROOT / "docs" / "figures" / "falls.png")
-    write_doc_blocks(ROOT / "docs" / "falls.md", {"falls": table(results)},
+    figure(results, ROOT / "docs" / "figures" / "falls.png")  # the block's, not this call's
+    write_doc_blocks(ROOT / "docs" / "falls.md", {"falls": table(results),
+                                                 "rock-and-falls": rock_and_falls(results)},
                      title="# How the policies fall\n")
     print(table(results))
 

@@ -108,3 +108,53 @@ def test_lift_lean_reads_a_torso_rocking_once_per_stride():
     out = lift_lean([(sym, False), (falling, True)], DT)
     assert out["left"][0] == pytest.approx(0.0) and out["right"][0] == pytest.approx(0.0)
     assert lift_lean([(sym[:100], False)], DT)["left"][2] == 0  # all of it before 2.5 s
+
+
+def test_the_falls_figure_draws_every_falling_policy_of_the_block(tmp_path):
+    """docs/figures/falls.png is the block's: every cached policy that falls, whichever
+    policies one call of analysis/falls.py measured (it once drew only those)."""
+    from conftest import analysis_script
+
+    falls = analysis_script("falls")
+    trace = [[0.0, 0.0, 0.0]] * 20 + [[-0.4, 1.2, 0.1]]
+    band = {"height": [-0.1, 0.05], "forward": [-0.2, 0.2], "left": [-0.1, 0.1]}
+    results = {"a_v2_s0_8M": {"falls": [{"time": 6.0}], "episodes": 50, "band": band,
+                              "traces": [trace]},
+               "b_v2_s0_8M": {"falls": [], "episodes": 50, "band": band, "traces": []},
+               "c_v2_s1_8M": {"falls": [{"time": 3.0}] * 2, "episodes": 50, "band": None,
+                              "traces": [trace, trace]}}
+    path = tmp_path / "falls.png"
+    assert falls.figure(results, path) == ["a_v2_s0_8M", "c_v2_s1_8M"]
+    assert path.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_rock_and_falls_ranks_the_rock_against_the_pooled_falls_per_case():
+    """docs/falls.md's block rock-and-falls: the rock is half the difference of the leans over
+    the two lifts; ρ per case over the policies with fall blocks, and for a case with a policy
+    in another plant also over those in the paper's 0.01-s plant."""
+    from conftest import analysis_script
+
+    falls = analysis_script("falls")
+
+    def res(left, right):
+        return {"lifts": {"left": (left, 0.1, 10), "right": (right, 0.1, 10)}}
+
+    def blocks(k):
+        return {"blocks": [{"episodes": 100, "falls": k}] * 3}
+
+    results = {f"ferl_varied_v2_ds0_s{i}_8M": res(-x, x) for i, x in enumerate((0.2, 1, 2, 3))}
+    results["ferl_varied_v2_robust_step_s0_8M"] = res(3.4, -2.8)
+    results["ferl_fixed_v2_s0_8M"] = res(-12, 13)  # no fall blocks: not in the block
+    measured = {f"ferl_varied_v2_ds0_s{i}_8M": blocks(k) for i, k in enumerate((0, 2, 9, 30))}
+    measured["ferl_varied_v2_robust_step_s0_8M"] = blocks(0)
+    steps = {n: 0.01 for n in measured} | {"ferl_varied_v2_robust_step_s0_8M": 0.0025}
+    assert falls.rock(results["ferl_varied_v2_robust_step_s0_8M"]) == pytest.approx(3.1)
+    block = falls.rock_and_falls(results, measured, steps)
+    assert "ferl_fixed_v2_s0_8M" not in block
+    assert "| ferl_varied | ferl_varied_v2_robust_step_s0_8M | 3.1 | 0.0025 s | 0.0 %" in block
+    # all five: the finer plant's policy rocks most and ties the fewest falls (rock ranks
+    # 1..5 against fall ranks 1.5, 3, 4, 5, 1.5: ρ = 2 / √95)
+    assert "ferl_varied, all: Spearman's ρ between the rock and the falls +0.21 over 5" in block
+    # the four in the paper's plant rank alike: ρ = 1, p = 2/24
+    assert ("ferl_varied, trained and judged in the 0.01-s plant: Spearman's ρ between the rock "
+            "and the falls +1.00 over 4 policies (exact permutation p = 0.083") in block
