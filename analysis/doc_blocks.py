@@ -63,7 +63,8 @@ def expected() -> dict[str, dict[str, str]]:
                            ("byo_robot", "docs/robots.md", "byo-robot"),
                            ("plant_step", "docs/falls.md", "plant-step"),
                            ("mirror_check", "docs/falls.md", "mirror-check"),
-                           ("policy_sensitivity", "docs/falls.md", "policy-sensitivity")):
+                           ("policy_sensitivity", "docs/falls.md", "policy-sensitivity"),
+                           ("first_lift", "docs/falls.md", "first-lift")):
         m = script(name)
         if (c := _cache(m)) is not None:
             put(doc, {key: m.table(c)})

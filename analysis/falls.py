@@ -32,8 +32,9 @@ ROOT = Path(__file__).parents[1]
 CACHE = ROOT / "docs" / "figures" / "falls.json"
 
 
-def rollouts(name: str, episodes: int):
-    """The evaluation's episodes of a shipped policy as `ferl_drake.gait.falls` series."""
+def rollouts(name: str, episodes: int, reset_options: dict | None = None):
+    """The evaluation's episodes of a shipped policy as `ferl_drake.gait.falls` series
+    (`reset_options`: the env's, for every episode; analysis/first_lift.py's)."""
     from ferl_drake.evaluation.episodes import run_episodes
     from ferl_drake.evaluation.evaluate import EVAL_SEED
     from ferl_drake.gait.falls import lean
@@ -47,7 +48,8 @@ def rollouts(name: str, episodes: int):
 
     out = []
     for e in run_episodes(name, range(EVAL_SEED, EVAL_SEED + episodes), on_step=on_step,
-                          on_reset=lambda env, obs, info: rows.clear()):
+                          on_reset=lambda env, obs, info: rows.clear(),
+                          reset_options=reset_options):
         out.append((np.array(rows, float), e.terminated))
     return out
 

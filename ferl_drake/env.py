@@ -201,7 +201,11 @@ class RangerMaxEnv(DiagramEnv):
     ``truncated``: ``max_episode_steps`` reached (a time limit, not a failure), or the
     simulation diverged (``info["sim_error"]`` says how; the last finite observation is kept).
 
-    Reset options: ``joint_angles`` (8 canonical start angles), ``init_noise`` (rad, uniform).
+    Reset options: ``joint_angles`` (8 canonical start angles), ``init_noise`` (rad, uniform),
+    ``first_lift`` ("left", the paper's, "right": the feedforward begins with the other leg's
+    lift, the mirror image of the usual start, or "random": either, drawn from the episode's
+    seed). ``first_lift`` given to the env is every episode's default (the robust setting's
+    candidate J trains with "random"; a recorded ``start`` has its own lift).
     ``contact_info=False`` leaves the foot contact flags out of ``info`` (they cost ~6 % of a
     step; training does not need them).
 
@@ -229,6 +233,7 @@ class RangerMaxEnv(DiagramEnv):
         domain: DomainOptions | dict | None = None,
         render_mode: str | None = None,
         render_size: tuple[int, int] = (480, 360),
+        first_lift: str = "left",
     ):
         super().__init__()
         self._init_render(render_mode, render_size)
@@ -261,6 +266,7 @@ class RangerMaxEnv(DiagramEnv):
         self.fd = _shared_diagram(case, plant_options, feedforward, action_scale, model_path)
         self._model_path = model_path
         self.case = self.fd.case
+        self.first_lift = self._checked_first_lift(first_lift)
         self.max_episode_steps = int(max_episode_steps)
         self.init_noise = float(init_noise)
         self.contact_info = bool(contact_info)
@@ -321,10 +327,15 @@ class RangerMaxEnv(DiagramEnv):
     # -- gymnasium API ------------------------------------------------------------------------
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
-        (angles, start), episode_domain, noise = self._reset_options(
-            options, ("joint_angles", "start"))
+        (angles, start, first_lift), episode_domain, noise = self._reset_options(
+            options, ("joint_angles", "start", "first_lift"))
         if start is not None and angles is not None:
             raise ValueError("reset options start and joint_angles exclude each other")
+        if start is not None and first_lift is not None:
+            raise ValueError("reset options start and first_lift exclude each other (a start "
+                             "has its own k_p)")
+        side = None if start is not None else (
+            self.first_lift if first_lift is None else self._checked_first_lift(first_lift))
         plant = self.fd.plant
         if angles is None:
             q = self._q_start.copy()
@@ -337,6 +348,12 @@ class RangerMaxEnv(DiagramEnv):
         self._restart(episode_domain)
         self.fd.feedforward.reset(self._context)
         q[self.fd.layout.q_joints] += self.np_random.uniform(-noise, noise, 8)
+        if side == "random":  # drawn after the noise: a left-only env's episodes stay as they were
+            side = "right" if self.np_random.random() < 0.5 else "left"
+        if side == "right":  # state 2, the right lift, at the default's time and period
+            _, t_p, t_step = self.fd.feedforward.machine.GetMyContextFromRoot(
+                self._context).get_discrete_state_vector().value()
+            self.fd.feedforward.set_phase(self._context, 2, float(t_p), float(t_step))
         plant.SetPositions(self._plant_context, q)
         self._z0 = float(q[6])
         if start is not None:  # a recorded state: falls still count from the stance height
@@ -348,6 +365,14 @@ class RangerMaxEnv(DiagramEnv):
 
     def _reward(self, values: list[float]) -> float:
         return upright_reward(*values[:4], values[_VX])
+
+    def _checked_first_lift(self, side):
+        if not (isinstance(side, str) and side in ("left", "right", "random")):
+            raise ValueError(f"first_lift must be 'left', 'right' or 'random', got {side!r}")
+        if side != "left" and not self.case.feedforward:
+            raise ValueError(f"first_lift {side!r}: the {self.case.name} case has no "
+                             "feedforward lift to start with")
+        return side
 
     def _set_start(self, start) -> None:
         """Writes a recorded state (reset option ``start``: base_pose 7 — its x, y set to 0 —,

@@ -120,6 +120,58 @@ def test_reset_options_set_the_start_posture():
     assert env.unwrapped.start_height < 0.95  # crouched: lower than the default
 
 
+def test_first_lift_right_starts_the_feedforward_in_the_other_legs_lift():
+    """reset option first_lift: "right" is the usual start (the same noisy crouch, the same
+    seed) with the feedforward in state 2; run on, the two starts differ, and the right-first
+    one equals the same state written as a recorded ``start`` with k_p 2."""
+    env = make("ferl_fixed").unwrapped
+    left, _ = env.reset(seed=3)
+    q = env.plant.GetPositions(env.plant_context).copy()
+    right, info = env.reset(seed=3, options={"first_lift": "right"})
+    assert info["k_p"] == 2 and left[26] == 0 and right[26] == 2
+    np.testing.assert_array_equal(np.delete(left, 26), np.delete(right, 26))
+    moved = [env.step(np.zeros(8))[0] for _ in range(30)]
+    start = dict(base_pose=q[:7], base_velocity=np.zeros(6), joint_angles=q[7:15],
+                 joint_velocities=np.zeros(8), k_p=2, t_p=0.0, t_step=0.4)
+    env.reset(seed=3, options={"start": start, "init_noise": 0.0})
+    again = [env.step(np.zeros(8))[0] for _ in range(30)]
+    np.testing.assert_allclose(moved, again, rtol=0, atol=1e-12)
+    env.reset(seed=3, options={"first_lift": "left"})
+    usual = [env.step(np.zeros(8))[0] for _ in range(30)]
+    assert np.abs(np.array(usual)[:, 10:18] - np.array(moved)[:, 10:18]).max() > 0.05
+    for bad in ("up", 2, None.__class__):
+        with pytest.raises(ValueError, match="first_lift must be 'left', 'right' or 'random'"):
+            env.reset(options={"first_lift": bad})
+    with pytest.raises(ValueError, match="rl case has no feedforward"):
+        make("rl").reset(options={"first_lift": "right"})
+    with pytest.raises(ValueError, match="start and first_lift exclude each other"):
+        env.reset(options={"first_lift": "right", "start": start})
+
+
+def test_first_lift_random_draws_either_side_from_the_seed_and_left_keeps_the_episodes():
+    """first_lift="random" (the robust candidate J) starts about half the episodes with each
+    lift, the same side for the same seed, the same crouch as a left-only env; a left-only
+    env's episodes are those of an env that never heard of first_lift."""
+    rnd = RangerMaxEnv("ferl_varied", first_lift="random")
+    plain = RangerMaxEnv("ferl_varied")
+    sides = []
+    for seed in range(40):
+        obs, info = rnd.reset(seed=seed)
+        base, _ = plain.reset(seed=seed)
+        np.testing.assert_array_equal(np.delete(obs, 26), np.delete(base, 26))
+        assert base[26] == 0
+        sides.append(info["k_p"])
+        assert rnd.reset(seed=seed)[1]["k_p"] == info["k_p"]
+    assert set(sides) == {0, 2} and 12 <= sides.count(2) <= 28
+    np.testing.assert_array_equal(plain.reset(seed=5)[0],
+                                  RangerMaxEnv("ferl_varied", first_lift="left").reset(seed=5)[0])
+    assert rnd.reset(seed=1, options={"first_lift": "left"})[1]["k_p"] == 0  # an option wins
+    with pytest.raises(ValueError, match="first_lift must be"):
+        RangerMaxEnv("ferl_varied", first_lift="both")
+    with pytest.raises(ValueError, match="rl case has no feedforward"):
+        RangerMaxEnv("rl", first_lift="random")
+
+
 def test_a_diverging_simulation_ends_as_truncated_with_sim_error():
     env = make().unwrapped
     obs0, _ = env.reset(seed=0)

@@ -158,3 +158,32 @@ def test_rock_and_falls_ranks_the_rock_against_the_pooled_falls_per_case():
     # the four in the paper's plant rank alike: ρ = 1, p = 2/24
     assert ("ferl_varied, trained and judged in the 0.01-s plant: Spearman's ρ between the rock "
             "and the falls +1.00 over 4 policies (exact permutation p = 0.083") in block
+
+
+def test_first_lift_tells_a_policys_rock_from_the_starts():
+    """analysis/first_lift.py's block: a rock whose forward lift stays on one side under both
+    starts is the policy's; one that changes side with the start is the start's."""
+    from conftest import analysis_script
+
+    first = analysis_script("first_lift")
+
+    def r(left, right, falls):
+        return {"episodes": 50, "falls": falls,
+                "fall_times": [1.0] * (falls - 1) + [6.0] if falls else [],
+                "lifts": {"left": [left, 0.1, 40], "right": [right, 0.1, 40]}}
+
+    usual = {"a_v2_s0_8M": r(-2.5, 2.7, 8) | {"falls": [{}] * 8},
+             "b_v2_s0_8M": r(-2.0, 2.0, 1) | {"falls": [{}]}}
+    right_first = {"a_v2_s0_8M": r(-3.3, 3.6, 5), "b_v2_s0_8M": r(2.1, -1.9, 0),
+                   "c_v2_s0_8M": r(0.0, 0.0, 0)}  # c: not in the falls block, no row
+    block = first.table(right_first, usual)
+    assert first.forward_lift(usual["a_v2_s0_8M"]["lifts"]) == "right"
+    assert "| a_v2_s0_8M | 8 of 50, -2.5 ± 0.1 / +2.7 ± 0.1 | 5 of 50, -3.3 ± 0.1 / +3.6 ± 0.1 " \
+           "| 4 of 5 | right either way: the policy's |" in block
+    assert "| b_v2_s0_8M | 1 of 50" in block and "right, then left: the start's |" in block
+    assert "c_v2_s0_8M" not in block
+    none = [float("nan"), float("nan"), 0]  # every episode fell before a whole lift
+    right_first["b_v2_s0_8M"] = {"episodes": 50, "falls": 50, "fall_times": [1.2] * 50,
+                                 "lifts": {"left": none, "right": none}}
+    block = first.table(right_first, usual)
+    assert "| 50 of 50, no whole lifts to read | 50 of 50 | — (nothing to compare) |" in block

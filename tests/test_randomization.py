@@ -95,6 +95,7 @@ def test_a_spec_robot_takes_domain_options_and_randomization():
     ("step", {"env.plant_step": 0.0025}),
     ("plants", {"env.plant_steps": (0.01, 0.005, 0.0025)}),
     ("ramp_plants", {"env.t_step_ramp": 2.0, "env.plant_steps": (0.01, 0.005, 0.0025)}),
+    ("lifts", {"env.first_lift": "random"}),
     ("starts", {"starts.rollouts": tuple(f"models/starts/ferl_varied_v2_ds0_s{s}_8M.npz"
                                          for s in range(3)), "starts.probability": 0.5}),
 ])

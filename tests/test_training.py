@@ -379,6 +379,26 @@ def test_plant_steps_are_dealt_over_the_training_envs_and_the_file_keeps_plant_s
             TrainConfig().replace(**{"env.plant_steps": bad})
 
 
+def test_env_first_lift_reaches_every_training_env_and_bad_values_are_named():
+    """env.first_lift (the robust candidate J): each training env starts its episodes with
+    either lift; "left" (the default) is the paper's; anything else is one line naming it."""
+    config = tiny("ferl_varied", steps=256, **{"env.first_lift": "random", "runtime.n_envs": 2,
+                                              "runtime.fast_path": False})
+    norm = build_venv(config, 0)
+    envs = [e.unwrapped for e in norm.venv.local.envs]
+    norm.close()
+    assert [e.first_lift for e in envs] == ["random", "random"]
+    assert TrainConfig().env.first_lift == "left"
+    for case, changes, match in (
+            ("ferl_varied", {"env.first_lift": "both"}, "env.first_lift must be left, right or"),
+            ("ferl_varied", {"env.first_lift": 3}, "first_lift"),
+            ("rl", {"env.first_lift": "random"}, "rl case has no feedforward"),
+            ("ferl_varied", {"env.first_lift": "right", "env.robot": "quadruped"},
+             "Ranger Max's")):
+        with pytest.raises(ConfigError, match=match):
+            TrainConfig(case=case).replace(**changes)
+
+
 def test_the_ramp_and_the_plant_steps_combine_in_every_training_env():
     """The combination D + I (configs/ferl_varied_robust_ramp_plants.yaml): each env keeps its
     own plant step and every one ramps T_step; neither change overrides the other."""

@@ -25,7 +25,8 @@ class Episode:
 
 
 def run_episodes(policy, seeds: Iterable[int], *, on_step: Callable | None = None,
-                 on_reset: Callable | None = None, **env_kwargs) -> Iterator[Episode]:
+                 on_reset: Callable | None = None, reset_options: dict | None = None,
+                 **env_kwargs) -> Iterator[Episode]:
     """Yields one Episode per seed: the policy's deterministic action at every step, in the env
     it was trained in (its Setting; `env_kwargs` such as ``plant_options``, ``domain`` or
     ``max_episode_steps`` replace fields explicitly).
@@ -35,6 +36,7 @@ def run_episodes(policy, seeds: Iterable[int], *, on_step: Callable | None = Non
     :param on_step: ``on_step(env, obs, reward, info)`` after every step (``env`` the unwrapped
         RangerMaxEnv: its plant context is the state after the step)
     :param on_reset: ``on_reset(env, obs, info)`` after every reset
+    :param reset_options: the env's reset options for every episode (e.g. ``first_lift``)
     """
     pf = policy if isinstance(policy, PolicyFile) else PolicyFile.load(policy)
     env_kwargs.setdefault("contact_info", True)
@@ -48,7 +50,7 @@ def run_episodes(policy, seeds: Iterable[int], *, on_step: Callable | None = Non
         env.max_episode_steps = steps
     try:
         for seed in seeds:
-            obs, info = env.reset(seed=int(seed))
+            obs, info = env.reset(seed=int(seed), options=reset_options)
             if on_reset is not None:
                 on_reset(env, obs, info)
             n = 0

@@ -86,6 +86,10 @@ class EnvSettings:
     # steps is the robust setting's candidate I, after G's policy fell in a coarser plant
     # (docs/evaluation.md#the-robust-setting…).
     plant_steps: tuple[float, ...] = ()
+    # Which leg's lift each training episode starts with: "left" (the paper's, every
+    # episode), "right" or "random" (either, from the episode's seed: the robust setting's
+    # candidate J, docs/falls.md#which-lift-first-2026-12-24). A FERL case's, Ranger Max's.
+    first_lift: str = "left"
 
 
 _FF = FeedforwardParams()
@@ -219,6 +223,12 @@ class TrainConfig:
             (len(e.plant_steps) <= r.n_envs,
              f"env.plant_steps has {len(e.plant_steps)} steps for {r.n_envs} envs "
              "(runtime.n_envs): every step needs an env"),
+            (e.first_lift in ("left", "right", "random"),
+             f"env.first_lift must be left, right or random, got {e.first_lift!r}"),
+            (e.first_lift == "left" or self.case != "rl",
+             "env.first_lift: the rl case has no feedforward lift to start with"),
+            (e.first_lift == "left" or not e.robot,
+             "env.first_lift is Ranger Max's; leave it at left with env.robot"),
             (h.mirror_loss >= 0,
              f"hyperparameters.mirror_loss must be >= 0, got {h.mirror_loss}"),
             (not h.mirror_loss or r.fast_path,

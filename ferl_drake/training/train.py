@@ -120,7 +120,7 @@ def build_venv(config: TrainConfig, seed: int) -> VecNormalize:
     plants = config.env_plant_options()
     spec = config.robot_spec()
     if spec is not None:  # another robot: its spec carries model, feedforward and scales
-        del env_kwargs["model"]
+        del env_kwargs["model"], env_kwargs["first_lift"]  # first_lift: left (checked)
         fns = [functools.partial(make_robot_env, config.case, spec,
                                  {**env_kwargs, "plant_options": p}, config.randomization)
                for p in plants]
