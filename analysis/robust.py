@@ -381,8 +381,12 @@ def table(results: dict) -> str:
                 continue  # ferl_fixed's candidates appear once one is measured
             screened[case, c] = screening(results, case, c, peers)
             if not seeds:
+                # a combination is trained only once each of its parts is kept
+                dropped = [part for part in (c.split("+") if "+" in c else [])
+                           if screened.get((case, part), (None,))[0] is False]
+                status = f"not trained: {', '.join(dropped)} not kept" if dropped else "open"
                 rows.append(f"| {c}: {CANDIDATES[c]} | {names[0]} | not measured | | | | | "
-                            f"{cost(names[0])} | open |")
+                            f"{cost(names[0])} | {status} |")
             for s, m in sorted(seeds.items()):
                 why = screened[case, c][1] if s == min(seeds) else "(pooled above)"
                 rows.append(f"| {prefix}{c}: {CANDIDATES[c]} | {names[s]} | " +

@@ -304,3 +304,17 @@ def test_the_figure_has_a_row_per_measured_seed_coloured_by_its_screening(robust
     path = tmp_path / "robust.png"
     assert robust.figure(results, path) == [label for _, label, *_ in rows]
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_combination_is_not_trained_once_a_part_is_not_kept(robust):
+    """D+I's row: open while its parts' screenings are, "not trained" naming the part the
+    screening dropped (the plan trains a combination only of kept changes)."""
+    mended = {"trained_mended": True}
+    results = {robust.setting_name("ferl_varied", 0): m([1, 0, 1]) | mended,
+               robust.setting_name("ferl_varied", 1): m([15, 14, 15]) | mended,
+               robust.policy_name("D", 0): m([4, 5, 4]), robust.policy_name("D", 1): m([1, 1, 1])}
+    row = next(r for r in robust.table(results).splitlines() if r.startswith("| D+I:"))
+    assert row.endswith("| open |")
+    results[robust.policy_name("I", 0)] = m([32, 32, 36])  # even a fall-free seed 1: 16.7 %
+    row = next(r for r in robust.table(results).splitlines() if r.startswith("| D+I:"))
+    assert row.endswith("| not trained: I not kept |")
