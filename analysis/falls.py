@@ -133,11 +133,17 @@ def rock_and_falls(results: dict, falls: dict[str, dict] | None = None,
     lines.append("")
 
     def rho_line(label, rows):
-        if not 3 <= len(rows) <= 8:
-            return f"- {label}: {len(rows)} policies, no rank correlation (3 to 8 needed)."
-        r, p = gd.spearman_exact([x for _, x, _ in rows], [y for *_, y in rows])
+        x, y = [x for _, x, _ in rows], [y for *_, y in rows]
+        if len(rows) < 3:
+            return f"- {label}: {len(rows)} policies, too few for a rank correlation."
+        if len(rows) <= 8:
+            r, p = gd.spearman_exact(x, y)
+            how = "exact permutation p"
+        else:  # beyond 8! orderings: a seeded sample of them
+            r, p = gd.spearman_sampled(x, y)
+            how = f"permutation p over {gd.SAMPLED:,} seeded orderings"
         return (f"- {label}: Spearman's ρ between the rock and the falls {r:+.2f} over "
-                f"{len(rows)} policies (exact permutation p = {p:.3f}, two-sided).")
+                f"{len(rows)} policies ({how} = {p:.3f}, two-sided).")
 
     for case, rows in sorted(groups.items()):
         lines.append(rho_line(f"{case}, all", rows))

@@ -189,6 +189,20 @@ def spearman_exact(x, y) -> tuple[float, float]:
     return r, float(np.mean(np.abs(perms) >= abs(r) - 1e-12))
 
 
+SAMPLED = 100_000  # orderings drawn for a permutation p beyond spearman_exact's 8 pairs
+
+
+def spearman_sampled(x, y, seed: int = 0) -> tuple[float, float]:
+    """Spearman's ρ and its two-sided permutation p over SAMPLED seeded orderings of y: the
+    exact test's estimate where enumerating every ordering is too many."""
+    rx, ry = _ranks(x), _ranks(y)
+    rx, ry = rx - rx.mean(), ry - ry.mean()
+    norm = np.sqrt((rx @ rx) * (ry @ ry))
+    r = float(rx @ ry / norm)
+    orders = np.argsort(np.random.default_rng(seed).random((SAMPLED, len(ry))), axis=1)
+    return r, float(np.mean(np.abs(ry[orders] @ rx / norm) >= abs(r) - 1e-12))
+
+
 def chaos_and_falls(results: dict, falls: dict[str, dict] | None = None) -> str:
     """docs/gait.md's block: the largest Lyapunov exponent beside the pooled fall rate from
     rest, for every analysed gait whose falls were measured over seed blocks (`falls`, by

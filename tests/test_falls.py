@@ -187,3 +187,18 @@ def test_first_lift_tells_a_policys_rock_from_the_starts():
                                  "lifts": {"left": none, "right": none}}
     block = first.table(right_first, usual)
     assert "| 50 of 50, no whole lifts to read | 50 of 50 | — (nothing to compare) |" in block
+
+
+def test_the_sampled_permutation_p_agrees_with_the_exact_one():
+    """Beyond spearman_exact's 8 pairs the rock-and-falls block samples orderings: on 7 pairs
+    the sample's ρ is the exact one and its p within sampling error of the exact p."""
+    from conftest import analysis_script
+
+    gd = analysis_script("gait_dynamics")
+    x, y = [0.2, 2.8, 4.4, 6.1, 1.6, 1.8, 3.1], [0.7, 14.7, 32.7, 54.3, 4.3, 1.7, 0.0]
+    r, p = gd.spearman_exact(x, y)
+    rs, ps = gd.spearman_sampled(x, y)
+    assert rs == pytest.approx(r, abs=1e-12)
+    assert ps == pytest.approx(p, abs=4 * np.sqrt(p * (1 - p) / gd.SAMPLED) + 1e-9)
+    r9, p9 = gd.spearman_sampled(list(range(9)), list(range(9)))
+    assert r9 == pytest.approx(1.0) and p9 < 1e-4  # 2 of 9! orderings are as extreme
