@@ -136,12 +136,7 @@ def rock_and_falls(results: dict, falls: dict[str, dict] | None = None,
         x, y = [x for _, x, _ in rows], [y for *_, y in rows]
         if len(rows) < 3:
             return f"- {label}: {len(rows)} policies, too few for a rank correlation."
-        if len(rows) <= 8:
-            r, p = gd.spearman_exact(x, y)
-            how = "exact permutation p"
-        else:  # beyond 8! orderings: a seeded sample of them
-            r, p = gd.spearman_sampled(x, y)
-            how = f"permutation p over {gd.SAMPLED:,} seeded orderings"
+        r, p, how = gd.spearman_test(x, y)
         return (f"- {label}: Spearman's ρ between the rock and the falls {r:+.2f} over "
                 f"{len(rows)} policies ({how} = {p:.3f}, two-sided).")
 

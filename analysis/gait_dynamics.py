@@ -171,21 +171,23 @@ def _ranks(x) -> np.ndarray:
     return r
 
 
+def _centred_ranks(x, y) -> tuple[np.ndarray, np.ndarray, float]:
+    """x's and y's ranks less their means, and the norm their correlation divides by."""
+    rx, ry = _ranks(x), _ranks(y)
+    rx, ry = rx - rx.mean(), ry - ry.mean()
+    return rx, ry, float(np.sqrt((rx @ rx) * (ry @ ry)))
+
+
 def spearman_exact(x, y) -> tuple[float, float]:
     """Spearman's ρ of x and y and its exact two-sided permutation p-value (every ordering of
     y; n ≤ 8 keeps that at most 40,320)."""
     import itertools
 
-    rx, ry = _ranks(x), _ranks(y)
+    rx, ry, norm = _centred_ranks(x, y)
     if not 3 <= len(rx) <= 8:
         raise ValueError(f"spearman_exact takes 3 to 8 pairs, got {len(rx)}")
-
-    def rho(a, b):
-        a, b = a - a.mean(), b - b.mean()
-        return float(a @ b / np.sqrt((a @ a) * (b @ b)))
-
-    r = rho(rx, ry)
-    perms = [rho(rx, ry[list(p)]) for p in itertools.permutations(range(len(ry)))]
+    r = float(rx @ ry / norm)
+    perms = [float(rx @ ry[list(p)] / norm) for p in itertools.permutations(range(len(ry)))]
     return r, float(np.mean(np.abs(perms) >= abs(r) - 1e-12))
 
 
@@ -195,12 +197,18 @@ SAMPLED = 100_000  # orderings drawn for a permutation p beyond spearman_exact's
 def spearman_sampled(x, y, seed: int = 0) -> tuple[float, float]:
     """Spearman's ρ and its two-sided permutation p over SAMPLED seeded orderings of y: the
     exact test's estimate where enumerating every ordering is too many."""
-    rx, ry = _ranks(x), _ranks(y)
-    rx, ry = rx - rx.mean(), ry - ry.mean()
-    norm = np.sqrt((rx @ rx) * (ry @ ry))
+    rx, ry, norm = _centred_ranks(x, y)
     r = float(rx @ ry / norm)
     orders = np.argsort(np.random.default_rng(seed).random((SAMPLED, len(ry))), axis=1)
     return r, float(np.mean(np.abs(ry[orders] @ rx / norm) >= abs(r) - 1e-12))
+
+
+def spearman_test(x, y) -> tuple[float, float, str]:
+    """(ρ, two-sided permutation p, how p was found) for 3 or more pairs: every ordering up to
+    8 pairs (spearman_exact), a seeded sample of them beyond (spearman_sampled)."""
+    if len(x) <= 8:
+        return (*spearman_exact(x, y), "exact permutation p")
+    return (*spearman_sampled(x, y), f"permutation p over {SAMPLED:,} seeded orderings")
 
 
 def chaos_and_falls(results: dict, falls: dict[str, dict] | None = None) -> str:
@@ -230,10 +238,10 @@ def chaos_and_falls(results: dict, falls: dict[str, dict] | None = None) -> str:
             "(95 % CI) |", "|---|---|---|"]
     if len(rows) < 3:
         return "\n".join(head + rows + ["", "Too few gaits for a rank correlation."])
-    r, p = spearman_exact(lam, rate)
+    r, p, how = spearman_test(lam, rate)
     return "\n".join(head + rows + [
         "", f"Spearman's ρ between the exponent and the fall rate: {r:+.2f} over {len(rows)} "
-        f"gaits (exact permutation p = {p:.3f}, two-sided)."])
+        f"gaits ({how} = {p:.3f}, two-sided)."])
 
 
 def figure(results: dict, gaits: dict, path: Path) -> None:

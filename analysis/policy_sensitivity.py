@@ -99,10 +99,10 @@ def table(results: dict, falls: dict | None = None) -> str:
                         f"{r['spectral_p95']:.2f} | {100 * rate:.1f} % ({100 * lo:.1f}–"
                         f"{100 * hi:.1f}) |")
         if len(x) >= 3:
-            rho, p = gd.spearman_exact(x, y)
+            rho, p, how = gd.spearman_test(x, y)
             notes.append(f"- {group}: Spearman's ρ between the mean spectral norm and the "
-                         f"falls {rho:+.2f} over {len(x)} policies (exact permutation p = "
-                         f"{p:.2f}, two-sided).")
+                         f"falls {rho:+.2f} over {len(x)} policies ({how} = {p:.2f}, "
+                         "two-sided).")
     n = next(iter(results.values()), None)
     where = (f"Along each policy's deterministic rollouts ({n['episodes']} episodes of up to "
              f"{STEPS / 100:g} s from rest, the protocol's first seeds); J with respect to "

@@ -202,3 +202,6 @@ def test_the_sampled_permutation_p_agrees_with_the_exact_one():
     assert ps == pytest.approx(p, abs=4 * np.sqrt(p * (1 - p) / gd.SAMPLED) + 1e-9)
     r9, p9 = gd.spearman_sampled(list(range(9)), list(range(9)))
     assert r9 == pytest.approx(1.0) and p9 < 1e-4  # 2 of 9! orderings are as extreme
+    assert gd.spearman_test(x, y) == (r, p, "exact permutation p")
+    assert gd.spearman_test(list(range(9)), list(range(9))) == \
+        (r9, p9, f"permutation p over {gd.SAMPLED:,} seeded orderings")
