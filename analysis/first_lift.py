@@ -103,9 +103,9 @@ def main():
     _, todo = cached_results(CACHE, names, only=args.only,
                              valid=lambda r: "fall_times" in r)
     results = measure_into_cache(CACHE, todo, measure)  # the whole cache back
-    results = {n: results[n] for n in names if n in results}
-    write_doc_blocks(ROOT / "docs" / "falls.md", {"first-lift": table(results)})
-    print(table(results))
+    block = table({n: results[n] for n in names if n in results})
+    write_doc_blocks(ROOT / "docs" / "falls.md", {"first-lift": block})
+    print(block)
 
 
 if __name__ == "__main__":

@@ -440,9 +440,10 @@ def figure_rows(results: dict) -> list[tuple[str, str, dict, bool | str | None]]
         for s, (*_, m) in sorted(peers.items()):
             rows.append((case, f"{SETTINGS[case][0].split(',')[0]} s{s}", m, "peer"))
         for c in CANDIDATES:
-            for s, m in sorted(_seeds(results, candidate_names(c, case)).items()):
-                rows.append((case, f"{c}: {CANDIDATES[c]} s{s}", m,
-                             screening(results, case, c, peers)[0]))
+            seeds = _seeds(results, candidate_names(c, case))
+            kept_ = screening(results, case, c, peers)[0] if seeds else None
+            rows += [(case, f"{c}: {CANDIDATES[c]} s{s}", m, kept_)
+                     for s, m in sorted(seeds.items())]
     return rows
 
 
