@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import tempfile
 from pathlib import Path
@@ -75,5 +76,34 @@ def write_text(path: str | Path, text: str) -> None:
     write_bytes(path, text.encode())
 
 
-def write_json(path: str | Path, data) -> None:
-    write_text(path, json.dumps(data, indent=2) + "\n")
+def _finite(value):
+    """``value`` with every number a plain finite one or None (numpy scalars and arrays
+    unwrapped): what strict JSON can hold."""
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    if hasattr(value, "tolist") and not isinstance(value, (str, bytes)):  # numpy
+        return _finite(value.tolist())
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    return value
+
+
+def strict_json(data, indent: int | None = 2) -> str:
+    """JSON that every reader parses (RFC 8259 has no NaN or Infinity, which Python's
+    ``json`` writes and JavaScript's ``JSON.parse`` or jq refuse): a number that is not finite
+    (the interval of a mean over one episode, the period of a gait without one) is written
+    ``null``. The form of every JSON file a user gets from ``ferl``."""
+    return json.dumps(_finite(data), indent=indent, allow_nan=False)
+
+
+def write_json(path: str | Path, data, strict: bool = False) -> None:
+    """Writes ``data`` atomically as JSON.
+
+    :param strict: :func:`strict_json` (non-finite numbers as null), for a file a user is
+        handed (``ferl evaluate --json``, ``ferl analyze``'s figures). Without it a NaN stays
+        Python's ``NaN``, as in the caches and checkpoints this project reads back itself,
+        whose readers and hashes expect the float.
+    """
+    write_text(path, (strict_json(data) if strict else json.dumps(data, indent=2)) + "\n")

@@ -3,7 +3,6 @@ FERL-varied policy running for 10 s in the Drake diagram, with a 3D replay."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -135,7 +134,7 @@ def main(argv=None) -> dict:
     print(f"policy ({p['case']}): {p['mean_vx_after_2s']:.2f} m/s after 2 s, T_step "
           f"{p['mean_t_step_ms']:.0f} ms, {fell}; wrote {out / (p['case'] + '_velocity.png')} "
           f"and {out / (p['case'] + '_replay.html')}")
-    atomic.write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
+    atomic.write_json(out / "summary.json", summary, strict=True)
     return summary
 
 

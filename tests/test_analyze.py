@@ -27,7 +27,9 @@ def test_analyze_writes_every_figure_and_the_report(analyzed):
     out, stdout = analyzed
     for name in FIGURES + ("report.html", "replay.html", "rollout.npz", "metrics.json"):
         assert (out / name).stat().st_size > 1000, name
-    s = json.loads((out / "metrics.json").read_text())
+    text = (out / "metrics.json").read_text()  # strict JSON: what it cannot measure is null
+    s = json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} is not JSON"))
+    assert "null" in text
     assert s["gait"]["gait"] == "fall"  # an untrained policy falls
     assert not s["limit_cycle"]["found"] and s["limit_cycle"]["reason"]
     assert [o["k"] for o in s["periodic_orbits"]] == [1, 2, 3, 4]

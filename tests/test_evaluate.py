@@ -81,6 +81,27 @@ def test_ferl_evaluate_prints_a_table_or_json_and_takes_a_manifest_name(capsys, 
     assert d["variant"]["time_step"] == 0.005 and d["plant"]["time_step"] == 0.005
 
 
+def strict_loads(text: str):
+    """json.loads as a strict reader (JavaScript's JSON.parse, jq) parses: NaN and Infinity
+    are not JSON."""
+    return json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} is not JSON"))
+
+
+def test_json_a_user_gets_is_strict_with_null_for_what_is_undefined():
+    """strict_json writes a non-finite number as null, numpy numbers and arrays as plain
+    ones; a value that is neither raises rather than being written as something else."""
+    from ferl_drake import atomic
+
+    data = {"nan": float("nan"), "inf": np.float32("inf"), "n": np.int64(3),
+            "a": np.array([1.5, np.nan]), "t": (0.25, float("-inf")), "s": "NaN", "b": True}
+    d = strict_loads(atomic.strict_json(data))
+    assert d == {"nan": None, "inf": None, "n": 3, "a": [1.5, None], "t": [0.25, None],
+                 "s": "NaN", "b": True}
+    assert type(d["n"]) is int
+    with pytest.raises(TypeError):
+        atomic.strict_json({"x": object()})
+
+
 def test_simulation_errors_are_counted_not_hidden():
     from ferl_drake.evaluation.evaluate import Evaluation, summary_table
 
@@ -121,8 +142,11 @@ def test_episodes_of_another_length_for_the_long_run_criterion(capsys):
         evaluate(shipped_policy("ferl_varied_v2_ds0_s0_8M"), episodes=1, seconds=0.0)
     assert cli.main(["evaluate", "ferl_varied_v2_ds0_s0_8M", "--episodes", "1", "--seconds",
                      "0.3", "--no-progress", "--json", "-"]) == 0
-    d = json.loads(capsys.readouterr().out)
+    d = strict_loads(capsys.readouterr().out)
     assert d["seconds"] == 0.3 and d["mean_length"] == 30
+    # no episode reaches the steady window: its speed and interval are undefined, and null
+    assert d["steady_episodes"] == 0 and d["steady_vx"] is None
+    assert d["steady_vx_ci"] == [None, None] and d["return_ci"][0] is None
     with pytest.raises(SystemExit) as e:
         cli.main(["evaluate", "ferl_varied_v2_ds0_s0_8M", "--seconds", "-1"])
     assert e.value.code == 2

@@ -19,7 +19,6 @@ from __future__ import annotations
 import collections
 import dataclasses
 import itertools
-import json
 import math
 import sys
 from pathlib import Path
@@ -345,20 +344,21 @@ def _main_robot(pf: PolicyFile, args) -> dict:
     finally:
         if bar is not None:
             bar.close()
-    _report(json.dumps(ev, indent=2), lambda: summary(ev, str(args.policy)), args)
+    _report(ev, lambda: summary(ev, str(args.policy)), args)
     return ev
 
 
-def _report(text: str, table, args) -> None:
-    """The figures as JSON on stdout (--json -), else the table, and --json FILE too."""
+def _report(figures: dict, table, args) -> None:
+    """The figures as strict JSON on stdout (--json -: an undefined figure, such as the
+    interval of one episode's mean, is null), else the table, and --json FILE too."""
+    from ferl_drake import atomic
+
     if args.json == "-":
-        print(text)
+        print(atomic.strict_json(figures))
         return
     print(table())
     if args.json:
-        from ferl_drake import atomic
-
-        atomic.write_text(args.json, text + "\n")
+        atomic.write_json(args.json, figures, strict=True)
 
 
 def main(argv=None):
@@ -416,6 +416,6 @@ def main(argv=None):
     finally:
         if bar is not None:
             bar.close()
-    _report(json.dumps(ev.to_dict(), indent=2), lambda: summary_table(ev, str(args.policy)),
+    _report(ev.to_dict(), lambda: summary_table(ev, str(args.policy)),
             args)
     return ev

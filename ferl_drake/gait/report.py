@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import csv
 import html
-import json
 import math
 from pathlib import Path
 
@@ -343,7 +342,7 @@ def analyze(policy, out, *, case: str | None = None, seconds: float = 10.0, run=
     }
     from ferl_drake import atomic
 
-    atomic.write_text(out / "metrics.json", json.dumps(summary, indent=2, default=float) + "\n")
+    atomic.write_json(out / "metrics.json", summary, strict=True)
     write_report(out, summary, run is not None, replay)
     return summary
 

@@ -290,7 +290,6 @@ def analyze_robot(policy, out, seconds: float = 30.0, limit_cycle: bool = True,
     """`ferl analyze` for a spec robot's policy: writes analysis.json (robot_gait_dynamics's
     figures; the orbit search of periods `ks` and the exponent unless `limit_cycle` is False)
     and gait_diagram.png (the footfalls of the recorded run) into `out`."""
-    import json
     from pathlib import Path
 
     from ferl_drake import atomic
@@ -307,7 +306,7 @@ def analyze_robot(policy, out, seconds: float = 30.0, limit_cycle: bool = True,
                   "verdict": "not computed",
                   "mean_vx": float(r.vx.mean())}
     out.mkdir(parents=True, exist_ok=True)
-    atomic.write_text(out / "analysis.json", json.dumps(result, indent=2, default=float) + "\n")
+    atomic.write_json(out / "analysis.json", result, strict=True)
     plot_footfalls(r, rd.spec.feet, out / "gait_diagram.png",
                    f"{rd.spec.name} {rd.case.name}: {result['gait']}")
     return result
