@@ -47,6 +47,28 @@ def test_spec_and_folders_are_checked_before_anything_starts(tmp_path):
     assert SweepSpec.from_dict(json.loads(json.dumps(spec.to_dict()))) == spec
 
 
+def test_a_trial_not_started_has_null_figures_and_dashes_in_the_summary(tmp_path, capsys):
+    """A trial with no curve yet: strict JSON null (not NaN, which jq and JSON.parse refuse)
+    in summary.json, a dash in summary.md; a trial with curves keeps its figures."""
+    from ferl_drake.training.sweep import summary_row, write_summary
+
+    spec = SweepSpec(("rl", "ferl_fixed"), (0,), {"max_steps": 512})
+    run = tmp_path / "ferl_fixed_s0"
+    run.mkdir()
+    (run / "curves.csv").write_text("timesteps,ep_rew_mean,ep_len_mean,ep_vx_mean,wall_time_s\n"
+                                    "256,12.5,40,0.25,2.0\n")
+    rows = [summary_row(tmp_path / "rl_s0", spec.config("rl", 0)),
+            summary_row(run, spec.config("ferl_fixed", 0))]
+    write_summary(tmp_path, rows)
+    saved = json.loads((tmp_path / "summary.json").read_text(),
+                       parse_constant=lambda c: pytest.fail(f"{c} is not JSON"))
+    assert saved[0]["mean_return"] is None and saved[0]["steps_per_s"] is None
+    assert saved[1]["mean_return"] == 12.5 and saved[1]["steps_per_s"] == 128
+    table = (tmp_path / "summary.md").read_text()
+    assert "nan" not in table and "| — | — | — | — |" in table
+    assert "| 12 | 40 | 0.25 | 128 |" in table
+
+
 def _curve_steps(run: Path) -> list[int]:
     with open(run / "curves.csv", newline="") as f:
         return [int(r["timesteps"]) for r in csv.DictReader(f)]

@@ -301,12 +301,18 @@ def sweep(spec: SweepSpec, out: str | Path, *, address: str | None = None,
 
 
 def write_summary(out: Path, rows: list[dict]) -> None:
-    atomic.write_json(out / "summary.json", rows)
+    """OUT/summary.json (strict JSON: a trial with no curve yet has null figures) and
+    OUT/summary.md (a dash for them), the table also printed."""
+    atomic.write_json(out / "summary.json", rows, strict=True)
+
+    def cell(x: float, spec: str) -> str:
+        return format(x, spec) if math.isfinite(x) else "—"
+
     lines = ["| trial | status | steps | mean return | mean length | mean v_x (m/s) | steps/s |",
              "|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['trial']} | {r['status']} | {r['steps']:,} / {r['max_steps']:,} | "
-                     f"{r['mean_return']:.0f} | {r['mean_length']:.0f} | {r['mean_vx']:.2f} | "
-                     f"{r['steps_per_s']:.0f} |")
+                     f"{cell(r['mean_return'], '.0f')} | {cell(r['mean_length'], '.0f')} | "
+                     f"{cell(r['mean_vx'], '.2f')} | {cell(r['steps_per_s'], '.0f')} |")
     atomic.write_text(out / "summary.md", "\n".join(lines) + "\n")
     print("\n".join(lines), flush=True)
