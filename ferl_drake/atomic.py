@@ -83,7 +83,7 @@ def _finite(value):
         return {k: _finite(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
         return [_finite(v) for v in value]
-    if hasattr(value, "tolist") and not isinstance(value, (str, bytes)):  # numpy
+    if hasattr(value, "tolist"):  # numpy scalars and arrays
         return _finite(value.tolist())
     if isinstance(value, float):
         return value if math.isfinite(value) else None

@@ -1,3 +1,4 @@
+import json
 import os
 
 # One thread per test process: the suite runs on 2 cores and the models are tiny.
@@ -64,6 +65,12 @@ def env_observations(env, pf, steps):
         obs, *_ = env.step(policy.act(obs))
         out.append(obs)
     return np.array(out)
+
+
+def strict_loads(text: str):
+    """json.loads as a strict reader (JavaScript's JSON.parse, jq) parses: NaN and Infinity
+    are not JSON."""
+    return json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} is not JSON"))
 
 
 def analysis_script(name: str):

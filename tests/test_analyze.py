@@ -1,11 +1,10 @@
-import json
 import shutil
 import subprocess
 import sys
 
 import numpy as np
 import pytest
-from conftest import random_policy
+from conftest import random_policy, strict_loads
 
 from ferl_drake.gait.report import FIGURES
 
@@ -28,7 +27,7 @@ def test_analyze_writes_every_figure_and_the_report(analyzed):
     for name in FIGURES + ("report.html", "replay.html", "rollout.npz", "metrics.json"):
         assert (out / name).stat().st_size > 1000, name
     text = (out / "metrics.json").read_text()  # strict JSON: what it cannot measure is null
-    s = json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} is not JSON"))
+    s = strict_loads(text)
     assert "null" in text
     assert s["gait"]["gait"] == "fall"  # an untrained policy falls
     assert not s["limit_cycle"]["found"] and s["limit_cycle"]["reason"]

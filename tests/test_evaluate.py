@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+from conftest import strict_loads
 
 from ferl_drake.evaluation.evaluate import (
     EVAL_SEED,
@@ -79,12 +80,6 @@ def test_ferl_evaluate_prints_a_table_or_json_and_takes_a_manifest_name(capsys, 
                      "--no-progress", "--json", "-", "--variant", "step-0.005"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["variant"]["time_step"] == 0.005 and d["plant"]["time_step"] == 0.005
-
-
-def strict_loads(text: str):
-    """json.loads as a strict reader (JavaScript's JSON.parse, jq) parses: NaN and Infinity
-    are not JSON."""
-    return json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} is not JSON"))
 
 
 def test_json_a_user_gets_is_strict_with_null_for_what_is_undefined():

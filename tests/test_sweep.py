@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import strict_loads
 
 from ferl_drake.training.config import ConfigError
 from ferl_drake.training.sweep import SweepError, SweepSpec, carry, sweep, trial_status
@@ -60,8 +61,7 @@ def test_a_trial_not_started_has_null_figures_and_dashes_in_the_summary(tmp_path
     rows = [summary_row(tmp_path / "rl_s0", spec.config("rl", 0)),
             summary_row(run, spec.config("ferl_fixed", 0))]
     write_summary(tmp_path, rows)
-    saved = json.loads((tmp_path / "summary.json").read_text(),
-                       parse_constant=lambda c: pytest.fail(f"{c} is not JSON"))
+    saved = strict_loads((tmp_path / "summary.json").read_text())
     assert saved[0]["mean_return"] is None and saved[0]["steps_per_s"] is None
     assert saved[1]["mean_return"] == 12.5 and saved[1]["steps_per_s"] == 128
     table = (tmp_path / "summary.md").read_text()
