@@ -18,7 +18,7 @@ demo: $(STAMP)
 	$(VENV)/bin/ferl demo --out runs/demo
 
 test: $(STAMP)
-	OMP_NUM_THREADS=1 $(PY) -m pytest tests -n 2 --dist loadfile
+	OMP_NUM_THREADS=1 $(PY) -m pytest tests -n 2 --dist loadfile --no-loadscope-reorder
 
 bench: $(STAMP)
 	$(PY) bench/env_throughput.py

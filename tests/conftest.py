@@ -85,3 +85,19 @@ def _sb3_logs_in_a_temporary_folder(tmp_path_factory):
     """SB3's `learn` without a logger writes an SB3-<time> folder into the system's temporary
     folder, one per call; the suite's go into pytest's own, which it prunes."""
     os.environ["SB3_LOGDIR"] = str(tmp_path_factory.mktemp("sb3"))
+
+
+# `make test` deals whole files to its two workers (--dist loadfile) in collection order
+# (--no-loadscope-reorder: xdist would deal the files with the most tests first). The longest
+# files go first, so that the two workers finish together instead of one waiting on a long file
+# dealt last. Longest first as timed per file in one `make test` (2026-12-24); a file left off
+# only costs balance, never a test.
+LONGEST_FIRST = ("test_resume.py", "test_training.py", "test_reliability.py", "test_sweep.py",
+                 "test_fast.py", "test_unit_quaternion.py", "test_robot_training.py",
+                 "test_analyze.py", "test_return_map.py", "test_evaluate.py",
+                 "test_robot_env.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: files stay whole
