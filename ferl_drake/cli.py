@@ -109,19 +109,22 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _train(args) -> None:
-    from ferl_drake.training.train import resume, train
-
     if args.resume:
         extra = [k for k in ("config", "case", "steps", "seed", "out") if getattr(args, k)]
         if extra or args.set:
             flags = ", ".join("--" + k for k in extra + (["set"] if args.set else []))
             raise SystemExit(f"ferl train: --resume continues the run's saved config; drop "
                              f"{flags}")
+        from ferl_drake.training.train import resume
+
         resume(args.resume, progress=not args.no_progress)
         return
     if not args.out:
         raise SystemExit("ferl train: --out RUN_FOLDER is required for a new run")
-    train(train_config(args), args.out, progress=not args.no_progress)
+    config = train_config(args)  # validated before torch and SB3 load: a bad flag answers at once
+    from ferl_drake.training.train import train
+
+    train(config, args.out, progress=not args.no_progress)
 
 
 def train_config(args):
@@ -213,9 +216,9 @@ def main(argv=None) -> int:
         return 0
     if rest:
         ap.error(f"unrecognized arguments: {' '.join(rest)}")
-    from ferl_drake.control.policy import PolicyFileError
-    from ferl_drake.training.config import ConfigError
-    from ferl_drake.training.train import Interrupted, TrainError
+    # Light imports only: a bad flag is answered before torch loads. PolicyFileError and
+    # ConfigError are ValueErrors, caught below as such.
+    from ferl_drake.training.errors import Interrupted, TrainError
 
     try:
         if args.command == "train":
@@ -273,7 +276,7 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print(f"ferl {args.command}: interrupted", file=sys.stderr)
         return 130
-    except (ConfigError, TrainError, PolicyFileError, ValueError, OSError) as e:
+    except (TrainError, ValueError, OSError) as e:
         print(f"ferl {args.command}: {e}", file=sys.stderr)
         return 2
     except SystemExit as e:  # a usage problem found after parsing: one line, rc 2

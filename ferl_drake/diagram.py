@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import typing
 from pathlib import Path
 
 import numpy as np
@@ -27,7 +28,6 @@ from ferl_drake.control.feedforward import (
 )
 from ferl_drake.control.latch import ActionLatch
 from ferl_drake.control.observation import OBS_DIM, observation_map
-from ferl_drake.control.policy import NeuralPolicy, PolicyFile
 from ferl_drake.model import (
     MODEL_PATH,
     PlantOptions,
@@ -36,6 +36,9 @@ from ferl_drake.model import (
     standing_positions,
 )
 from ferl_drake.simulation import FerlSimulator
+
+if typing.TYPE_CHECKING:  # the policy's module loads torch: imported where a policy is used
+    from ferl_drake.control.policy import PolicyFile
 
 
 @dataclasses.dataclass(frozen=True)
@@ -229,6 +232,8 @@ def build_diagram(
     every one of these at once; an argument given beside it replaces its field (explicitly).
     `case`: None is the setting's or policy's case, else ferl_fixed.
     """
+    from ferl_drake.control.policy import PolicyFile
+
     if isinstance(feedback, (str, Path)):
         feedback = PolicyFile.load(feedback)
     if setting is None and isinstance(feedback, PolicyFile):
@@ -308,6 +313,8 @@ def trained_setting(policy: PolicyFile | None, model_path, feedforward, plant_op
 def _feedback_system(feedback, case: Case, period: float | None = None):
     """A PolicyFile as a NeuralPolicy system (holding its action for ``period``; None: every
     plant step), checked against the case."""
+    from ferl_drake.control.policy import NeuralPolicy, PolicyFile
+
     if isinstance(feedback, PolicyFile):
         if feedback.case and feedback.case != case.name:
             raise ValueError(f"the policy was trained for case {feedback.case!r}, not "
@@ -415,6 +422,8 @@ def _connect_feedback(builder, feedback, plant, ff, observation, clip, case: Cas
 
 def _resolve_action_scale(given: ActionScale | None, feedback, case: Case) -> ActionScale:
     # A policy only works with the scale it was trained with; its file says which.
+    from ferl_drake.control.policy import NeuralPolicy
+
     saved = feedback.policy.action_scale if isinstance(feedback, NeuralPolicy) else None
     if not saved:
         return given or ActionScale.for_case(case)

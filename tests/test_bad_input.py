@@ -2,6 +2,8 @@
 
 import io
 import math
+import subprocess
+import sys
 import zipfile
 
 import numpy as np
@@ -135,6 +137,20 @@ def test_hostile_yaml_is_one_config_error_quickly(text, match, tmp_path):
     with pytest.raises(ConfigError, match=match) as e:
         load_config(path)
     assert "\n" not in str(e.value) and len(str(e.value)) < 500
+
+
+def test_a_bad_training_flag_is_answered_before_torch_loads(tmp_path):
+    """`ferl train` validates its config before it imports the trainer (torch, SB3): the
+    one line comes without the seconds those imports take."""
+    code = ("import sys\nfrom ferl_drake import cli\nrc = cli.main(sys.argv[1:])\n"
+            "print(rc, 'torch' in sys.modules, 'stable_baselines3' in sys.modules)")
+    for flag in ("foo.bar=1", "hyperparameters.batch_size=-1"):
+        p = subprocess.run([sys.executable, "-c", code, "train", "--case", "ferl_fixed",
+                            "--out", str(tmp_path / "out"), "--set", flag],
+                           capture_output=True, text=True, timeout=120)
+        assert p.stdout.split() == ["2", "False", "False"], (p.stdout, p.stderr)
+        assert len(p.stderr.strip().splitlines()) == 1, p.stderr
+    assert not (tmp_path / "out").exists()
 
 
 def test_set_values_take_the_same_strict_yaml():

@@ -43,6 +43,7 @@ from ferl_drake.training.checkpoint import (
     save_checkpoint,
 )
 from ferl_drake.training.config import TrainConfig, load_config, save_config
+from ferl_drake.training.errors import Interrupted, TrainError  # noqa: F401 (re-exported)
 
 # Imported with the trainer, not at the run's end: a run that outlives a code change exports
 # with the code it trained with.
@@ -57,10 +58,6 @@ from ferl_drake.training.vec_env import SplitVecEnv
 
 CURVE_FIELDS = ["timesteps", "wall_time_s", "steps_per_s", "episodes", "ep_rew_mean",
                 "ep_len_mean", "ep_vx_mean"]
-
-
-class TrainError(RuntimeError):
-    """A training run cannot start or resume (the message says why); nothing was written."""
 
 
 class EpisodeVelocity(gym.Wrapper):
@@ -488,10 +485,6 @@ def _learn(run, config, model, venv, progress, wall_offset=0.0, on_update=None, 
             signal.signal(signal.SIGINT, previous)
         venv.close()
     return run
-
-
-class Interrupted(TrainError):
-    """Training was stopped by Ctrl-C; a checkpoint was written."""
 
 
 def threading_is_main() -> bool:
