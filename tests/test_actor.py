@@ -67,3 +67,17 @@ def test_a_worker_names_a_message_it_does_not_take():
     group.venv, group.runner, group.busy = None, None, 0.0
     with pytest.raises(TypeError, match="a worker takes the messages"):
         group.handle(("step", np.zeros(8)))
+
+
+def test_the_config_accepts_exactly_the_activations_the_actor_builds():
+    """One list of names: the config (torch-free) and the actor agree on every one."""
+    from ferl_drake.control.actor import activation_name
+    from ferl_drake.training.config import ConfigError, TrainConfig
+
+    for name in ("silu", "tanh", "relu"):
+        cfg = TrainConfig().replace(**{"network_settings.activation": name})
+        net = build_mlp(3, (4,), 1, cfg.network_settings.activation)
+        assert activation_name(net[1]) == name
+        assert isinstance(net[1], torch.nn.Module) and net[1](torch.zeros(1)).shape == (1,)
+    with pytest.raises(ConfigError, match="activation must be silu/tanh/relu, got 'gelu'"):
+        TrainConfig().replace(**{"network_settings.activation": "gelu"})

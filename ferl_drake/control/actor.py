@@ -17,7 +17,9 @@ import dataclasses
 import numpy as np
 import torch
 
-ACTIVATIONS = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU, "silu": torch.nn.SiLU}
+from ferl_drake.control.activations import TORCH_CLASSES
+
+ACTIVATIONS = {name: getattr(torch.nn, cls) for name, cls in TORCH_CLASSES.items()}
 
 
 def build_mlp(obs_dim: int, hidden, act_dim: int, activation: str) -> torch.nn.Sequential:

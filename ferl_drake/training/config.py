@@ -9,6 +9,7 @@ from pathlib import Path
 
 import yaml
 
+from ferl_drake.control.activations import TORCH_CLASSES
 from ferl_drake.control.feedforward import CONTROL_PERIOD, FeedforwardParams
 from ferl_drake.diagram import CASES, ActionScale
 from ferl_drake.domain import Randomization, Starts
@@ -190,8 +191,9 @@ class TrainConfig:
             (0 <= h.lambd <= 1, f"hyperparameters.lambd must be in [0, 1], got {h.lambd}"),
             (h.epsilon > 0, f"hyperparameters.epsilon must be > 0, got {h.epsilon}"),
             (h.beta >= 0, f"hyperparameters.beta must be >= 0, got {h.beta}"),
-            (n.activation in ("silu", "tanh", "relu"),
-             f"network_settings.activation must be silu/tanh/relu, got {n.activation!r}"),
+            (n.activation in TORCH_CLASSES,
+             f"network_settings.activation must be {'/'.join(TORCH_CLASSES)}, got "
+             f"{n.activation!r}"),
             (n.hidden_units > 0 and n.num_layers > 0,
              f"network_settings.hidden_units and num_layers must be positive, got "
              f"{n.hidden_units} and {n.num_layers}"),
