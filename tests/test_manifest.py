@@ -191,7 +191,9 @@ def test_every_current_policy_was_trained_in_the_unit_quaternion_physics():
     ("ferl_fixed", "horizon", "robust_fixed_horizon"), ("ferl_fixed", "step", "robust_fixed_step"),
     ("ferl_varied", "plants", "robust_plants"), ("ferl_fixed", "plants", "robust_fixed_plants"),
     ("ferl_varied", "ramp_plants", "robust_ramp_plants"),
-    ("ferl_fixed", "starts", "robust_fixed_starts"), ("ferl_varied", "lifts", "robust_lifts")])
+    ("ferl_fixed", "starts", "robust_fixed_starts"), ("ferl_varied", "lifts", "robust_lifts"),
+    ("ferl_varied", "frictions", "robust_frictions"),
+    ("ferl_fixed", "frictions", "robust_fixed_frictions")])
 def test_each_robust_config_is_its_manifest_setting(case, name, setting):
     from ferl_drake.manifest import load_groups
     from ferl_drake.training.config import load_config

@@ -410,3 +410,37 @@ def test_the_ramp_and_the_plant_steps_combine_in_every_training_env():
     norm.close()
     assert [e.fd.plant.time_step() for e in envs] == [0.01, 0.005]
     assert [e.fd.action_scale.t_step_ramp for e in envs] == [2.0, 2.0]
+
+
+def test_frictions_are_dealt_over_the_training_envs_and_the_file_keeps_the_nominal_plant(
+        tmp_path):
+    """env.frictions (the robust candidate K): env i's soles meet the ground at
+    frictions[i mod len] (the μ the plant's contact solve combines from sole and ground),
+    while the exported file keeps the nominal plant it is judged in."""
+    from ferl_drake.model import combined_friction
+
+    config = tiny("ferl_fixed", steps=256, **{"env.frictions": [0.5, 1.8, 1.0],
+                                             "runtime.n_envs": 4, "runtime.fast_path": False})
+    assert [p.time_step for p in config.env_plant_options()] == [0.01] * 4
+    norm = build_venv(config, 0)
+    felt = []
+    for e in norm.venv.local.envs:
+        plant, sg = e.unwrapped.fd.plant, e.unwrapped.fd.scene_graph
+        (ground,) = plant.GetCollisionGeometriesForBody(plant.world_body())
+        mu = sg.model_inspector().GetProximityProperties(ground).GetProperty(
+            "material", "coulomb_friction").static_friction()
+        felt.append(round(combined_friction(mu, 1.0), 9))
+    norm.close()
+    assert felt == [0.5, 1.8, 1.0, 0.5]
+    run = train(config, tmp_path / "run", progress=False)
+    pf = export_checkpoint(latest_checkpoint(run), tmp_path / "p.pt")
+    assert pf.plant_options.effective_friction is None
+    assert pf.trained_setting.plant == TrainConfig().plant_options()
+    for bad, match in (([0.0], "frictions must be foot–ground μ in"),
+                       ([2.0], "frictions must be foot–ground μ in"),
+                       ([float("nan")], r"frictions\[0\] must be finite"),
+                       ([1.0] * 17, "17 values for 16 envs"), (["x"], "must be a number")):
+        with pytest.raises(ConfigError, match=match):
+            TrainConfig().replace(**{"env.frictions": bad})
+    with pytest.raises(ConfigError, match="frictions is Ranger Max's"):
+        TrainConfig().replace(**{"env.robot": "quadruped", "env.frictions": [0.6]})

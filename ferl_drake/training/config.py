@@ -87,6 +87,12 @@ class EnvSettings:
     # steps is the robust setting's candidate I, after G's policy fell in a coarser plant
     # (docs/evaluation.md#the-robust-setting…).
     plant_steps: tuple[float, ...] = ()
+    # The training envs' foot–ground μ (PlantOptions.effective_friction), dealt over them in
+    # turn as plant_steps are (env i at frictions[i mod len]); empty: the model's own μ (1.0).
+    # The policy file keeps the nominal plant, the one it is judged in: training across
+    # frictions is the robust setting's candidate K (docs/evaluation.md#the-robust-setting…).
+    # Ranger Max's: a μ below 2 is one its soles (μ 1.0) and a ground can combine to.
+    frictions: tuple[float, ...] = ()
     # Which leg's lift each training episode starts with: "left" (the paper's, every
     # episode), "right" or "random" (either, from the episode's seed: the robust setting's
     # candidate J, docs/falls.md#which-lift-first-2026-12-24). A FERL case's, Ranger Max's.
@@ -225,6 +231,13 @@ class TrainConfig:
             (len(e.plant_steps) <= r.n_envs,
              f"env.plant_steps has {len(e.plant_steps)} steps for {r.n_envs} envs "
              "(runtime.n_envs): every step needs an env"),
+            (all(math.isfinite(x) and 0 < x < 2 for x in e.frictions),
+             f"env.frictions must be foot–ground μ in (0, 2), got {list(e.frictions)}"),
+            (len(e.frictions) <= r.n_envs,
+             f"env.frictions has {len(e.frictions)} values for {r.n_envs} envs "
+             "(runtime.n_envs): every value needs an env"),
+            (not (e.frictions and e.robot),
+             "env.frictions is Ranger Max's (its soles' μ); a spec robot takes none"),
             (e.first_lift in ("left", "right", "random"),
              f"env.first_lift must be left, right or random, got {e.first_lift!r}"),
             (e.first_lift == "left" or self.case != "rl",
@@ -300,10 +313,12 @@ class TrainConfig:
         return PlantOptions(time_step=float(self.env.plant_step))
 
     def env_plant_options(self) -> list[PlantOptions]:
-        """Each training env's plant: env.plant_steps dealt over the envs in turn, else
-        plant_options() for all."""
+        """Each training env's plant: env.plant_steps and env.frictions each dealt over the
+        envs in turn, else plant_options() for all."""
         steps = self.env.plant_steps or (self.env.plant_step,)
-        return [PlantOptions(time_step=float(steps[i % len(steps)]))
+        mus = tuple(map(float, self.env.frictions)) or (None,)
+        return [PlantOptions(time_step=float(steps[i % len(steps)]),
+                             effective_friction=mus[i % len(mus)])
                 for i in range(self.runtime.n_envs)]
 
     def setting(self):
