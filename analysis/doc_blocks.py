@@ -72,6 +72,7 @@ def expected() -> dict[str, dict[str, str]]:
     if (c := _cache(m)) is not None:
         put("docs/falls.md", {"falls": m.table(dict(sorted(c.items()))),
                               "rock-and-falls": m.rock_and_falls(dict(sorted(c.items())))})
+    put("docs/falls.md", {"over-a-minute": m.over_a_minute(_cache(script("robust")) or {})})
     m = script("humanlike")
     if (c := _cache(m)) is not None:
         put("docs/humanlike.md", m.blocks(c))

@@ -13,7 +13,8 @@ keep (their 0.5–99.5 % after the first second); the feedforward state at the o
 the foot it lifts was still on the ground; and, over all the episodes, how the torso's
 lean forward changes over each side's lift (`ferl_drake.gait.falls.lift_lean`). Cached per
 policy in docs/figures/falls.json (`--only` re-runs the matching ones); writes the tables
-between the markers of docs/falls.md (the falls; the rock beside the falls over seed blocks)
+between the markers of docs/falls.md (the falls; the rock beside the falls over seed blocks;
+the falls over a minute, from the robust judge's timed 60-s episodes)
 and docs/figures/falls.png (height and leans of every fall against time to the fall, over the
 non-falling band).
 """
@@ -189,6 +190,68 @@ def figure(results: dict, path: Path) -> list[str]:
     return names
 
 
+STARTS = (2.5, 5.0)  # s: the start from rest left out (2.5 s, the steady speed's), and with
+# it the acceleration to the steady speed (the runners reach it by about 5 s)
+LATER = 10.0  # s: where the training episodes of every setting but B's end (1,000 steps)
+
+
+def rate_ratio_p(k1: int, e1: float, k2: int, e2: float) -> float:
+    """Two-sided exact p of equal Poisson rates, k1 events over exposure e1 and k2 over e2:
+    given k1 + k2, k1 is binomial with p = e1 / (e1 + e2) (the conditional test); the
+    outcomes no more likely than the observed one summed."""
+    n, q = k1 + k2, e1 / (e1 + e2)
+    probs = [math.comb(n, k) * q ** k * (1 - q) ** (n - k) for k in range(n + 1)]
+    return min(1.0, sum(pr for pr in probs if pr <= probs[k1] * (1 + 1e-9)))
+
+
+def hazard(long: dict, starts=STARTS) -> dict:
+    """A 60-s measurement's falls over time: per 10-s window (falls, episodes standing at its
+    start); the falls and the episode-seconds standing in [LATER, end) ("later") and in
+    [start, LATER) for each of `starts`; and for each start the exact p of equal rates."""
+    times, n, end = sorted(long["fall_times"]), long["episodes"], float(long["seconds"])
+    windows, alive = [], n
+    for a in np.arange(0.0, end, 10.0):
+        k = sum(a <= t < a + 10.0 for t in times)
+        windows.append((k, alive))
+        alive -= k
+
+    def counted(a, b):  # (falls in [a, b), episode-seconds standing in it)
+        return (sum(a <= t < b for t in times),
+                sum(min(max(t, a), b) - a for t in times) + (n - len(times)) * (b - a))
+
+    later = counted(LATER, end)
+    early = {a: counted(a, LATER) for a in starts}
+    p = {a: rate_ratio_p(*early[a], *later) if early[a][0] + later[0] else 1.0
+         for a in starts}
+    return {"windows": windows, "early": early, "later": later, "p": p}
+
+
+def over_a_minute(robust: dict) -> str:
+    """docs/falls.md's block: for each policy whose 60-s episodes the robust judge timed
+    (docs/figures/robust.json's fall times), the falls per 10-s window, and the fall rate
+    after the training episodes' 10 s against the rate before it."""
+    lines = ["| policy | 60-s episodes without a fall | falls per 10-s window, of those standing "
+             "at its start | falls per minute standing: 2.5–10 s | 5–10 s | after 10 s | after "
+             "10 s ÷ 2.5–10 s (exact p) | after 10 s ÷ 5–10 s (exact p) |",
+             "|---|---|---|---|---|---|---|---|"]
+    for name, m in sorted(robust.items()):
+        long = m.get("long") if isinstance(m, dict) else None
+        if not (isinstance(long, dict) and "fall_times" in long):
+            continue
+        h = hazard(long)
+        k2, e2 = h["later"]
+        rate = {a: 60 * k / e for a, (k, e) in h["early"].items()}
+        cells = [f"{rate[a]:.2f} ({h['early'][a][0]})" for a in STARTS]
+        cells.append(f"{60 * k2 / e2:.2f} ({k2})")
+        for a in STARTS:
+            cells.append(f"{60 * k2 / e2 / rate[a]:.1f} (p {h['p'][a]:.2g})" if rate[a] else
+                         "— (none before 10 s)" if k2 else "— (no falls)")
+        lines.append(f"| {name} | {long['episodes'] - len(long['fall_times'])} of "
+                     f"{long['episodes']} | " + ", ".join(f"{k}/{a}" for k, a in h["windows"])
+                     + " | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("policies", nargs="*", help="policy names (default: the current 8 M ones)")
@@ -199,7 +262,7 @@ def main():
     from ferl_drake import atomic
     from ferl_drake.figures import cached_results, write_doc_blocks
     from ferl_drake.manifest import current
-    from ferl_drake.resources import in_shipped_group, parse_policy_name
+    from ferl_drake.resources import checkout_script, in_shipped_group, parse_policy_name
 
     shipped = sorted(e.name for e in current())  # the manifest names what ships
 
@@ -217,9 +280,11 @@ def main():
         print(table({name: results[name]}).splitlines()[-1], flush=True)
     results = dict(sorted(results.items()))
     figure(results, ROOT / "docs" / "figures" / "falls.png")  # the block's, not this call's
-    write_doc_blocks(ROOT / "docs" / "falls.md", {"falls": table(results),
-                                                 "rock-and-falls": rock_and_falls(results)},
-                     title="# How the policies fall\n")
+    robust = checkout_script("analysis/robust.py").CACHE
+    write_doc_blocks(ROOT / "docs" / "falls.md", {
+        "falls": table(results), "rock-and-falls": rock_and_falls(results),
+        "over-a-minute": over_a_minute(json.loads(robust.read_text()) if robust.is_file()
+                                       else {})}, title="# How the policies fall\n")
     print(table(results))
 
 

@@ -205,3 +205,34 @@ def test_the_sampled_permutation_p_agrees_with_the_exact_one():
     assert gd.spearman_test(x, y) == (r, p, "exact permutation p")
     assert gd.spearman_test(list(range(9)), list(range(9))) == \
         (r9, p9, f"permutation p over {gd.SAMPLED:,} seeded orderings")
+
+
+def test_falls_over_a_minute_count_windows_exposures_and_the_rate_test():
+    """analysis/falls.py's over-a-minute block: each 10-s window counts the falls of the
+    episodes standing at its start; the rates divide falls by episode-seconds standing; the
+    conditional test of equal rates is the binomial one, exactly."""
+    from conftest import analysis_script
+
+    falls = analysis_script("falls")
+    # 4 episodes: falls at 3 s, 12 s and 12 s; one lasts the minute
+    long = {"episodes": 4, "seconds": 60.0, "fall_times": [12.0, 3.0, 12.0]}
+    h = falls.hazard(long)
+    assert h["windows"] == [(1, 4), (2, 3), (0, 1), (0, 1), (0, 1), (0, 1)]
+    # 2.5–10 s: the 3-s fall stood 0.5 s, the other three 7.5 s each; after 10 s: 2 + 2 + 50
+    assert h["early"][2.5] == (1, 0.5 + 3 * 7.5) and h["early"][5.0] == (0, 3 * 5.0)
+    assert h["later"] == (2, 2.0 + 2.0 + 50.0)
+    # given the 3 falls, those before 10 s are binomial(3, e1 / (e1 + e2)); 1 is the most
+    # likely count, so p = 1; with 0 before 10 s over 15 s against 54 s, p sums the counts
+    # no likelier than 0
+    assert h["p"][2.5] == pytest.approx(1.0)
+    q = 15.0 / (15.0 + 54.0)
+    probs = [math.comb(2, k) * q ** k * (1 - q) ** (2 - k) for k in range(3)]
+    assert h["p"][5.0] == pytest.approx(sum(p for p in probs if p <= probs[0]))
+    assert falls.rate_ratio_p(5, 10.0, 5, 10.0) == pytest.approx(1.0)
+    assert falls.rate_ratio_p(10, 10.0, 0, 10.0) == pytest.approx(2 * 0.5 ** 10)
+    block = falls.over_a_minute({"a_v2_s0_8M": {"long": long}, "b_v2_s0_8M": {"long": None},
+                                 "c_v2_s0_8M": {"long": {"episodes": 10, "seconds": 60.0,
+                                                         "falls": 0}}})
+    assert "| a_v2_s0_8M | 1 of 4 | 1/4, 2/3, 0/1, 0/1, 0/1, 0/1 | 2.61 (1) | 0.00 (0) | " \
+           "2.22 (2) | 0.9 (p " in block and "— (none before 10 s) |" in block
+    assert "b_v2_s0_8M" not in block and "c_v2_s0_8M" not in block  # untimed: no row
