@@ -209,16 +209,13 @@ def hazard(long: dict, starts=STARTS) -> dict:
     start); the falls and the episode-seconds standing in [LATER, end) ("later") and in
     [start, LATER) for each of `starts`; and for each start the exact p of equal rates."""
     times, n, end = sorted(long["fall_times"]), long["episodes"], float(long["seconds"])
-    windows, alive = [], n
-    for a in np.arange(0.0, end, 10.0):
-        k = sum(a <= t < a + 10.0 for t in times)
-        windows.append((k, alive))
-        alive -= k
 
     def counted(a, b):  # (falls in [a, b), episode-seconds standing in it)
         return (sum(a <= t < b for t in times),
                 sum(min(max(t, a), b) - a for t in times) + (n - len(times)) * (b - a))
 
+    windows = [(counted(a, a + 10)[0], n - sum(t < a for t in times))
+               for a in range(0, math.ceil(end), 10)]
     later = counted(LATER, end)
     early = {a: counted(a, LATER) for a in starts}
     p = {a: rate_ratio_p(*early[a], *later) if early[a][0] + later[0] else 1.0
@@ -240,11 +237,12 @@ def over_a_minute(robust: dict) -> str:
             continue
         h = hazard(long)
         k2, e2 = h["later"]
+        later = 60 * k2 / e2
         rate = {a: 60 * k / e for a, (k, e) in h["early"].items()}
         cells = [f"{rate[a]:.2f} ({h['early'][a][0]})" for a in STARTS]
-        cells.append(f"{60 * k2 / e2:.2f} ({k2})")
+        cells.append(f"{later:.2f} ({k2})")
         for a in STARTS:
-            cells.append(f"{60 * k2 / e2 / rate[a]:.1f} (p {h['p'][a]:.2g})" if rate[a] else
+            cells.append(f"{later / rate[a]:.1f} (p {h['p'][a]:.2g})" if rate[a] else
                          "— (none before 10 s)" if k2 else "— (no falls)")
         lines.append(f"| {name} | {long['episodes'] - len(long['fall_times'])} of "
                      f"{long['episodes']} | " + ", ".join(f"{k}/{a}" for k, a in h["windows"])

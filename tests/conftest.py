@@ -73,6 +73,18 @@ def strict_loads(text: str):
     return json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} is not JSON"))
 
 
+def felt_friction(fd, sole: float = 1.0) -> float:
+    """The foot–ground μ of a built diagram's plant: its ground geometry's Coulomb μ (read
+    from the scene graph) combined with the soles' μ as Drake's contact solve combines them."""
+    from ferl_drake.model import combined_friction
+
+    plant, inspector = fd.plant, fd.scene_graph.model_inspector()
+    (ground,) = plant.GetCollisionGeometriesForBody(plant.world_body())
+    mu = inspector.GetProximityProperties(ground).GetProperty(
+        "material", "coulomb_friction").static_friction()
+    return combined_friction(mu, sole)
+
+
 def analysis_script(name: str):
     """analysis/<name>.py loaded as a module (the scripts are not a package)."""
     from ferl_drake.resources import checkout_script

@@ -3,6 +3,7 @@
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import felt_friction
 
 import ferl_drake
 from ferl_drake.domain import DomainOptions, Push
@@ -60,12 +61,7 @@ def test_effective_friction_is_what_a_foot_feels():
     with pytest.raises(ValueError, match="must be below 2.0"):
         ground_friction_for(2.5, 1.0)
     env = _env(plant_options=PlantOptions(effective_friction=0.6))
-    plant, sg = env.fd.plant, env.fd.scene_graph
-    inspector = sg.model_inspector()
-    (ground,) = plant.GetCollisionGeometriesForBody(plant.world_body())
-    mu_g = inspector.GetProximityProperties(ground).GetProperty(
-        "material", "coulomb_friction").static_friction()
-    assert combined_friction(mu_g, 1.0) == pytest.approx(0.6)
+    assert felt_friction(env.fd) == pytest.approx(0.6)
 
 
 @pytest.mark.parametrize("bad,match", [

@@ -417,19 +417,13 @@ def test_frictions_are_dealt_over_the_training_envs_and_the_file_keeps_the_nomin
     """env.frictions (the robust candidate K): env i's soles meet the ground at
     frictions[i mod len] (the μ the plant's contact solve combines from sole and ground),
     while the exported file keeps the nominal plant it is judged in."""
-    from ferl_drake.model import combined_friction
+    from conftest import felt_friction
 
     config = tiny("ferl_fixed", steps=256, **{"env.frictions": [0.5, 1.8, 1.0],
                                              "runtime.n_envs": 4, "runtime.fast_path": False})
     assert [p.time_step for p in config.env_plant_options()] == [0.01] * 4
     norm = build_venv(config, 0)
-    felt = []
-    for e in norm.venv.local.envs:
-        plant, sg = e.unwrapped.fd.plant, e.unwrapped.fd.scene_graph
-        (ground,) = plant.GetCollisionGeometriesForBody(plant.world_body())
-        mu = sg.model_inspector().GetProximityProperties(ground).GetProperty(
-            "material", "coulomb_friction").static_friction()
-        felt.append(round(combined_friction(mu, 1.0), 9))
+    felt = [round(felt_friction(e.unwrapped.fd), 9) for e in norm.venv.local.envs]
     norm.close()
     assert felt == [0.5, 1.8, 1.0, 0.5]
     run = train(config, tmp_path / "run", progress=False)
