@@ -331,6 +331,22 @@ def setting_seeds(results: dict, case: str) -> dict[int, tuple[str, str, dict]]:
     return out
 
 
+def falls_to_keep(mine: list[dict], peer: dict) -> tuple[int, int]:
+    """(k, n): the most falls in n episodes (as many as a measured seed's) that one more seed
+    may have for the pool of `mine` and it to pass the rule's first test against the pooled
+    `peer` (−1 where none does). The test reads the pooled count alone, so where in the
+    seed's blocks the falls land does not matter."""
+    blocks = mine[0]["blocks"]
+    n = sum(b["episodes"] for b in blocks)
+    most = -1
+    for k in range(n + 1):  # the pooled rate and its upper bound only grow with k
+        seed = {"blocks": [dict(blocks[0], falls=k, episodes=n)], "gaits": {}, "steady_vx": 0.0}
+        if not falls_lower(pool(mine + [seed]), peer):
+            break
+        most = k
+    return most, n
+
+
 def screening(results: dict, case: str, candidate: str,
               setting: dict[int, tuple[str, str, dict]] | None = None) -> tuple[bool | None, str]:
     """A candidate's screening on SCREEN_SEEDS seeds against its case's setting on as many:
@@ -353,8 +369,12 @@ def screening(results: dict, case: str, candidate: str,
                            f"gives ({len(mine)} of {SCREEN_SEEDS} seeds; fall-free, it would "
                            f"pool to {100 * rate:.1f} %, upper bound {100 * hi:.1f} %)")
     if len(mine) < SCREEN_SEEDS or len(peers) < SCREEN_SEEDS:
-        return None, (f"open ({len(mine)} of {SCREEN_SEEDS} seeds; the setting's peers: "
-                      f"{len(peers)} of {SCREEN_SEEDS})")
+        why = (f"open ({len(mine)} of {SCREEN_SEEDS} seeds; the setting's peers: "
+               f"{len(peers)} of {SCREEN_SEEDS})")
+        if mine and len(peers) == SCREEN_SEEDS and SCREEN_SEEDS - len(mine) == 1:
+            most, n = falls_to_keep(list(mine.values()), pool(list(peers.values())))
+            why += f"; its falls pass only if its other seed falls in ≤ {most} of {n} episodes"
+        return None, why
     return kept(pool(list(mine.values())), pool(list(peers.values())))
 
 

@@ -69,8 +69,19 @@ def test_screening_pools_two_seeds_of_the_candidate_and_of_its_peers(robust):
     results = {robust.setting_name("ferl_varied", 0): m([1, 0, 1]) | mended,
                robust.setting_name("ferl_varied", 1): m([15, 14, 15]) | mended,
                robust.policy_name("D", 0): m([4, 5, 4])}
-    assert robust.screening(results, "ferl_varied", "D") == \
-        (None, "open (1 of 2 seeds; the setting's peers: 2 of 2)")
+    kept, why = robust.screening(results, "ferl_varied", "D")
+    assert kept is None and why.startswith("open (1 of 2 seeds; the setting's peers: 2 of 2)")
+    # What the seed still to come may fall, by the rule's first test: 13 + 10 of 600 has
+    # upper bound 5.69 %, below the peers' lower bound 5.80 %; 13 + 11 (5.88 %) does not.
+    most, n = robust.falls_to_keep([results[robust.policy_name("D", 0)]],
+                                   robust.pool([results[robust.setting_name("ferl_varied", s)]
+                                                for s in (0, 1)]))
+    assert (most, n) == (10, 300) and "≤ 10 of 300 episodes" in why
+    peers = robust.pool([results[robust.setting_name("ferl_varied", s)] for s in (0, 1)])
+    assert robust.falls_lower(robust.pool([results[robust.policy_name("D", 0)],
+                                           m([most, 0, 0])]), peers)
+    assert not robust.falls_lower(robust.pool([results[robust.policy_name("D", 0)],
+                                               m([most + 1, 0, 0])]), peers)
     # Seed 0 alone against the peers' seed 0 (4.3 % against 0.7 %) would drop it; pooled,
     # 16 of 600 (upper bound 4.3 %) against 46 of 600 (lower bound 5.8 %) keeps it.
     assert not robust.kept(results[robust.policy_name("D", 0)],
