@@ -94,6 +94,7 @@ def test_screening_pools_two_seeds_of_the_candidate_and_of_its_peers(robust):
     results[robust.policy_name("D", 0)] = m([30, 30, 30])
     kept, why = robust.screening(results, "ferl_varied", "D")
     assert kept is False and "whatever its other seed gives" in why and "15.0 %" in why
+    assert robust.falls_to_keep([results[robust.policy_name("D", 0)]], peers) == (-1, 300)
     # ...while 8 of 300 (a fall-free seed 1: 8 of 600, upper bound 2.6 %) still waits.
     results[robust.policy_name("D", 0)] = m([3, 3, 2])
     assert robust.screening(results, "ferl_varied", "D")[0] is None
