@@ -62,6 +62,7 @@ def expected() -> dict[str, dict[str, str]]:
                            ("quadruped_dynamics", "docs/results.md", "quadruped-dynamics"),
                            ("byo_robot", "docs/robots.md", "byo-robot"),
                            ("plant_step", "docs/falls.md", "plant-step"),
+                           ("friction", "docs/falls.md", "friction"),
                            ("mirror_check", "docs/falls.md", "mirror-check"),
                            ("policy_sensitivity", "docs/falls.md", "policy-sensitivity"),
                            ("first_lift", "docs/falls.md", "first-lift")):

@@ -23,6 +23,7 @@ import argparse
 import dataclasses
 import fnmatch
 import json
+import sys
 from pathlib import Path
 
 ROOT = Path(__file__).parents[1]
@@ -87,7 +88,11 @@ def run(name: str, step: float, episodes: int) -> dict:
     return _entry({**dataclasses.asdict(ev), "plant": {"time_step": step}})
 
 
-def table(results: dict) -> str:
+def sweep_table(results: dict, values, key, head, label, caption: str) -> str:
+    """A policy-by-value table of falls (Wilson 95 %), steady speed and main gait, then each
+    setting's seeds pooled per value. ``key(v)``: a value's key in a result; ``head(v)``: its
+    heading; ``label(r)``: what a policy's row names beside it (e.g. the plant it trained in).
+    analysis/friction.py makes its table with it too."""
     from ferl_drake.evaluation.evaluate import wilson
 
     def cell(r):
@@ -99,35 +104,41 @@ def table(results: dict) -> str:
         return (f"{100 * r['falls'] / r['episodes']:.0f} % ({100 * lo:.0f}–{100 * hi:.0f}), "
                 f"{speed}, {r['main_gait']} {100 * r['main_share']:.0f} %")
 
-    head = " | ".join(f"{s:g} s" for s in STEPS)
-    rows = [f"| policy (trained at) | {head} |", "|---|" + "---|" * len(STEPS)]
+    heads = " | ".join(head(v) for v in values)
+    rows = [f"| policy (trained at) | {heads} |", "|---|" + "---|" * len(values)]
     pooled: dict[tuple[str, float], list[int]] = {}
     for name, r in sorted(results.items()):
-        trained = r["trained_step"]
-        rows.append(f"| {name} ({trained:g} s) | " + " | ".join(
-            cell(r.get(f"{s:g}")) for s in STEPS) + " |")
+        rows.append(f"| {name} ({label(r)}) | " + " | ".join(
+            cell(r.get(key(v))) for v in values) + " |")
         group = name.rsplit("_s", 1)[0]
-        for s in STEPS:
-            if (m := r.get(f"{s:g}")) is not None:
-                k, n = pooled.setdefault((group, s), [0, 0])
-                pooled[group, s] = [k + m["falls"], n + m["episodes"]]
-    groups = sorted({g for g, _ in pooled})
+        for v in values:
+            if (m := r.get(key(v))) is not None:
+                k, n = pooled.setdefault((group, v), [0, 0])
+                pooled[group, v] = [k + m["falls"], n + m["episodes"]]
     lines = []
-    for g in groups:
+    for g in sorted({g for g, _ in pooled}):
         parts = []
-        for s in STEPS:
-            if (g, s) in pooled:
-                k, n = pooled[g, s]
+        for v in values:
+            if (g, v) in pooled:
+                k, n = pooled[g, v]
                 lo, hi = wilson(k, n)
-                parts.append(f"{s:g} s {100 * k / n:.1f} % ({100 * lo:.1f}–{100 * hi:.1f}, "
+                parts.append(f"{head(v)} {100 * k / n:.1f} % ({100 * lo:.1f}–{100 * hi:.1f}, "
                              f"{k} of {n})")
         lines.append(f"- {g}_s*, pooled over its seeds: " + "; ".join(parts) + ".")
-    return "\n".join(rows + ["", "Falls from rest (Wilson 95 %), steady speed after 2 s and "
-                             "the main gait with its share, per plant step; the control "
-                             "period 0.01 s throughout.", ""] + lines)
+    return "\n".join(rows + ["", caption, ""] + lines)
 
 
-def figure(results: dict) -> None:
+def table(results: dict) -> str:
+    return sweep_table(results, STEPS, lambda s: f"{s:g}", lambda s: f"{s:g} s",
+                       lambda r: f"{r['trained_step']:g} s",
+                       "Falls from rest (Wilson 95 %), steady speed after 2 s and the main gait "
+                       "with its share, per plant step; the control period 0.01 s throughout.")
+
+
+def sweep_figure(results: dict, values, key, other, path: Path, xlabel: str, title: str,
+                 log: bool = False) -> None:
+    """Falls against the swept value, a line per policy (red the runner, blue ferl_fixed;
+    dashed with open markers where ``other(r)``: trained in other plants than the paper's)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -139,74 +150,107 @@ def figure(results: dict) -> None:
     colours = {"ferl_varied": "tab:red", "ferl_fixed": "tab:blue"}
     for name, r in sorted(results.items()):
         xs, ys, los, his = [], [], [], []
-        for s in STEPS:
-            if (m := r.get(f"{s:g}")) is not None:
+        for v in values:
+            if (m := r.get(key(v))) is not None:
                 lo, hi = wilson(m["falls"], m["episodes"])
                 p = m["falls"] / m["episodes"]
-                xs.append(s)
+                xs.append(v)
                 ys.append(100 * p)
                 los.append(100 * (p - lo))
                 his.append(100 * (hi - p))
         case = "ferl_varied" if name.startswith("ferl_varied") else "ferl_fixed"
-        g = r["trained_step"] != STEPS[0]  # G's: trained in the finer plant
+        dashed = other(r)
         seed = int(name.rsplit("_s", 1)[1].split("_")[0])
         ax.errorbar(xs, ys, yerr=[los, his], marker="os^v"[seed % 4], capsize=3,
-                    color=colours[case], ls="--" if g else "-", alpha=0.8, label=name,
-                    markerfacecolor="white" if g else colours[case])
-    ax.set_xscale("log")
-    ax.set_xticks(STEPS, [f"{s:g}" for s in STEPS])
-    ax.minorticks_off()
-    ax.invert_xaxis()
-    ax.set_xlabel("plant step (s); control period 0.01 s")
+                    color=colours[case], ls="--" if dashed else "-", alpha=0.8, label=name,
+                    markerfacecolor="white" if dashed else colours[case])
+    if log:
+        ax.set_xscale("log")
+        ax.set_xticks(values, [f"{v:g}" for v in values])
+        ax.minorticks_off()
+        ax.invert_xaxis()
+    ax.set_xlabel(xlabel)
     ax.set_ylabel("falls in 10-s episodes from rest (%)")
-    ax.set_title("Falls against the plant step (Wilson 95 %)")
+    ax.set_title(title)
     ax.legend(fontsize=6.5, ncol=2)
     fig.tight_layout()
     from ferl_drake import atomic
 
-    with atomic.atomic_path(FIGURE) as tmp:
+    with atomic.atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
 
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--only", help="glob of policy names to (re)run; default: steps not cached")
-    ap.add_argument("--episodes", type=int, default=50, help="episodes per step (default 50, "
-                                                              "the protocol's)")
+def figure(results: dict) -> None:
+    sweep_figure(results, STEPS, lambda s: f"{s:g}", lambda r: r["trained_step"] != STEPS[0],
+                 FIGURE, "plant step (s); control period 0.01 s",
+                 "Falls against the plant step (Wilson 95 %)", log=True)
+
+
+def sweep_args(doc: str, what: str):
+    """The command line of a sweep script (this one, analysis/friction.py)."""
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
+    ap.add_argument("--only", help=f"glob of policy names to (re)run; default: {what} not cached")
+    ap.add_argument("--episodes", type=int, default=50, help=f"episodes per {what[:-1]} "
+                                                             "(default 50, the protocol's)")
     ap.add_argument("--table-only", action="store_true", help="run nothing: block and figure "
                                                               "from the cache")
     args = ap.parse_args()
-    from ferl_drake import atomic
-    from ferl_drake.figures import write_doc_blocks
+    if args.episodes < 1:
+        ap.error(f"--episodes must be ≥ 1, got {args.episodes}")
+    return args
 
-    cached = json.loads(CACHE.read_text()) if CACHE.is_file() else {}
+
+def measure_sweep(args, cache: Path, names: list[str], values, first, reused, run) -> dict:
+    """Each policy at each value not yet in ``cache`` (all of a policy's under ``--only``):
+    ``reused(name, v, episodes, evaluated)`` where evaluation.json has it, else ``run(name, v,
+    episodes)``; a new policy's entry starts as ``first(name)``. Saved after each value, so a
+    stopped sweep goes on where it stopped."""
+    from ferl_drake import atomic
+
+    cached = json.loads(cache.read_text()) if cache.is_file() else {}
     evaluated = json.loads(EVALUATION.read_text()) if EVALUATION.is_file() else {}
-    names = policies()
     results = {n: cached[n] for n in names if n in cached}
     for name in [] if args.table_only else names:
         redo = bool(args.only) and fnmatch.fnmatch(name, args.only)
         if args.only and not redo:
             continue
         if name not in results or redo:
-            from ferl_drake.control.policy import PolicyFile
-            from ferl_drake.resources import shipped_policy
-
-            results[name] = {"trained_step": PolicyFile.load(
-                shipped_policy(name)).plant_options.time_step}
-        for s in STEPS:
-            key = f"{s:g}"
+            results[name] = first(name)
+        for v in values:
+            key = f"{v:g}"
             if key in results[name] and not redo:
                 continue
-            m = None if redo else reused(name, s, args.episodes, evaluated)
-            results[name][key] = m if m is not None else run(name, s, args.episodes)
+            m = None if redo else reused(name, v, args.episodes, evaluated)
+            results[name][key] = m if m is not None else run(name, v, args.episodes)
             print(name, key, results[name][key], flush=True)
-            atomic.write_text(CACHE, json.dumps(results, indent=1) + "\n")  # resumable
+            atomic.write_text(cache, json.dumps(results, indent=1) + "\n")  # resumable
+    return results
+
+
+def _trained_step(name: str) -> dict:
+    from ferl_drake.control.policy import PolicyFile
+    from ferl_drake.resources import shipped_policy
+
+    return {"trained_step": PolicyFile.load(shipped_policy(name)).plant_options.time_step}
+
+
+def sweep_main(m) -> None:
+    """A sweep script's whole run, from its module ``m``: its docstring, BLOCK, VALUES
+    (named ``what`` in its help), CACHE, DOC, FIGURE, policies(), first(), reused(), run(),
+    table() and figure()."""
+    from ferl_drake.figures import write_doc_blocks
+
+    args = sweep_args(m.__doc__, m.WHAT)
+    results = measure_sweep(args, m.CACHE, m.policies(), m.VALUES, m.first, m.reused, m.run)
     if results:
-        write_doc_blocks(DOC, {"plant-step": table(results)})
-        figure(results)
-        print(f"wrote {DOC} and {FIGURE}")
+        write_doc_blocks(m.DOC, {m.BLOCK: m.table(results)})
+        m.figure(results)
+        print(f"wrote {m.DOC} and {m.FIGURE}")
+
+
+BLOCK, VALUES, WHAT, first = "plant-step", STEPS, "steps", _trained_step
 
 
 if __name__ == "__main__":
-    main()
+    sweep_main(sys.modules[__name__])
