@@ -107,15 +107,14 @@ def _trained(r: dict) -> str:
 
 def table(results: dict) -> str:
     return _sweep().sweep_table(
-        results, FRICTIONS, lambda mu: f"{mu:g}", lambda mu: f"μ {mu:g}", _trained,
+        results, FRICTIONS, lambda mu: f"μ {mu:g}", _trained,
         "Falls from rest (Wilson 95 %), steady speed after 2 s and the main gait with its "
         "share, per foot–ground μ (the model's own 1.0); the 0.01-s plant and its contact "
         "solve throughout.")
 
 
 def figure(results: dict) -> None:
-    _sweep().sweep_figure(results, FRICTIONS, lambda mu: f"{mu:g}",
-                          lambda r: len(r["trained_frictions"]) > 1, FIGURE,
+    _sweep().sweep_figure(results, FRICTIONS, lambda r: len(r["trained_frictions"]) > 1, FIGURE,
                           "foot–ground μ (the model's own 1.0)",
                           "Falls against the friction (Wilson 95 %; dashed: trained across μ)")
 

@@ -88,11 +88,16 @@ def run(name: str, step: float, episodes: int) -> dict:
     return _entry({**dataclasses.asdict(ev), "plant": {"time_step": step}})
 
 
-def sweep_table(results: dict, values, key, head, label, caption: str) -> str:
+def key(v: float) -> str:
+    """A swept value's key in a policy's cached result."""
+    return f"{v:g}"
+
+
+def sweep_table(results: dict, values, head, label, caption: str) -> str:
     """A policy-by-value table of falls (Wilson 95 %), steady speed and main gait, then each
-    setting's seeds pooled per value. ``key(v)``: a value's key in a result; ``head(v)``: its
-    heading; ``label(r)``: what a policy's row names beside it (e.g. the plant it trained in).
-    analysis/friction.py makes its table with it too."""
+    setting's seeds pooled per value. ``head(v)``: a value's heading; ``label(r)``: what a
+    policy's row names beside it (e.g. the plant it trained in). analysis/friction.py makes
+    its table with it too."""
     from ferl_drake.evaluation.evaluate import wilson
 
     def cell(r):
@@ -129,13 +134,13 @@ def sweep_table(results: dict, values, key, head, label, caption: str) -> str:
 
 
 def table(results: dict) -> str:
-    return sweep_table(results, STEPS, lambda s: f"{s:g}", lambda s: f"{s:g} s",
+    return sweep_table(results, STEPS, lambda s: f"{s:g} s",
                        lambda r: f"{r['trained_step']:g} s",
                        "Falls from rest (Wilson 95 %), steady speed after 2 s and the main gait "
                        "with its share, per plant step; the control period 0.01 s throughout.")
 
 
-def sweep_figure(results: dict, values, key, other, path: Path, xlabel: str, title: str,
+def sweep_figure(results: dict, values, other, path: Path, xlabel: str, title: str,
                  log: bool = False) -> None:
     """Falls against the swept value, a line per policy (red the runner, blue ferl_fixed;
     dashed with open markers where ``other(r)``: trained in other plants than the paper's)."""
@@ -182,7 +187,7 @@ def sweep_figure(results: dict, values, key, other, path: Path, xlabel: str, tit
 
 
 def figure(results: dict) -> None:
-    sweep_figure(results, STEPS, lambda s: f"{s:g}", lambda r: r["trained_step"] != STEPS[0],
+    sweep_figure(results, STEPS, lambda r: r["trained_step"] != STEPS[0],
                  FIGURE, "plant step (s); control period 0.01 s",
                  "Falls against the plant step (Wilson 95 %)", log=True)
 
@@ -218,12 +223,11 @@ def measure_sweep(args, cache: Path, names: list[str], values, first, reused, ru
         if name not in results or redo:
             results[name] = first(name)
         for v in values:
-            key = f"{v:g}"
-            if key in results[name] and not redo:
+            if key(v) in results[name] and not redo:
                 continue
             m = None if redo else reused(name, v, args.episodes, evaluated)
-            results[name][key] = m if m is not None else run(name, v, args.episodes)
-            print(name, key, results[name][key], flush=True)
+            results[name][key(v)] = m if m is not None else run(name, v, args.episodes)
+            print(name, key(v), results[name][key(v)], flush=True)
             atomic.write_text(cache, json.dumps(results, indent=1) + "\n")  # resumable
     return results
 
