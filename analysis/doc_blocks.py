@@ -69,6 +69,9 @@ def expected() -> dict[str, dict[str, str]]:
         m = script(name)
         if (c := _cache(m)) is not None:
             put(doc, {key: m.table(c)})
+    m = script("seed_spread")  # its block reads the robust judge's cache too
+    if (c := _cache(m)) is not None:
+        put("docs/evaluation.md", {"seed-spread": m.table(c)})
     m = script("falls")
     if (c := _cache(m)) is not None:
         put("docs/falls.md", {"falls": m.table(dict(sorted(c.items()))),

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import fnmatch
+import functools
 import json
 from pathlib import Path
 
@@ -54,6 +55,7 @@ FALL_BLOCKS = ROOT / "docs" / "figures" / "fall_blocks.json"
 GOAL_RATE, GOAL_UPPER, GOAL_LONG, GOAL_VARIANT = 0.02, 0.05, 0.95, 0.10
 
 
+@functools.cache  # loading a script runs it: once per process, not once per pooled count
 def _blocks_module():
     return checkout_script("analysis/fall_blocks.py")
 
