@@ -45,6 +45,7 @@ DOC = ROOT / "docs" / "evaluation.md"
 EPISODES = 300  # a judged seed's falls from rest: three blocks of 100
 MEDIANS = (0.0025, 0.005, 0.01, 0.02, 0.04, 0.08)  # a setting's median seed's fall rate
 ODDS_RATIOS = (1.0, 0.5, 0.25, 0.1, 0.03)  # a candidate's median against its setting's
+DESIGN_SEEDS, DESIGN_ODDS = (2, 3, 4), (1.0, 0.5, 0.25, 0.1)  # screenings not yet run
 _NODES, _WEIGHTS = np.polynomial.hermite_e.hermegauss(80)  # ∫ f(z) φ(z) dz = Σ w f(z) / √2π
 _WEIGHTS = _WEIGHTS / math.sqrt(2 * math.pi)
 
@@ -139,7 +140,7 @@ def spread(groups: list[list[tuple[int, int]]]) -> dict:
     def sd(var):
         return math.sqrt(max(0.0, var - vbar))
 
-    return {"sigma": sd(s2), "low": sd(df * s2 / chi2_ppf(0.975, df)),
+    return {"sigma": sd(s2), "binomial": vbar, "low": sd(df * s2 / chi2_ppf(0.975, df)),
             "high": sd(df * s2 / chi2_ppf(0.025, df)), "df": df, "settings":
             sum(len(g) >= 2 for g in groups), "seeds": sum(len(g) for g in groups if len(g) >= 2)}
 
@@ -179,16 +180,56 @@ def pool_most(peer: dict, n: int) -> int:
     return _last(lambda k: _robust().falls_lower(_measured(k, n), peer), n)
 
 
-def chance_kept(peer: dict, mean_logit: float, sd: float, seeds: int = 2,
-                n: int = EPISODES) -> float:
-    """P(`seeds` seeds of a candidate, each log-odds normal (mean, sd), pooled pass the falls
-    test against `peer`): their falls' distributions convolved, up to pool_most."""
+def pooled_pmf(n: int, mean_logit: float, sd: float, seeds: int) -> np.ndarray:
+    """P(k falls pooled over `seeds` seeds of n episodes each), each seed's log-odds normal
+    (mean, sd) on its own: the seeds' distributions convolved."""
     one = seed_pmf(n, mean_logit, sd)
     total = one
     for _ in range(seeds - 1):
         total = np.convolve(total, one)
+    return total
+
+
+def chance_kept(peer: dict, mean_logit: float, sd: float, seeds: int = 2,
+                n: int = EPISODES) -> float:
+    """P(`seeds` seeds of a candidate, each log-odds normal (mean, sd), pooled pass the falls
+    test against the measured `peer`): their pooled falls at most pool_most."""
     most = pool_most(peer, seeds * n)
-    return float(total[: most + 1].sum()) if most >= 0 else 0.0
+    return float(pooled_pmf(n, mean_logit, sd, seeds)[: most + 1].sum()) if most >= 0 else 0.0
+
+
+@functools.cache
+def _most_against(n: int) -> tuple[int, ...]:
+    """pool_most(a peer of k falls in n episodes, n) for k = 0 … n: it never falls as k grows,
+    so one sweep finds them all."""
+    robust, out, most = _robust(), [], -1
+    for k in range(n + 1):
+        peer = _measured(k, n)
+        while most < n and robust.falls_lower(_measured(most + 1, n), peer):
+            most += 1
+        out.append(most)
+    return tuple(out)
+
+
+def chance_kept_design(mean_logit: float, sd: float, odds_ratio: float, seeds: int,
+                       n: int = EPISODES) -> float:
+    """P(the falls test passes) for a screening of `seeds` seeds a side, before any is
+    trained: the peers `seeds` draws of the setting (log-odds normal (mean, sd)), the
+    candidate's centred log(odds_ratio) from the setting's."""
+    peer = pooled_pmf(n, mean_logit, sd, seeds)
+    cand = np.cumsum(pooled_pmf(n, mean_logit + math.log(odds_ratio), sd, seeds))
+    most = np.array(_most_against(seeds * n))
+    passes = most >= 0
+    return float((peer[passes] * cand[most[passes]]).sum())
+
+
+def seeds_needed(odds_ratio: float, sd: float, binomial: float, z_alpha: float = 1.959964,
+                 z_power: float = 0.841621) -> int:
+    """Seeds a side that a two-sample test of the seeds' log-odds (normal, each seed's variance
+    sd² plus its sampling variance `binomial`) needs to find an odds ratio: two-sided 5 %,
+    power 80 % by default."""
+    return math.ceil(2 * (z_alpha + z_power) ** 2 * (sd ** 2 + binomial)
+                     / math.log(odds_ratio) ** 2)
 
 
 def median_logit(seeds: dict[int, dict]) -> float:
@@ -307,6 +348,28 @@ def table(cache: dict, results: dict | None = None) -> str:
             ch = [chance_kept(peer, mid + math.log(r), x) for x in (s, lo, hi)]
             lines.append(f"| {case}: {_pct(float(expit(mid)))}, {k} of {n} | {r:g} | "
                          f"{_pct(ch[0])} ({_pct(min(ch[1:]))}–{_pct(max(ch[1:]))}) |")
+    lines += ["", "A screening of m seeds a side, planned before any of them is trained (the "
+              "peers fresh seeds too), at each case's setting's median: the chance that the "
+              "falls test passes, for a candidate's median odds of falling against the "
+              "setting's (at σ; its interval's ends in parentheses).", "",
+              "| case, seeds a side | " + " | ".join(f"odds ratio {r:g}" for r in DESIGN_ODDS)
+              + " |", "|---|" + "---|" * len(DESIGN_ODDS)]
+    for case in robust.SETTINGS:
+        own = {k: m for k, (*_, m) in robust.setting_seeds(results, case).items()}
+        if len(own) < 2:
+            continue
+        mid = median_logit(own)
+        for seeds in DESIGN_SEEDS:
+            cells = []
+            for r in DESIGN_ODDS:
+                ch = [chance_kept_design(mid, x, r, seeds) for x in (s, lo, hi)]
+                cells.append(f"{_pct(ch[0])} ({_pct(min(ch[1:]))}–{_pct(max(ch[1:]))})")
+            lines.append(f"| {case}, {seeds} | " + " | ".join(cells) + " |")
+    var = sigma["binomial"]
+    lines += ["", "A test with the seed as its unit (the seeds' log-odds, normal, two-sided 5 %, "
+              "power 80 %) needs, seeds a side: " + "; ".join(
+                  f"odds ratio {r:g}: {seeds_needed(r, s, var)} ({seeds_needed(r, lo, var)}–"
+                  f"{seeds_needed(r, hi, var)})" for r in DESIGN_ODDS[1:]) + "."]
     made = cache.get("predictions", {})
     if made:
         lines += ["", "| open screening (made) | its missing seed | keeps it with ≤ | chance "

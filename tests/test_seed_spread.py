@@ -113,3 +113,28 @@ def test_a_prediction_is_made_once_and_judged_when_its_seed_is(ss):
     # a setting trained before the mend is no evidence for the spread of mended ones
     old = _results(ferl_varied_v2_ds0_s2_8M=seed([30, 33, 35], mended=False))
     assert [len(s) for _, _, s in ss.settings(old)] == [2, 1, 2]
+
+
+def test_a_planned_screening_passes_as_often_as_draws_of_the_model_do(ss):
+    """chance_kept_design against the model drawn: seeds' log-odds, their binomial falls, the
+    falls test on the pooled counts (robust.falls_lower, through _most_against)."""
+    rng = np.random.default_rng(2)
+    mean, sd, seeds, n, draws = -2.5, 1.5, 2, 300, 40_000
+    most = np.array(ss._most_against(seeds * n))
+    for ratio in (1.0, 0.25):
+        def pooled(centre):
+            p = 1 / (1 + np.exp(-(centre + sd * rng.standard_normal((draws, seeds)))))
+            return rng.binomial(n, p).sum(axis=1)
+
+        peer, cand = pooled(mean), pooled(mean + math.log(ratio))
+        drawn = np.mean((most[peer] >= 0) & (cand <= most[peer]))
+        assert ss.chance_kept_design(mean, sd, ratio, seeds) == pytest.approx(drawn, abs=0.01)
+    # without a seed spread, a candidate like its peers is almost never "lower"
+    assert ss.chance_kept_design(mean, 0.0, 1.0, seeds) < 0.01
+
+
+def test_the_seeds_a_seed_level_test_needs(ss):
+    # 2 (z_.975 + z_.8)² σ² / ln(OR)² = 15.7 for σ 1 and ln OR −1
+    assert ss.seeds_needed(math.exp(-1), 1.0, 0.0) == 16
+    assert ss.seeds_needed(math.exp(-1), 1.0, 1.0) == 32  # sampling variance adds to σ²
+    assert ss.seeds_needed(0.1, 1.0, 0.0) < ss.seeds_needed(0.5, 1.0, 0.0)
