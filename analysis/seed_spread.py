@@ -96,6 +96,40 @@ def chi2_ppf(q: float, df: int) -> float:
     return (lo + hi) / 2
 
 
+def beta_inc(a: float, b: float, x: float) -> float:
+    """The regularized incomplete beta I_x(a, b) (its continued fraction, Numerical Recipes
+    §6.4)."""
+    if x <= 0 or x >= 1:
+        return float(x >= 1)
+    front = math.exp(math.lgamma(a + b) - math.lgamma(a) - math.lgamma(b)
+                     + a * math.log(x) + b * math.log(1 - x))
+    if x > (a + 1) / (a + b + 2):
+        return 1 - beta_inc(b, a, 1 - x)
+    c, d = 1.0, 1 - (a + b) * x / (a + 1)
+    d = 1 / (d if abs(d) > 1e-300 else 1e-300)
+    h = d
+    for m in range(1, 1000):
+        for num in (m * (b - m) * x / ((a + 2 * m - 1) * (a + 2 * m)),
+                    -(a + m) * (a + b + m) * x / ((a + 2 * m) * (a + 2 * m + 1))):
+            d = 1 + num * d
+            d = 1 / (d if abs(d) > 1e-300 else 1e-300)
+            c = 1 + num / c
+            c = c if abs(c) > 1e-300 else 1e-300
+            h *= d * c
+        if abs(d * c - 1) < 1e-15:
+            break
+    return front * h / a
+
+
+def variance_ratio(new: dict, old: dict) -> tuple[float, float]:
+    """(F, two-sided p) of the two spreads' pooled log-odds variances (their σ² plus sampling
+    variance), F = new / old on (df_new, df_old) degrees of freedom."""
+    f = (new["sigma"] ** 2 + new["binomial"]) / (old["sigma"] ** 2 + old["binomial"])
+    d1, d2 = new["df"], old["df"]
+    below = beta_inc(d1 / 2, d2 / 2, d1 * f / (d1 * f + d2))  # P(F ≤ f)
+    return f, min(1.0, 2 * min(below, 1 - below))
+
+
 def falls(m: dict) -> tuple[int, int]:
     """(falls, episodes) of a judged seed's blocks, pooled."""
     return sum(b["falls"] for b in m["blocks"]), sum(b["episodes"] for b in m["blocks"])
@@ -117,6 +151,26 @@ def settings(results: dict) -> list[tuple[str, str, dict[int, dict]]]:
             if seeds:
                 out.append((case, f"{prefix}{c}: {name}", seeds))
     return out
+
+
+def before_mend() -> list[list[tuple[int, int]]]:
+    """Each case's own setting's seeds trained before the mend (the drifting quaternion), as
+    the block ``robust`` shows them: the replaced files' falls from rest (their
+    fall_blocks.json results, kept by analysis/ship_run.py in docs/figures/replaced.json)."""
+    robust = _robust()
+    before = checkout_script("analysis/evaluation_table.py").replaced_results()
+    groups = []
+    for case in robust.SETTINGS:
+        g = []
+        for s in robust.NAMED_SEEDS:
+            name = robust.setting_name(case, s)
+            for r in before.get(name, {}).values():
+                old = r["caches"].get("fall_blocks.json", {}).get(name)
+                if old and "blocks" in old:
+                    g.append(falls(old))
+        if g:
+            groups.append(g)
+    return groups
 
 
 def spread(groups: list[list[tuple[int, int]]]) -> dict:
@@ -319,7 +373,20 @@ def table(cache: dict, results: dict | None = None) -> str:
               f"{lo:.2f}–{hi:.2f}; {sigma['seeds']} seeds of {sigma['settings']} settings, "
               f"df {sigma['df']}): one standard deviation multiplies a seed's odds of falling "
               f"by {math.exp(s):.1f}. The goal's rate from rest is ≤ {most} falls in "
-              f"{EPISODES} episodes.", "",
+              f"{EPISODES} episodes."]
+    old = before_mend()
+    own = [[falls(m) for m in seeds.values()] for case, label, seeds in groups
+           if label.split()[-1] in ("ds0", "paper")]
+    if sum(len(g) >= 2 for g in old) and sum(len(g) >= 2 for g in own):
+        o, n = spread(old), spread(own)
+        lines[-1] += (f" The cases' own settings alone: trained mended, σ {n['sigma']:.2f} "
+                      f"({n['low']:.2f}–{n['high']:.2f}, df {n['df']}); trained before the "
+                      f"mend (the drifting quaternion; their seeds' falls "
+                      f"{'; '.join(', '.join(str(k) for k, _ in g) for g in old)} of 300), "
+                      f"σ {o['sigma']:.2f} ({o['low']:.2f}–{o['high']:.2f}, df {o['df']}); "
+                      f"the variances' ratio F {variance_ratio(n, o)[0]:.0f}, two-sided p "
+                      f"{variance_ratio(n, o)[1]:.2g}.")
+    lines += ["",
               "| the setting's median seed falls in | one seed meets the goal's rate | three "
               "seeds all do |", "|---|---|---|"]
     for med in MEDIANS:

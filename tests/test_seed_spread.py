@@ -138,3 +138,17 @@ def test_the_seeds_a_seed_level_test_needs(ss):
     assert ss.seeds_needed(math.exp(-1), 1.0, 0.0) == 16
     assert ss.seeds_needed(math.exp(-1), 1.0, 1.0) == 32  # sampling variance adds to σ²
     assert ss.seeds_needed(0.1, 1.0, 0.0) < ss.seeds_needed(0.5, 1.0, 0.0)
+
+
+def test_the_incomplete_beta_and_the_variance_ratio_test(ss):
+    for x in (0.1, 0.3, 0.8):
+        assert ss.beta_inc(2, 2, x) == pytest.approx(3 * x ** 2 - 2 * x ** 3, abs=1e-12)
+        assert ss.beta_inc(1, 3, x) == pytest.approx(1 - (1 - x) ** 3, abs=1e-12)
+    assert ss.beta_inc(0.5, 0.5, 0.5) == pytest.approx(0.5, abs=1e-12)
+    # F(4, 4)'s upper 2.5 % point is 9.6045: there the two-sided p is 5 %
+    one = {"sigma": 1.0, "binomial": 0.0, "df": 4}
+    ratio = {"sigma": math.sqrt(9.6045), "binomial": 0.0, "df": 4}
+    f, p = ss.variance_ratio(ratio, one)
+    assert f == pytest.approx(9.6045) and p == pytest.approx(0.05, abs=1e-4)
+    assert ss.variance_ratio(one, one)[1] == pytest.approx(1.0)
+    assert ss.variance_ratio(one, ratio)[1] == pytest.approx(0.05, abs=1e-4)  # either side
