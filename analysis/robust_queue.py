@@ -1,0 +1,170 @@
+"""The robust setting's registered runs, one at a time: train or resume each, ship it, and
+judge it beside the next run's training → models/policies, docs/.
+
+    python analysis/robust_queue.py [--dry-run]     # the queue, from where it stands
+    python analysis/robust_queue.py --judge NAME    # one shipped run's judge alone
+
+QUEUE is the order docs/evaluation.md registers (the robust section's Status list; each
+reordering is written there first, with its reason). An item whose 8 M policy is shipped is
+not trained again; one with a checkpoint in runs/NAME resumes from it; one carried in
+models/resume/NAME (analysis/ship_run.py --carry) is copied to runs/NAME and resumes;
+otherwise it starts (`ferl train --config CONFIG --seed SEED --out runs/NAME`, its log in
+runs/NAME.log). A finished run is shipped and judged in the background while the next one
+trains, one judge at a time (JUDGE's steps, each script measuring only what its cache lacks,
+so a judge cut off goes on where it stopped); runs/judge_NAME.done marks a finished judge.
+runs/ is not in git: after a restart the queue starts again from the shipped files, the
+carries and whatever runs/ kept. Training gets OMP_NUM_THREADS=1 (its workers are
+processes) and the caller's environment otherwise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).parents[1]
+RUNS = ROOT / "runs"
+# (run and policy name, config, seed) in the registered order (docs/evaluation.md).
+QUEUE = [
+    ("ferl_varied_v2_robust_starts_s1", "configs/ferl_varied_robust_starts.yaml", 1),
+    ("ferl_fixed_v2_robust_fixed_frictions_s1", "configs/ferl_fixed_robust_frictions.yaml", 1),
+    ("ferl_varied_v2_robust_long_s1", "configs/ferl_varied_robust_long.yaml", 1),
+    ("ferl_fixed_v2_robust_fixed_long_s1", "configs/ferl_fixed_robust_long.yaml", 1),
+    ("ferl_fixed_v2_robust_fixed_horizon_s1", "configs/ferl_fixed_robust_horizon.yaml", 1),
+    ("ferl_fixed_v2_robust_fixed_step_s0", "configs/ferl_fixed_robust_step.yaml", 0),
+    ("ferl_varied_v2_robust_step_s1", "configs/ferl_varied_robust_step.yaml", 1),
+    ("ferl_fixed_v2_robust_fixed_step_s1", "configs/ferl_fixed_robust_step.yaml", 1),
+]
+
+
+def judge_steps(name: str) -> list[list[str]]:
+    """The judge of a shipped run, in order: the robust criteria (the new policy's missing
+    pieces), its evaluation rows (2.4 M and 8 M), its falls, the friction study for a K
+    policy, the gait dynamics of new walking and running gaits, the seed spread, and every
+    block rewritten from the caches."""
+    py = [sys.executable]
+    steps = [py + ["analysis/robust.py", "--workers", "2"],
+             py + ["analysis/evaluation_table.py", "--only", f"{name}*", "--missing",
+                   "--processes", "2"],
+             py + ["analysis/falls.py", f"{name}_8M"]]
+    if "_frictions_" in name:
+        steps.append(py + ["analysis/friction.py"])
+    return steps + [py + ["analysis/gait_dynamics.py"], py + ["analysis/seed_spread.py"],
+                    py + ["analysis/doc_blocks.py"]]
+
+
+def _checkpoint(run: Path) -> bool:
+    return (run / "checkpoints" / "latest.json").is_file()
+
+
+def _judged(name: str, root: Path) -> bool:
+    """Whether the judge's caches hold the shipped policy: the robust criteria measured from
+    rest, its evaluation and its falls (a judge cut off later, e.g. in the seed spread, is
+    cheap to run again)."""
+    import json
+
+    figures = root / "docs" / "figures"
+
+    def cache(file):
+        path = figures / file
+        return json.loads(path.read_text()) if path.is_file() else {}
+
+    return ("blocks" in cache("robust.json").get(f"{name}_8M", {})
+            and f"{name}_8M|nominal" in cache("evaluation.json")
+            and f"{name}_8M" in cache("falls.json"))
+
+
+def state(name: str, root: Path = ROOT) -> str:
+    """Where an item stands: "judged", "shipped" (its judge to run), "finished" (trained, to
+    ship), "resume" (runs/NAME has a checkpoint), "carried" (models/resume/NAME) or "start"."""
+    runs = root / "runs"
+    if (root / "models" / "policies" / f"{name}_8M.pt").is_file():
+        done = (runs / f"judge_{name}.done").is_file() or _judged(name, root)
+        return "judged" if done else "shipped"
+    if (runs / name / "policy.pt").is_file():
+        return "finished"
+    if _checkpoint(runs / name):
+        return "resume"
+    if (root / "models" / "resume" / name).is_dir():
+        return "carried"
+    return "start"
+
+
+def train_command(name: str, config: str, seed: int, how: str) -> list[str]:
+    ferl = [sys.executable, "-m", "ferl_drake.cli", "train"]  # the ferl of this Python
+    if how in ("resume", "carried"):
+        return ferl + ["--resume", f"runs/{name}", "--no-progress"]
+    return ferl + ["--config", config, "--seed", str(seed), "--out", f"runs/{name}",
+                   "--no-progress"]
+
+
+def judge(name: str) -> None:
+    """Run a shipped policy's judge steps in order; mark it done."""
+    for cmd in judge_steps(name):
+        print("judge:", " ".join(cmd[1:]), flush=True)
+        subprocess.run(cmd, cwd=ROOT, check=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
+    (RUNS / f"judge_{name}.done").touch()
+
+
+def _background_judge(name: str) -> subprocess.Popen:
+    log = open(RUNS / f"judge_{name}.log", "a")
+    return subprocess.Popen([sys.executable, __file__, "--judge", name], cwd=ROOT, stdout=log,
+                            stderr=subprocess.STDOUT)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--dry-run", action="store_true", help="say where each item stands")
+    ap.add_argument("--judge", metavar="NAME", help="judge one shipped run and stop")
+    args = ap.parse_args()
+    if args.judge:
+        if state(args.judge) not in ("shipped", "judged"):
+            raise SystemExit(f"--judge {args.judge}: no shipped models/policies/"
+                             f"{args.judge}_8M.pt")
+        judge(args.judge)
+        return
+    for name, config, seed in QUEUE:
+        if not (ROOT / config).is_file():
+            raise SystemExit(f"queue item {name}: no config {config}")
+    if args.dry_run:
+        for name, config, seed in QUEUE:
+            print(f"{state(name):9s} {name} ({config}, seed {seed})")
+        return
+    RUNS.mkdir(exist_ok=True)
+    judging: subprocess.Popen | None = None
+    for name, config, seed in QUEUE:
+        how = state(name)
+        if how == "carried":
+            shutil.copytree(ROOT / "models" / "resume" / name, RUNS / name)
+        if how == "start" and (RUNS / name).exists():
+            raise SystemExit(f"runs/{name} exists without a checkpoint to resume: move it "
+                             "aside (its log says why it stopped) and run the queue again")
+        if how in ("start", "resume", "carried"):
+            print(f"train {name} ({how})", flush=True)
+            with open(RUNS / f"{name}.log", "a") as log:
+                subprocess.run(train_command(name, config, seed, how), cwd=ROOT, check=True,
+                               stdout=log, stderr=subprocess.STDOUT,
+                               env={**os.environ, "OMP_NUM_THREADS": "1"})
+            how = "finished"
+        if how == "finished":
+            if judging is not None:
+                judging.wait()  # one judge at a time, and shipping rewrites its caches too
+                judging = None
+            subprocess.run([sys.executable, "analysis/ship_run.py", f"runs/{name}", name],
+                           cwd=ROOT, check=True)
+            how = "shipped"
+        if how == "shipped":
+            if judging is not None and judging.wait():
+                print(f"a judge failed (rc {judging.returncode}): see its log", flush=True)
+            print(f"judge {name} (runs/judge_{name}.log)", flush=True)
+            judging = _background_judge(name)
+    if judging is not None and judging.wait():
+        print(f"the last judge failed (rc {judging.returncode}): see its log", flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,67 @@
+"""analysis/robust_queue.py: its registered items, where an item stands, and its judge."""
+
+import json
+
+from conftest import analysis_script
+
+from ferl_drake.training.config import load_config
+
+
+def test_every_item_names_its_configs_case_and_seed():
+    q = analysis_script("robust_queue")
+    names = [name for name, _, _ in q.QUEUE]
+    assert len(set(names)) == len(names)
+    for name, config, seed in q.QUEUE:
+        cfg = load_config(q.ROOT / config)
+        assert name.startswith(f"{cfg.case}_v2_robust_") and name.endswith(f"_s{seed}")
+        # the runner's settings are robust_<x>, ferl_fixed's robust_fixed_<x>, from one config
+        suffix = config.removeprefix(f"configs/{cfg.case}_robust_").removesuffix(".yaml")
+        fixed = "fixed_" if cfg.case == "ferl_fixed" else ""
+        assert name == f"{cfg.case}_v2_robust_{fixed}{suffix}_s{seed}"
+
+
+def test_an_item_moves_from_start_to_judged(tmp_path):
+    q = analysis_script("robust_queue")
+    name, root = "ferl_varied_v2_robust_x_s1", tmp_path
+    assert q.state(name, root) == "start"
+    (root / "models" / "resume" / name).mkdir(parents=True)
+    assert q.state(name, root) == "carried"
+    (root / "runs" / name / "checkpoints").mkdir(parents=True)
+    (root / "runs" / name / "checkpoints" / "latest.json").write_text("{}")
+    assert q.state(name, root) == "resume"  # runs/ is newer than the carry
+    (root / "runs" / name / "policy.pt").write_bytes(b"")
+    assert q.state(name, root) == "finished"
+    (root / "models" / "policies").mkdir()
+    (root / "models" / "policies" / f"{name}_8M.pt").write_bytes(b"")
+    assert q.state(name, root) == "shipped"
+    (root / "runs" / f"judge_{name}.done").touch()
+    assert q.state(name, root) == "judged"
+    # after a restart without runs/: judged where the judge's caches hold it
+    (root / "runs" / f"judge_{name}.done").unlink()
+    figures = root / "docs" / "figures"
+    figures.mkdir(parents=True)
+    caches = {"robust.json": {f"{name}_8M": {"blocks": []}},
+              "evaluation.json": {f"{name}_8M|nominal": {}}, "falls.json": {}}
+    for file, body in caches.items():
+        (figures / file).write_text(json.dumps(body))
+    assert q.state(name, root) == "shipped"  # its falls not measured yet
+    (figures / "falls.json").write_text(json.dumps({f"{name}_8M": {}}))
+    assert q.state(name, root) == "judged"
+
+
+def test_the_judge_and_the_training_commands():
+    q = analysis_script("robust_queue")
+    k = [" ".join(c[1:]) for c in q.judge_steps("ferl_fixed_v2_robust_fixed_frictions_s1")]
+    assert k[0].startswith("analysis/robust.py") and "analysis/friction.py" in k
+    assert "analysis/evaluation_table.py --only ferl_fixed_v2_robust_fixed_frictions_s1* " \
+           "--missing --processes 2" in k
+    assert k[-2:] == ["analysis/seed_spread.py", "analysis/doc_blocks.py"]
+    other = [" ".join(c[1:]) for c in q.judge_steps("ferl_varied_v2_robust_long_s1")]
+    assert "analysis/friction.py" not in other
+    assert "analysis/falls.py ferl_varied_v2_robust_long_s1_8M" in other
+    start = q.train_command("n_s1", "configs/c.yaml", 1, "start")
+    assert start[-7:] == ["--config", "configs/c.yaml", "--seed", "1", "--out", "runs/n_s1",
+                          "--no-progress"]
+    for how in ("resume", "carried"):
+        assert q.train_command("n_s1", "configs/c.yaml", 1, how)[-3:] == [
+            "--resume", "runs/n_s1", "--no-progress"]
