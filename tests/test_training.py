@@ -438,3 +438,22 @@ def test_frictions_are_dealt_over_the_training_envs_and_the_file_keeps_the_nomin
             TrainConfig().replace(**{"env.frictions": bad})
     with pytest.raises(ConfigError, match="frictions is Ranger Max's"):
         TrainConfig().replace(**{"env.robot": "quadruped", "env.frictions": [0.6]})
+
+
+def test_the_drifting_quaternion_is_a_training_setting_its_file_records(tmp_path):
+    """env.unit_quaternion: false trains in the physics before the mend (Drake #14800, the
+    seed-spread diagnostic): every env's simulator leaves the quaternion's norm alone, and
+    the exported file records it, so it runs as trained and never counts as trained mended."""
+    config = tiny("ferl_varied", steps=256, **{"env.unit_quaternion": False,
+                                              "runtime.n_envs": 2, "runtime.fast_path": False})
+    assert [p.unit_quaternion for p in config.env_plant_options()] == [False, False]
+    norm = build_venv(config, 0)
+    fds = [e.unwrapped.fd for e in norm.venv.local.envs]
+    norm.close()
+    assert [fd.simulator(fd.create_context()).renormalizes for fd in fds] == [False, False]
+    run = train(config, tmp_path / "run", progress=False)
+    pf = export_checkpoint(latest_checkpoint(run), tmp_path / "p.pt")
+    assert pf.plant_options.unit_quaternion is False and not pf.trained_mended
+    assert TrainConfig().plant_options().unit_quaternion is True  # the default: mended
+    with pytest.raises(ConfigError, match="unit_quaternion"):
+        TrainConfig().replace(**{"env.unit_quaternion": "no"})

@@ -97,6 +97,12 @@ class EnvSettings:
     # episode), "right" or "random" (either, from the episode's seed: the robust setting's
     # candidate J, docs/falls.md#which-lift-first-2026-12-24). A FERL case's, Ranger Max's.
     first_lift: str = "left"
+    # The floating base's quaternion renormalized after every plant step (PlantOptions.
+    # unit_quaternion; docs/evaluation.md#the-unit-quaternion…). False trains in the drifting
+    # physics every run before 2026-12-16 trained in (Drake #14800), kept for the seed-spread
+    # diagnostic (docs/evaluation.md#the-seed-spread…); its policy file records it, so it is
+    # run as trained and never counted as trained mended.
+    unit_quaternion: bool = PlantOptions.unit_quaternion
 
 
 _FF = FeedforwardParams()
@@ -309,8 +315,9 @@ class TrainConfig:
 
     def plant_options(self) -> PlantOptions:
         """The plant this config trains in and its policy is judged in: the defaults with its
-        plant step."""
-        return PlantOptions(time_step=float(self.env.plant_step))
+        plant step and quaternion."""
+        return PlantOptions(time_step=float(self.env.plant_step),
+                            unit_quaternion=self.env.unit_quaternion)
 
     def env_plant_options(self) -> list[PlantOptions]:
         """Each training env's plant: env.plant_steps and env.frictions each dealt over the
@@ -318,7 +325,8 @@ class TrainConfig:
         steps = self.env.plant_steps or (self.env.plant_step,)
         mus = tuple(map(float, self.env.frictions)) or (None,)
         return [PlantOptions(time_step=float(steps[i % len(steps)]),
-                             effective_friction=mus[i % len(mus)])
+                             effective_friction=mus[i % len(mus)],
+                             unit_quaternion=self.env.unit_quaternion)
                 for i in range(self.runtime.n_envs)]
 
     def setting(self):

@@ -114,6 +114,7 @@ def build_venv(config: TrainConfig, seed: int) -> VecNormalize:
     env_kwargs = dataclasses.asdict(config.env)
     del env_kwargs["joint_scale"], env_kwargs["robot"], env_kwargs["t_step_ramp"]  # in the scale
     del env_kwargs["plant_step"], env_kwargs["plant_steps"], env_kwargs["frictions"]  # plants
+    del env_kwargs["unit_quaternion"]  # in the plants too
     plants = config.env_plant_options()
     spec = config.robot_spec()
     if spec is not None:  # another robot: its spec carries model, feedforward and scales
