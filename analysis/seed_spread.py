@@ -45,6 +45,7 @@ DOC = ROOT / "docs" / "evaluation.md"
 EPISODES = 300  # a judged seed's falls from rest: three blocks of 100
 MEDIANS = (0.0025, 0.005, 0.01, 0.02, 0.04, 0.08)  # a setting's median seed's fall rate
 ODDS_RATIOS = (1.0, 0.5, 0.25, 0.1, 0.03)  # a candidate's median against its setting's
+TRAINING_TAIL = 1_000_000  # steps: a run's last, whose training episodes are read
 DESIGN_SEEDS, DESIGN_ODDS = (2, 3, 4), (1.0, 0.5, 0.25, 0.1)  # screenings not yet run
 _NODES, _WEIGHTS = np.polynomial.hermite_e.hermegauss(80)  # ∫ f(z) φ(z) dz = Σ w f(z) / √2π
 _WEIGHTS = _WEIGHTS / math.sqrt(2 * math.pi)
@@ -290,6 +291,36 @@ def median_logit(seeds: dict[int, dict]) -> float:
     return float(np.mean([empirical_logit(*falls(m))[0] for m in seeds.values()]))
 
 
+def training_lengths(results: dict) -> dict[str, list[tuple[str, float, float]]]:
+    """Case -> (run, its mean training episode length over its last TRAINING_TAIL steps, its
+    falls from rest) for each judged run trained mended with the paper's 1,000-step episodes
+    in the 0.01-s plant (its shipped config says; long episodes and other plants aside)."""
+    import csv
+
+    from ferl_drake.training.config import load_config
+
+    policies = ROOT / "models" / "policies"
+    key_of = {id(v): k for k, v in results.items()}  # settings() hands out the cache's entries
+    out: dict[str, list[tuple[str, float, float]]] = {}
+    for case, _, seeds in settings(results):
+        for m in seeds.values():
+            run = key_of[id(m)].removesuffix("_8M")  # a file not shipped yet: no config, skipped
+            config, curves = policies / f"{run}.config.yaml", policies / f"{run}_curves.csv"
+            if not (config.is_file() and curves.is_file()):
+                continue
+            c = load_config(config)
+            if (c.env.max_episode_steps, c.env.plant_step, c.env.plant_steps) != (1000, 0.01, ()):
+                continue
+            with open(curves) as f:
+                rows = list(csv.DictReader(f))
+            end = float(rows[-1]["timesteps"])
+            tail = [float(r["ep_len_mean"]) for r in rows
+                    if float(r["timesteps"]) > end - TRAINING_TAIL]
+            k, n = falls(m)
+            out.setdefault(case, []).append((run, float(np.mean(tail)), k / n))
+    return out
+
+
 def open_screenings(results: dict) -> list[dict]:
     """Screenings that wait on one seed: the seed's policy, the most falls it may have for the
     screening to keep the candidate, and what the judged seed measured."""
@@ -432,6 +463,18 @@ def table(cache: dict, results: dict | None = None) -> str:
                 ch = [chance_kept_design(mid, x, r, seeds) for x in (s, lo, hi)]
                 cells.append(f"{_pct(ch[0])} ({_pct(min(ch[1:]))}–{_pct(max(ch[1:]))})")
             lines.append(f"| {case}, {seeds} | " + " | ".join(cells) + " |")
+    lengths = training_lengths(results)
+    if lengths:
+        test = checkout_script("analysis/gait_dynamics.py").spearman_test
+        parts = []
+        for case, rows in lengths.items():
+            if len(rows) >= 3:
+                rho, p, _ = test([x for _, x, _ in rows], [y for _, _, y in rows])
+                parts.append(f"{case} ρ {rho:+.2f} (p {p:.2f}, {len(rows)} runs)")
+        lines += ["", "Training does not show a seed's falls: Spearman's ρ between a run's mean "
+                  f"training episode length over its last {TRAINING_TAIL / 1e6:g} M steps "
+                  "(stochastic actions; its config's starts and randomization) and its falls "
+                  "from rest, two-sided permutation p: " + "; ".join(parts) + "."]
     var = sigma["binomial"]
     lines += ["", "A test with the seed as its unit (the seeds' log-odds, normal, two-sided 5 %, "
               "power 80 %) needs, seeds a side: " + "; ".join(

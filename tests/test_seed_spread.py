@@ -152,3 +152,19 @@ def test_the_incomplete_beta_and_the_variance_ratio_test(ss):
     assert f == pytest.approx(9.6045) and p == pytest.approx(0.05, abs=1e-4)
     assert ss.variance_ratio(one, one)[1] == pytest.approx(1.0)
     assert ss.variance_ratio(one, ratio)[1] == pytest.approx(0.05, abs=1e-4)  # either side
+
+
+def test_training_lengths_read_the_runs_own_curves_and_skip_other_episodes_and_plants(ss):
+    """The shipped runs' curves: a run with the paper's 10-s episodes in the 0.01-s plant is
+    read (its last 1 M steps), long episodes (B) and finer plants (G) are not."""
+    robust = analysis_script("robust")
+    results = {n: seed([1, 1, 1]) for n in (
+        "ferl_varied_v2_ds0_s0_8M", "ferl_varied_v2_ds0_s1_8M",
+        "ferl_varied_v2_robust_long_s0_8M", "ferl_varied_v2_robust_step_s0_8M",
+        "ferl_varied_v2_robust_ramp_s0_8M")}
+    assert robust.SETTINGS["ferl_varied"][1].format(0) in results
+    runs = {run for run, _, _ in ss.training_lengths(results)["ferl_varied"]}
+    assert runs == {"ferl_varied_v2_ds0_s0", "ferl_varied_v2_ds0_s1",
+                    "ferl_varied_v2_robust_ramp_s0"}
+    for _, length, rate in ss.training_lengths(results)["ferl_varied"]:
+        assert 100 < length <= 1000 and rate == pytest.approx(0.01)
