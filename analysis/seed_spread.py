@@ -17,7 +17,13 @@ estimate; 95 % interval from the χ² distribution of a variance). From it:
   three seeds all do;
 - what the screening can see: the chance that a candidate whose median seed falls at a given
   fraction of its case's setting's (odds ratio) passes the rule's falls test
-  (robust.falls_lower, two seeds pooled against the setting's measured seeds 0 and 1);
+  (robust.falls_lower, two seeds pooled against the setting's measured seeds 0 and 1), the
+  same for a screening of 2–4 seeds a side planned before any is trained, and the seeds a
+  side a test with the seed as its unit would need;
+- the cases' own settings' spread trained mended against the same settings trained before the
+  mend (the replaced files of docs/figures/replaced.json; an F test of the two variances);
+- whether training shows a seed's falls: Spearman's ρ between a run's mean training episode
+  length near its end (its shipped curves) and its falls from rest;
 - predictions, frozen when first made (docs/figures/seed_spread.json): for each screening
   that waits on one seed, the chance that the seed falls within what `robust.screening`
   allows, with the outcome beside it once that seed is judged.
