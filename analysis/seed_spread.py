@@ -142,13 +142,19 @@ def falls(m: dict) -> tuple[int, int]:
     return sum(b["falls"] for b in m["blocks"]), sum(b["episodes"] for b in m["blocks"])
 
 
+def own_seeds(results: dict, case: str) -> dict[int, dict]:
+    """Seed -> measurement of a case's own setting, its seeds trained mended
+    (robust.setting_seeds)."""
+    return {s: m for s, (_, _, m) in _robust().setting_seeds(results, case).items()}
+
+
 def settings(results: dict) -> list[tuple[str, str, dict[int, dict]]]:
     """(case, label, seed -> measurement) of every setting with a seed judged from rest and
     trained mended: each case's own setting and its candidates, as in the block ``robust``."""
     robust = _robust()
     out = []
     for case in robust.SETTINGS:
-        own = {s: m for s, (_, _, m) in robust.setting_seeds(results, case).items()}
+        own = own_seeds(results, case)
         prefix = "" if case == "ferl_varied" else "ferl_fixed "
         if own:
             out.append((case, f"{prefix}{robust.SETTINGS[case][0].split(',')[0]}", own))
@@ -206,12 +212,20 @@ def spread(groups: list[list[tuple[int, int]]]) -> dict:
             sum(len(g) >= 2 for g in groups), "seeds": sum(len(g) for g in groups if len(g) >= 2)}
 
 
+@functools.cache
+def _log_choose(n: int) -> np.ndarray:
+    """log C(n, k), k = 0 … n (read-only: shared by every call for that n)."""
+    out = np.array([math.lgamma(n + 1) - math.lgamma(k + 1) - math.lgamma(n - k + 1)
+                    for k in range(n + 1)])
+    out.flags.writeable = False
+    return out
+
+
 def seed_pmf(n: int, mean_logit: float, sd: float) -> np.ndarray:
     """P(k falls in n episodes), k = 0 … n, for a seed whose log-odds is normal (mean, sd):
     the binomial mixed over the seed effect (Gauss–Hermite)."""
     k = np.arange(n + 1)
-    log_choose = (math.lgamma(n + 1) - np.array([math.lgamma(i + 1) for i in k])
-                  - np.array([math.lgamma(n - i + 1) for i in k]))
+    log_choose = _log_choose(n)
     x = mean_logit + sd * _NODES[:, None]
     # log p = −log(1 + e^−x), log(1 − p) = −log(1 + e^x): no overflow at extreme log-odds
     log_pmf = log_choose - k * np.logaddexp(0, -x) - (n - k) * np.logaddexp(0, x)
@@ -412,17 +426,16 @@ def table(cache: dict, results: dict | None = None) -> str:
               f"by {math.exp(s):.1f}. The goal's rate from rest is ≤ {most} falls in "
               f"{EPISODES} episodes."]
     old = before_mend()
-    own = [[falls(m) for m in seeds.values()] for case, label, seeds in groups
-           if label.split()[-1] in ("ds0", "paper")]
+    own = [[falls(m) for m in own_seeds(results, case).values()] for case in robust.SETTINGS]
     if sum(len(g) >= 2 for g in old) and sum(len(g) >= 2 for g in own):
         o, n = spread(old), spread(own)
+        ratio, ratio_p = variance_ratio(n, o)
         lines[-1] += (f" The cases' own settings alone: trained mended, σ {n['sigma']:.2f} "
                       f"({n['low']:.2f}–{n['high']:.2f}, df {n['df']}); trained before the "
                       f"mend (the drifting quaternion; their seeds' falls "
                       f"{'; '.join(', '.join(str(k) for k, _ in g) for g in old)} of 300), "
                       f"σ {o['sigma']:.2f} ({o['low']:.2f}–{o['high']:.2f}, df {o['df']}); "
-                      f"the variances' ratio F {variance_ratio(n, o)[0]:.0f}, two-sided p "
-                      f"{variance_ratio(n, o)[1]:.2g}.")
+                      f"the variances' ratio F {ratio:.0f}, two-sided p {ratio_p:.2g}.")
     lines += ["",
               "| the setting's median seed falls in | one seed meets the goal's rate | three "
               "seeds all do |", "|---|---|---|"]
@@ -441,7 +454,7 @@ def table(cache: dict, results: dict | None = None) -> str:
               "against its setting's (odds ratio) | passes the falls test on 2 seeds |",
               "|---|---|---|"]
     for case in robust.SETTINGS:
-        own = {k: m for k, (*_, m) in robust.setting_seeds(results, case).items()}
+        own = own_seeds(results, case)
         peers = [m for k, m in own.items() if k < robust.SCREEN_SEEDS]
         if len(peers) < robust.SCREEN_SEEDS:
             continue
@@ -459,7 +472,7 @@ def table(cache: dict, results: dict | None = None) -> str:
               "| case, seeds a side | " + " | ".join(f"odds ratio {r:g}" for r in DESIGN_ODDS)
               + " |", "|---|" + "---|" * len(DESIGN_ODDS)]
     for case in robust.SETTINGS:
-        own = {k: m for k, (*_, m) in robust.setting_seeds(results, case).items()}
+        own = own_seeds(results, case)
         if len(own) < 2:
             continue
         mid = median_logit(own)
