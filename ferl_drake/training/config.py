@@ -324,9 +324,9 @@ class TrainConfig:
         envs in turn, else plant_options() for all."""
         steps = self.env.plant_steps or (self.env.plant_step,)
         mus = tuple(map(float, self.env.frictions)) or (None,)
-        return [PlantOptions(time_step=float(steps[i % len(steps)]),
-                             effective_friction=mus[i % len(mus)],
-                             unit_quaternion=self.env.unit_quaternion)
+        nominal = self.plant_options()  # what the envs share; each deals its step and μ
+        return [dataclasses.replace(nominal, time_step=float(steps[i % len(steps)]),
+                                    effective_friction=mus[i % len(mus)])
                 for i in range(self.runtime.n_envs)]
 
     def setting(self):
