@@ -150,16 +150,13 @@ def main():
                                stdout=log, stderr=subprocess.STDOUT,
                                env={**os.environ, "OMP_NUM_THREADS": "1"})
             how = "finished"
-        if how == "finished":
-            if judging is not None:
-                judging.wait()  # one judge at a time, and shipping rewrites its caches too
-                judging = None
-            subprocess.run([sys.executable, "analysis/ship_run.py", f"runs/{name}", name],
-                           cwd=ROOT, check=True)
-            how = "shipped"
-        if how == "shipped":
+        if how in ("finished", "shipped"):
+            # one judge at a time, and shipping rewrites the caches a judge writes too
             if judging is not None and judging.wait():
                 print(f"a judge failed (rc {judging.returncode}): see its log", flush=True)
+            if how == "finished":
+                subprocess.run([sys.executable, "analysis/ship_run.py", f"runs/{name}", name],
+                               cwd=ROOT, check=True)
             print(f"judge {name} (runs/judge_{name}.log)", flush=True)
             judging = _background_judge(name)
     if judging is not None and judging.wait():
