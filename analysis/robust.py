@@ -39,11 +39,11 @@ CACHE = ROOT / "docs" / "figures" / "robust.json"
 FIGURE = ROOT / "docs" / "figures" / "robust.png"
 DOC = ROOT / "docs" / "evaluation.md"
 # configs/ferl_varied_robust_<suffix>.yaml; the manifest's settings robust_<suffix>
-# (D+I: a combination of kept changes; J: either lift first; K: across frictions; all
-# registered 2026-12-24 before their runs.)
+# (D+I: a combination of kept changes; J: either lift first; K: across frictions; L: a
+# speed cap in the reward; all registered 2026-12-24 before their runs.)
 CANDIDATES = {"A": "pushes", "B": "long", "C": "starts", "D": "ramp", "E": "horizon",
               "F": "mirror", "G": "step", "I": "plants", "D+I": "ramp_plants", "J": "lifts",
-              "K": "frictions"}
+              "K": "frictions", "L": "capped"}
 # The seeds a shipped run's name may carry (_s0 … _s9).
 NAMED_SEEDS = range(10)
 # Seeds a candidate and its peers are screened on (pooled): see the docstring for why 2.

@@ -12,7 +12,7 @@ import numpy as np
 
 from ferl_drake.contacts import FootContacts
 from ferl_drake.control.feedforward import CONTROL_PERIOD, FeedforwardParams
-from ferl_drake.control.observation import OBS, OBS_DIM, fell, upright_reward
+from ferl_drake.control.observation import OBS, OBS_DIM, checked_speed_cap, fell, upright_reward
 from ferl_drake.diagram import ActionScale, build_diagram, get_case, trained_setting
 from ferl_drake.domain import DomainApplier, DomainOptions
 from ferl_drake.model import PlantOptions, add_ranger_max, standing_positions
@@ -206,6 +206,8 @@ class RangerMaxEnv(DiagramEnv):
     lift, the mirror image of the usual start, or "random": either, drawn from the episode's
     seed). ``first_lift`` given to the env is every episode's default (the robust setting's
     candidate J trains with "random"; a recorded ``start`` has its own lift).
+    ``speed_cap`` (m/s; None or 0: the paper's reward): the reward counts v_x up to it
+    (``upright_reward``), the robust setting's candidate L; the physics is unchanged.
     ``contact_info=False`` leaves the foot contact flags out of ``info`` (they cost ~6 % of a
     step; training does not need them).
 
@@ -234,6 +236,7 @@ class RangerMaxEnv(DiagramEnv):
         render_mode: str | None = None,
         render_size: tuple[int, int] = (480, 360),
         first_lift: str = "left",
+        speed_cap: float | None = None,
     ):
         super().__init__()
         self._init_render(render_mode, render_size)
@@ -267,6 +270,7 @@ class RangerMaxEnv(DiagramEnv):
         self._model_path = model_path
         self.case = self.fd.case
         self.first_lift = self._checked_first_lift(first_lift)
+        self.speed_cap = checked_speed_cap(speed_cap)
         self.max_episode_steps = int(max_episode_steps)
         self.init_noise = float(init_noise)
         self.contact_info = bool(contact_info)
@@ -364,7 +368,7 @@ class RangerMaxEnv(DiagramEnv):
         return fell(values[OBS_DIM], self._z0)  # values[OBS_DIM]: the base height
 
     def _reward(self, values: list[float]) -> float:
-        return upright_reward(*values[:4], values[_VX])
+        return upright_reward(*values[:4], values[_VX], self.speed_cap)
 
     def _checked_first_lift(self, side):
         if not (isinstance(side, str) and side in ("left", "right", "random")):

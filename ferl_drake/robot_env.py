@@ -14,7 +14,7 @@ import gymnasium as gym
 import numpy as np
 
 from ferl_drake.contacts import FootContacts
-from ferl_drake.control.observation import rpy
+from ferl_drake.control.observation import checked_speed_cap, rpy
 from ferl_drake.domain import DomainApplier, DomainOptions
 from ferl_drake.env import DiagramEnv
 from ferl_drake.model import PlantOptions
@@ -38,6 +38,8 @@ class RobotEnv(DiagramEnv):
     :param joint_scale: rad at |a| = 1 per joint; None: the spec's for the case
     :param max_episode_steps: the time limit (``truncated``)
     :param init_noise: rad, uniform on every joint's start angle
+    :param speed_cap: m/s, the forward_velocity term counts v_x up to it; None or 0: uncapped
+        (RangerMax-v0's ``speed_cap``)
 
     ``terminated``: the base dropped spec.fall_drop below its start height, or a body of
     spec.terminate_on_contact touched the ground (``RobotDiagram.fall``). ``truncated``: the
@@ -56,7 +58,7 @@ class RobotEnv(DiagramEnv):
                  joint_scale: tuple[float, ...] | None = None,
                  max_episode_steps: int = 1000, init_noise: float = 0.01,
                  contact_info: bool = True, domain=None, render_mode: str | None = None,
-                 render_size: tuple[int, int] = (480, 360)):
+                 render_size: tuple[int, int] = (480, 360), speed_cap: float | None = None):
         super().__init__()
         self._init_render(render_mode, render_size)
         self.policy = None
@@ -78,6 +80,7 @@ class RobotEnv(DiagramEnv):
         self.case = self.rd.case
         self.max_episode_steps, self.init_noise = max_episode_steps, float(init_noise)
         self.contact_info = bool(contact_info)
+        self.speed_cap = checked_speed_cap(speed_cap)
         self.obs_names = observation_names(spec)
         self._n_obs = spec.observation_size
         self.action_space = gym.spaces.Box(-1.0, 1.0, (self.rd.action_dim,), np.float32)
@@ -178,7 +181,8 @@ class RobotEnv(DiagramEnv):
             roll, pitch, yaw = rpy(*quat)
             r -= self.spec_.upright_weight * (abs(pitch) + abs(roll) + abs(yaw))
         if "forward_velocity" in self._terms:
-            r += self._base_vx(values)
+            vx = self._base_vx(values)
+            r += vx if self.speed_cap is None else min(vx, self.speed_cap)
         return r
 
     def _base_vx(self, values) -> float:

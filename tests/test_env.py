@@ -4,7 +4,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import ferl_drake
-from ferl_drake.control.observation import reward, rpy
+from ferl_drake.control.observation import reward, rpy, upright_reward
 from ferl_drake.env import RangerMaxEnv
 from ferl_drake.model import PlantOptions
 
@@ -32,6 +32,31 @@ def test_reward_is_the_papers_formula_on_a_known_state():
     obs = np.zeros(28)
     obs[0], obs[2] = np.cos(-0.1), np.sin(-0.1)
     assert reward(obs) == pytest.approx(1 - 0.05 * 0.2)
+
+
+def test_a_speed_cap_counts_v_x_up_to_it_and_leaves_the_physics_alone():
+    """The robust setting's candidate L: reward min(v_x, cap); stepped beside an uncapped env
+    with the same actions, the observations agree bit for bit and the rewards differ by
+    exactly the speed above the cap."""
+    upright = np.array([1.0, 0.0, 0.0, 0.0])
+    assert upright_reward(*upright, 5.0, 4.0) == pytest.approx(1 + 4.0)
+    assert upright_reward(*upright, 3.0, 4.0) == upright_reward(*upright, 3.0) == 1 + 3.0
+    cap = 0.02
+    paper, capped = make("ferl_fixed"), make("ferl_fixed", speed_cap=cap)
+    assert capped.unwrapped.speed_cap == cap and paper.unwrapped.speed_cap is None
+    paper.reset(seed=3), capped.reset(seed=3)
+    above = 0
+    for _ in range(80):
+        o1, r1, *_, info = paper.step(np.zeros(8))
+        o2, r2, *_ = capped.step(np.zeros(8))
+        np.testing.assert_array_equal(o1, o2)
+        assert r1 - r2 == pytest.approx(max(0.0, info["vx"] - cap), abs=1e-12)
+        above += info["vx"] > cap
+    assert 0 < above < 80  # the cap met and not met along the way
+    assert make("ferl_fixed", speed_cap=0).unwrapped.speed_cap is None  # 0: the paper's
+    for bad in (-1.0, float("nan"), 25.0, "4", True):
+        with pytest.raises(ValueError, match="speed_cap must be 0"):
+            RangerMaxEnv("ferl_fixed", speed_cap=bad)
 
 
 def test_observation_layout_and_info():

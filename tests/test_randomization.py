@@ -97,6 +97,7 @@ def test_a_spec_robot_takes_domain_options_and_randomization():
     ("ramp_plants", {"env.t_step_ramp": 2.0, "env.plant_steps": (0.01, 0.005, 0.0025)}),
     ("lifts", {"env.first_lift": "random"}),
     ("frictions", {"env.frictions": (0.5, 0.6, 0.7, 0.85, 1.0, 1.2, 1.5, 1.8)}),
+    ("capped", {"env.speed_cap": 4.0}),
     ("starts", {"starts.rollouts": tuple(f"models/starts/ferl_varied_v2_ds0_s{s}_8M.npz"
                                          for s in range(3)), "starts.probability": 0.5}),
 ])

@@ -440,6 +440,23 @@ def test_frictions_are_dealt_over_the_training_envs_and_the_file_keeps_the_nomin
         TrainConfig().replace(**{"env.robot": "quadruped", "env.frictions": [0.6]})
 
 
+def test_a_speed_cap_reaches_every_training_env_and_bad_ones_are_named():
+    """env.speed_cap (candidate L) is each training env's reward cap, Ranger Max's and a spec
+    robot's; 0 is the paper's uncapped reward."""
+    for extra in ({}, {"env.robot": "quadruped"}):
+        config = tiny("ferl_fixed", **{"env.speed_cap": 2.5, "runtime.fast_path": False,
+                                       **extra})
+        norm = build_venv(config, 0)
+        caps = [e.unwrapped.speed_cap for e in norm.venv.local.envs]
+        norm.close()
+        assert caps == [2.5] * 4
+    assert TrainConfig().env.speed_cap == 0
+    for bad, match in ((-1.0, "speed_cap must be 0"), (21.0, "speed_cap must be 0"),
+                       (float("inf"), "speed_cap"), ("x", "must be a number")):
+        with pytest.raises(ConfigError, match=match):
+            TrainConfig().replace(**{"env.speed_cap": bad})
+
+
 def test_the_drifting_quaternion_is_a_training_setting_its_file_records(tmp_path):
     """env.unit_quaternion: false trains in the physics before the mend (Drake #14800, the
     seed-spread diagnostic): every env's simulator leaves the quaternion's norm alone, and

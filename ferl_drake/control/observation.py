@@ -59,10 +59,27 @@ def rpy(qw: float, qx: float, qy: float, qz: float) -> tuple[float, float, float
     return roll, pitch, yaw
 
 
-def upright_reward(qw: float, qx: float, qy: float, qz: float, vx: float) -> float:
-    """r = 1 − 0.05(|pitch| + |roll| + |yaw|) + v_x (paper Eq. 2, angles as magnitudes)."""
+def upright_reward(qw: float, qx: float, qy: float, qz: float, vx: float,
+                   speed_cap: float | None = None) -> float:
+    """r = 1 − 0.05(|pitch| + |roll| + |yaw|) + v_x (paper Eq. 2, angles as magnitudes).
+
+    :param speed_cap: m/s, v_x counted up to it (min(v_x, cap)); None: the paper's, uncapped.
+        Beyond the paper: the robust setting's candidate L (docs/evaluation.md)."""
     roll, pitch, yaw = rpy(qw, qx, qy, qz)
+    if speed_cap is not None and vx > speed_cap:
+        vx = speed_cap
     return 1.0 - UPRIGHT_WEIGHT * (abs(pitch) + abs(roll) + abs(yaw)) + vx
+
+
+def checked_speed_cap(cap) -> float | None:
+    """A reward's speed cap as the envs take it: None or 0 for none, else a finite positive
+    number of m/s (a ValueError naming it otherwise)."""
+    if cap is None or (isinstance(cap, (int, float)) and not isinstance(cap, bool) and cap == 0):
+        return None
+    if not (isinstance(cap, (int, float)) and not isinstance(cap, bool)
+            and math.isfinite(cap) and 0 < cap <= 20):
+        raise ValueError(f"speed_cap must be 0 (none) or a speed in (0, 20] m/s, got {cap!r}")
+    return float(cap)
 
 
 def reward(obs) -> float:

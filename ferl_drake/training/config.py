@@ -103,6 +103,10 @@ class EnvSettings:
     # diagnostic (docs/evaluation.md#the-seed-spread…); its policy file records it, so it is
     # run as trained and never counted as trained mended.
     unit_quaternion: bool = PlantOptions.unit_quaternion
+    # m/s: the reward counts v_x up to this (control.observation.upright_reward); 0: the
+    # paper's uncapped v_x. Training only (a policy runs the same without it): the robust
+    # setting's candidate L (docs/evaluation.md#the-robust-setting…).
+    speed_cap: float = 0.0
 
 
 _FF = FeedforwardParams()
@@ -244,6 +248,9 @@ class TrainConfig:
              "(runtime.n_envs): every value needs an env"),
             (not (e.frictions and e.robot),
              "env.frictions is Ranger Max's (its soles' μ); a spec robot takes none"),
+            (isinstance(e.speed_cap, (int, float)) and math.isfinite(e.speed_cap)
+             and 0 <= e.speed_cap <= 20,
+             f"env.speed_cap must be 0 (none) or a speed in (0, 20] m/s, got {e.speed_cap!r}"),
             (e.first_lift in ("left", "right", "random"),
              f"env.first_lift must be left, right or random, got {e.first_lift!r}"),
             (e.first_lift == "left" or self.case != "rl",
