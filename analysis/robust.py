@@ -39,11 +39,13 @@ CACHE = ROOT / "docs" / "figures" / "robust.json"
 FIGURE = ROOT / "docs" / "figures" / "robust.png"
 DOC = ROOT / "docs" / "evaluation.md"
 # configs/ferl_varied_robust_<suffix>.yaml; the manifest's settings robust_<suffix>
-# (D+I: a combination of kept changes; J: either lift first; K: across frictions; L: a
-# speed cap in the reward; all registered 2026-12-24 before their runs.)
+# (D+I and C+K: combinations of kept changes; J: either lift first; K: across frictions; L:
+# a speed cap in the reward; all registered 2026-12-24 before their runs.)
 CANDIDATES = {"A": "pushes", "B": "long", "C": "starts", "D": "ramp", "E": "horizon",
               "F": "mirror", "G": "step", "I": "plants", "D+I": "ramp_plants", "J": "lifts",
-              "K": "frictions", "L": "capped"}
+              "K": "frictions", "L": "capped", "C+K": "starts_frictions"}
+# A candidate registered for one case only: its rows appear in that case's part alone.
+ONE_CASE = {"C+K": "ferl_fixed"}
 # The seeds a shipped run's name may carry (_s0 … _s9).
 NAMED_SEEDS = range(10)
 # Seeds a candidate and its peers are screened on (pooled): see the docstring for why 2.
@@ -398,9 +400,11 @@ def table(results: dict) -> str:
                 rows.append(f"| {prefix}peer: {label}, seed {s} | {shown} | " +
                             " | ".join(_cells(m)) + f" | {cost(key)} | — |")
         for c in CANDIDATES:
+            if ONE_CASE.get(c, case) != case:
+                continue
             names = candidate_names(c, case)
             seeds = _seeds(results, names)
-            if case != "ferl_varied" and not seeds:
+            if case != "ferl_varied" and not seeds and c not in ONE_CASE:
                 continue  # ferl_fixed's candidates appear once one is measured
             screened[case, c] = screening(results, case, c, peers)
             if not seeds:
@@ -408,7 +412,7 @@ def table(results: dict) -> str:
                 dropped = [part for part in (c.split("+") if "+" in c else [])
                            if screened.get((case, part), (None,))[0] is False]
                 status = f"not trained: {', '.join(dropped)} not kept" if dropped else "open"
-                rows.append(f"| {c}: {CANDIDATES[c]} | {names[0]} | not measured | | | | | "
+                rows.append(f"| {prefix}{c}: {CANDIDATES[c]} | {names[0]} | not measured | | | | | "
                             f"{cost(names[0])} | {status} |")
             for s, m in sorted(seeds.items()):
                 why = screened[case, c][1] if s == min(seeds) else "(pooled above)"

@@ -330,3 +330,28 @@ def test_a_combination_is_not_trained_once_a_part_is_not_kept(robust):
     results[robust.policy_name("I", 0)] = m([32, 32, 36])  # even a fall-free seed 1: 16.7 %
     row = next(r for r in robust.table(results).splitlines() if r.startswith("| D+I:"))
     assert row.endswith("| not trained: I not kept |")
+
+
+def test_a_one_case_combination_shows_in_its_case_alone(robust):
+    """ferl_fixed's C+K: no runner row; on ferl_fixed open until K's screening is settled,
+    then "not trained: K not kept" where it drops K, and open where it keeps it."""
+    mended = {"trained_mended": True}
+    results = {robust.setting_name("ferl_varied", 0): m([1, 0, 1]) | mended,
+               robust.setting_name("ferl_varied", 1): m([15, 14, 15]) | mended,
+               robust.setting_name("ferl_fixed", 0): m([58, 60, 56]) | mended,
+               robust.setting_name("ferl_fixed", 1): m([44, 43, 44]) | mended,
+               robust.policy_name("C", 0, "ferl_fixed"): m([8, 9, 8]),
+               robust.policy_name("C", 1, "ferl_fixed"): m([24, 24, 24]),
+               robust.policy_name("K", 0, "ferl_fixed"): m([25, 25, 25])}
+
+    def rows(results):
+        return [r for r in robust.table(results).splitlines() if "C+K:" in r]
+
+    assert rows(results) == [r for r in rows(results) if r.startswith("| ferl_fixed C+K:")]
+    assert len(rows(results)) == 1 and rows(results)[0].endswith("| open |")
+    results[robust.policy_name("K", 1, "ferl_fixed")] = m([75, 75, 75])  # pools to the peers'
+    assert robust.screening(results, "ferl_fixed", "K")[0] is False
+    assert rows(results)[0].endswith("| not trained: K not kept |")
+    results[robust.policy_name("K", 1, "ferl_fixed")] = m([20, 20, 20])
+    assert robust.screening(results, "ferl_fixed", "K")[0] is True
+    assert rows(results)[0].endswith("| open |")

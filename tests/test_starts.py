@@ -77,7 +77,8 @@ def test_the_curriculum_draws_recorded_starts_reproducibly(recording):
 
 
 @pytest.mark.parametrize("config", ["ferl_varied_robust_starts.yaml",
-                                    "ferl_fixed_robust_starts.yaml"])
+                                    "ferl_fixed_robust_starts.yaml",
+                                    "ferl_fixed_robust_starts_frictions.yaml"])
 def test_each_starts_config_draws_on_recordings_of_its_own_case(config):
     """Candidate C's shipped recordings (analysis/record_starts.py): each config starts its
     case's episodes only from that case's own gaits, at its feedforward's period, with at least
