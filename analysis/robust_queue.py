@@ -5,7 +5,8 @@ judge it beside the next run's training → models/policies, docs/.
     python analysis/robust_queue.py --judge NAME    # one shipped run's judge alone
 
 QUEUE is the order docs/evaluation.md registers (the robust section's Status list; each
-reordering is written there first, with its reason). An item whose 8 M policy is shipped is
+reordering is written there first, with its reason); the loop reads it afresh from this file
+before each item, so an edit lands at the next item. An item whose 8 M policy is shipped is
 not trained again; one with a checkpoint in runs/NAME resumes from it; one carried in
 models/resume/NAME (analysis/ship_run.py --carry) is copied to runs/NAME and resumes;
 otherwise it starts (`ferl train --config CONFIG --seed SEED --out runs/NAME`, its log in
@@ -59,6 +60,24 @@ def judge_steps(name: str) -> list[list[str]]:
         steps.append(py + ["analysis/friction.py"])
     return steps + [py + ["analysis/gait_dynamics.py"], py + ["analysis/seed_spread.py"],
                     py + ["analysis/doc_blocks.py"]]
+
+
+def read_queue(path: Path = Path(__file__)) -> list[tuple[str, str, int]]:
+    """QUEUE as the file says it now (its literal, parsed, never run): the loop reads it
+    before each item, so a registration that adds or moves items takes effect at the next
+    item without stopping the run in progress."""
+    import ast
+
+    for node in ast.parse(Path(path).read_text()).body:
+        if isinstance(node, ast.Assign) and [getattr(t, "id", None) for t in node.targets] \
+                == ["QUEUE"]:
+            return [tuple(item) for item in ast.literal_eval(node.value)]
+    raise SystemExit(f"{path}: no QUEUE = [...] literal")
+
+
+def next_item(queue: list[tuple[str, str, int]], handled: set[str]):
+    """The first item of the queue this process has not handled yet (None: the queue's end)."""
+    return next((item for item in queue if item[0] not in handled), None)
 
 
 def _checkpoint(run: Path) -> bool:
@@ -120,6 +139,12 @@ def _background_judge(name: str) -> subprocess.Popen:
                             stderr=subprocess.STDOUT)
 
 
+def _check_configs(queue) -> None:
+    for name, config, _ in queue:
+        if not (ROOT / config).is_file():
+            raise SystemExit(f"queue item {name}: no config {config}")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--dry-run", action="store_true", help="say where each item stands")
@@ -131,16 +156,18 @@ def main():
                              f"{args.judge}_8M.pt")
         judge(args.judge)
         return
-    for name, config, seed in QUEUE:
-        if not (ROOT / config).is_file():
-            raise SystemExit(f"queue item {name}: no config {config}")
+    _check_configs(QUEUE)
     if args.dry_run:
         for name, config, seed in QUEUE:
             print(f"{state(name):9s} {name} ({config}, seed {seed})")
         return
     RUNS.mkdir(exist_ok=True)
     judging: subprocess.Popen | None = None
-    for name, config, seed in QUEUE:
+    handled: set[str] = set()
+    while (item := next_item(queue := read_queue(), handled)) is not None:
+        _check_configs(queue)
+        name, config, seed = item
+        handled.add(name)
         how = state(name)
         if how == "carried":
             shutil.copytree(ROOT / "models" / "resume" / name, RUNS / name)

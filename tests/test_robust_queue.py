@@ -2,6 +2,7 @@
 
 import json
 
+import pytest
 from conftest import analysis_script
 
 from ferl_drake.training.config import load_config
@@ -65,3 +66,21 @@ def test_the_judge_and_the_training_commands():
     for how in ("resume", "carried"):
         assert q.train_command("n_s1", "configs/c.yaml", 1, how)[-3:] == [
             "--resume", "runs/n_s1", "--no-progress"]
+
+
+def test_the_loop_reads_the_queue_afresh_before_each_item(tmp_path):
+    """An edit of QUEUE (a registration that adds or moves items) lands at the next item; the
+    file's literal is parsed, never run."""
+    q = analysis_script("robust_queue")
+    assert q.read_queue() == q.QUEUE
+    path = tmp_path / "queue.py"
+    path.write_text('raise SystemExit("run")\n'
+                    'QUEUE = [("a_s0", "c.yaml", 0), ("b_s0", "c.yaml", 0)]\n')
+    handled = {"a_s0"}
+    assert q.next_item(q.read_queue(path), handled) == ("b_s0", "c.yaml", 0)
+    path.write_text('QUEUE = [("a_s0", "c.yaml", 0), ("n_s1", "d.yaml", 1), ("b_s0", "c.yaml", 0)]')
+    assert q.next_item(q.read_queue(path), handled) == ("n_s1", "d.yaml", 1)
+    assert q.next_item(q.read_queue(path), {"a_s0", "n_s1", "b_s0"}) is None
+    path.write_text("OTHER = []")
+    with pytest.raises(SystemExit, match="no QUEUE"):
+        q.read_queue(path)
