@@ -65,7 +65,8 @@ def expected() -> dict[str, dict[str, str]]:
                            ("friction", "docs/falls.md", "friction"),
                            ("mirror_check", "docs/falls.md", "mirror-check"),
                            ("policy_sensitivity", "docs/falls.md", "policy-sensitivity"),
-                           ("first_lift", "docs/falls.md", "first-lift")):
+                           ("first_lift", "docs/falls.md", "first-lift"),
+                           ("speed_cap", "docs/evaluation.md", "speed-cap")):
         m = script(name)
         if (c := _cache(m)) is not None:
             put(doc, {key: m.table(c)})

@@ -49,8 +49,8 @@ QUEUE = [
 def judge_steps(name: str) -> list[list[str]]:
     """The judge of a shipped run, in order: the robust criteria (the new policy's missing
     pieces), its evaluation rows (2.4 M and 8 M), its falls, the friction study for a K
-    policy, the gait dynamics of new walking and running gaits, the seed spread, and every
-    block rewritten from the caches."""
+    policy, the speed-cap check for an L policy, the gait dynamics of new walking and running
+    gaits, the seed spread, and every block rewritten from the caches."""
     py = [sys.executable]
     steps = [py + ["analysis/robust.py", "--workers", "2"],
              py + ["analysis/evaluation_table.py", "--only", f"{name}*", "--missing",
@@ -58,6 +58,8 @@ def judge_steps(name: str) -> list[list[str]]:
              py + ["analysis/falls.py", f"{name}_8M"]]
     if "_frictions_" in name:
         steps.append(py + ["analysis/friction.py"])
+    if "_capped_" in name:
+        steps.append(py + ["analysis/speed_cap.py"])
     return steps + [py + ["analysis/gait_dynamics.py"], py + ["analysis/seed_spread.py"],
                     py + ["analysis/doc_blocks.py"]]
 

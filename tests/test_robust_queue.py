@@ -58,7 +58,9 @@ def test_the_judge_and_the_training_commands():
            "--missing --processes 2" in k
     assert k[-2:] == ["analysis/seed_spread.py", "analysis/doc_blocks.py"]
     other = [" ".join(c[1:]) for c in q.judge_steps("ferl_varied_v2_robust_long_s1")]
-    assert "analysis/friction.py" not in other
+    assert "analysis/friction.py" not in other and "analysis/speed_cap.py" not in other
+    capped = [" ".join(c[1:]) for c in q.judge_steps("ferl_varied_v2_robust_capped_s0")]
+    assert "analysis/speed_cap.py" in capped and "analysis/friction.py" not in capped
     assert "analysis/falls.py ferl_varied_v2_robust_long_s1_8M" in other
     start = q.train_command("n_s1", "configs/c.yaml", 1, "start")
     assert start[-7:] == ["--config", "configs/c.yaml", "--seed", "1", "--out", "runs/n_s1",
