@@ -33,7 +33,7 @@ docs-figures: $(STAMP)
 
 # Every per-policy analysis, in dependency order (gait_dynamics reads the evaluation): each
 # script computes only what its cache lacks — after a ship or a replacement, the new names.
-ANALYSES := evaluation_table fall_blocks robust seed_spread falls plant_step friction speed_cap humanlike stride_stability \
+ANALYSES := evaluation_table fall_blocks robust seed_spread falls plant_step friction speed_cap action_noise humanlike stride_stability \
 	gait_dynamics contact_threshold hop_or_skip results quadruped quadruped_dynamics quadruped_filmstrip \
 	training_runs doc_blocks
 analyses: $(STAMP)

@@ -66,7 +66,8 @@ def expected() -> dict[str, dict[str, str]]:
                            ("mirror_check", "docs/falls.md", "mirror-check"),
                            ("policy_sensitivity", "docs/falls.md", "policy-sensitivity"),
                            ("first_lift", "docs/falls.md", "first-lift"),
-                           ("speed_cap", "docs/evaluation.md", "speed-cap")):
+                           ("speed_cap", "docs/evaluation.md", "speed-cap"),
+                           ("action_noise", "docs/falls.md", "action-noise")):
         m = script(name)
         if (c := _cache(m)) is not None:
             put(doc, {key: m.table(c)})

@@ -40,10 +40,11 @@ FIGURE = ROOT / "docs" / "figures" / "robust.png"
 DOC = ROOT / "docs" / "evaluation.md"
 # configs/ferl_varied_robust_<suffix>.yaml; the manifest's settings robust_<suffix>
 # (D+I and C+K: combinations of kept changes; J: either lift first; K: across frictions; L:
-# a speed cap in the reward; all registered 2026-12-24 before their runs.)
+# a speed cap in the reward; M: the action noise annealed; all registered 2026-12-24
+# before their runs.)
 CANDIDATES = {"A": "pushes", "B": "long", "C": "starts", "D": "ramp", "E": "horizon",
               "F": "mirror", "G": "step", "I": "plants", "D+I": "ramp_plants", "J": "lifts",
-              "K": "frictions", "L": "capped", "C+K": "starts_frictions"}
+              "K": "frictions", "L": "capped", "C+K": "starts_frictions", "M": "noise"}
 # A candidate registered for one case only: its rows appear in that case's part alone.
 ONE_CASE = {"C+K": "ferl_fixed"}
 # The seeds a shipped run's name may carry (_s0 … _s9).

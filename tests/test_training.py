@@ -457,6 +457,35 @@ def test_a_speed_cap_reaches_every_training_env_and_bad_ones_are_named():
             TrainConfig().replace(**{"env.speed_cap": bad})
 
 
+def test_the_annealed_action_noise_follows_its_schedule_and_is_not_learned(tmp_path):
+    """hyperparameters.action_std_final (candidate M): the std is init_action_std until the
+    decay starts, then log-linear to the final value at max_steps, set before each rollout
+    and never moved by the updates; 0 leaves SB3's learned std alone."""
+    from ferl_drake.training.checkpoint import read_checkpoint
+
+    config = tiny("ferl_fixed", steps=768, **{"hyperparameters.action_std_final": 0.1,
+                                             "hyperparameters.action_std_decay_start": 256})
+    init = config.network_settings.init_action_std
+    assert config.action_std(0) == config.action_std(256) == pytest.approx(init)
+    assert config.action_std(512) == pytest.approx(init * (0.1 / init) ** 0.5)
+    assert config.action_std(768) == config.action_std(10**6) == pytest.approx(0.1)
+    assert TrainConfig().action_std(0) is None  # off by default: Table 1's learned std
+    run = train(config, tmp_path / "run", progress=False)
+    stds = {}
+    for folder in sorted((run / "checkpoints").glob("step_*")):
+        _, payload, _ = read_checkpoint(folder)
+        stds[int(folder.name.split("_")[1])] = payload["policy"]["log_std"].exp().numpy()
+    # a checkpoint at step t holds the std of the rollout that started at t (or before it)
+    np.testing.assert_allclose(stds[768], config.action_std(512), rtol=1e-6)
+    np.testing.assert_allclose(stds[512], config.action_std(512), rtol=1e-6)
+    for bad, match in (({"hyperparameters.action_std_final": 0.5}, "action_std_final must be"),
+                       ({"hyperparameters.action_std_final": -0.1}, "action_std_final must be"),
+                       ({"hyperparameters.action_std_decay_start": 8_000_000},
+                        "action_std_decay_start must be in")):
+        with pytest.raises(ConfigError, match=match):
+            TrainConfig().replace(**{"hyperparameters.action_std_final": 0.1, **bad})
+
+
 def test_the_drifting_quaternion_is_a_training_setting_its_file_records(tmp_path):
     """env.unit_quaternion: false trains in the physics before the mend (Drake #14800, the
     seed-spread diagnostic): every env's simulator leaves the quaternion's norm alone, and

@@ -40,6 +40,13 @@ class Hyperparameters:
     # Beyond Table 1: the weight of Yu et al.'s (2018) symmetry term in the PPO loss, 0 for
     # none (Ranger Max, fast path only; training/fast.py). The robust setting's candidate F.
     mirror_loss: float = 0.0
+    # Beyond Table 1: the action noise annealed. 0: off, the learned state-independent std
+    # (SB3's log_std, which stays near its initial value here: docs/falls.md, the action
+    # noise). Else the std is fixed (not learned) at network_settings.init_action_std until
+    # action_std_decay_start steps, then falls log-linearly to this at max_steps: the
+    # robust setting's candidate M (docs/evaluation.md#the-robust-setting…).
+    action_std_final: float = 0.0
+    action_std_decay_start: int = 4_000_000
 
 
 @dataclasses.dataclass(frozen=True)
@@ -257,6 +264,14 @@ class TrainConfig:
              "env.first_lift: the rl case has no feedforward lift to start with"),
             (e.first_lift == "left" or not e.robot,
              "env.first_lift is Ranger Max's; leave it at left with env.robot"),
+            (math.isfinite(h.action_std_final)
+             and (h.action_std_final == 0 or 0 < h.action_std_final <= n.init_action_std),
+             f"hyperparameters.action_std_final must be 0 (off) or in (0, "
+             f"network_settings.init_action_std = {n.init_action_std}], got "
+             f"{h.action_std_final}"),
+            (0 <= h.action_std_decay_start < self.max_steps,
+             f"hyperparameters.action_std_decay_start must be in [0, max_steps), got "
+             f"{h.action_std_decay_start}"),
             (h.mirror_loss >= 0,
              f"hyperparameters.mirror_loss must be >= 0, got {h.mirror_loss}"),
             (not h.mirror_loss or r.fast_path,
@@ -295,6 +310,17 @@ class TrainConfig:
             self.feedforward.params()
         except ValueError as err:
             raise ConfigError(f"feedforward: {err}") from None
+
+    def action_std(self, steps: int) -> float | None:
+        """The annealed action noise's std for a rollout starting at `steps` (None: off, the
+        learned std): init_action_std until action_std_decay_start, then log-linear to
+        action_std_final at max_steps."""
+        h, n = self.hyperparameters, self.network_settings
+        if not h.action_std_final:
+            return None
+        start = h.action_std_decay_start
+        frac = min(1.0, max(0.0, (steps - start) / (self.max_steps - start)))
+        return float(n.init_action_std * (h.action_std_final / n.init_action_std) ** frac)
 
     @property
     def joint_scale(self) -> tuple[float, float, float, float]:

@@ -13,6 +13,7 @@ import fcntl
 import functools
 import io
 import json
+import math
 import os
 import platform
 import signal
@@ -238,6 +239,8 @@ class TrainingCallback(BaseCallback):
         self.stop_requested = False  # set by Ctrl-C (SIGINT); the run stops at the next step
 
     def _on_training_start(self):
+        if self.config.action_std(0) is not None:  # the annealed noise: a schedule, not learned
+            self.model.policy.log_std.requires_grad_(False)
         interval = self.config.runtime.checkpoint_interval
         self.next_checkpoint = (self.num_timesteps // interval + 1) * interval
         self.t_start, self.steps_start = time.perf_counter(), self.num_timesteps
@@ -251,6 +254,10 @@ class TrainingCallback(BaseCallback):
     def _on_rollout_start(self):
         torch.set_num_threads(1)
         self.update_steps = self.num_timesteps
+        std = self.config.action_std(self.num_timesteps)
+        if std is not None:  # before the rollout's actor is sent to the workers
+            with torch.no_grad():
+                self.model.policy.log_std.fill_(math.log(std))
         if self.num_timesteps >= self.next_checkpoint:
             save_checkpoint(self.run, self.model, self.model.get_env(),
                             **_keeping(self.config))

@@ -1,0 +1,136 @@
+"""What training sees: each policy's falls with its training's action noise beside its
+deterministic falls → docs/falls.md.
+
+    python analysis/action_noise.py [--only GLOB]
+
+PPO trains a Gaussian policy and the judge runs its mean. SB3's state-independent std is a
+learned parameter; here it stays near its initial value (network_settings.init_action_std)
+through every run whose checkpoints were read. This asks what the training episodes'
+falls say about the judged policy's: each policy runs the evaluation's first EPISODES
+episodes from rest (seeds 10,000+) twice, deterministic (the judge's action, the mean
+clipped to ±1) and stochastic (the mean plus N(0, std²) noise, then clipped: SB3's sampling,
+where the noise is added to the unclipped mean), with std the run's own learned std where its
+last checkpoint is still in runs/, else its config's initial std. Per policy: falls and mean
+episode length each way, and the training's own mean episode length over its last update
+(its curves), which the stochastic episodes should reproduce. Cached per policy in
+docs/figures/action_noise.json; the block ``action-noise``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).parents[1]
+CACHE = ROOT / "docs" / "figures" / "action_noise.json"
+POLICIES = ROOT / "models" / "policies"
+EPISODES = 60
+NOISE_SEED = 7  # the stochastic episodes' noise, one stream per policy
+POLICY_NAMES = ["ferl_varied_v2_ds0_s0_8M", "ferl_varied_v2_ds0_s1_8M",
+                "ferl_varied_v2_ds0_s2_8M", "ferl_varied_v2_robust_ramp_s1_8M",
+                "ferl_varied_v2_robust_starts_s1_8M", "ferl_varied_v2_robust_frictions_s1_8M",
+                "ferl_fixed_v2_s1_8M", "ferl_fixed_v2_robust_fixed_frictions_s1_8M"]
+
+
+def run_name(name: str) -> str:
+    return name.rsplit("_", 1)[0]  # NAME_8M → NAME
+
+
+def training_std(name: str) -> tuple[np.ndarray | float, str]:
+    """(std, where it came from): the run's last checkpoint's learned std while runs/ keeps
+    it, else the config's init_action_std."""
+    from ferl_drake.training.checkpoint import CheckpointError, find_checkpoint, read_checkpoint
+    from ferl_drake.training.config import load_config
+
+    try:
+        folder = find_checkpoint(ROOT / "runs" / run_name(name), repair=False)[0]
+        _, payload, _ = read_checkpoint(folder)
+        return payload["policy"]["log_std"].exp().double().numpy(), "learned (its checkpoint)"
+    except (CheckpointError, FileNotFoundError, KeyError):
+        config = load_config(POLICIES / f"{run_name(name)}.config.yaml")
+        return float(config.network_settings.init_action_std), "initial (its config)"
+
+
+def training_length(name: str) -> float:
+    """The run's mean training episode length at its last update (curves.csv)."""
+    with open(POLICIES / f"{run_name(name)}_curves.csv", newline="") as f:
+        return float(list(csv.DictReader(f))[-1]["ep_len_mean"])
+
+
+def episodes(name: str, std, stochastic: bool) -> tuple[int, float]:
+    """(falls, mean length in steps) over EPISODES episodes from rest."""
+    import torch
+
+    from ferl_drake import manifest
+    from ferl_drake.control.policy import PolicyFile
+    from ferl_drake.env import RangerMaxEnv
+    from ferl_drake.evaluation.evaluate import EVAL_SEED
+
+    pf = PolicyFile.load(manifest.fetch(name))
+    net = pf.build_mlp()
+    env = RangerMaxEnv(policy=name, contact_info=False)
+    rng = np.random.default_rng(NOISE_SEED)
+    falls, lengths = 0, []
+    for k in range(EPISODES):
+        obs, _ = env.reset(seed=EVAL_SEED + k)
+        for t in range(env.max_episode_steps):
+            with torch.no_grad():
+                mu = net(torch.as_tensor(pf.normalize(obs)[None])).numpy()[0]
+            if stochastic:
+                mu = mu + std * rng.standard_normal(mu.shape)
+            obs, _, term, trunc, _ = env.step(np.clip(mu, -1, 1).astype(np.float32))
+            if term or trunc:
+                break
+        falls += bool(term)
+        lengths.append(t + 1)
+    return falls, float(np.mean(lengths))
+
+
+def measure(name: str) -> dict:
+    std, source = training_std(name)
+    det = episodes(name, std, False)
+    sto = episodes(name, std, True)
+    return {"episodes": EPISODES, "std": float(np.mean(std)), "std_source": source,
+            "deterministic": list(det), "stochastic": list(sto),
+            "training_length": training_length(name)}
+
+
+def table(results: dict) -> str:
+    from ferl_drake.evaluation.evaluate import wilson
+
+    def rate(k, n):
+        lo, hi = wilson(k, n)
+        return f"{k} of {n} ({100 * lo:.0f}–{100 * hi:.0f} %)"
+
+    lines = ["| policy | action std (mean over actions; source) | deterministic: falls (95 % "
+             "CI), mean length | with its training noise: falls, mean length | training's "
+             "mean episode length, last update |", "|---|---|---|---|---|"]
+    for name, r in results.items():
+        n = r["episodes"]
+        (fd, ld), (fs, ls) = r["deterministic"], r["stochastic"]
+        lines.append(f"| {name} | {r['std']:.3f}; {r['std_source']} | {rate(fd, n)}, {ld:.0f} "
+                     f"| {rate(fs, n)}, {ls:.0f} | {r['training_length']:.0f} |")
+    lines += ["", f"{EPISODES} ten-second episodes from rest each way (seeds 10,000+); "
+              "lengths in control steps (1,000 = 10 s)."]
+    return "\n".join(lines)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--only", default=None, help="glob of policies to (re)run; default: those "
+                                                 "not in the cache")
+    args = ap.parse_args()
+    from ferl_drake.figures import cached_results, measure_into_cache, write_doc_blocks
+
+    _, todo = cached_results(CACHE, POLICY_NAMES, only=args.only)
+    results = measure_into_cache(CACHE, todo, measure)
+    block = table({n: results[n] for n in POLICY_NAMES if n in results})
+    write_doc_blocks(ROOT / "docs" / "falls.md", {"action-noise": block})
+    print(block)
+
+
+if __name__ == "__main__":
+    main()
