@@ -269,7 +269,7 @@ class TrainConfig:
              f"hyperparameters.action_std_final must be 0 (off) or in (0, "
              f"network_settings.init_action_std = {n.init_action_std}], got "
              f"{h.action_std_final}"),
-            (0 <= h.action_std_decay_start < self.max_steps,
+            (not h.action_std_final or 0 <= h.action_std_decay_start < self.max_steps,
              f"hyperparameters.action_std_decay_start must be in [0, max_steps), got "
              f"{h.action_std_decay_start}"),
             (h.mirror_loss >= 0,
