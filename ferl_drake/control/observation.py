@@ -74,10 +74,10 @@ def upright_reward(qw: float, qx: float, qy: float, qz: float, vx: float,
 def checked_speed_cap(cap) -> float | None:
     """A reward's speed cap as the envs take it: None or 0 for none, else a finite positive
     number of m/s (a ValueError naming it otherwise)."""
-    if cap is None or (isinstance(cap, (int, float)) and not isinstance(cap, bool) and cap == 0):
+    number = isinstance(cap, (int, float)) and not isinstance(cap, bool)
+    if cap is None or (number and cap == 0):
         return None
-    if not (isinstance(cap, (int, float)) and not isinstance(cap, bool)
-            and math.isfinite(cap) and 0 < cap <= 20):
+    if not (number and math.isfinite(cap) and 0 < cap <= 20):
         raise ValueError(f"speed_cap must be 0 (none) or a speed in (0, 20] m/s, got {cap!r}")
     return float(cap)
 

@@ -11,6 +11,7 @@ import yaml
 
 from ferl_drake.control.activations import TORCH_CLASSES
 from ferl_drake.control.feedforward import CONTROL_PERIOD, FeedforwardParams
+from ferl_drake.control.observation import checked_speed_cap
 from ferl_drake.diagram import CASES, ActionScale
 from ferl_drake.domain import Randomization, Starts
 from ferl_drake.model import PlantOptions
@@ -255,9 +256,6 @@ class TrainConfig:
              "(runtime.n_envs): every value needs an env"),
             (not (e.frictions and e.robot),
              "env.frictions is Ranger Max's (its soles' μ); a spec robot takes none"),
-            (isinstance(e.speed_cap, (int, float)) and math.isfinite(e.speed_cap)
-             and 0 <= e.speed_cap <= 20,
-             f"env.speed_cap must be 0 (none) or a speed in (0, 20] m/s, got {e.speed_cap!r}"),
             (e.first_lift in ("left", "right", "random"),
              f"env.first_lift must be left, right or random, got {e.first_lift!r}"),
             (e.first_lift == "left" or self.case != "rl",
@@ -283,6 +281,10 @@ class TrainConfig:
         for ok, msg in checks:
             if not ok:
                 raise ConfigError(msg)
+        try:
+            checked_speed_cap(e.speed_cap)  # the envs' own check: one home for its range
+        except ValueError as err:
+            raise ConfigError(f"env.{err}") from None
         try:
             model_file(e.model)
         except (ValueError, FileNotFoundError) as err:
