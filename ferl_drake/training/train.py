@@ -222,7 +222,8 @@ def run_lock(run: Path):
 # -- callbacks --------------------------------------------------------------------------------
 class TrainingCallback(BaseCallback):
     """Progress bar, the reward-curve CSV (paper Fig. 4), TensorBoard scalars, checkpoints,
-    and the torch thread switch (1 thread while envs step, more for the update)."""
+    the torch thread switch (1 thread while envs step, more for the update), and the
+    annealed action noise's std before each rollout (TrainConfig.action_std, when set)."""
 
     def __init__(self, run: Path, config: TrainConfig, progress: bool = True,
                  wall_offset: float = 0.0, on_update=None):
