@@ -123,13 +123,10 @@ def main():
     ap.add_argument("--only", default=None, help="glob of policies to (re)run; default: those "
                                                  "not in the cache")
     args = ap.parse_args()
-    from ferl_drake.figures import cached_results, measure_into_cache, write_doc_blocks
+    from ferl_drake.figures import measure_block
 
-    _, todo = cached_results(CACHE, POLICY_NAMES, only=args.only)
-    results = measure_into_cache(CACHE, todo, measure)
-    block = table({n: results[n] for n in POLICY_NAMES if n in results})
-    write_doc_blocks(ROOT / "docs" / "falls.md", {"action-noise": block})
-    print(block)
+    print(measure_block(CACHE, POLICY_NAMES, measure, table, ROOT / "docs" / "falls.md",
+                        "action-noise", only=args.only))
 
 
 if __name__ == "__main__":

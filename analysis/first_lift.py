@@ -97,15 +97,10 @@ def main():
     ap.add_argument("--only", default=None, help="glob of runners to (re)run; default: those "
                                                  "not in the cache")
     args = ap.parse_args()
-    from ferl_drake.figures import cached_results, measure_into_cache, write_doc_blocks
+    from ferl_drake.figures import measure_block
 
-    names = runners()
-    _, todo = cached_results(CACHE, names, only=args.only,
-                             valid=lambda r: "fall_times" in r)
-    results = measure_into_cache(CACHE, todo, measure)  # the whole cache back
-    block = table({n: results[n] for n in names if n in results})
-    write_doc_blocks(ROOT / "docs" / "falls.md", {"first-lift": block})
-    print(block)
+    print(measure_block(CACHE, runners(), measure, table, ROOT / "docs" / "falls.md",
+                        "first-lift", only=args.only, valid=lambda r: "fall_times" in r))
 
 
 if __name__ == "__main__":

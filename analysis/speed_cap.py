@@ -96,14 +96,10 @@ def main():
     ap.add_argument("--only", default=None, help="glob of policies to (re)run; default: those "
                                                  "not in the cache")
     args = ap.parse_args()
-    from ferl_drake.figures import cached_results, measure_into_cache, write_doc_blocks
+    from ferl_drake.figures import measure_block
 
-    names = policies()
-    _, todo = cached_results(CACHE, names, only=args.only)
-    results = measure_into_cache(CACHE, todo, measure)
-    block = table({n: results[n] for n in names if n in results})
-    write_doc_blocks(ROOT / "docs" / "evaluation.md", {"speed-cap": block})
-    print(block)
+    print(measure_block(CACHE, policies(), measure, table, ROOT / "docs" / "evaluation.md",
+                        "speed-cap", only=args.only))
 
 
 if __name__ == "__main__":

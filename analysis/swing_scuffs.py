@@ -150,14 +150,11 @@ def main():
     args = ap.parse_args()
     if args.episodes < 1:
         ap.error("--episodes must be at least 1")
-    from ferl_drake.figures import cached_results, measure_into_cache, write_doc_blocks
+    from ferl_drake.figures import measure_block
 
     rows = {label: (policy, step) for label, policy, step in entries()}
-    _, todo = cached_results(CACHE, list(rows), only=args.only)
-    results = measure_into_cache(CACHE, todo, lambda label: measure(*rows[label], args.episodes))
-    block = table({label: results[label] for label in rows if label in results})
-    write_doc_blocks(DOC, {"swing-scuffs": block})
-    print(block)
+    print(measure_block(CACHE, list(rows), lambda label: measure(*rows[label], args.episodes),
+                        table, DOC, "swing-scuffs", only=args.only))
 
 
 if __name__ == "__main__":

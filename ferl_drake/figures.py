@@ -53,6 +53,18 @@ def cached_results(cache: str | Path, names: list[str], wanted: list[str] | None
     return results, todo
 
 
+def measure_block(cache: str | Path, names: list[str], measure, table, doc: str | Path,
+                  key: str, only: str | None = None, valid=None) -> str:
+    """A per-policy analysis script's whole run: measure those of `names` the cache lacks (or
+    matching the glob `only`; `valid` as for cached_results), then write the block `key` of
+    `doc`, `table` of the cached results of `names` in their order, and return it."""
+    _, todo = cached_results(cache, names, only=only, valid=valid)
+    results = measure_into_cache(cache, todo, measure)
+    block = table({n: results[n] for n in names if n in results})
+    write_doc_blocks(doc, {key: block})
+    return block
+
+
 def measure_into_cache(cache: str | Path, names, measure, cached=None) -> dict:
     """An analysis script's loop: each of `names` that `cached(result)` does not accept (by
     default none is) is measured with `measure(name)`, printed and saved at once (an atomic

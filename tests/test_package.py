@@ -122,6 +122,29 @@ def test_analysis_caches_keep_shipped_policies_and_say_what_to_run(tmp_path):
     assert cached_results(cache, ["a", "b", "c"], wanted=["b"])[1] == []
 
 
+def test_a_per_policy_script_measures_what_its_cache_lacks_and_writes_its_block(tmp_path):
+    import json
+
+    from ferl_drake.figures import measure_block
+
+    cache, doc, measured = tmp_path / "c.json", tmp_path / "d.md", []
+    cache.write_text(json.dumps({"a": {"n": 1}, "gone": {"n": 9}}))
+    doc.write_text("intro\n<!-- k:begin -->\nold\n<!-- k:end -->\nafter\n")
+
+    def measure(name):
+        measured.append(name)
+        return {"n": len(name)}
+
+    def table(results):
+        return ", ".join(f"{k}={v['n']}" for k, v in results.items())
+
+    assert measure_block(cache, ["b", "a"], measure, table, doc, "k") == "b=1, a=1"
+    assert measured == ["b"]  # a was cached; the names' order, not the cache's
+    assert doc.read_text() == "intro\n<!-- k:begin -->\nb=1, a=1\n<!-- k:end -->\nafter\n"
+    measure_block(cache, ["b", "a"], measure, table, doc, "k", only="a")
+    assert measured == ["b", "a"] and "gone" in json.loads(cache.read_text())
+
+
 def test_checkout_scripts_load_as_modules_and_only_from_the_checkout():
     from ferl_drake.resources import checkout_script
 
