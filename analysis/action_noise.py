@@ -18,7 +18,6 @@ docs/figures/action_noise.json; the block ``action-noise``.
 
 from __future__ import annotations
 
-import argparse
 import csv
 from pathlib import Path
 
@@ -119,11 +118,9 @@ def table(results: dict) -> str:
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--only", default=None, help="glob of policies to (re)run; default: those "
-                                                 "not in the cache")
-    args = ap.parse_args()
-    from ferl_drake.figures import measure_block
+    from ferl_drake.figures import measure_block, only_arguments
+
+    args = only_arguments(__doc__)
 
     print(measure_block(CACHE, POLICY_NAMES, measure, table, ROOT / "docs" / "falls.md",
                         "action-noise", only=args.only))

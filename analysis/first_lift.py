@@ -16,7 +16,6 @@ docs/figures/first_lift.json; the block ``first-lift``.
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
@@ -93,11 +92,9 @@ def table(results: dict, falls: dict | None = None) -> str:
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--only", default=None, help="glob of runners to (re)run; default: those "
-                                                 "not in the cache")
-    args = ap.parse_args()
-    from ferl_drake.figures import measure_block
+    from ferl_drake.figures import measure_block, only_arguments
+
+    args = only_arguments(__doc__, "runners")
 
     print(measure_block(CACHE, runners(), measure, table, ROOT / "docs" / "falls.md",
                         "first-lift", only=args.only, valid=lambda r: "fall_times" in r))

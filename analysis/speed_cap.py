@@ -16,7 +16,6 @@ docs/figures/speed_cap.json; the block ``speed-cap``.
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 import numpy as np
@@ -92,11 +91,9 @@ def table(results: dict) -> str:
 
 
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--only", default=None, help="glob of policies to (re)run; default: those "
-                                                 "not in the cache")
-    args = ap.parse_args()
-    from ferl_drake.figures import measure_block
+    from ferl_drake.figures import measure_block, only_arguments
+
+    args = only_arguments(__doc__)
 
     print(measure_block(CACHE, policies(), measure, table, ROOT / "docs" / "evaluation.md",
                         "speed-cap", only=args.only))

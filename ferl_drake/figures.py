@@ -53,6 +53,17 @@ def cached_results(cache: str | Path, names: list[str], wanted: list[str] | None
     return results, todo
 
 
+def only_arguments(doc: str, what: str = "policies"):
+    """The command line of a per-policy analysis script with no options but ``--only GLOB``
+    (its description: the first line of `doc`, the script's docstring)."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
+    ap.add_argument("--only", default=None,
+                    help=f"glob of {what} to (re)run; default: those not in the cache")
+    return ap.parse_args()
+
+
 def measure_block(cache: str | Path, names: list[str], measure, table, doc: str | Path,
                   key: str, only: str | None = None, valid=None) -> str:
     """A per-policy analysis script's whole run: measure those of `names` the cache lacks (or
