@@ -59,18 +59,13 @@ def training_length(name: str) -> float:
         return float(list(csv.DictReader(f))[-1]["ep_len_mean"])
 
 
-def episodes(name: str, std, stochastic: bool) -> tuple[int, float]:
-    """(falls, mean length in steps) over EPISODES episodes from rest."""
+def episodes(env, pf, net, std, stochastic: bool) -> tuple[int, float]:
+    """(falls, mean length in steps) over EPISODES episodes from rest of the policy file `pf`
+    (its actor `net`) in its env."""
     import torch
 
-    from ferl_drake import manifest
-    from ferl_drake.control.policy import PolicyFile
-    from ferl_drake.env import RangerMaxEnv
     from ferl_drake.evaluation.evaluate import EVAL_SEED
 
-    pf = PolicyFile.load(manifest.fetch(name))
-    net = pf.build_mlp()
-    env = RangerMaxEnv(policy=name, contact_info=False)
     rng = np.random.default_rng(NOISE_SEED)
     falls, lengths = 0, []
     for k in range(EPISODES):
@@ -89,9 +84,15 @@ def episodes(name: str, std, stochastic: bool) -> tuple[int, float]:
 
 
 def measure(name: str) -> dict:
+    from ferl_drake import manifest
+    from ferl_drake.control.policy import PolicyFile
+    from ferl_drake.env import RangerMaxEnv
+
     std, source = training_std(name)
-    det = episodes(name, std, False)
-    sto = episodes(name, std, True)
+    pf = PolicyFile.load(manifest.fetch(name))  # loaded and built once for both ways
+    env, net = RangerMaxEnv(policy=pf, contact_info=False), pf.build_mlp()
+    det = episodes(env, pf, net, std, False)
+    sto = episodes(env, pf, net, std, True)
     return {"episodes": EPISODES, "std": float(np.mean(std)), "std_source": source,
             "deterministic": list(det), "stochastic": list(sto),
             "training_length": training_length(name)}
