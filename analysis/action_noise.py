@@ -9,8 +9,9 @@ through every run whose checkpoints were read. This asks what the training episo
 falls say about the judged policy's: each policy runs the evaluation's first EPISODES
 episodes from rest (seeds 10,000+) twice, deterministic (the judge's action, the mean
 clipped to ±1) and stochastic (the mean plus N(0, std²) noise, then clipped: SB3's sampling,
-where the noise is added to the unclipped mean), with std the run's own learned std where its
-last checkpoint is still in runs/, else its config's initial std. Per policy: falls and mean
+where the noise is added to the unclipped mean), with std the one training acted with: its
+policy file's record, else its run's last checkpoint while runs/ keeps it, else its config's
+(training_std). Per policy: falls and mean
 episode length each way, and the training's own mean episode length over its last update
 (its curves), which the stochastic episodes should reproduce. Cached per policy in
 docs/figures/action_noise.json; the block ``action-noise``.
@@ -23,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ferl_drake.resources import policy_run_name
+
 ROOT = Path(__file__).parents[1]
 CACHE = ROOT / "docs" / "figures" / "action_noise.json"
 POLICIES = ROOT / "models" / "policies"
@@ -34,28 +37,32 @@ POLICY_NAMES = ["ferl_varied_v2_ds0_s0_8M", "ferl_varied_v2_ds0_s1_8M",
                 "ferl_fixed_v2_s1_8M", "ferl_fixed_v2_robust_fixed_frictions_s1_8M"]
 
 
-def run_name(name: str) -> str:
-    return name.rsplit("_", 1)[0]  # NAME_8M → NAME
-
-
-def training_std(name: str) -> tuple[np.ndarray | float, str]:
-    """(std, where it came from): the run's last checkpoint's learned std while runs/ keeps
-    it, else the config's init_action_std."""
+def training_std(name: str, pf) -> tuple[np.ndarray | float, str]:
+    """(std, where it came from), the first there of: the std its policy file `pf` records
+    (meta.action_std, written at export since 2026-12-25); its run's last checkpoint's while
+    runs/ keeps it (an 8 M policy's own); its config's annealed schedule at the file's steps
+    (exact: the std is set, not learned); its config's init_action_std."""
     from ferl_drake.training.checkpoint import CheckpointError, find_checkpoint, read_checkpoint
     from ferl_drake.training.config import load_config
 
+    if "action_std" in pf.meta:
+        return np.asarray(pf.meta["action_std"], float), "recorded (its policy file)"
+    run = policy_run_name(name)
     try:
-        folder = find_checkpoint(ROOT / "runs" / run_name(name), repair=False)[0]
+        folder = find_checkpoint(ROOT / "runs" / run, repair=False)[0]
         _, payload, _ = read_checkpoint(folder)
         return payload["policy"]["log_std"].exp().double().numpy(), "learned (its checkpoint)"
     except (CheckpointError, FileNotFoundError, KeyError):
-        config = load_config(POLICIES / f"{run_name(name)}.config.yaml")
+        config = load_config(POLICIES / f"{run}.config.yaml")
+        scheduled = config.action_std(int(pf.meta.get("timesteps", config.max_steps)))
+        if scheduled is not None:
+            return scheduled, "annealed (its config's schedule)"
         return float(config.network_settings.init_action_std), "initial (its config)"
 
 
 def training_length(name: str) -> float:
     """The run's mean training episode length at its last update (curves.csv)."""
-    with open(POLICIES / f"{run_name(name)}_curves.csv", newline="") as f:
+    with open(POLICIES / f"{policy_run_name(name)}_curves.csv", newline="") as f:
         return float(list(csv.DictReader(f))[-1]["ep_len_mean"])
 
 
@@ -88,8 +95,8 @@ def measure(name: str) -> dict:
     from ferl_drake.control.policy import PolicyFile
     from ferl_drake.env import RangerMaxEnv
 
-    std, source = training_std(name)
     pf = PolicyFile.load(manifest.fetch(name))  # loaded and built once for both ways
+    std, source = training_std(name, pf)
     env, net = RangerMaxEnv(policy=pf, contact_info=False), pf.build_mlp()
     det = episodes(env, pf, net, std, False)
     sto = episodes(env, pf, net, std, True)

@@ -23,7 +23,7 @@ import dataclasses
 import sys
 from pathlib import Path
 
-from ferl_drake.resources import checkout_script
+from ferl_drake.resources import checkout_script, policy_run_name
 
 ROOT = Path(__file__).parents[1]
 CACHE = ROOT / "docs" / "figures" / "friction.json"
@@ -64,7 +64,7 @@ def trained_frictions(name: str) -> list[float]:
     env.frictions; the model's own μ where that is empty)."""
     from ferl_drake.training.config import load_config
 
-    run = name.rsplit("_", 1)[0]  # NAME_8M → NAME, whose config ships beside it
+    run = policy_run_name(name)  # whose config ships beside it
     return [float(x) for x in load_config(POLICIES / f"{run}.config.yaml").env.frictions] \
         or [NOMINAL]
 

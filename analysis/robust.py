@@ -32,7 +32,7 @@ import functools
 import json
 from pathlib import Path
 
-from ferl_drake.resources import checkout_script
+from ferl_drake.resources import checkout_script, policy_run_name
 
 ROOT = Path(__file__).parents[1]
 CACHE = ROOT / "docs" / "figures" / "robust.json"
@@ -328,7 +328,7 @@ def setting_seeds(results: dict, case: str) -> dict[int, tuple[str, str, dict]]:
         if "blocks" in results.get(name, {}) and results[name].get("trained_mended"):
             out[s] = (name, name, results[name])
             continue
-        run = name.rsplit("_", 1)[0]
+        run = policy_run_name(name)
         waiting = [k for k in results if k.endswith(".pt") and f"/{run}/" in f"/{k}"
                    and results[k].get("trained_mended") and "blocks" in results[k]]
         if waiting:

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ferl_drake.resources import checkout_script
+from ferl_drake.resources import checkout_script, policy_run_name
 
 ROOT = Path(__file__).parents[1]
 CACHE = ROOT / "docs" / "figures" / "speed_cap.json"
@@ -49,7 +49,7 @@ def trained_cap(name: str) -> float:
     0: the paper's uncapped reward)."""
     from ferl_drake.training.config import load_config
 
-    run = name.rsplit("_", 1)[0]  # NAME_8M → NAME, whose config ships beside it
+    run = policy_run_name(name)  # whose config ships beside it
     path = POLICIES / f"{run}.config.yaml"
     return float(load_config(path).env.speed_cap) if path.is_file() else 0.0
 

@@ -14,6 +14,8 @@ import csv
 import json
 from pathlib import Path
 
+from ferl_drake.resources import policy_run_name
+
 ROOT = Path(__file__).parents[1]
 FOLDER = ROOT / "models" / "policies"
 DOC = ROOT / "docs" / "results.md"
@@ -25,7 +27,7 @@ def runs() -> dict[str, dict]:
 
     out: dict[str, dict] = {}
     for e in current():
-        run = e.name.rsplit("_", 1)[0]
+        run = policy_run_name(e.name)
         out.setdefault(run, {"policies": [], "entry": e})["policies"].append(e.name)
     for run, r in out.items():
         r["record"] = json.loads((FOLDER / f"{run}.run.json").read_text())

@@ -181,6 +181,17 @@ def parse_policy_name(stem: str) -> dict:
             "steps": float(milestone[:-1]) * 1e6 if milestone else None}
 
 
+def policy_run_name(stem: str) -> str:
+    """The run a shipped policy came from: its name less the milestone
+    (``ferl_varied_v2_ds0_s1_8M`` → ``ferl_varied_v2_ds0_s1``), the stem its config, curves and
+    run record ship under. A name that is not a policy's, or has no milestone, is a ValueError.
+    """
+    milestone = parse_policy_name(stem)["milestone"]
+    if milestone is None:
+        raise ValueError(f"{stem!r} names a run, not a policy (no _<N>M milestone)")
+    return stem[: -len(milestone) - 1]
+
+
 def in_shipped_group(stem: str) -> bool:
     """Whether a shipped policy name belongs to its case's current model and setting (Ranger
     Max's: the paper's claims are judged on it)."""

@@ -1,14 +1,40 @@
 """analysis/action_noise.py: the policies' falls with their training's noise (its table)."""
 
+import numpy as np
 from conftest import analysis_script
 
 
-def test_the_std_falls_back_to_the_configs_and_the_table_reads_the_cache(tmp_path, monkeypatch):
+def test_the_std_is_the_one_training_acted_with_and_the_table_reads_the_cache(tmp_path,
+                                                                              monkeypatch):
+    """training_std's order: the policy file's record, the run's checkpoint (none here), the
+    config's annealed schedule at the file's steps, the config's initial std."""
+    from ferl_drake import manifest
+    from ferl_drake.control.policy import PolicyFile
+    from ferl_drake.training.config import load_config, save_config
+
     an = analysis_script("action_noise")
+    name = "ferl_varied_v2_ds0_s0_8M"
+    pf = PolicyFile.load(manifest.fetch(name))
     monkeypatch.setattr(an, "ROOT", tmp_path)  # no runs/: no checkpoint to read
-    std, source = an.training_std("ferl_varied_v2_ds0_s0_8M")
+    assert "action_std" not in pf.meta  # exported before the record
+    std, source = an.training_std(name, pf)
     assert std == 0.333 and source == "initial (its config)"
-    assert 800 < an.training_length("ferl_varied_v2_ds0_s0_8M") <= 1000  # its curves' last row
+    assert 800 < an.training_length(name) <= 1000  # its curves' last row
+    # an annealed run's config gives its std at the file's steps (the schedule is set, not
+    # learned): here halfway down in log from 0.333 to 0.1
+    config = load_config(an.POLICIES / "ferl_varied_v2_ds0_s0.config.yaml").replace(**{
+        "hyperparameters.action_std_final": 0.1,
+        "hyperparameters.action_std_decay_start": 4_000_000})
+    monkeypatch.setattr(an, "POLICIES", tmp_path)
+    save_config(config, tmp_path / "ferl_varied_v2_ds0_s0.config.yaml")
+    pf.meta["timesteps"] = 6_000_000
+    std, source = an.training_std(name, pf)
+    assert abs(std - np.sqrt(0.333 * 0.1)) < 1e-12
+    assert source == "annealed (its config's schedule)"
+    pf.meta["action_std"] = [0.2] * pf.act_dim  # the record, first of all
+    std, source = an.training_std(name, pf)
+    np.testing.assert_array_equal(std, np.full(pf.act_dim, 0.2))
+    assert source == "recorded (its policy file)"
     table = an.table({"p_8M": {"episodes": 60, "std": 0.333, "std_source": "initial (its "
                                "config)", "deterministic": [0, 1000.0],
                                "stochastic": [14, 913.7], "training_length": 918.8}})

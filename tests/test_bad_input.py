@@ -90,6 +90,9 @@ def test_cli_bad_values_are_one_line_and_rc_2(argv, match, good_policy, tmp_path
     ({"plant": {"kd": float("inf")}}, "plant options"),
     ({"plant": {"unit_quaternion": "yes"}}, "plant options"),
     ({"meta": [1, 2]}, "meta must be a mapping"),
+    ({"meta": {"action_std": [0.3, 0.3]}}, "meta.action_std must be"),  # not one per action
+    ({"meta": {"action_std": [-0.3] * 9}}, "meta.action_std must be"),
+    ({"meta": {"action_std": ["0.3"] * 9}}, "meta.action_std must be"),
 ])
 def test_bad_policy_fields_refuse_to_load_and_migrate_touches_nothing(
         fields, match, good_policy, tmp_path, capsys):

@@ -243,6 +243,7 @@ def test_policy_names_parse_and_every_shipped_name_tells_its_file_truly():
         data_dir,
         in_shipped_group,
         parse_policy_name,
+        policy_run_name,
     )
 
     assert parse_policy_name("ferl_varied_8M") == {
@@ -259,6 +260,14 @@ def test_policy_names_parse_and_every_shipped_name_tells_its_file_truly():
     assert parse_policy_name("rl_v2_s1_curves".removesuffix("_curves"))["milestone"] is None
     with pytest.raises(ValueError, match="not a shipped policy name"):
         parse_policy_name("ferl_varied_v2_dsx_s1_8M")
+    # a policy's run: the stem its config, curves and record ship under
+    assert policy_run_name("ferl_varied_v2_ds0_s1_8M") == "ferl_varied_v2_ds0_s1"
+    assert policy_run_name("ferl_fixed_v2_s2_2.4M") == "ferl_fixed_v2_s2"
+    assert policy_run_name("quadruped_rl_s2_8M") == "quadruped_rl_s2"
+    with pytest.raises(ValueError, match="names a run, not a policy"):
+        policy_run_name("ferl_varied_v2_ds0_s1")
+    with pytest.raises(ValueError, match="not a shipped policy name"):
+        policy_run_name("runs/ferl_varied_v2_ds0_s1/policy_8M")
     assert in_shipped_group("ferl_varied_v2_ds0_s2_8M") and in_shipped_group("rl_v2_s1_3.6M")
     assert not in_shipped_group("ferl_varied_v2_s0_8M") and not in_shipped_group("rl_8M")
     default = FeedforwardParams()

@@ -243,6 +243,10 @@ def test_export_round_trip_matches_sb3_in_the_drake_diagram(tmp_path):
     load_into(ckpt, model, norm)
     norm.close()
     assert isinstance(model, PPO)
+    # the std training acted with travels in the file (analysis/action_noise.py reads it)
+    np.testing.assert_allclose(pf.meta["action_std"],
+                               model.policy.log_std.exp().detach().numpy(), rtol=1e-6)
+    assert PolicyFile.load(tmp_path / "p.pt").meta["action_std"] == pf.meta["action_std"]
 
     fd = build_diagram("ferl_varied", feedback=tmp_path / "p.pt")
     assert fd.action_scale.joint == tuple(scale)  # the scale it was trained with

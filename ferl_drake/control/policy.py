@@ -284,6 +284,13 @@ class PolicyFile:
         if self.obs_dim != n_obs:
             raise PolicyFileError(
                 f"{where}: observation size {self.obs_dim} does not match the env's {n_obs}")
+        std = self.meta.get("action_std")  # training's exploration noise, written at export
+        if std is not None and not (
+                isinstance(std, list) and len(std) == self.act_dim
+                and all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                        and math.isfinite(x) and x > 0 for x in std)):
+            raise PolicyFileError(f"{where}: meta.action_std must be {self.act_dim} positive "
+                                  f"finite numbers, got {std!r}"[:300])
         if self.obs_mean.shape != (n_obs,) or self.obs_var.shape != (n_obs,):
             raise PolicyFileError(
                 f"{where}: normalization statistics must have shape ({n_obs},), got "

@@ -47,6 +47,9 @@ def export_checkpoint(checkpoint: str | Path, out: str | Path) -> PolicyFile:
         raise PolicyFileError(f"checkpoint {ckpt}: no actor weights in model.pt")
     meta = {"timesteps": int(state["timesteps"]), "source": str(ckpt),
             "obs_rms_count": float(norm["count"])}
+    if "log_std" in payload["policy"]:  # the Gaussian's std there: the noise training acted
+        # with (the policy runs its mean; analysis/action_noise.py adds this noise back)
+        meta["action_std"] = [float(x) for x in payload["policy"]["log_std"].exp()]
     if (run / "run.json").is_file():
         meta["run"] = json.loads((run / "run.json").read_text())
     spec = config.robot_spec() if config.env.robot else None
