@@ -6,7 +6,8 @@ deterministic falls → docs/falls.md.
 PPO trains a Gaussian policy and the judge runs its mean. SB3's state-independent std is a
 learned parameter; here it stays near its initial value (network_settings.init_action_std)
 through every run whose checkpoints were read. This asks what the training episodes'
-falls say about the judged policy's: each policy runs the evaluation's first EPISODES
+falls say about the judged policy's: each policy (POLICY_NAMES, then every shipped 8 M
+policy of candidate M, whose noise is annealed) runs the evaluation's first EPISODES
 episodes from rest (seeds 10,000+) twice, deterministic (the judge's action, the mean
 clipped to ±1) and stochastic (the mean plus N(0, std²) noise, then clipped: SB3's sampling,
 where the noise is added to the unclipped mean), with std the one training acted with: its
@@ -35,6 +36,19 @@ POLICY_NAMES = ["ferl_varied_v2_ds0_s0_8M", "ferl_varied_v2_ds0_s1_8M",
                 "ferl_varied_v2_ds0_s2_8M", "ferl_varied_v2_robust_ramp_s1_8M",
                 "ferl_varied_v2_robust_starts_s1_8M", "ferl_varied_v2_robust_frictions_s1_8M",
                 "ferl_fixed_v2_s1_8M", "ferl_fixed_v2_robust_fixed_frictions_s1_8M"]
+NOISE_SETTINGS = ("robust_noise", "robust_fixed_noise")  # candidate M: the noise annealed
+
+
+def policy_names() -> list[str]:
+    """POLICY_NAMES, then every shipped 8 M policy of candidate M (its registration's check
+    beside the rule: its falls with its final, small noise against its deterministic falls)."""
+    from ferl_drake.manifest import current
+    from ferl_drake.resources import parse_policy_name
+
+    annealed = sorted(e.name for e in current()
+                      if parse_policy_name(e.name)["setting"] in NOISE_SETTINGS
+                      and e.name.endswith("_8M"))
+    return POLICY_NAMES + [n for n in annealed if n not in POLICY_NAMES]
 
 
 def training_std(name: str, pf) -> tuple[np.ndarray | float, str]:
@@ -130,7 +144,7 @@ def main():
 
     args = only_arguments(__doc__)
 
-    print(measure_block(CACHE, POLICY_NAMES, measure, table, ROOT / "docs" / "falls.md",
+    print(measure_block(CACHE, policy_names(), measure, table, ROOT / "docs" / "falls.md",
                         "action-noise", only=args.only))
 
 

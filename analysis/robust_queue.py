@@ -59,7 +59,8 @@ QUEUE = [
 def judge_steps(name: str) -> list[list[str]]:
     """The judge of a shipped run, in order: the robust criteria (the new policy's missing
     pieces), its evaluation rows (2.4 M and 8 M), its falls, the friction study for a K
-    policy, the speed-cap check for an L policy, the gait dynamics of new walking and running
+    policy, the speed-cap check for an L policy, the action-noise check for an M policy, the
+    gait dynamics of new walking and running
     gaits, the seed spread, and every block rewritten from the caches."""
     py = [sys.executable]
     steps = [py + ["analysis/robust.py", "--workers", "2"],
@@ -70,6 +71,8 @@ def judge_steps(name: str) -> list[list[str]]:
         steps.append(py + ["analysis/friction.py"])
     if "_capped_" in name:
         steps.append(py + ["analysis/speed_cap.py"])
+    if "_noise_" in name:
+        steps.append(py + ["analysis/action_noise.py"])  # the shipped M policies it lacks
     return steps + [py + ["analysis/gait_dynamics.py"], py + ["analysis/seed_spread.py"],
                     py + ["analysis/doc_blocks.py"]]
 

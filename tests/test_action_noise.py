@@ -40,3 +40,19 @@ def test_the_std_is_the_one_training_acted_with_and_the_table_reads_the_cache(tm
                                "stochastic": [14, 913.7], "training_length": 918.8}})
     assert "| p_8M | 0.333; initial (its config) | 0 of 60 (0–6 %), 1000 | 14 of 60 (14–35 %), " \
            "914 | 919 |" in table
+
+
+def test_the_shipped_annealed_policies_join_the_fixed_list(monkeypatch):
+    """Each shipped 8 M policy of candidate M is measured (its check beside the rule), its
+    2.4 M milestone and every other setting's policies not."""
+    from types import SimpleNamespace
+
+    from ferl_drake import manifest
+
+    an = analysis_script("action_noise")
+    shipped = ["ferl_varied_v2_robust_noise_s0_2.4M", "ferl_varied_v2_robust_noise_s0_8M",
+               "ferl_fixed_v2_robust_fixed_noise_s1_8M", "ferl_varied_v2_robust_long_s1_8M",
+               "ferl_varied_v2_ds0_s0_8M"]
+    monkeypatch.setattr(manifest, "current", lambda: [SimpleNamespace(name=n) for n in shipped])
+    assert an.policy_names() == an.POLICY_NAMES + ["ferl_fixed_v2_robust_fixed_noise_s1_8M",
+                                                   "ferl_varied_v2_robust_noise_s0_8M"]
