@@ -14,7 +14,7 @@ import gymnasium as gym
 import numpy as np
 
 from ferl_drake.contacts import FootContacts
-from ferl_drake.control.observation import checked_speed_cap, rpy
+from ferl_drake.control.observation import checked_speed_cap, rewarded_speed, rpy
 from ferl_drake.domain import DomainApplier, DomainOptions
 from ferl_drake.env import DiagramEnv
 from ferl_drake.model import PlantOptions
@@ -182,7 +182,7 @@ class RobotEnv(DiagramEnv):
             r -= self.spec_.upright_weight * (abs(pitch) + abs(roll) + abs(yaw))
         if "forward_velocity" in self._terms:
             vx = self._base_vx(values)
-            r += vx if self.speed_cap is None else min(vx, self.speed_cap)
+            r += rewarded_speed(vx, self.speed_cap)
         return r
 
     def _base_vx(self, values) -> float:

@@ -66,9 +66,14 @@ def upright_reward(qw: float, qx: float, qy: float, qz: float, vx: float,
     :param speed_cap: m/s, v_x counted up to it (min(v_x, cap)); None: the paper's, uncapped.
         Beyond the paper: the robust setting's candidate L (docs/evaluation.md)."""
     roll, pitch, yaw = rpy(qw, qx, qy, qz)
-    if speed_cap is not None and vx > speed_cap:
-        vx = speed_cap
-    return 1.0 - UPRIGHT_WEIGHT * (abs(pitch) + abs(roll) + abs(yaw)) + vx
+    return 1.0 - UPRIGHT_WEIGHT * (abs(pitch) + abs(roll) + abs(yaw)) + rewarded_speed(vx,
+                                                                                      speed_cap)
+
+
+def rewarded_speed(vx: float, speed_cap: float | None = None) -> float:
+    """The forward speed a reward counts: v_x, or min(v_x, speed_cap) with a cap (the one rule
+    of candidate L, for Ranger Max's reward and a spec robot's forward_velocity term)."""
+    return speed_cap if speed_cap is not None and vx > speed_cap else vx  # a NaN stays one
 
 
 def checked_speed_cap(cap) -> float | None:
