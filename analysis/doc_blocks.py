@@ -71,6 +71,7 @@ def expected() -> dict[str, dict[str, str]]:
         m = script(name)
         if (c := _cache(m)) is not None:
             put(doc, {key: m.table(c)})
+    put("docs/evaluation.md", {"robust-queue": script("robust_queue").table()})
     m = script("seed_spread")  # its block reads the robust judge's cache too
     if (c := _cache(m)) is not None:
         put("docs/evaluation.md", {"seed-spread": m.table(c)})

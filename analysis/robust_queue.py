@@ -4,17 +4,17 @@ judge it beside the next run's training → models/policies, docs/.
     python analysis/robust_queue.py [--dry-run]     # the queue, from where it stands
     python analysis/robust_queue.py --judge NAME    # one shipped run's judge alone
 
-QUEUE is the order docs/evaluation.md registers (the robust section's Status list; each
-reordering is written there first, with its reason); the loop reads it afresh from this file
-before each item, so an edit lands at the next item. An item whose 8 M policy is shipped is
-not trained again; one with a checkpoint in runs/NAME resumes from it; one carried in
-models/resume/NAME (analysis/ship_run.py --carry) is copied to runs/NAME and resumes;
-otherwise it starts (`ferl train --config CONFIG --seed SEED --out runs/NAME`, its log in
-runs/NAME.log). A finished run is shipped and judged in the background while the next one
-trains, one judge at a time (JUDGE's steps, each script measuring only what its cache lacks,
-so a judge cut off goes on where it stopped); runs/judge_NAME.done marks a finished judge.
-runs/ is not in git: after a restart the queue starts again from the shipped files, the
-carries and whatever runs/ kept. Training gets OMP_NUM_THREADS=1 (its workers are
+QUEUE is the order docs/evaluation.md registers (each reordering written there first, with its
+reason), listed there once, with where each item stands, by the block ``robust-queue``; the
+loop reads it afresh from this file before each item, so an edit lands at the next item. An
+item whose 8 M policy is shipped is not trained again; one with a checkpoint in runs/NAME
+resumes from it; one carried in models/resume/NAME (analysis/ship_run.py --carry) is copied to
+runs/NAME and resumes; otherwise it starts (`ferl train --config CONFIG --seed SEED --out
+runs/NAME`, its log in runs/NAME.log). A finished run is shipped and judged in the background
+while the next one trains, one judge at a time (JUDGE's steps, each script measuring only what
+its cache lacks, so a judge cut off goes on where it stopped); runs/judge_NAME.done marks a
+finished judge. runs/ is not in git: after a restart the queue starts again from the shipped
+files, the carries and whatever runs/ kept. Training gets OMP_NUM_THREADS=1 (its workers are
 processes) and the caller's environment otherwise.
 """
 
@@ -130,6 +130,24 @@ def state(name: str, root: Path = ROOT) -> str:
     if (root / "models" / "resume" / name).is_dir():
         return "carried"
     return "start"
+
+
+def shared_state(name: str, root: Path = ROOT) -> str:
+    """Where an item stands in what git holds (runs/ left out: what a clone sees)."""
+    if (root / "models" / "policies" / f"{name}_8M.pt").is_file():
+        return "judged" if _judged(name, root) else "shipped, its judge to run"
+    if (root / "models" / "resume" / name).is_dir():
+        return "carried (models/resume), to resume"
+    return "to train"
+
+
+def table(queue: list[tuple[str, str, int]] | None = None, root: Path = ROOT) -> str:
+    """The block ``robust-queue`` of docs/evaluation.md: QUEUE's order and where each item
+    stands in git, the one place the order is listed (the registrations say why)."""
+    lines = ["| # | run (its policy: RUN_8M) | config | seed | stands |", "|---|---|---|---|---|"]
+    for k, (name, config, seed) in enumerate(read_queue() if queue is None else queue, 1):
+        lines.append(f"| {k} | {name} | `{config}` | {seed} | {shared_state(name, root)} |")
+    return "\n".join(lines)
 
 
 def train_command(name: str, config: str, seed: int, how: str) -> list[str]:

@@ -66,7 +66,7 @@ def _carried(label: str) -> str:
     return f"milestone_{label}.pt"  # a carry's exported milestone
 
 
-def carry(run: Path, name: str) -> Path:
+def carry(run: Path, name: str, blocks: bool = True) -> Path:
     from ferl_drake.training.checkpoint import CheckpointError, find_checkpoint
 
     try:
@@ -95,6 +95,8 @@ def carry(run: Path, name: str) -> Path:
     shutil.rmtree(dest, ignore_errors=True)
     tmp.rename(dest)
     print(f"carried {run} at {Path(newest).name} to {dest}")
+    if blocks:  # the robust queue's block says what is carried
+        subprocess.run([sys.executable, str(ROOT / "analysis" / "doc_blocks.py")], check=True)
     return dest
 
 

@@ -50,6 +50,30 @@ def test_an_item_moves_from_start_to_judged(tmp_path):
     assert q.state(name, root) == "judged"
 
 
+def test_the_queue_block_says_where_each_item_stands_in_git(tmp_path):
+    """The block lists the queue in its order, each item as a clone sees it: runs/ (a run
+    training, a finished one) is not in git."""
+    q = analysis_script("robust_queue")
+    queue = [("a_s0", "configs/a.yaml", 0), ("b_s1", "configs/b.yaml", 1),
+             ("c_s0", "configs/c.yaml", 0), ("d_s2", "configs/d.yaml", 2)]
+    (tmp_path / "models" / "policies").mkdir(parents=True)
+    for name in ("a_s0", "b_s1"):
+        (tmp_path / "models" / "policies" / f"{name}_8M.pt").write_bytes(b"")
+    figures = tmp_path / "docs" / "figures"
+    figures.mkdir(parents=True)
+    for file, key in (("robust.json", "a_s0_8M"), ("evaluation.json", "a_s0_8M|nominal"),
+                      ("falls.json", "a_s0_8M")):
+        (figures / file).write_text(json.dumps({key: {"blocks": []}}))
+    (tmp_path / "models" / "resume" / "c_s0").mkdir(parents=True)
+    (tmp_path / "runs" / "d_s2" / "checkpoints").mkdir(parents=True)  # training: not in git
+    (tmp_path / "runs" / "d_s2" / "checkpoints" / "latest.json").write_text("{}")
+    rows = q.table(queue, tmp_path).splitlines()[2:]
+    assert rows == ["| 1 | a_s0 | `configs/a.yaml` | 0 | judged |",
+                    "| 2 | b_s1 | `configs/b.yaml` | 1 | shipped, its judge to run |",
+                    "| 3 | c_s0 | `configs/c.yaml` | 0 | carried (models/resume), to resume |",
+                    "| 4 | d_s2 | `configs/d.yaml` | 2 | to train |"]
+
+
 def test_the_judge_and_the_training_commands():
     q = analysis_script("robust_queue")
     k = [" ".join(c[1:]) for c in q.judge_steps("ferl_fixed_v2_robust_fixed_frictions_s1")]

@@ -101,12 +101,12 @@ def test_a_finished_run_travels_as_its_policy_an_unfinished_one_as_a_checkpoint(
 
     m, _ = shipping
     run = train(tiny(steps=256), tmp_path / "run", progress=False, quiet=True)
-    dest = m.carry(run, "x_s0")
+    dest = m.carry(run, "x_s0", blocks=False)
     assert (dest / "policy.pt").read_bytes() == (run / "policy.pt").read_bytes()
     assert {p.name for p in dest.iterdir()} == {"config.yaml", "run.json", "curves.csv",
                                                 "policy.pt"}  # no optimizer state to resume
     (run / "policy.pt").unlink()  # unfinished: its newest checkpoint instead
-    dest = m.carry(run, "x_s0")
+    dest = m.carry(run, "x_s0", blocks=False)
     assert [p.name for p in (dest / "checkpoints").iterdir()] == ["step_000000256"]
     assert not (dest / "policy.pt").exists()
 
