@@ -67,7 +67,8 @@ def expected() -> dict[str, dict[str, str]]:
                            ("policy_sensitivity", "docs/falls.md", "policy-sensitivity"),
                            ("first_lift", "docs/falls.md", "first-lift"),
                            ("speed_cap", "docs/evaluation.md", "speed-cap"),
-                           ("action_noise", "docs/falls.md", "action-noise")):
+                           ("action_noise", "docs/falls.md", "action-noise"),
+                           ("action_bounds", "docs/falls.md", "action-bounds")):
         m = script(name)
         if (c := _cache(m)) is not None:
             put(doc, {key: m.table(c)})
