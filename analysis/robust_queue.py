@@ -59,9 +59,9 @@ QUEUE = [
 def judge_steps(name: str) -> list[list[str]]:
     """The judge of a shipped run, in order: the robust criteria (the new policy's missing
     pieces), its evaluation rows (2.4 M and 8 M), its falls, the friction study for a K
-    policy, the speed-cap check for an L policy, the action-noise check for an M policy, the
-    gait dynamics of new walking and running
-    gaits, the seed spread, and every block rewritten from the caches."""
+    policy, the speed-cap check for an L policy, the action-noise and action-bounds checks
+    for an M policy, the gait dynamics of new walking and running gaits, the seed spread, and
+    every block rewritten from the caches."""
     py = [sys.executable]
     steps = [py + ["analysis/robust.py", "--workers", "2"],
              py + ["analysis/evaluation_table.py", "--only", f"{name}*", "--missing",
@@ -72,7 +72,8 @@ def judge_steps(name: str) -> list[list[str]]:
     if "_capped_" in name:
         steps.append(py + ["analysis/speed_cap.py"])
     if "_noise_" in name:
-        steps.append(py + ["analysis/action_noise.py"])  # the shipped M policies it lacks
+        # the shipped M policies they lack: its falls with its noise, its means at the bounds
+        steps += [py + ["analysis/action_noise.py"], py + ["analysis/action_bounds.py"]]
     return steps + [py + ["analysis/gait_dynamics.py"], py + ["analysis/seed_spread.py"],
                     py + ["analysis/doc_blocks.py"]]
 
