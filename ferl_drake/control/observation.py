@@ -66,8 +66,8 @@ def upright_reward(qw: float, qx: float, qy: float, qz: float, vx: float,
     :param speed_cap: m/s, v_x counted up to it (min(v_x, cap)); None: the paper's, uncapped.
         Beyond the paper: the robust setting's candidate L (docs/evaluation.md)."""
     roll, pitch, yaw = rpy(qw, qx, qy, qz)
-    return 1.0 - UPRIGHT_WEIGHT * (abs(pitch) + abs(roll) + abs(yaw)) + rewarded_speed(vx,
-                                                                                      speed_cap)
+    speed = rewarded_speed(vx, speed_cap)
+    return 1.0 - UPRIGHT_WEIGHT * (abs(pitch) + abs(roll) + abs(yaw)) + speed
 
 
 def rewarded_speed(vx: float, speed_cap: float | None = None) -> float:
