@@ -62,12 +62,14 @@ def training_std(name: str, pf) -> tuple[np.ndarray | float, str]:
     if "action_std" in pf.meta:
         return np.asarray(pf.meta["action_std"], float), "recorded (its policy file)"
     run = policy_run_name(name)
+    config = load_config(POLICIES / f"{run}.config.yaml")
+    annealed = config.action_std(0) is not None  # the std set by a schedule, not learned
     try:
         folder = find_checkpoint(ROOT / "runs" / run, repair=False)[0]
         _, payload, _ = read_checkpoint(folder)
-        return payload["policy"]["log_std"].exp().double().numpy(), "learned (its checkpoint)"
+        return (payload["policy"]["log_std"].exp().double().numpy(),
+                f"{'annealed' if annealed else 'learned'} (its checkpoint)")
     except (CheckpointError, FileNotFoundError, KeyError):
-        config = load_config(POLICIES / f"{run}.config.yaml")
         scheduled = config.action_std(int(pf.meta.get("timesteps", config.max_steps)))
         if scheduled is not None:
             return scheduled, "annealed (its config's schedule)"
