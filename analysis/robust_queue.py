@@ -35,7 +35,6 @@ QUEUE = [
     ("ferl_fixed_v2_robust_fixed_frictions_s1", "configs/ferl_fixed_robust_frictions.yaml", 1),
     ("ferl_varied_v2_robust_long_s1", "configs/ferl_varied_robust_long.yaml", 1),
     ("ferl_varied_v2_robust_noise_s0", "configs/ferl_varied_robust_noise.yaml", 0),
-    ("ferl_varied_v2_robust_noise_s1", "configs/ferl_varied_robust_noise.yaml", 1),
     ("ferl_varied_v2_robust_capped_s0", "configs/ferl_varied_robust_capped.yaml", 0),
     ("ferl_varied_v2_robust_capped_s1", "configs/ferl_varied_robust_capped.yaml", 1),
     ("ferl_fixed_v2_robust_fixed_starts_frictions_s0",
@@ -160,11 +159,37 @@ def train_command(name: str, config: str, seed: int, how: str) -> list[str]:
 
 
 def judge(name: str) -> None:
-    """Run a shipped policy's judge steps in order; mark it done."""
-    for cmd in judge_steps(name):
-        print("judge:", " ".join(cmd[1:]), flush=True)
-        subprocess.run(cmd, cwd=ROOT, check=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
-    (RUNS / f"judge_{name}.done").touch()
+    """Run a shipped policy's judge steps in order; mark it done. While it runs,
+    runs/judge_NAME.pid names its process, so a queue started meanwhile does not judge again."""
+    pid = RUNS / f"judge_{name}.pid"
+    pid.write_text(str(os.getpid()))
+    try:
+        for cmd in judge_steps(name):
+            print("judge:", " ".join(cmd[1:]), flush=True)
+            subprocess.run(cmd, cwd=ROOT, check=True,
+                           env={**os.environ, "OMP_NUM_THREADS": "1"})
+        (RUNS / f"judge_{name}.done").touch()
+    finally:
+        pid.unlink(missing_ok=True)
+
+
+def running_judge(name: str, runs: Path = RUNS) -> int | None:
+    """The process id of a judge of `name` still running (its runs/judge_NAME.pid, a live
+    process whose command line names the judge), else None."""
+    try:
+        pid = int((runs / f"judge_{name}.pid").read_text())
+        cmdline = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+    except (OSError, ValueError):
+        return None
+    return pid if b"--judge" in cmdline and name.encode() in cmdline else None
+
+
+def _wait_for(pid: int, poll: float = 30.0) -> None:
+    """Until the process `pid` (not this one's child) has ended."""
+    import time
+
+    while Path(f"/proc/{pid}").exists():
+        time.sleep(poll)
 
 
 def _background_judge(name: str) -> subprocess.Popen:
@@ -197,6 +222,7 @@ def main():
         return
     RUNS.mkdir(exist_ok=True)
     judging: subprocess.Popen | None = None
+    elsewhere: list[int] = []  # judges an earlier queue started, still running
     handled: set[str] = set()
     while (item := next_item(queue := read_queue(), handled)) is not None:
         _check_configs(queue)
@@ -215,10 +241,17 @@ def main():
                                stdout=log, stderr=subprocess.STDOUT,
                                env={**os.environ, "OMP_NUM_THREADS": "1"})
             how = "finished"
+        if how == "shipped" and (pid := running_judge(name)) is not None:
+            print(f"judge {name} already running (pid {pid})", flush=True)
+            elsewhere.append(pid)
+            continue
         if how in ("finished", "shipped"):
             # one judge at a time, and shipping rewrites the caches a judge writes too
             if judging is not None and judging.wait():
                 print(f"a judge failed (rc {judging.returncode}): see its log", flush=True)
+            for pid in elsewhere:
+                _wait_for(pid)
+            elsewhere.clear()
             if how == "finished":
                 subprocess.run([sys.executable, "analysis/ship_run.py", f"runs/{name}", name],
                                cwd=ROOT, check=True)

@@ -113,3 +113,32 @@ def test_the_loop_reads_the_queue_afresh_before_each_item(tmp_path):
     path.write_text("OTHER = []")
     with pytest.raises(SystemExit, match="no QUEUE"):
         q.read_queue(path)
+
+
+def test_a_judge_still_running_is_found_by_its_pid_file(tmp_path):
+    """A queue started while an earlier queue's judge runs must not judge the same run again:
+    runs/judge_NAME.pid names it while its process lives and its command line is that
+    judge's; a stale file, another process or no file names none."""
+    import os
+    import subprocess
+    import sys
+
+    q = analysis_script("robust_queue")
+    name = "ferl_varied_v2_robust_x_s0"
+    assert q.running_judge(name, tmp_path) is None  # no file
+    judge = subprocess.Popen([sys.executable, "-c", "import time; print('up', flush=True); "
+                              "time.sleep(60)", "--judge", name], stdout=subprocess.PIPE)
+    try:
+        assert judge.stdout.readline() == b"up\n"  # its own command line now, not the fork's
+        (tmp_path / f"judge_{name}.pid").write_text(str(judge.pid))
+        assert q.running_judge(name, tmp_path) == judge.pid
+        assert q.running_judge("ferl_varied_v2_robust_y_s0", tmp_path) is None
+        (tmp_path / f"judge_{name}.pid").write_text(str(os.getpid()))  # not a judge
+        assert q.running_judge(name, tmp_path) is None
+        (tmp_path / f"judge_{name}.pid").write_text(str(judge.pid))
+    finally:
+        judge.kill()
+        judge.wait()
+    assert q.running_judge(name, tmp_path) is None  # it ended: the file is stale
+    (tmp_path / f"judge_{name}.pid").write_text("not a pid")
+    assert q.running_judge(name, tmp_path) is None
