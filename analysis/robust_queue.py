@@ -184,11 +184,20 @@ def running_judge(name: str, runs: Path = RUNS) -> int | None:
     return pid if b"--judge" in cmdline and name.encode() in cmdline else None
 
 
+def _alive(pid: int) -> bool:
+    """Whether the process `pid` runs (an ended one not yet reaped, a zombie, does not)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat[stat.rindex(")") + 2:].split()[0] != "Z"
+
+
 def _wait_for(pid: int, poll: float = 30.0) -> None:
     """Until the process `pid` (not this one's child) has ended."""
     import time
 
-    while Path(f"/proc/{pid}").exists():
+    while _alive(pid):
         time.sleep(poll)
 
 

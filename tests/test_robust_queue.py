@@ -122,6 +122,7 @@ def test_a_judge_still_running_is_found_by_its_pid_file(tmp_path):
     import os
     import subprocess
     import sys
+    import time
 
     q = analysis_script("robust_queue")
     name = "ferl_varied_v2_robust_x_s0"
@@ -136,6 +137,13 @@ def test_a_judge_still_running_is_found_by_its_pid_file(tmp_path):
         (tmp_path / f"judge_{name}.pid").write_text(str(os.getpid()))  # not a judge
         assert q.running_judge(name, tmp_path) is None
         (tmp_path / f"judge_{name}.pid").write_text(str(judge.pid))
+        assert q._alive(judge.pid)
+        judge.kill()
+        for _ in range(100):  # killed and not reaped yet: a zombie, which has ended
+            if not q._alive(judge.pid):
+                break
+            time.sleep(0.05)
+        assert not q._alive(judge.pid)
     finally:
         judge.kill()
         judge.wait()
