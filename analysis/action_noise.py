@@ -14,7 +14,8 @@ where the noise is added to the unclipped mean), with std the one training acted
 policy file's record, else its run's last checkpoint while runs/ keeps it, else its config's
 (training_std). Per policy: falls and mean
 episode length each way, and the training's own mean episode length over its last update
-(its curves), which the stochastic episodes should reproduce. Cached per policy in
+(its curves), which the stochastic episodes should reproduce; and a third way, every policy
+with the same small noise, SMALL_STD (M's final std). Cached per policy in
 docs/figures/action_noise.json; the block ``action-noise``.
 """
 
@@ -32,6 +33,7 @@ CACHE = ROOT / "docs" / "figures" / "action_noise.json"
 POLICIES = ROOT / "models" / "policies"
 EPISODES = 60
 NOISE_SEED = 7  # the stochastic episodes' noise, one stream per policy
+SMALL_STD = 0.1  # a third way, for every policy: M's final noise (added 2026-12-25)
 POLICY_NAMES = ["ferl_varied_v2_ds0_s0_8M", "ferl_varied_v2_ds0_s1_8M",
                 "ferl_varied_v2_ds0_s2_8M", "ferl_varied_v2_robust_ramp_s1_8M",
                 "ferl_varied_v2_robust_starts_s1_8M", "ferl_varied_v2_robust_frictions_s1_8M",
@@ -107,18 +109,28 @@ def episodes(env, pf, net, std, stochastic: bool) -> tuple[int, float]:
 
 
 def measure(name: str) -> dict:
+    """The three ways; the two an earlier run cached for this policy (same episodes) are kept,
+    so adding the third measured only it."""
+    import json
+
     from ferl_drake import manifest
     from ferl_drake.control.policy import PolicyFile
     from ferl_drake.env import RangerMaxEnv
 
-    pf = PolicyFile.load(manifest.fetch(name))  # loaded and built once for both ways
-    std, source = training_std(name, pf)
+    pf = PolicyFile.load(manifest.fetch(name))  # loaded and built once for every way
     env, net = RangerMaxEnv(policy=pf, contact_info=False), pf.build_mlp()
-    det = episodes(env, pf, net, std, False)
-    sto = episodes(env, pf, net, std, True)
-    return {"episodes": EPISODES, "std": float(np.mean(std)), "std_source": source,
-            "deterministic": list(det), "stochastic": list(sto),
-            "training_length": training_length(name)}
+    old = json.loads(CACHE.read_text()).get(name, {}) if CACHE.is_file() else {}
+    if old.get("episodes") == EPISODES and "stochastic" in old:
+        out = {k: old[k] for k in ("episodes", "std", "std_source", "deterministic",
+                                   "stochastic", "training_length")}
+    else:
+        std, source = training_std(name, pf)
+        out = {"episodes": EPISODES, "std": float(np.mean(std)), "std_source": source,
+               "deterministic": list(episodes(env, pf, net, std, False)),
+               "stochastic": list(episodes(env, pf, net, std, True)),
+               "training_length": training_length(name)}
+    out["small"] = list(episodes(env, pf, net, SMALL_STD, True))
+    return out
 
 
 def table(results: dict) -> str:
@@ -129,13 +141,15 @@ def table(results: dict) -> str:
         return f"{k} of {n} ({100 * lo:.0f}–{100 * hi:.0f} %)"
 
     lines = ["| policy | action std (mean over actions; source) | deterministic: falls (95 % "
-             "CI), mean length | with its training noise: falls, mean length | training's "
-             "mean episode length, last update |", "|---|---|---|---|---|"]
+             "CI), mean length | with its training noise: falls, mean length | with noise "
+             f"{SMALL_STD}: falls, mean length | training's mean episode length, last update |",
+             "|---|---|---|---|---|---|"]
     for name, r in results.items():
         n = r["episodes"]
         (fd, ld), (fs, ls) = r["deterministic"], r["stochastic"]
+        small = f"{rate(r['small'][0], n)}, {r['small'][1]:.0f}" if "small" in r else "—"
         lines.append(f"| {name} | {r['std']:.3f}; {r['std_source']} | {rate(fd, n)}, {ld:.0f} "
-                     f"| {rate(fs, n)}, {ls:.0f} | {r['training_length']:.0f} |")
+                     f"| {rate(fs, n)}, {ls:.0f} | {small} | {r['training_length']:.0f} |")
     lines += ["", f"{EPISODES} ten-second episodes from rest each way (seeds 10,000+); "
               "lengths in control steps (1,000 = 10 s)."]
     return "\n".join(lines)
@@ -147,7 +161,7 @@ def main():
     args = only_arguments(__doc__)
 
     print(measure_block(CACHE, policy_names(), measure, table, ROOT / "docs" / "falls.md",
-                        "action-noise", only=args.only))
+                        "action-noise", only=args.only, valid=lambda r: "small" in r))
 
 
 if __name__ == "__main__":

@@ -39,7 +39,11 @@ def test_the_std_is_the_one_training_acted_with_and_the_table_reads_the_cache(tm
                                "config)", "deterministic": [0, 1000.0],
                                "stochastic": [14, 913.7], "training_length": 918.8}})
     assert "| p_8M | 0.333; initial (its config) | 0 of 60 (0–6 %), 1000 | 14 of 60 (14–35 %), " \
-           "914 | 919 |" in table
+           "914 | — | 919 |" in table  # measured before the third way
+    table = an.table({"p_8M": {"episodes": 60, "std": 0.1, "std_source": "s",
+                               "deterministic": [18, 953.0], "stochastic": [7, 969.0],
+                               "small": [7, 969.0], "training_length": 972.0}})
+    assert "| 7 of 60 (6–22 %), 969 | 7 of 60 (6–22 %), 969 | 972 |" in table
 
 
 def test_the_shipped_annealed_policies_join_the_fixed_list(monkeypatch):
@@ -56,3 +60,27 @@ def test_the_shipped_annealed_policies_join_the_fixed_list(monkeypatch):
     monkeypatch.setattr(manifest, "current", lambda: [SimpleNamespace(name=n) for n in shipped])
     assert an.policy_names() == an.POLICY_NAMES + ["ferl_fixed_v2_robust_fixed_noise_s1_8M",
                                                    "ferl_varied_v2_robust_noise_s0_8M"]
+
+
+def test_the_third_way_is_measured_alone_where_the_two_are_cached(tmp_path, monkeypatch):
+    """measure keeps a policy's cached deterministic and training-noise ways (same episodes)
+    and runs only the small noise; without a cache it runs all three."""
+    import json
+
+    an = analysis_script("action_noise")
+    calls = []
+    monkeypatch.setattr(an, "episodes", lambda env, pf, net, std, stochastic: calls.append(
+        (float(np.mean(std)), stochastic)) or (len(calls), 900.0))
+    monkeypatch.setattr(an, "CACHE", tmp_path / "action_noise.json")
+    name = "ferl_varied_v2_ds0_s0_8M"
+    old = {"episodes": an.EPISODES, "std": 0.333, "std_source": "s", "deterministic": [0, 1e3],
+           "stochastic": [14, 913.7], "training_length": 918.8}
+    an.CACHE.write_text(json.dumps({name: old}))
+    assert an.measure(name) == {**old, "small": [1, 900.0]}
+    assert calls == [(an.SMALL_STD, True)]
+    an.CACHE.unlink()
+    calls.clear()
+    fresh = an.measure(name)
+    assert calls == [(0.333, False), (0.333, True), (an.SMALL_STD, True)]
+    assert (fresh["deterministic"], fresh["stochastic"], fresh["small"]) == (
+        [1, 900.0], [2, 900.0], [3, 900.0])
