@@ -5,17 +5,16 @@ deterministic falls → docs/falls.md.
 
 PPO trains a Gaussian policy and the judge runs its mean. SB3's state-independent std is a
 learned parameter; here it stays near its initial value (network_settings.init_action_std)
-through every run whose checkpoints were read. This asks what the training episodes'
-falls say about the judged policy's: each policy (POLICY_NAMES, then every shipped 8 M
-policy of candidate M, whose noise is annealed) runs the evaluation's first EPISODES
-episodes from rest (seeds 10,000+) twice, deterministic (the judge's action, the mean
-clipped to ±1) and stochastic (the mean plus N(0, std²) noise, then clipped: SB3's sampling,
-where the noise is added to the unclipped mean), with std the one training acted with: its
-policy file's record, else its run's last checkpoint while runs/ keeps it, else its config's
-(training_std). Per policy: falls and mean
-episode length each way, and the training's own mean episode length over its last update
-(its curves), which the stochastic episodes should reproduce; and a third way, every policy
-with the same small noise, SMALL_STD (M's final std). Cached per policy in
+through every run whose checkpoints were read. This asks what the training episodes' falls say
+about the judged policy's: each policy (POLICY_NAMES, then every shipped 8 M policy of
+candidate M, whose noise is annealed) runs the evaluation's first EPISODES episodes from rest
+(seeds 10,000+) three ways: deterministic (the judge's action, the mean clipped to ±1);
+stochastic (the mean plus N(0, std²) noise, then clipped: SB3's sampling, where the noise is
+added to the unclipped mean), with std the one training acted with (its policy file's record,
+else its run's last checkpoint while runs/ keeps it, else its config's: training_std); and with
+the same small noise for every policy, SMALL_STD (M's final std). Per policy: falls and mean
+episode length each way, and the training's own mean episode length over its last update (its
+curves), which the stochastic episodes should reproduce. Cached per policy in
 docs/figures/action_noise.json; the block ``action-noise``.
 """
 
