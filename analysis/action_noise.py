@@ -15,7 +15,7 @@ else its run's last checkpoint while runs/ keeps it, else its config's: training
 the same small noise for every policy, SMALL_STD (M's final std). Per policy: falls and mean
 episode length each way, and the training's own mean episode length over its last update (its
 curves), which the stochastic episodes should reproduce. Cached per policy in
-docs/figures/action_noise.json; the block ``action-noise``.
+docs/figures/action_noise.json; the block ``action-noise`` and docs/figures/action_noise.png.
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ from ferl_drake.resources import policy_run_name
 
 ROOT = Path(__file__).parents[1]
 CACHE = ROOT / "docs" / "figures" / "action_noise.json"
+FIGURE = ROOT / "docs" / "figures" / "action_noise.png"
 POLICIES = ROOT / "models" / "policies"
 EPISODES = 60
 NOISE_SEED = 7  # the stochastic episodes' noise, one stream per policy
@@ -154,13 +155,48 @@ def table(results: dict) -> str:
     return "\n".join(lines)
 
 
+def figure(results: dict, path: Path = FIGURE) -> None:
+    """Each policy's falls from rest (Wilson 95 %) the three ways, a row a policy."""
+    import matplotlib.pyplot as plt
+
+    from ferl_drake.evaluation.evaluate import wilson
+    from ferl_drake.figures import save_figure
+
+    ways = (("deterministic", "deterministic (judged)", "k", "o"),
+            ("stochastic", "its training noise", "tab:red", "s"),
+            ("small", f"noise {SMALL_STD}", "tab:blue", "^"))
+    names = list(results)
+    fig, ax = plt.subplots(figsize=(8.0, 0.45 * len(names) + 1.4))
+    for j, (key, label, color, marker) in enumerate(ways):
+        for i, name in enumerate(names):
+            r = results[name]
+            if key not in r:
+                continue
+            k, n = r[key][0], r["episodes"]
+            lo, hi = wilson(k, n)
+            y = i + (j - 1) * 0.22
+            ax.plot([100 * lo, 100 * hi], [y, y], color=color, lw=1.5)
+            ax.plot(100 * k / n, y, marker, color=color, label=label if i == 0 else None)
+    ax.set_yticks(range(len(names)), [n.removesuffix("_8M") for n in names], fontsize=8)
+    ax.invert_yaxis()
+    ax.set_xlabel(f"falls in {EPISODES} ten-second episodes from rest, % (Wilson 95 %)")
+    ax.legend(loc="lower right", fontsize=8)
+    ax.grid(axis="x", alpha=0.3)
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
 def main():
+    import json
+
     from ferl_drake.figures import measure_block, only_arguments
 
     args = only_arguments(__doc__)
 
     print(measure_block(CACHE, policy_names(), measure, table, ROOT / "docs" / "falls.md",
                         "action-noise", only=args.only, valid=lambda r: "small" in r))
+    cached = json.loads(CACHE.read_text())
+    figure({n: cached[n] for n in policy_names() if n in cached})
 
 
 if __name__ == "__main__":

@@ -84,3 +84,11 @@ def test_the_third_way_is_measured_alone_where_the_two_are_cached(tmp_path, monk
     assert calls == [(0.333, False), (0.333, True), (an.SMALL_STD, True)]
     assert (fresh["deterministic"], fresh["stochastic"], fresh["small"]) == (
         [1, 900.0], [2, 900.0], [3, 900.0])
+
+
+def test_the_figure_draws_each_way_a_policy_has(tmp_path):
+    an = analysis_script("action_noise")
+    two = {"episodes": 60, "std": 0.333, "std_source": "s", "deterministic": [0, 1e3],
+           "stochastic": [14, 913.7], "training_length": 918.8}
+    an.figure({"a_8M": two, "b_8M": {**two, "small": [3, 990.0]}}, tmp_path / "f.png")
+    assert (tmp_path / "f.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
