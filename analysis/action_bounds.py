@@ -7,7 +7,8 @@ The env takes actions in [−1, 1]; SB3 samples a training action as the mean pl
 noise and clips it (docs/falls.md, the action noise). A mean component past a bound is one
 whose noise the clip swallows in part: at a mean m ≥ 1 the action differs from its clipped
 mean only when the noise reaches back below 1. A policy that rests its means past the bounds
-has learned to hide from its own exploration noise. Each policy (analysis/action_noise.py's
+explores less than its std says (whether it learned that to hide from its noise is M's
+question). Each policy (analysis/action_noise.py's
 list, so candidate M's shipped 8 M policies join) runs EPISODES deterministic episodes from
 rest (the evaluation's seeds 10,000+, its plant and crouch); at every step of them, for each
 action component: the share of components whose mean lies past ±1, the 99th percentile of
@@ -54,10 +55,10 @@ def _partial(a: np.ndarray, s: np.ndarray) -> np.ndarray:
 
 def let_through(mean: np.ndarray, std: np.ndarray | float) -> np.ndarray:
     """E|clip(m + ε, −1, 1) − clip(m, −1, 1)| ÷ E|ε|, ε ~ N(0, std²), elementwise in m: 1 far
-    inside the bounds, falling towards 0 as m moves past one. Exact: for c = clip(m) and the
-    distances u = 1 − c, l = 1 + c to the bounds, with e = m − c the mean's excess past them,
-    |clip(m + ε) − c| is the noise moving the action inwards or outwards, each capped by the
-    bound it meets."""
+    inside the bounds, falling towards 0 as m moves past one. Exact: for c = clip(m), the
+    rooms up = 1 − c and down = 1 + c to the bounds and e = m − c the mean's excess past them,
+    |clip(m + ε) − c| is the move e + ε upwards capped at up plus its move downwards capped at
+    down."""
     m = np.asarray(mean, float)
     s = np.broadcast_to(np.asarray(std, float), m.shape)
     c = np.clip(m, -1.0, 1.0)
