@@ -187,16 +187,13 @@ def figure(results: dict, path: Path = FIGURE) -> None:
 
 
 def main():
-    import json
-
-    from ferl_drake.figures import measure_block, only_arguments
+    from ferl_drake.figures import cached_results, measure_block, only_arguments
 
     args = only_arguments(__doc__)
-
-    print(measure_block(CACHE, policy_names(), measure, table, ROOT / "docs" / "falls.md",
-                        "action-noise", only=args.only, valid=lambda r: "small" in r))
-    cached = json.loads(CACHE.read_text())
-    figure({n: cached[n] for n in policy_names() if n in cached})
+    names, valid = policy_names(), (lambda r: "small" in r)
+    print(measure_block(CACHE, names, measure, table, ROOT / "docs" / "falls.md",
+                        "action-noise", only=args.only, valid=valid))
+    figure(cached_results(CACHE, names, valid=valid)[0])
 
 
 if __name__ == "__main__":
