@@ -81,21 +81,22 @@ def measure(name: str) -> dict:
     from ferl_drake import manifest
     from ferl_drake.control.policy import PolicyFile
     from ferl_drake.env import RangerMaxEnv
+    from ferl_drake.evaluation.episodes import run_episodes
     from ferl_drake.evaluation.evaluate import EVAL_SEED
 
     pf = PolicyFile.load(manifest.fetch(name))
     std, source = _noise().training_std(name, pf)
     env, net = RangerMaxEnv(policy=pf, contact_info=False), pf.build_mlp()
     means = []
-    for k in range(EPISODES):
-        obs, _ = env.reset(seed=EVAL_SEED + k)
-        for _ in range(env.max_episode_steps):
-            with torch.no_grad():
-                mu = net(torch.as_tensor(pf.normalize(obs)[None])).numpy()[0]
-            means.append(mu.astype(float))
-            obs, _, term, trunc, _ = env.step(np.clip(mu, -1, 1).astype(np.float32))
-            if term or trunc:
-                break
+
+    def act(env, obs):  # the deterministic action, its mean kept before the clip
+        with torch.no_grad():
+            mu = net(torch.as_tensor(pf.normalize(obs)[None])).numpy()[0]
+        means.append(mu.astype(float))
+        return np.clip(mu, -1, 1).astype(np.float32)
+
+    for _ in run_episodes(pf, range(EVAL_SEED, EVAL_SEED + EPISODES), act=act, env=env):
+        pass
     means = np.array(means)
     through = let_through(means, np.broadcast_to(std, means.shape[1:]))
     out = {"episodes": EPISODES, "steps": len(means), "std": float(np.mean(std)),

@@ -89,23 +89,20 @@ def episodes(env, pf, net, std, stochastic: bool) -> tuple[int, float]:
     (its actor `net`) in its env."""
     import torch
 
+    from ferl_drake.evaluation.episodes import run_episodes
     from ferl_drake.evaluation.evaluate import EVAL_SEED
 
     rng = np.random.default_rng(NOISE_SEED)
-    falls, lengths = 0, []
-    for k in range(EPISODES):
-        obs, _ = env.reset(seed=EVAL_SEED + k)
-        for t in range(env.max_episode_steps):
-            with torch.no_grad():
-                mu = net(torch.as_tensor(pf.normalize(obs)[None])).numpy()[0]
-            if stochastic:
-                mu = mu + std * rng.standard_normal(mu.shape)
-            obs, _, term, trunc, _ = env.step(np.clip(mu, -1, 1).astype(np.float32))
-            if term or trunc:
-                break
-        falls += bool(term)
-        lengths.append(t + 1)
-    return falls, float(np.mean(lengths))
+
+    def act(env, obs):
+        with torch.no_grad():
+            mu = net(torch.as_tensor(pf.normalize(obs)[None])).numpy()[0]
+        if stochastic:
+            mu = mu + std * rng.standard_normal(mu.shape)
+        return np.clip(mu, -1, 1).astype(np.float32)
+
+    eps = list(run_episodes(pf, range(EVAL_SEED, EVAL_SEED + EPISODES), act=act, env=env))
+    return sum(e.terminated for e in eps), float(np.mean([e.steps for e in eps]))
 
 
 def measure(name: str) -> dict:

@@ -124,6 +124,40 @@ def test_the_one_episode_loop_is_what_evaluate_counts():
     assert all(e.steps == 300 or e.terminated for e in eps)
 
 
+def test_the_one_loop_acts_as_told_in_an_env_it_is_lent():
+    """act= replaces the deterministic action: the runner stays up for 3 s, its feedforward
+    alone (a zero action) and both bounds fall; env= is reused, left open with its own
+    length, and takes no env options."""
+    import numpy as np
+
+    from ferl_drake.control.policy import PolicyFile
+    from ferl_drake.env import RangerMaxEnv
+    from ferl_drake.evaluation.episodes import run_episodes
+    from ferl_drake.resources import shipped_policy
+
+    pf = PolicyFile.load(shipped_policy("ferl_varied_v2_ds0_s0_8M"))
+    env = RangerMaxEnv(policy=pf, contact_info=False)
+    seeds, seen = range(EVAL_SEED, EVAL_SEED + 2), []
+
+    def recorded(e, obs):
+        seen.append(obs)
+        return e.policy_action(obs)
+
+    mine = [(e.steps, e.terminated)
+            for e in run_episodes(pf, seeds, act=recorded, env=env, max_episode_steps=300)]
+    assert env.max_episode_steps == 1000  # given back
+    again = [(e.steps, e.terminated)
+             for e in run_episodes(pf, seeds, env=env, max_episode_steps=300)]
+    assert mine == again == [(300, False)] * 2 and len(seen) == 600
+    for v in (-1.0, 0.0, 1.0):
+        a = np.full(env.action_space.shape, v, np.float32)
+        assert all(e.terminated and e.steps < 300 for e in run_episodes(
+            pf, seeds, act=lambda e, o, a=a: a, env=env, max_episode_steps=300))
+    with pytest.raises(ValueError, match="no env options"):
+        next(run_episodes(pf, seeds, env=env, domain=None))
+    env.close()
+
+
 def test_episodes_of_another_length_for_the_long_run_criterion(capsys):
     """--seconds sets each episode's length (the robust setting's 60-s episodes): a runner's
     episodes last up to that and no longer; a bad length is one line, rc 2."""

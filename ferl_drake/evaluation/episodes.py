@@ -1,4 +1,5 @@
-"""The one episode loop: a policy's deterministic episodes in the env of its trained Setting."""
+"""The one episode loop: a policy's episodes in the env of its trained Setting (its
+deterministic action unless told how to act)."""
 
 from __future__ import annotations
 
@@ -26,7 +27,7 @@ class Episode:
 
 def run_episodes(policy, seeds: Iterable[int], *, on_step: Callable | None = None,
                  on_reset: Callable | None = None, reset_options: dict | None = None,
-                 **env_kwargs) -> Iterator[Episode]:
+                 act: Callable | None = None, env=None, **env_kwargs) -> Iterator[Episode]:
     """Yields one Episode per seed: the policy's deterministic action at every step, in the env
     it was trained in (its Setting; `env_kwargs` such as ``plant_options``, ``domain`` or
     ``max_episode_steps`` replace fields explicitly).
@@ -37,17 +38,27 @@ def run_episodes(policy, seeds: Iterable[int], *, on_step: Callable | None = Non
         RangerMaxEnv: its plant context is the state after the step)
     :param on_reset: ``on_reset(env, obs, info)`` after every reset
     :param reset_options: the env's reset options for every episode (e.g. ``first_lift``)
+    :param act: ``act(env, obs) -> action`` in place of the deterministic action (a noisy or a
+        recording actor); the diagram's Saturation clips it to the action bounds
+    :param env: an unwrapped env made for this policy, reused and left open (a study that
+        runs several ways on one policy builds its diagram once); no `env_kwargs` with it
     """
     pf = policy if isinstance(policy, PolicyFile) else PolicyFile.load(policy)
-    env_kwargs.setdefault("contact_info", True)
-    # gym.make keeps max_episode_steps for its own TimeLimit wrapper: the env is told directly
     steps = env_kwargs.pop("max_episode_steps", None)
-    env = gym.make(ferl_drake.ENV_ID, policy=pf, disable_env_checker=True,
-                   **env_kwargs).unwrapped
+    own = env is None
+    if own:
+        env_kwargs.setdefault("contact_info", True)
+        # gym.make keeps max_episode_steps for its own TimeLimit wrapper: the env is told directly
+        env = gym.make(ferl_drake.ENV_ID, policy=pf, disable_env_checker=True,
+                       **env_kwargs).unwrapped
+    elif env_kwargs:
+        raise ValueError(f"run_episodes: env given, so no env options: {sorted(env_kwargs)}")
+    length = env.max_episode_steps  # a lent env gets its own length back
     if steps is not None:
         if not (isinstance(steps, int) and steps >= 1):
             raise ValueError(f"max_episode_steps must be a whole number >= 1, got {steps!r}")
         env.max_episode_steps = steps
+    act = act or (lambda e, o: e.policy_action(o))
     try:
         for seed in seeds:
             obs, info = env.reset(seed=int(seed), options=reset_options)
@@ -55,7 +66,7 @@ def run_episodes(policy, seeds: Iterable[int], *, on_step: Callable | None = Non
                 on_reset(env, obs, info)
             n = 0
             while True:
-                obs, r, term, trunc, info = env.step(env.policy_action(obs))
+                obs, r, term, trunc, info = env.step(act(env, obs))
                 n += 1
                 if on_step is not None:
                     on_step(env, obs, r, info)
@@ -63,4 +74,7 @@ def run_episodes(policy, seeds: Iterable[int], *, on_step: Callable | None = Non
                     break
             yield Episode(int(seed), n, bool(term), bool(trunc), info)
     finally:
-        env.close()
+        if own:
+            env.close()
+        else:
+            env.max_episode_steps = length
