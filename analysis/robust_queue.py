@@ -116,29 +116,30 @@ def _judged(name: str, root: Path) -> bool:
             and f"{name}_8M" in cache("falls.json"))
 
 
-def state(name: str, root: Path = ROOT) -> str:
+def state(name: str, root: Path = ROOT, *, runs: bool = True) -> str:
     """Where an item stands: "judged", "shipped" (its judge to run), "finished" (trained, to
-    ship), "resume" (runs/NAME has a checkpoint), "carried" (models/resume/NAME) or "start"."""
-    runs = root / "runs"
+    ship), "resume" (runs/NAME has a checkpoint), "carried" (models/resume/NAME) or "start";
+    with ``runs=False`` only from what git holds (runs/ is not in git)."""
+    out = root / "runs"
     if (root / "models" / "policies" / f"{name}_8M.pt").is_file():
-        done = (runs / f"judge_{name}.done").is_file() or _judged(name, root)
+        done = _judged(name, root) or (runs and (out / f"judge_{name}.done").is_file())
         return "judged" if done else "shipped"
-    if (runs / name / "policy.pt").is_file():
+    if runs and (out / name / "policy.pt").is_file():
         return "finished"
-    if _checkpoint(runs / name):
+    if runs and _checkpoint(out / name):
         return "resume"
     if (root / "models" / "resume" / name).is_dir():
         return "carried"
     return "start"
 
 
+SHARED = {"judged": "judged", "shipped": "shipped, its judge to run",
+          "carried": "carried (models/resume), to resume", "start": "to train"}
+
+
 def shared_state(name: str, root: Path = ROOT) -> str:
     """Where an item stands in what git holds (runs/ left out: what a clone sees)."""
-    if (root / "models" / "policies" / f"{name}_8M.pt").is_file():
-        return "judged" if _judged(name, root) else "shipped, its judge to run"
-    if (root / "models" / "resume" / name).is_dir():
-        return "carried (models/resume), to resume"
-    return "to train"
+    return SHARED[state(name, root, runs=False)]
 
 
 def table(queue: list[tuple[str, str, int]] | None = None, root: Path = ROOT) -> str:
