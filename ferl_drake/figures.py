@@ -26,17 +26,23 @@ def save_figure(fig, path: str | Path, dpi: int = 100) -> None:
 def write_doc_blocks(path: str | Path, blocks: dict[str, str], title: str = "") -> None:
     """Replaces the text between ``<!-- KEY:begin -->`` and ``<!-- KEY:end -->`` in a doc with
     each block's body (appending the markers when missing; a new doc starts with `title`);
-    the prose around them is the author's and stays. One atomic write."""
+    the prose around them is the author's and stays. One atomic write, its read and write
+    under an exclusive lock (a hidden ``.NAME.lock`` beside the doc), so two scripts writing
+    blocks of one doc at once keep both (a judge and a study both write docs/falls.md)."""
+    import fcntl
+
     path = Path(path)
-    text = path.read_text() if path.is_file() else title
-    for key, body in blocks.items():
-        begin, end = f"<!-- {key}:begin -->", f"<!-- {key}:end -->"
-        block = f"{begin}\n{body}\n{end}"
-        if begin in text and end in text:
-            text = text[: text.index(begin)] + block + text[text.index(end) + len(end):]
-        else:
-            text = text.rstrip("\n") + "\n\n" + block + "\n"
-    atomic.write_text(path, text)
+    with open(path.parent / f".{path.name}.lock", "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+        text = path.read_text() if path.is_file() else title
+        for key, body in blocks.items():
+            begin, end = f"<!-- {key}:begin -->", f"<!-- {key}:end -->"
+            block = f"{begin}\n{body}\n{end}"
+            if begin in text and end in text:
+                text = text[: text.index(begin)] + block + text[text.index(end) + len(end):]
+            else:
+                text = text.rstrip("\n") + "\n\n" + block + "\n"
+        atomic.write_text(path, text)
 
 
 def cached_results(cache: str | Path, names: list[str], wanted: list[str] | None = None,

@@ -106,6 +106,30 @@ def test_doc_blocks_replace_only_between_their_markers(tmp_path):
     assert text.rstrip().endswith("<!-- b:begin -->\nnew\n<!-- b:end -->")
 
 
+def test_a_doc_is_read_and_written_under_its_lock(tmp_path):
+    """While another process holds the doc's lock, a writer neither reads nor writes; it
+    writes once the lock is free, keeping the block written meanwhile (two scripts writing
+    blocks of one doc at once lose neither)."""
+    import fcntl
+    import subprocess
+    import sys
+    import time
+
+    doc = tmp_path / "d.md"
+    doc.write_text("# T\n\n<!-- a:begin -->\n<!-- a:end -->\n")
+    code = ("import sys; from ferl_drake.figures import write_doc_blocks; "
+            "write_doc_blocks(sys.argv[1], {'b': 'from b'})")
+    with open(tmp_path / ".d.md.lock", "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        writer = subprocess.Popen([sys.executable, "-c", code, str(doc)])  # fds not inherited
+        time.sleep(3.0)  # its imports done, it waits on the lock
+        assert writer.poll() is None and "from b" not in doc.read_text()
+        doc.write_text(doc.read_text().replace("<!-- a:begin -->\n", "<!-- a:begin -->\nmine\n"))
+    assert writer.wait(60) == 0
+    text = doc.read_text()
+    assert "<!-- a:begin -->\nmine\n" in text and "<!-- b:begin -->\nfrom b\n" in text
+
+
 def test_analysis_caches_keep_shipped_policies_and_say_what_to_run(tmp_path):
     import json
 
