@@ -39,14 +39,15 @@ CACHE = ROOT / "docs" / "figures" / "robust.json"
 FIGURE = ROOT / "docs" / "figures" / "robust.png"
 DOC = ROOT / "docs" / "evaluation.md"
 # configs/ferl_varied_robust_<suffix>.yaml; the manifest's settings robust_<suffix>
-# (D+I and C+K: combinations of kept changes; J: either lift first; K: across frictions; L:
-# a speed cap in the reward; M: the action noise annealed; all registered 2026-12-24
-# before their runs.)
+# (D+I, C+K and D+L: combinations of kept changes; J: either lift first; K: across
+# frictions; L: a speed cap in the reward; M: the action noise annealed; registered
+# 2026-12-24, D+L 2026-12-25, before their runs.)
 CANDIDATES = {"A": "pushes", "B": "long", "C": "starts", "D": "ramp", "E": "horizon",
               "F": "mirror", "G": "step", "I": "plants", "D+I": "ramp_plants", "J": "lifts",
-              "K": "frictions", "L": "capped", "C+K": "starts_frictions", "M": "noise"}
+              "K": "frictions", "L": "capped", "C+K": "starts_frictions", "M": "noise",
+              "D+L": "ramp_capped"}
 # A candidate registered for one case only: its rows appear in that case's part alone.
-ONE_CASE = {"C+K": "ferl_fixed"}
+ONE_CASE = {"C+K": "ferl_fixed", "D+L": "ferl_varied"}
 # The seeds a shipped run's name may carry (_s0 … _s9).
 NAMED_SEEDS = range(10)
 # Seeds a candidate and its peers are screened on (pooled): see the docstring for why 2.

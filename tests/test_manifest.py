@@ -195,6 +195,7 @@ def test_every_current_policy_was_trained_in_the_unit_quaternion_physics():
     ("ferl_varied", "frictions", "robust_frictions"),
     ("ferl_fixed", "frictions", "robust_fixed_frictions"),
     ("ferl_varied", "capped", "robust_capped"), ("ferl_fixed", "capped", "robust_fixed_capped"),
+    ("ferl_varied", "ramp_capped", "robust_ramp_capped"),
     ("ferl_fixed", "starts_frictions", "robust_fixed_starts_frictions"),
     ("ferl_varied", "noise", "robust_noise"), ("ferl_fixed", "noise", "robust_fixed_noise")])
 def test_each_robust_config_is_its_manifest_setting(case, name, setting):

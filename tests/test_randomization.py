@@ -98,6 +98,7 @@ def test_a_spec_robot_takes_domain_options_and_randomization():
     ("lifts", {"env.first_lift": "random"}),
     ("frictions", {"env.frictions": (0.5, 0.6, 0.7, 0.85, 1.0, 1.2, 1.5, 1.8)}),
     ("capped", {"env.speed_cap": 4.0}),
+    ("ramp_capped", {"env.t_step_ramp": 2.0, "env.speed_cap": 4.0}),
     ("noise", {"hyperparameters.action_std_final": 0.1,
                "hyperparameters.action_std_decay_start": 4_000_000}),
     ("starts", {"starts.rollouts": tuple(f"models/starts/ferl_varied_v2_ds0_s{s}_8M.npz"
