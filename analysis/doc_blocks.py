@@ -87,7 +87,9 @@ def expected() -> dict[str, dict[str, str]]:
     m = script("checkpoint_spread")  # its runs come from now on: the block waits for them
     put("docs/falls.md", {"checkpoint-spread": m.table(_cache(m) or {})})
     m = script("robust")
-    put("docs/evaluation.md", {"robust": m.table(_cache(m) or {})})
+    robust = m.table(_cache(m) or {})
+    for doc in m.DOCS:
+        put(str(doc.relative_to(m.ROOT)), {"robust": robust})
     m = script("results")
     if (c := _cache(m)) is not None:
         put("docs/results.md", {"results": m.table(c)})

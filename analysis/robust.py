@@ -38,6 +38,8 @@ ROOT = Path(__file__).parents[1]
 CACHE = ROOT / "docs" / "figures" / "robust.json"
 FIGURE = ROOT / "docs" / "figures" / "robust.png"
 DOC = ROOT / "docs" / "evaluation.md"
+# The docs that show the block: the readings' page and the results page (the issue asks both).
+DOCS = (DOC, ROOT / "docs" / "results.md")
 # configs/ferl_varied_robust_<suffix>.yaml; the manifest's settings robust_<suffix>
 # (D+I, C+K and D+L: combinations of kept changes; J: either lift first; K: across
 # frictions; L: a speed cap in the reward; M: the action noise annealed; registered
@@ -598,7 +600,8 @@ def main():
         if changed:
             atomic.write_text(CACHE, json.dumps(results, indent=1) + "\n")  # resumable
     block = table(results)
-    write_doc_blocks(DOC, {"robust": block})
+    for doc in DOCS:
+        write_doc_blocks(doc, {"robust": block})
     figure(results, FIGURE)
     print(block)
 
