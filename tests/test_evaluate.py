@@ -155,6 +155,8 @@ def test_the_one_loop_acts_as_told_in_an_env_it_is_lent():
             pf, seeds, act=lambda e, o, a=a: a, env=env, max_episode_steps=300))
     with pytest.raises(ValueError, match="no env options"):
         next(run_episodes(pf, seeds, env=env, domain=None))
+    with pytest.raises(ValueError, match="whole number"):  # refused before an env is made
+        next(run_episodes(pf, seeds, max_episode_steps=0))
     env.close()
 
 

@@ -45,6 +45,8 @@ def run_episodes(policy, seeds: Iterable[int], *, on_step: Callable | None = Non
     """
     pf = policy if isinstance(policy, PolicyFile) else PolicyFile.load(policy)
     steps = env_kwargs.pop("max_episode_steps", None)
+    if steps is not None and not (isinstance(steps, int) and steps >= 1):
+        raise ValueError(f"max_episode_steps must be a whole number >= 1, got {steps!r}")
     own = env is None
     if own:
         env_kwargs.setdefault("contact_info", True)
@@ -55,8 +57,6 @@ def run_episodes(policy, seeds: Iterable[int], *, on_step: Callable | None = Non
         raise ValueError(f"run_episodes: env given, so no env options: {sorted(env_kwargs)}")
     length = env.max_episode_steps  # a lent env gets its own length back
     if steps is not None:
-        if not (isinstance(steps, int) and steps >= 1):
-            raise ValueError(f"max_episode_steps must be a whole number >= 1, got {steps!r}")
         env.max_episode_steps = steps
     act = act or (lambda e, o: e.policy_action(o))
     try:
