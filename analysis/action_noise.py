@@ -38,12 +38,16 @@ POLICY_NAMES = ["ferl_varied_v2_ds0_s0_8M", "ferl_varied_v2_ds0_s1_8M",
                 "ferl_varied_v2_ds0_s2_8M", "ferl_varied_v2_robust_ramp_s1_8M",
                 "ferl_varied_v2_robust_starts_s1_8M", "ferl_varied_v2_robust_frictions_s1_8M",
                 "ferl_fixed_v2_s1_8M", "ferl_fixed_v2_robust_fixed_frictions_s1_8M"]
-NOISE_SETTINGS = ("robust_noise", "robust_fixed_noise")  # candidate M: the noise annealed
+# candidate M: the noise annealed; N: the noise learned under ML-Agents' PPO (its file's std)
+NOISE_SETTINGS = ("robust_noise", "robust_fixed_noise", "robust_mlagents",
+                  "robust_fixed_mlagents")
 
 
 def policy_names() -> list[str]:
-    """POLICY_NAMES, then every shipped 8 M policy of candidate M (its registration's check
-    beside the rule: its falls with its final, small noise against its deterministic falls)."""
+    """POLICY_NAMES, then every shipped 8 M policy of candidates M and N (their registrations'
+    checks beside the rule: their falls with their final noise against their deterministic
+    falls; N's is the noise it learned, with which the paper's trainer acts, Table 1's
+    `deterministic: false`)."""
     from ferl_drake.manifest import current
     from ferl_drake.resources import parse_policy_name
 

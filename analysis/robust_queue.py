@@ -39,10 +39,14 @@ QUEUE = [
     ("ferl_varied_v2_robust_capped_s1", "configs/ferl_varied_robust_capped.yaml", 1),
     ("ferl_fixed_v2_robust_fixed_starts_frictions_s0",
      "configs/ferl_fixed_robust_starts_frictions.yaml", 0),
+    ("ferl_varied_v2_robust_mlagents_s0", "configs/ferl_varied_robust_mlagents.yaml", 0),
     ("ferl_fixed_v2_robust_fixed_starts_frictions_s1",
      "configs/ferl_fixed_robust_starts_frictions.yaml", 1),
+    ("ferl_varied_v2_robust_mlagents_s1", "configs/ferl_varied_robust_mlagents.yaml", 1),
     ("ferl_fixed_v2_robust_fixed_starts_frictions_s2",
      "configs/ferl_fixed_robust_starts_frictions.yaml", 2),
+    ("ferl_fixed_v2_robust_fixed_mlagents_s0", "configs/ferl_fixed_robust_mlagents.yaml", 0),
+    ("ferl_fixed_v2_robust_fixed_mlagents_s1", "configs/ferl_fixed_robust_mlagents.yaml", 1),
     ("ferl_fixed_v2_robust_fixed_long_s1", "configs/ferl_fixed_robust_long.yaml", 1),
     ("ferl_fixed_v2_robust_fixed_noise_s0", "configs/ferl_fixed_robust_noise.yaml", 0),
     ("ferl_fixed_v2_robust_fixed_noise_s1", "configs/ferl_fixed_robust_noise.yaml", 1),
@@ -59,7 +63,7 @@ def judge_steps(name: str) -> list[list[str]]:
     """The judge of a shipped run, in order: the robust criteria (the new policy's missing
     pieces), its evaluation rows (2.4 M and 8 M), its falls, the friction study for a K
     policy, the speed-cap check for an L policy, the action-noise and action-bounds checks
-    for an M policy, the gait dynamics of new walking and running gaits, the seed spread, and
+    for an M or N policy, the gait dynamics of new walking and running gaits, the seed spread, and
     every block rewritten from the caches."""
     py = [sys.executable]
     steps = [py + ["analysis/robust.py", "--workers", "2"],
@@ -70,8 +74,8 @@ def judge_steps(name: str) -> list[list[str]]:
         steps.append(py + ["analysis/friction.py"])
     if "_capped_" in name:
         steps.append(py + ["analysis/speed_cap.py"])
-    if "_noise_" in name:
-        # the shipped M policies they lack: its falls with its noise, its means at the bounds
+    if "_noise_" in name or "_mlagents_" in name:
+        # the shipped M and N policies they lack: falls with its noise, its means at the bounds
         steps += [py + ["analysis/action_noise.py"], py + ["analysis/action_bounds.py"]]
     return steps + [py + ["analysis/gait_dynamics.py"], py + ["analysis/seed_spread.py"],
                     py + ["analysis/doc_blocks.py"]]

@@ -279,3 +279,151 @@ def test_mirror_loss_is_ranger_maxs_and_the_fast_paths():
     with pytest.raises(ConfigError, match="mirror_loss knows Ranger Max's mirror"):
         tiny("ferl_varied", **{"hyperparameters.mirror_loss": 4.0,
                                "env.robot": "quadruped"})
+
+
+# -- ML-Agents' PPO loss and schedules (the paper's trainer; the robust candidate N) ----------
+def test_ml_agents_surrogate_clips_each_dimension_on_its_own():
+    """ML-Agents' trust_region_policy_loss: one dimension is SB3's joint surrogate; inside the
+    clip it is −mean_d(r_d A); a dimension past its clip (in the advantage's direction) gets
+    no gradient while the others keep theirs, where SB3 clips the joint ratio's product."""
+    from ferl_drake.training.fast import ml_agents_policy_loss
+
+    adv = torch.tensor([1.0, -2.0, 0.5])
+    old = torch.log(torch.tensor([[0.3], [0.2], [0.5]]))
+    new = torch.log(torch.tensor([[0.33], [0.19], [0.9]]))
+    r = torch.exp(new - old).flatten()
+    sb3 = -torch.min(adv * r, adv * torch.clamp(r, 0.8, 1.2)).mean()
+    assert torch.isclose(ml_agents_policy_loss(adv, new, old, 0.2), sb3)
+
+    old2 = torch.zeros(3, 2)
+    new2 = torch.log(torch.tensor([[1.1, 0.95], [1.05, 1.0], [0.9, 1.15]]))
+    ratio = torch.exp(new2)
+    inside = -(adv[:, None] * ratio).mean()
+    assert torch.isclose(ml_agents_policy_loss(adv, new2, old2, 0.2), inside)
+
+    # row 0: dimension 0 past 1 + ε with A > 0 (no gradient), dimension 1 inside
+    new3 = torch.log(torch.tensor([[1.5, 1.1]])).requires_grad_()
+    ml_agents_policy_loss(torch.tensor([1.0]), new3, torch.zeros(1, 2), 0.2).backward()
+    assert new3.grad[0, 0] == 0 and new3.grad[0, 1] < 0
+    # the joint ratio 1.65 is past the clip too: SB3's surrogate has no gradient at all
+    joint = new3.detach().sum(1).requires_grad_()
+    (-torch.min(torch.exp(joint), torch.clamp(torch.exp(joint), 0.8, 1.2))).sum().backward()
+    assert joint.grad[0] == 0
+
+
+def test_ml_agents_schedules_decay_beta_and_epsilon_to_its_floors():
+    from ferl_drake.training.config import ML_AGENTS_FLOORS
+    from ferl_drake.training.train import decayed_schedule
+
+    beta = decayed_schedule(0.005, ML_AGENTS_FLOORS["beta"])
+    eps = decayed_schedule(0.2, ML_AGENTS_FLOORS["epsilon"])
+    assert (beta(1.0), eps(1.0)) == (0.005, 0.2)
+    assert beta(0.0) == pytest.approx(1e-5) and eps(0.0) == pytest.approx(0.1)
+    assert eps(0.5) == pytest.approx(0.15) and beta(-0.1) == pytest.approx(1e-5)
+
+
+def test_at_the_rollouts_policy_ml_agents_policy_step_is_sb3s_over_the_dimensions():
+    """At the rollout's own policy (every r_d = 1) ML-Agents' surrogate and entropy bonus have
+    1/D of SB3's gradient on the actor (the mean over D dimensions where SB3 sums them), and
+    the per-dimension log-probabilities FastPPO keeps sum to the buffer's."""
+    seen = []
+
+    def spy(model, own):
+        rb = model.rollout_buffer
+        n = rb.buffer_size * rb.n_envs
+        obs = torch.as_tensor(rb.observations.swapaxes(0, 1).reshape(n, -1))
+        act = torch.as_tensor(rb.actions.swapaxes(0, 1).reshape(n, -1))
+        per_dim = model.log_probs_per_dimension(obs, act)
+        seen.append((per_dim.sum(1).numpy(), rb.log_probs.swapaxes(0, 1).reshape(n).copy()))
+        adv = torch.as_tensor(rb.advantages.swapaxes(0, 1).reshape(n))
+        grads = []
+        for loss_of in (sb3_actor_loss, ml_agents_actor_loss):
+            model.policy.zero_grad()
+            loss_of(model, obs, act, adv, per_dim).backward()
+            grads.append(torch.cat([q.grad.flatten() for q in actor_parameters(model)]))
+        seen.append((grads[0], grads[1], act.shape[1]))
+        own()
+
+    run_with(spy, {"hyperparameters.ppo_loss": "ml-agents"})
+    assert len(seen) == 4  # two updates
+    for (summed, stored), (sb3, ml, dims) in zip(seen[::2], seen[1::2]):
+        np.testing.assert_allclose(summed, stored, rtol=1e-5, atol=1e-5)
+        assert dims == 9 and sb3.norm() > 0
+        torch.testing.assert_close(ml, sb3 / dims, rtol=1e-4, atol=1e-7)
+
+
+def actor_parameters(model):
+    p = model.policy
+    return [*p.mlp_extractor.policy_net.parameters(), *p.action_net.parameters(), p.log_std]
+
+
+def sb3_actor_loss(model, obs, act, adv, per_dim):
+    dist = model.policy.get_distribution(obs)
+    ratio = torch.exp(dist.log_prob(act) - per_dim.sum(1))
+    surrogate = -torch.min(adv * ratio, adv * torch.clamp(ratio, 0.8, 1.2)).mean()
+    return surrogate - model.ent_coef * dist.entropy().mean()
+
+
+def ml_agents_actor_loss(model, obs, act, adv, per_dim):
+    from ferl_drake.training.fast import ml_agents_policy_loss
+
+    dist = model.policy.get_distribution(obs)
+    surrogate = ml_agents_policy_loss(adv, dist.distribution.log_prob(act), per_dim, 0.2)
+    return surrogate - model.ent_coef * dist.distribution.entropy().mean(1).mean()
+
+
+def run_with(spy, changes, steps=512):
+    """A tiny ferl_varied run (fast path, 2 updates) whose update is ``spy(model, train)``."""
+    c = tiny("ferl_varied", steps=steps, **{
+        "runtime.sync_steps": 8, "hyperparameters.buffer_size": 256,
+        "hyperparameters.batch_size": 128, **changes})
+    venv = build_venv(c, c.seed)
+    try:
+        model = build_model(c, venv)
+        original = model.train
+        model.train = lambda: spy(model, original)
+        model.learn(total_timesteps=steps)
+        return model
+    finally:
+        venv.close()
+
+
+def test_ml_agents_schedules_set_beta_and_epsilon_before_each_update():
+    """The linear schedules: each update's β and ε are ML-Agents' decayed values at the
+    progress of that update (SB3's progress_remaining, which the learning rate follows too),
+    and the ML-Agents loss's update moves the policy."""
+    seen = []
+
+    def spy(model, own):
+        before = {k: v.clone() for k, v in model.policy.state_dict().items()}
+        own()
+        p = model._current_progress_remaining
+        moved = sum(float((model.policy.state_dict()[k] - v).norm()) for k, v in before.items())
+        seen.append((p, model.ent_coef, model.clip_range(p), moved))
+
+    run_with(spy, {"hyperparameters.ppo_loss": "ml-agents",
+                   "hyperparameters.beta_schedule": "linear",
+                   "hyperparameters.epsilon_schedule": "linear",
+                   "hyperparameters.learning_rate_schedule": "constant"})
+    # each update follows its rollout: after 256 and 512 of 512 steps (ML-Agents' global
+    # step at its update, too)
+    assert [round(s[0], 6) for s in seen] == [0.5, 0.0]
+    for p, beta, eps, moved in seen:
+        assert beta == pytest.approx(1e-5 + (0.005 - 1e-5) * p)
+        assert eps == pytest.approx(0.1 + 0.1 * p)
+        assert moved > 0
+
+
+def test_ml_agents_loss_and_schedules_are_checked():
+    with pytest.raises(ConfigError, match="ppo_loss must be one of sb3, ml-agents"):
+        tiny("ferl_varied", **{"hyperparameters.ppo_loss": "cleanrl"})
+    with pytest.raises(ConfigError, match="beta_schedule and epsilon_schedule must be"):
+        tiny("ferl_varied", **{"hyperparameters.beta_schedule": "cosine"})
+    with pytest.raises(ConfigError, match="decays epsilon to 0.1: epsilon must be at least"):
+        tiny("ferl_varied", **{"hyperparameters.epsilon_schedule": "linear",
+                               "hyperparameters.epsilon": 0.05})
+    with pytest.raises(ConfigError, match="ml-agents and beta_schedule linear need the fast"):
+        tiny("ferl_varied", **{"hyperparameters.ppo_loss": "ml-agents",
+                               "runtime.fast_path": False})
+    with pytest.raises(ValueError, match="ppo_loss must be one of"):
+        FastPPO("MlpPolicy", "Pendulum-v1", ppo_loss="ML-Agents")

@@ -197,7 +197,9 @@ def test_every_current_policy_was_trained_in_the_unit_quaternion_physics():
     ("ferl_varied", "capped", "robust_capped"), ("ferl_fixed", "capped", "robust_fixed_capped"),
     ("ferl_varied", "ramp_capped", "robust_ramp_capped"),
     ("ferl_fixed", "starts_frictions", "robust_fixed_starts_frictions"),
-    ("ferl_varied", "noise", "robust_noise"), ("ferl_fixed", "noise", "robust_fixed_noise")])
+    ("ferl_varied", "noise", "robust_noise"), ("ferl_fixed", "noise", "robust_fixed_noise"),
+    ("ferl_varied", "mlagents", "robust_mlagents"),
+    ("ferl_fixed", "mlagents", "robust_fixed_mlagents")])
 def test_each_robust_config_is_its_manifest_setting(case, name, setting):
     from ferl_drake.manifest import load_groups
     from ferl_drake.training.config import load_config

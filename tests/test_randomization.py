@@ -101,6 +101,9 @@ def test_a_spec_robot_takes_domain_options_and_randomization():
     ("ramp_capped", {"env.t_step_ramp": 2.0, "env.speed_cap": 4.0}),
     ("noise", {"hyperparameters.action_std_final": 0.1,
                "hyperparameters.action_std_decay_start": 4_000_000}),
+    ("mlagents", {"hyperparameters.ppo_loss": "ml-agents",
+                  "hyperparameters.beta_schedule": "linear",
+                  "hyperparameters.epsilon_schedule": "linear"}),
     ("starts", {"starts.rollouts": tuple(f"models/starts/ferl_varied_v2_ds0_s{s}_8M.npz"
                                          for s in range(3)), "starts.probability": 0.5}),
 ])

@@ -89,6 +89,8 @@ def test_the_judge_and_the_training_commands():
     assert "analysis/action_noise.py" in noise and "analysis/action_noise.py" not in other
     assert "analysis/action_bounds.py" in noise and "analysis/action_bounds.py" not in other
     assert "analysis/falls.py ferl_varied_v2_robust_long_s1_8M" in other
+    trainer = [" ".join(c[1:]) for c in q.judge_steps("ferl_varied_v2_robust_mlagents_s0")]
+    assert "analysis/action_noise.py" in trainer and "analysis/speed_cap.py" not in trainer
     start = q.train_command("n_s1", "configs/c.yaml", 1, "start")
     assert start[-7:] == ["--config", "configs/c.yaml", "--seed", "1", "--out", "runs/n_s1",
                           "--no-progress"]

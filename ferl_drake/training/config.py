@@ -21,6 +21,13 @@ from ferl_drake.resources import CURRENT_MODEL, model_file
 CASE_JOINT_SCALE = {name: case.default_joint_scale for name, case in CASES.items()}
 
 
+# hyperparameters.ppo_loss: SB3's PPO loss, or ML-Agents' (the paper's trainer; training/fast.py)
+PPO_LOSSES = ("sb3", "ml-agents")
+# What ML-Agents' linear beta_schedule and epsilon_schedule decay to at max_steps (its PPO
+# optimizer's DecayedValue floors; its learning rate's, 1e-10, is 0 here).
+ML_AGENTS_FLOORS = {"beta": 1e-5, "epsilon": 0.1}
+
+
 class ConfigError(ValueError):
     """A training config is malformed: unknown key, wrong type or impossible value."""
 
@@ -48,6 +55,17 @@ class Hyperparameters:
     # robust setting's candidate M (docs/evaluation.md#the-robust-setting…).
     action_std_final: float = 0.0
     action_std_decay_start: int = 4_000_000
+    # The PPO loss: "sb3" (SB3's, every run before the robust setting's candidate N: one
+    # importance ratio, of the whole action, clipped; the entropy bonus on the entropy summed
+    # over the action's dimensions) or "ml-agents" (ML-Agents' PPO, the paper's trainer: a
+    # ratio per action dimension, each clipped; the bonus on the entropy averaged over the
+    # dimensions, so β weighs it 1/9 as much for ferl_varied's 9). Fast path only.
+    ppo_loss: str = "sb3"
+    # ML-Agents' beta_schedule and epsilon_schedule: "constant" (SB3's; every run before
+    # candidate N) or "linear": β to 1e-5 and ε to 0.1 at max_steps, ML-Agents' floors (its
+    # PPO decays both so by default; docs/training.md#where-this-differs-from-ml-agents-and-why).
+    beta_schedule: str = "constant"
+    epsilon_schedule: str = "constant"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -270,6 +288,23 @@ class TrainConfig:
             (not h.action_std_final or 0 <= h.action_std_decay_start < self.max_steps,
              f"hyperparameters.action_std_decay_start must be in [0, max_steps), got "
              f"{h.action_std_decay_start}"),
+            (h.ppo_loss in PPO_LOSSES,
+             f"hyperparameters.ppo_loss must be one of {', '.join(PPO_LOSSES)}, got "
+             f"{h.ppo_loss!r}"),
+            (h.beta_schedule in ("linear", "constant")
+             and h.epsilon_schedule in ("linear", "constant"),
+             "hyperparameters.beta_schedule and epsilon_schedule must be 'linear' or "
+             "'constant'"),
+            (h.beta_schedule == "constant" or h.beta >= ML_AGENTS_FLOORS["beta"],
+             f"hyperparameters.beta_schedule linear decays beta to "
+             f"{ML_AGENTS_FLOORS['beta']:g}: beta must be at least that, got {h.beta}"),
+            (h.epsilon_schedule == "constant" or h.epsilon >= ML_AGENTS_FLOORS["epsilon"],
+             f"hyperparameters.epsilon_schedule linear decays epsilon to "
+             f"{ML_AGENTS_FLOORS['epsilon']:g}: epsilon must be at least that, got "
+             f"{h.epsilon}"),
+            ((h.ppo_loss == "sb3" and h.beta_schedule == "constant") or r.fast_path,
+             "hyperparameters.ppo_loss ml-agents and beta_schedule linear need the fast path "
+             "(runtime.fast_path: true)"),
             (h.mirror_loss >= 0,
              f"hyperparameters.mirror_loss must be >= 0, got {h.mirror_loss}"),
             (not h.mirror_loss or r.fast_path,

@@ -52,6 +52,7 @@ from ferl_drake.control.observation import (
     mirror_action_index,
     mirror_observation,
 )
+from ferl_drake.training.config import PPO_LOSSES
 
 # bf16: the hidden layers of both nets; bf16-actor: the actor's only (the critic's value
 # regression keeps fp32); auto: bf16-actor where the CPU has native bf16, else fp32.
@@ -128,6 +129,24 @@ def torch_threads(n: int):
         torch.set_num_threads(before)
 
 
+def ml_agents_policy_loss(advantages: torch.Tensor, log_prob: torch.Tensor,
+                          old_log_prob: torch.Tensor, clip: float) -> torch.Tensor:
+    """ML-Agents' clipped surrogate (its ``trust_region_policy_loss``): the importance ratio
+    of each action dimension, r_d = exp(log π_d − log π_old,d), clipped on its own to
+    [1 − ε, 1 + ε], and −min(r_d A, clip(r_d) A) averaged over the minibatch and the
+    dimensions. SB3 (and Schulman et al.) clip one ratio, the product of the r_d; with one
+    dimension the two are the same.
+
+    :param advantages: (batch,) advantages (normalized or not, as the caller chose)
+    :param log_prob: (batch, dims) log-probabilities of the actions under the policy now
+    :param old_log_prob: (batch, dims) the same under the rollout's policy
+    :param clip: ε
+    """
+    ratio = torch.exp(log_prob - old_log_prob)
+    a = advantages[:, None]
+    return -torch.min(a * ratio, a * torch.clamp(ratio, 1 - clip, 1 + clip)).mean()
+
+
 class FastPathError(ValueError):
     """FastPPO was given a model or env the fast path cannot run."""
 
@@ -148,11 +167,17 @@ class FastPPO(PPO):
     eval_chunk: int = 4096  # rows per batched forward pass (bounds its memory)
 
     def __init__(self, *args, sync_steps: int = 1, batch_threads: int = 1,
-                 mirror_loss: float = 0.0, **kwargs):
+                 mirror_loss: float = 0.0, ppo_loss: str = "sb3", ent_coef_schedule=None,
+                 **kwargs):
         """:param sync_steps: steps the workers run between two syncs (1: SB3's PPO exactly)
         :param batch_threads: torch threads of the batched pass after a rollout
         :param mirror_loss: the weight of the symmetry term (0: none; Ranger Max's 28
             observations; see the module doc and ``train``)
+        :param ppo_loss: "sb3" (SB3's loss) or "ml-agents" (ML-Agents' PPO loss, the
+            paper's trainer: the ratio clipped per action dimension, the entropy bonus on the
+            entropy averaged over the dimensions; ``ml_agents_policy_loss``)
+        :param ent_coef_schedule: None (``ent_coef`` constant, SB3's) or a function of SB3's
+            progress_remaining (1 → 0) that sets ``ent_coef`` before each update
         The other arguments are SB3's PPO's."""
         if not (isinstance(sync_steps, int) and sync_steps >= 1
                 and isinstance(batch_threads, int) and batch_threads >= 1):
@@ -160,9 +185,14 @@ class FastPPO(PPO):
                              f"{sync_steps!r} and {batch_threads!r}")
         if not (isinstance(mirror_loss, (int, float)) and 0 <= mirror_loss < float("inf")):
             raise ValueError(f"mirror_loss must be a finite number >= 0, got {mirror_loss!r}")
+        if ppo_loss not in PPO_LOSSES:
+            raise ValueError(f"ppo_loss must be one of {PPO_LOSSES}, got {ppo_loss!r}")
+        if ent_coef_schedule is not None and not callable(ent_coef_schedule):
+            raise ValueError("ent_coef_schedule must be None or a function of the progress")
         super().__init__(*args, **kwargs)
         self.sync_steps, self.batch_threads = sync_steps, batch_threads
         self.mirror_loss = float(mirror_loss)
+        self.ppo_loss, self.ent_coef_schedule = ppo_loss, ent_coef_schedule
         if self.mirror and self.observation_space.shape != (len(MIRROR_OBS_INDEX),):
             raise FastPathError(f"the mirror loss knows Ranger Max's "
                                 f"{len(MIRROR_OBS_INDEX)} observations, not "
@@ -312,16 +342,23 @@ class FastPPO(PPO):
 
     def train(self) -> None:
         """SB3's PPO update; with ``mirror_loss`` w, each minibatch's loss also has the
-        symmetry term w · mean over the minibatch of ‖μ(s) − M_a μ(M_o s)‖² (Yu et al. 2018).
+        symmetry term w · mean over the minibatch of ‖μ(s) − M_a μ(M_o s)‖² (Yu et al. 2018);
+        with ``ppo_loss`` "ml-agents", ML-Agents' surrogate (``ml_agents_policy_loss``) and
+        entropy (the mean over the action's dimensions) replace SB3's; with an
+        ``ent_coef_schedule``, ``ent_coef`` is set from it first.
 
         Otherwise as SB3's ``PPO.train``: per epoch, minibatches of a random permutation of the
         rollout; normalized advantages, the clipped surrogate, the (optionally clipped) value
         loss, the entropy bonus, the KL early stop, gradient clipping and the same logs, plus
         ``train/symmetry_loss``; the same minibatches too (the rollout flattened env-major and
         permuted by the same draw), so with a vanishing weight it is SB3's update (tested)."""
-        if not self.mirror:
+        if self.ent_coef_schedule is not None:
+            self.ent_coef = float(self.ent_coef_schedule(self._current_progress_remaining))
+            self.logger.record("train/ent_coef", self.ent_coef)
+        if not self.mirror and self.ppo_loss == "sb3":
             return super().train()
         p, rb = self.policy, self.rollout_buffer
+        per_dim = self.ppo_loss == "ml-agents"
         p.set_training_mode(True)
         self._update_learning_rate(p.optimizer)
         clip = self.clip_range(self._current_progress_remaining)
@@ -332,11 +369,12 @@ class FastPPO(PPO):
         def rows(a):  # RolloutBuffer.swap_and_flatten's order: env-major
             return torch.as_tensor(np.asarray(a, np.float32).swapaxes(0, 1).reshape(n, -1))
 
-        obs, mirrored, actions = (rows(rb.observations),
-                                  rows(self.mirror_normalized(rb.observations)),
-                                  rows(rb.actions))
+        obs, actions = rows(rb.observations), rows(rb.actions)
+        mirrored = rows(self.mirror_normalized(rb.observations)) if self.mirror else None
         old_values, old_log_probs, advantages, returns = (
             rows(a).flatten() for a in (rb.values, rb.log_probs, rb.advantages, rb.returns))
+        if per_dim:  # the policy has not moved since its rollout: the old per-dimension ones
+            old_log_probs = self.log_probs_per_dimension(obs, actions)
         swap = torch.as_tensor(mirror_action_index(actions.shape[1]))
         logs = {k: [] for k in ("entropy_loss", "policy_gradient_loss", "value_loss",
                                 "clip_fraction", "symmetry_loss")}
@@ -344,22 +382,34 @@ class FastPPO(PPO):
             kls, stop = [], False
             for idx in torch.as_tensor(np.random.permutation(n)).split(self.batch_size):
                 dist = p.get_distribution(obs[idx])
-                log_prob, entropy = dist.log_prob(actions[idx]), dist.entropy()
                 values = p.predict_values(obs[idx]).flatten()
                 adv = advantages[idx]
                 if self.normalize_advantage and len(adv) > 1:
                     adv = (adv - adv.mean()) / (adv.std() + 1e-8)
-                log_ratio = log_prob - old_log_probs[idx]
-                ratio = torch.exp(log_ratio)
-                policy_loss = -torch.min(adv * ratio,
-                                         adv * torch.clamp(ratio, 1 - clip, 1 + clip)).mean()
+                if per_dim:
+                    log_prob = dist.distribution.log_prob(actions[idx])  # (batch, dims)
+                    policy_loss = ml_agents_policy_loss(adv, log_prob, old_log_probs[idx],
+                                                        clip)
+                    entropy = dist.distribution.entropy().mean(1)
+                    clipped = torch.exp(log_prob - old_log_probs[idx])  # per dimension
+                    log_ratio = (log_prob - old_log_probs[idx]).sum(1)  # joint: the KL estimate
+                    ratio = torch.exp(log_ratio)
+                else:
+                    log_prob, entropy = dist.log_prob(actions[idx]), dist.entropy()
+                    log_ratio = log_prob - old_log_probs[idx]
+                    ratio = clipped = torch.exp(log_ratio)
+                    policy_loss = -torch.min(
+                        adv * ratio, adv * torch.clamp(ratio, 1 - clip, 1 + clip)).mean()
                 if clip_vf is not None:
                     values = old_values[idx] + torch.clamp(values - old_values[idx],
                                                            -clip_vf, clip_vf)
                 value_loss = torch.nn.functional.mse_loss(returns[idx], values)
                 entropy_loss = -torch.mean(entropy)
-                mirror_mean = p.get_distribution(mirrored[idx]).distribution.mean[:, swap]
-                symmetry_loss = (dist.distribution.mean - mirror_mean).square().sum(1).mean()
+                if self.mirror:
+                    mirror_mean = p.get_distribution(mirrored[idx]).distribution.mean[:, swap]
+                    symmetry_loss = (dist.distribution.mean - mirror_mean).square().sum(1).mean()
+                else:
+                    symmetry_loss = torch.zeros(())
                 loss = (policy_loss + self.ent_coef * entropy_loss + self.vf_coef * value_loss
                         + self.mirror_loss * symmetry_loss)
                 with torch.no_grad():
@@ -367,7 +417,7 @@ class FastPPO(PPO):
                 for k, v in (("entropy_loss", entropy_loss), ("policy_gradient_loss",
                              policy_loss), ("value_loss", value_loss),
                              ("symmetry_loss", symmetry_loss),
-                             ("clip_fraction", (torch.abs(ratio - 1) > clip).float().mean())):
+                             ("clip_fraction", (torch.abs(clipped - 1) > clip).float().mean())):
                     logs[k].append(v.item())
                 if self.target_kl is not None and kls[-1] > 1.5 * self.target_kl:
                     stop = True
@@ -380,7 +430,8 @@ class FastPPO(PPO):
             if stop:
                 break
         for k, v in logs.items():
-            self.logger.record(f"train/{k}", np.mean(v))
+            if k != "symmetry_loss" or self.mirror:
+                self.logger.record(f"train/{k}", np.mean(v))
         self.logger.record("train/approx_kl", np.mean(kls))
         self.logger.record("train/loss", loss.item())
         self.logger.record("train/explained_variance", explained_variance(
@@ -390,6 +441,15 @@ class FastPPO(PPO):
         self.logger.record("train/clip_range", clip)
         if clip_vf is not None:
             self.logger.record("train/clip_range_vf", clip_vf)
+
+    def log_probs_per_dimension(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """(rows, dims): each action dimension's log-probability under the policy now (before
+        an update: the rollout's policy; their sums are the buffer's log_probs), in chunks of
+        ``eval_chunk`` rows."""
+        with torch.no_grad():
+            return torch.cat([self.policy.get_distribution(o).distribution.log_prob(a)
+                              for o, a in zip(obs.split(self.eval_chunk),
+                                              actions.split(self.eval_chunk))])
 
     def mirror_normalized(self, obs: np.ndarray) -> np.ndarray:
         """The mirror images of a rollout's normalized observations (n_steps, n_envs, 28).

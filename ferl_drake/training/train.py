@@ -43,7 +43,7 @@ from ferl_drake.training.checkpoint import (
     milestone_steps,
     save_checkpoint,
 )
-from ferl_drake.training.config import TrainConfig, load_config, save_config
+from ferl_drake.training.config import ML_AGENTS_FLOORS, TrainConfig, load_config, save_config
 from ferl_drake.training.errors import Interrupted, TrainError  # noqa: F401 (re-exported)
 
 # Imported with the trainer, not at the run's end: a run that outlives a code change exports
@@ -100,6 +100,16 @@ def _linear(initial: float, progress_remaining: float) -> float:
     return initial * progress_remaining
 
 
+def decayed_schedule(initial: float, floor: float):
+    """ML-Agents' linear DecayedValue as an SB3 schedule: ``initial`` at the run's start,
+    ``floor`` at max_steps (progress_remaining 1 → 0), resumes included."""
+    return functools.partial(_decayed, initial, floor)
+
+
+def _decayed(initial: float, floor: float, progress_remaining: float) -> float:
+    return floor + (initial - floor) * max(progress_remaining, 0.0)
+
+
 def make_robot_env(case: str, spec, env_kwargs: dict, randomization=None):
     """A spec robot's env (ferl_drake/Robot-v0) with the training wrappers of make_env."""
     env = gym.make(ferl_drake.ROBOT_ENV_ID, spec=spec, case=case, disable_env_checker=True,
@@ -144,12 +154,18 @@ def build_model(config: TrainConfig, venv) -> PPO:
         else h.learning_rate
     layers = [n.hidden_units] * n.num_layers
     cls, policy = (FastPPO, FerlPolicy) if r.fast_path else (PPO, "MlpPolicy")
+    # ML-Agents' linear schedules decay β and ε to its floors (hyperparameters.*_schedule)
+    clip = decayed_schedule(h.epsilon, ML_AGENTS_FLOORS["epsilon"]) \
+        if h.epsilon_schedule == "linear" else h.epsilon
+    ent_schedule = decayed_schedule(h.beta, ML_AGENTS_FLOORS["beta"]) \
+        if h.beta_schedule == "linear" else None
     fast = dict(sync_steps=r.sync_steps, batch_threads=r.torch_threads,
-                mirror_loss=h.mirror_loss) if r.fast_path else {}
+                mirror_loss=h.mirror_loss, ppo_loss=h.ppo_loss,
+                ent_coef_schedule=ent_schedule) if r.fast_path else {}
     model = cls(
         policy, venv,
         n_steps=config.n_steps, batch_size=h.batch_size, n_epochs=h.num_epoch,
-        learning_rate=lr, ent_coef=h.beta, clip_range=h.epsilon, gae_lambda=h.lambd,
+        learning_rate=lr, ent_coef=h.beta, clip_range=clip, gae_lambda=h.lambd,
         gamma=h.gamma,
         policy_kwargs=dict(net_arch=dict(pi=layers, vf=layers),
                            activation_fn=ACTIVATIONS[n.activation],
