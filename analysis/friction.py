@@ -48,14 +48,17 @@ def _sweep():
 
 def policies() -> list[str]:
     """Case by case (the runner first), the peers (the case's judged setting, seeds 0–2) and
-    K's shipped policies."""
+    the shipped policies of K and of its combinations (C+K), which train across its
+    frictions."""
     from ferl_drake.manifest import load_manifest
 
     robust = _robust()
     shipped = set(load_manifest())
+    with_k = [c for c in robust.CANDIDATES if "K" in c.split("+")]
     names = [n for case in robust.SETTINGS
              for n in [robust.setting_name(case, s) for s in range(3)]
-             + robust.candidate_names("K", case)]
+             + [n for c in with_k if robust.ONE_CASE.get(c, case) == case
+                for n in robust.candidate_names(c, case)]]
     return [n for n in names if n in shipped]
 
 

@@ -47,3 +47,14 @@ def test_a_policy_trained_at_its_runs_frictions_and_the_table_says_so():
     assert "| ferl_varied_v2_robust_frictions_s0_8M (μ 0.5–1.8) | 20 % (" in text
     assert "| ferl_varied_v2_ds0_s0_8M (μ 1) | 8 % (" in text
     assert "ferl_varied_v2_robust_frictions_s*, pooled over its seeds: μ 0.5 20.0 % (" in text
+
+
+def test_the_study_runs_k_and_its_combinations_each_in_its_own_case_once_shipped():
+    m = analysis_script("friction")
+    names = m.policies()
+    assert "ferl_varied_v2_robust_frictions_s0_8M" in names  # K, both cases
+    assert "ferl_fixed_v2_robust_fixed_frictions_s0_8M" in names
+    assert "ferl_fixed_v2_robust_fixed_starts_frictions_s0_8M" in names  # C+K, ferl_fixed's
+    assert not any("_robust_starts_frictions_" in n for n in names)  # not the runner's
+    assert not any("_capped_" in n or "_ramp_" in n for n in names)  # no K in them
+    assert names.index("ferl_varied_v2_ds0_s0_8M") < names.index("ferl_fixed_v2_s0_8M")
