@@ -142,7 +142,13 @@ def ml_agents_policy_loss(advantages: torch.Tensor, log_prob: torch.Tensor,
     :param old_log_prob: (batch, dims) the same under the rollout's policy
     :param clip: ε
     """
-    ratio = torch.exp(log_prob - old_log_prob)
+    return _per_dim_surrogate(advantages, torch.exp(log_prob - old_log_prob), clip)
+
+
+def _per_dim_surrogate(advantages: torch.Tensor, ratio: torch.Tensor,
+                       clip: float) -> torch.Tensor:
+    """``ml_agents_policy_loss`` given the (batch, dims) ratios, which the trainer also
+    needs for its clip fraction."""
     a = advantages[:, None]
     return -torch.min(a * ratio, a * torch.clamp(ratio, 1 - clip, 1 + clip)).mean()
 
@@ -388,11 +394,11 @@ class FastPPO(PPO):
                     adv = (adv - adv.mean()) / (adv.std() + 1e-8)
                 if per_dim:
                     log_prob = dist.distribution.log_prob(actions[idx])  # (batch, dims)
-                    policy_loss = ml_agents_policy_loss(adv, log_prob, old_log_probs[idx],
-                                                        clip)
+                    dim_log_ratio = log_prob - old_log_probs[idx]
+                    clipped = torch.exp(dim_log_ratio)  # per dimension: the loss, the clip fraction
+                    policy_loss = _per_dim_surrogate(adv, clipped, clip)
                     entropy = dist.distribution.entropy().mean(1)
-                    clipped = torch.exp(log_prob - old_log_probs[idx])  # per dimension
-                    log_ratio = (log_prob - old_log_probs[idx]).sum(1)  # joint: the KL estimate
+                    log_ratio = dim_log_ratio.sum(1)  # joint: the KL estimate
                     ratio = torch.exp(log_ratio)
                 else:
                     log_prob, entropy = dist.log_prob(actions[idx]), dist.entropy()
