@@ -38,9 +38,9 @@ POLICY_NAMES = ["ferl_varied_v2_ds0_s0_8M", "ferl_varied_v2_ds0_s1_8M",
                 "ferl_varied_v2_ds0_s2_8M", "ferl_varied_v2_robust_ramp_s1_8M",
                 "ferl_varied_v2_robust_starts_s1_8M", "ferl_varied_v2_robust_frictions_s1_8M",
                 "ferl_fixed_v2_s1_8M", "ferl_fixed_v2_robust_fixed_frictions_s1_8M"]
-# candidate M: the noise annealed; N: the noise learned under ML-Agents' PPO (its file's std)
+# candidate M: the noise annealed; N and O: the noise learned under ML-Agents' PPO (its file's std)
 NOISE_SETTINGS = ("robust_noise", "robust_fixed_noise", "robust_mlagents",
-                  "robust_fixed_mlagents")
+                  "robust_fixed_mlagents", "robust_mlagents_adam", "robust_fixed_mlagents_adam")
 
 
 def policy_names() -> list[str]:

@@ -68,7 +68,8 @@ def expected() -> dict[str, dict[str, str]]:
                            ("first_lift", "docs/falls.md", "first-lift"),
                            ("speed_cap", "docs/evaluation.md", "speed-cap"),
                            ("action_noise", "docs/falls.md", "action-noise"),
-                           ("action_bounds", "docs/falls.md", "action-bounds")):
+                           ("action_bounds", "docs/falls.md", "action-bounds"),
+                           ("adam_regime", "docs/training.md", "adam-regime")):
         m = script(name)
         if (c := _cache(m)) is not None:
             put(doc, {key: m.table(c)})

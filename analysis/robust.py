@@ -44,11 +44,12 @@ DOCS = (DOC, ROOT / "docs" / "results.md")
 # (D+I, C+K and D+L: combinations of kept changes; J: either lift first; K: across
 # frictions; L: a speed cap in the reward; M: the action noise annealed; registered
 # 2026-12-24, D+L 2026-12-25, before their runs; N: ML-Agents' PPO loss and schedules, the
-# paper's trainer, 2026-12-25 before its runs.)
+# paper's trainer, 2026-12-25 before its runs; O: N with ML-Agents' Adam, 2026-12-25 before
+# its runs.)
 CANDIDATES = {"A": "pushes", "B": "long", "C": "starts", "D": "ramp", "E": "horizon",
               "F": "mirror", "G": "step", "I": "plants", "D+I": "ramp_plants", "J": "lifts",
               "K": "frictions", "L": "capped", "C+K": "starts_frictions", "M": "noise",
-              "D+L": "ramp_capped", "N": "mlagents"}
+              "D+L": "ramp_capped", "N": "mlagents", "O": "mlagents_adam"}
 # A candidate registered for one case only: its rows appear in that case's part alone.
 ONE_CASE = {"C+K": "ferl_fixed", "D+L": "ferl_varied"}
 # The seeds a shipped run's name may carry (_s0 … _s9).

@@ -10,6 +10,9 @@
 # `action-bounds`), and with that noise every runner falls in a large share of its training
 # episodes whatever its judged mean does (block `action-noise`); under the paper's trainer the
 # bonus is a ninth as strong and fades, so the noise is free to fall as PPO learns it.
+# Corrected 2026-12-25, twenty-fourth session (docs/training.md): at the rollout's policy
+# ML-Agents' surrogate is averaged over the dimensions as its bonus is, so the bonus weighs
+# as SB3's does against the policy gradient; the whole actor gradient is SB3's / D.
 case: ferl_varied
 max_steps: 8.0e6
 hyperparameters:

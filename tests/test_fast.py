@@ -427,3 +427,23 @@ def test_ml_agents_loss_and_schedules_are_checked():
                                "runtime.fast_path": False})
     with pytest.raises(ValueError, match="ppo_loss must be one of"):
         FastPPO("MlpPolicy", "Pendulum-v1", ppo_loss="ML-Agents")
+
+
+def test_adam_eps_and_the_gradient_clip_reach_the_update(monkeypatch):
+    """SB3's Adam ε and clip by default; ML-Agents' (ε 1e-8, no clip: max_grad_norm 0) when
+    the config asks: the optimizer's ε, and the norm every update's clip is given."""
+    real = torch.nn.utils.clip_grad_norm_
+    for changes, eps, clip in (({}, 1e-5, 0.5),
+                               ({"hyperparameters.adam_eps": 1e-8,
+                                 "hyperparameters.max_grad_norm": 0}, 1e-8, float("inf"))):
+        given = []
+        monkeypatch.setattr(torch.nn.utils, "clip_grad_norm_",
+                            lambda params, max_norm, given=given, **kw:
+                            given.append(max_norm) or real(params, max_norm, **kw))
+        model = run_with(lambda model, own: own(), changes)
+        assert model.policy.optimizer.param_groups[0]["eps"] == eps
+        assert given and set(given) == {clip}
+    with pytest.raises(ConfigError, match=r"adam_eps must be in \(0, 1e-3\]"):
+        tiny("ferl_varied", **{"hyperparameters.adam_eps": 0.0})
+    with pytest.raises(ConfigError, match="max_grad_norm must be >= 0"):
+        tiny("ferl_varied", **{"hyperparameters.max_grad_norm": -1.0})

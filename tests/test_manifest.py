@@ -199,7 +199,9 @@ def test_every_current_policy_was_trained_in_the_unit_quaternion_physics():
     ("ferl_fixed", "starts_frictions", "robust_fixed_starts_frictions"),
     ("ferl_varied", "noise", "robust_noise"), ("ferl_fixed", "noise", "robust_fixed_noise"),
     ("ferl_varied", "mlagents", "robust_mlagents"),
-    ("ferl_fixed", "mlagents", "robust_fixed_mlagents")])
+    ("ferl_fixed", "mlagents", "robust_fixed_mlagents"),
+    ("ferl_varied", "mlagents_adam", "robust_mlagents_adam"),
+    ("ferl_fixed", "mlagents_adam", "robust_fixed_mlagents_adam")])
 def test_each_robust_config_is_its_manifest_setting(case, name, setting):
     from ferl_drake.manifest import load_groups
     from ferl_drake.training.config import load_config

@@ -104,6 +104,10 @@ def test_a_spec_robot_takes_domain_options_and_randomization():
     ("mlagents", {"hyperparameters.ppo_loss": "ml-agents",
                   "hyperparameters.beta_schedule": "linear",
                   "hyperparameters.epsilon_schedule": "linear"}),
+    ("mlagents_adam", {"hyperparameters.ppo_loss": "ml-agents",
+                       "hyperparameters.beta_schedule": "linear",
+                       "hyperparameters.epsilon_schedule": "linear",
+                       "hyperparameters.adam_eps": 1e-8, "hyperparameters.max_grad_norm": 0.0}),
     ("starts", {"starts.rollouts": tuple(f"models/starts/ferl_varied_v2_ds0_s{s}_8M.npz"
                                          for s in range(3)), "starts.probability": 0.5}),
 ])

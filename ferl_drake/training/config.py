@@ -58,14 +58,20 @@ class Hyperparameters:
     # The PPO loss: "sb3" (SB3's, every run before the robust setting's candidate N: one
     # importance ratio, of the whole action, clipped; the entropy bonus on the entropy summed
     # over the action's dimensions) or "ml-agents" (ML-Agents' PPO, the paper's trainer: a
-    # ratio per action dimension, each clipped; the bonus on the entropy averaged over the
-    # dimensions, so β weighs it 1/9 as much for ferl_varied's 9). Fast path only.
+    # ratio per action dimension, each clipped; the surrogate and the bonus averaged over the
+    # dimensions: at the rollout's policy 1/D of SB3's actor gradient). Fast path only.
     ppo_loss: str = "sb3"
     # ML-Agents' beta_schedule and epsilon_schedule: "constant" (SB3's; every run before
     # candidate N) or "linear": β to 1e-5 and ε to 0.1 at max_steps, ML-Agents' floors (its
     # PPO decays both so by default; docs/training.md#where-this-differs-from-ml-agents-and-why).
     beta_schedule: str = "constant"
     epsilon_schedule: str = "constant"
+    # Adam's ε and the gradient-norm clip: SB3's PPO's (1e-5, 0.5; every run before the
+    # robust setting's candidate O) or ML-Agents' (1e-8, and 0: no clip). Where the actor's
+    # gradient is small against ε, Adam steps like SGD and ML-Agents' loss, 1/D of SB3's
+    # gradient, steps 1/D as far (docs/training.md, Adam's ε and the 1/D step).
+    adam_eps: float = 1e-5
+    max_grad_norm: float = 0.5
 
 
 @dataclasses.dataclass(frozen=True)
@@ -305,6 +311,11 @@ class TrainConfig:
             ((h.ppo_loss == "sb3" and h.beta_schedule == "constant") or r.fast_path,
              "hyperparameters.ppo_loss ml-agents and beta_schedule linear need the fast path "
              "(runtime.fast_path: true)"),
+            (math.isfinite(h.adam_eps) and 0 < h.adam_eps <= 1e-3,
+             f"hyperparameters.adam_eps must be in (0, 1e-3], got {h.adam_eps}"),
+            (math.isfinite(h.max_grad_norm) and h.max_grad_norm >= 0,
+             f"hyperparameters.max_grad_norm must be >= 0 (0: no clip), got "
+             f"{h.max_grad_norm}"),
             (h.mirror_loss >= 0,
              f"hyperparameters.mirror_loss must be >= 0, got {h.mirror_loss}"),
             (not h.mirror_loss or r.fast_path,

@@ -166,10 +166,11 @@ def build_model(config: TrainConfig, venv) -> PPO:
         policy, venv,
         n_steps=config.n_steps, batch_size=h.batch_size, n_epochs=h.num_epoch,
         learning_rate=lr, ent_coef=h.beta, clip_range=clip, gae_lambda=h.lambd,
-        gamma=h.gamma,
+        gamma=h.gamma, max_grad_norm=h.max_grad_norm or float("inf"),  # 0: no clip
         policy_kwargs=dict(net_arch=dict(pi=layers, vf=layers),
                            activation_fn=ACTIVATIONS[n.activation],
-                           log_std_init=float(np.log(n.init_action_std))),
+                           log_std_init=float(np.log(n.init_action_std)),
+                           optimizer_kwargs=dict(eps=h.adam_eps)),
         seed=config.seed, device="cpu", verbose=0, **fast,
     )
     configure_model(model, config)
