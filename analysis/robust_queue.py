@@ -64,14 +64,17 @@ QUEUE = [
 ]
 
 
-def judge_steps(name: str) -> list[list[str]]:
-    """The judge of a shipped run, in order: the robust criteria (the new policy's missing
-    pieces), its evaluation rows (2.4 M and 8 M), its falls, the friction study for a K
-    policy, the speed-cap check for an L policy, the action-noise and action-bounds checks
-    for an M or N policy, the gait dynamics of new walking and running gaits, the seed spread, and
-    every block rewritten from the caches."""
+def judge_steps(name: str, runs: Path = RUNS) -> list[list[str]]:
+    """The judge of a shipped run, in order: its optimizer's regime while its run folder keeps
+    a checkpoint (analysis/adam_regime.py; runs/ is not in git), the robust criteria (the new
+    policy's missing pieces), its evaluation rows (2.4 M and 8 M), its falls, the friction
+    study for a K policy, the speed-cap check for an L policy, the action-noise and
+    action-bounds checks for an M, N or O policy, the gait dynamics of new walking and running
+    gaits, the seed spread, and every block rewritten from the caches."""
     py = [sys.executable]
-    steps = [py + ["analysis/robust.py", "--workers", "2"],
+    steps = [py + ["analysis/adam_regime.py", f"runs/{name}"]] \
+        if (runs / name / "checkpoints").is_dir() else []
+    steps += [py + ["analysis/robust.py", "--workers", "2"],
              py + ["analysis/evaluation_table.py", "--only", f"{name}*", "--missing",
                    "--processes", "2"],
              py + ["analysis/falls.py", f"{name}_8M"]]
@@ -80,7 +83,7 @@ def judge_steps(name: str) -> list[list[str]]:
     if "_capped_" in name:
         steps.append(py + ["analysis/speed_cap.py"])
     if "_noise_" in name or "_mlagents_" in name:
-        # the shipped M and N policies they lack: falls with its noise, its means at the bounds
+        # the shipped M, N and O policies they lack: falls with its noise, its means at bounds
         steps += [py + ["analysis/action_noise.py"], py + ["analysis/action_bounds.py"]]
     return steps + [py + ["analysis/gait_dynamics.py"], py + ["analysis/seed_spread.py"],
                     py + ["analysis/doc_blocks.py"]]

@@ -74,23 +74,38 @@ def test_the_queue_block_says_where_each_item_stands_in_git(tmp_path):
                     "| 4 | d_s2 | `configs/d.yaml` | 2 | to train |"]
 
 
-def test_the_judge_and_the_training_commands():
+def test_the_judge_and_the_training_commands(tmp_path):
     q = analysis_script("robust_queue")
-    k = [" ".join(c[1:]) for c in q.judge_steps("ferl_fixed_v2_robust_fixed_frictions_s1")]
+
+    def steps(name):  # no run folder, whatever this checkout's runs/ holds
+        return [" ".join(c[1:]) for c in q.judge_steps(name, runs=tmp_path)]
+
+    k = steps("ferl_fixed_v2_robust_fixed_frictions_s1")
     assert k[0].startswith("analysis/robust.py") and "analysis/friction.py" in k
     assert "analysis/evaluation_table.py --only ferl_fixed_v2_robust_fixed_frictions_s1* " \
            "--missing --processes 2" in k
     assert k[-2:] == ["analysis/seed_spread.py", "analysis/doc_blocks.py"]
-    other = [" ".join(c[1:]) for c in q.judge_steps("ferl_varied_v2_robust_long_s1")]
+    other = steps("ferl_varied_v2_robust_long_s1")
     assert "analysis/friction.py" not in other and "analysis/speed_cap.py" not in other
-    capped = [" ".join(c[1:]) for c in q.judge_steps("ferl_varied_v2_robust_capped_s0")]
+    capped = steps("ferl_varied_v2_robust_capped_s0")
     assert "analysis/speed_cap.py" in capped and "analysis/friction.py" not in capped
-    noise = [" ".join(c[1:]) for c in q.judge_steps("ferl_fixed_v2_robust_fixed_noise_s1")]
+    noise = steps("ferl_fixed_v2_robust_fixed_noise_s1")
     assert "analysis/action_noise.py" in noise and "analysis/action_noise.py" not in other
     assert "analysis/action_bounds.py" in noise and "analysis/action_bounds.py" not in other
     assert "analysis/falls.py ferl_varied_v2_robust_long_s1_8M" in other
-    trainer = [" ".join(c[1:]) for c in q.judge_steps("ferl_varied_v2_robust_mlagents_s0")]
+    trainer = steps("ferl_varied_v2_robust_mlagents_s0")
     assert "analysis/action_noise.py" in trainer and "analysis/speed_cap.py" not in trainer
+    adam = steps("ferl_varied_v2_robust_mlagents_adam_s0")
+    assert "analysis/action_noise.py" in adam
+
+
+def test_the_judge_reads_the_optimizer_while_the_run_keeps_a_checkpoint(tmp_path):
+    q = analysis_script("robust_queue")
+    first = [c[1:] for c in q.judge_steps("x_s0", runs=tmp_path)]
+    assert not any("analysis/adam_regime.py" in c for c in first)
+    (tmp_path / "x_s0" / "checkpoints").mkdir(parents=True)
+    steps = [c[1:] for c in q.judge_steps("x_s0", runs=tmp_path)]
+    assert steps[0] == ["analysis/adam_regime.py", "runs/x_s0"] and steps[1:] == first
     start = q.train_command("n_s1", "configs/c.yaml", 1, "start")
     assert start[-7:] == ["--config", "configs/c.yaml", "--seed", "1", "--out", "runs/n_s1",
                           "--no-progress"]
