@@ -108,20 +108,26 @@ def main():
 
     from ferl_drake import atomic
     from ferl_drake.figures import write_doc_blocks
+    from ferl_drake.training.checkpoint import CheckpointError
+    from ferl_drake.training.config import ConfigError
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("runs", nargs="*", type=Path, help="run folders (default: runs/*/)")
     args = ap.parse_args()
     runs = args.runs or sorted(p for p in (ROOT / "runs").glob("*/")
                                if (p / "checkpoints").is_dir() and (p / "config.yaml").is_file())
-    for run in runs:
+    measured = {}
+    for run in runs:  # every run read before anything is written
         if not (run / "config.yaml").is_file():
             raise SystemExit(f"adam_regime: {run} has no config.yaml (not a run folder)")
+        try:
+            measured[run.name] = measure(run)
+        except (CheckpointError, ConfigError, ValueError) as e:
+            raise SystemExit(f"adam_regime: {run}: {e}") from None
+        print(run.name, measured[run.name], flush=True)
     results = json.loads(CACHE.read_text()) if CACHE.is_file() else {}
-    for run in runs:
-        results[run.name] = measure(run)
-        print(run.name, results[run.name], flush=True)
-        atomic.write_text(CACHE, json.dumps(results, indent=1, sort_keys=True) + "\n")
+    results.update(measured)
+    atomic.write_text(CACHE, json.dumps(results, indent=1, sort_keys=True) + "\n")
     block = table(dict(sorted(results.items())))
     write_doc_blocks(DOC, {"adam-regime": block})
     print(block)
