@@ -44,8 +44,6 @@ QUEUE = [
      "configs/ferl_fixed_robust_starts_frictions.yaml", 1),
     ("ferl_varied_v2_robust_mlagents_adam_s0", "configs/ferl_varied_robust_mlagents_adam.yaml",
      0),
-    ("ferl_fixed_v2_robust_fixed_starts_frictions_s2",
-     "configs/ferl_fixed_robust_starts_frictions.yaml", 2),
     ("ferl_varied_v2_robust_mlagents_adam_s1", "configs/ferl_varied_robust_mlagents_adam.yaml",
      1),
     ("ferl_fixed_v2_robust_fixed_mlagents_adam_s0",
