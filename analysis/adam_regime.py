@@ -61,11 +61,11 @@ def regime(payload: dict) -> dict:
             raise ValueError(f"no Adam state for {name} (no update yet?)")
         if tuple(st["exp_avg_sq"].shape) != tuple(payload["policy"][name].shape):
             raise ValueError(f"Adam state {i} does not match {name}'s shape")
-        t = float(st["step"])
-        v_hat = st["exp_avg_sq"].double().numpy() / (1 - beta2 ** t)
+        v_hat = st["exp_avg_sq"].double().numpy() / (1 - beta2 ** float(st["step"]))
         if (g := group_of(name)) is not None:
             rms.setdefault(g, []).append(np.sqrt(v_hat).ravel())
-    out = {"eps": eps, "updates": int(t), "groups": {}}
+    # every parameter steps together: the last one's count is the optimizer's
+    out = {"eps": eps, "updates": int(float(st["step"])) if names else 0, "groups": {}}
     for g, parts in rms.items():
         r = np.concatenate(parts)
         out["groups"][g] = {"median_rms": float(np.median(r)),
