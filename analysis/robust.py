@@ -61,6 +61,7 @@ SETTINGS = {"ferl_varied": ("ds0, the shipped run setting", "ferl_varied_v2_ds0_
             "ferl_fixed": ("paper", "ferl_fixed_v2_s{}_8M")}
 FALL_BLOCKS = ROOT / "docs" / "figures" / "fall_blocks.json"
 GOAL_RATE, GOAL_UPPER, GOAL_LONG, GOAL_VARIANT = 0.02, 0.05, 0.95, 0.10
+SPEED_TOLERANCE = 0.10  # the screening's steady speed: within 10 % of the peer's, either way
 
 
 @functools.cache  # loading a script runs it: once per process, not once per pooled count
@@ -139,7 +140,7 @@ def kept(candidate: dict, peer: dict) -> tuple[bool, str]:
     main = max(peer["gaits"], key=peer["gaits"].get)
     if candidate["gaits"].get(main, 0.0) < 0.5:
         return False, f"{main} (the peer's) is not its main gait"
-    if abs(candidate["steady_vx"] / peer["steady_vx"] - 1) > 0.10:
+    if abs(candidate["steady_vx"] / peer["steady_vx"] - 1) > SPEED_TOLERANCE:
         return False, "steady speed more than 10 % from the peer's"
     return True, "kept"
 
@@ -357,6 +358,19 @@ def falls_to_keep(mine: list[dict], peer: dict) -> tuple[int, int]:
     return most, n
 
 
+def speed_to_keep(mine: list[dict], peer: dict) -> tuple[float, float]:
+    """(lo, hi): the steady speeds one more seed (with as many episodes as a measured seed)
+    may have for the pool of `mine` and it to pass the rule's speed test against the pooled
+    `peer` (the pool averages speed over episodes, so the range is exact; hi < lo where no
+    speed does)."""
+    n = sum(b["episodes"] for b in mine[0]["blocks"])
+    counts = [sum(b["episodes"] for b in x["blocks"]) for x in mine]
+    total = sum(c * x["steady_vx"] for c, x in zip(counts, mine))
+    bound = [(f * peer["steady_vx"] * (sum(counts) + n) - total) / n
+             for f in (1 - SPEED_TOLERANCE, 1 + SPEED_TOLERANCE)]
+    return max(bound[0], 0.0), bound[1]
+
+
 def screening(results: dict, case: str, candidate: str,
               setting: dict[int, tuple[str, str, dict]] | None = None) -> tuple[bool | None, str]:
     """A candidate's screening on SCREEN_SEEDS seeds against its case's setting on as many:
@@ -384,6 +398,9 @@ def screening(results: dict, case: str, candidate: str,
         if mine and len(peers) == SCREEN_SEEDS and SCREEN_SEEDS - len(mine) == 1:
             most, n = falls_to_keep(list(mine.values()), pool(list(peers.values())))
             why += f"; its falls pass only if its other seed falls in ≤ {most} of {n} episodes"
+            lo, hi = speed_to_keep(list(mine.values()), pool(list(peers.values())))
+            why += (f", its speed only if that seed's steady speed is {lo:.2f}–{hi:.2f} m/s"
+                    if lo <= hi else ", and no steady speed of that seed passes its speed test")
         return None, why
     return kept(pool(list(mine.values())), pool(list(peers.values())))
 

@@ -82,6 +82,18 @@ def test_screening_pools_two_seeds_of_the_candidate_and_of_its_peers(robust):
                                            m([most, 0, 0])]), peers)
     assert not robust.falls_lower(robust.pool([results[robust.policy_name("D", 0)],
                                                m([most + 1, 0, 0])]), peers)
+    # The speed the seed to come may have: pooled over 600 episodes within 10 % of the
+    # peers' 4.0 m/s, so 1,200 + 300 v between 2,160 and 2,640 m/s-episodes: v in 3.2–4.8.
+    lo, hi = robust.speed_to_keep([results[robust.policy_name("D", 0)]], peers)
+    assert (lo, hi) == pytest.approx((3.2, 4.8)) and "3.20–4.80 m/s" in why
+    d0 = results[robust.policy_name("D", 0)]
+    assert robust.kept(robust.pool([d0, m([0, 0, 0], steady=4.79)]), peers)[0]
+    assert not robust.kept(robust.pool([d0, m([0, 0, 0], steady=4.81)]), peers)[0]
+    assert not robust.kept(robust.pool([d0, m([0, 0, 0], steady=3.19)]), peers)[0]
+    fast = m([4, 5, 4], steady=9.0)  # even a standing seed cannot pool it within 10 %
+    assert robust.speed_to_keep([fast], peers)[1] < robust.speed_to_keep([fast], peers)[0]
+    assert "no steady speed of that seed passes" in robust.screening(
+        results | {robust.policy_name("D", 0): fast}, "ferl_varied", "D")[1]
     # Seed 0 alone against the peers' seed 0 (4.3 % against 0.7 %) would drop it; pooled,
     # 16 of 600 (upper bound 4.3 %) against 46 of 600 (lower bound 5.8 %) keeps it.
     assert not robust.kept(results[robust.policy_name("D", 0)],
