@@ -141,7 +141,7 @@ def kept(candidate: dict, peer: dict) -> tuple[bool, str]:
     if candidate["gaits"].get(main, 0.0) < 0.5:
         return False, f"{main} (the peer's) is not its main gait"
     if abs(candidate["steady_vx"] / peer["steady_vx"] - 1) > SPEED_TOLERANCE:
-        return False, "steady speed more than 10 % from the peer's"
+        return False, f"steady speed more than {100 * SPEED_TOLERANCE:.0f} % from the peer's"
     return True, "kept"
 
 
