@@ -379,6 +379,7 @@ def screening(results: dict, case: str, candidate: str,
     mine = _seeds(results, [policy_name(candidate, s, case) for s in range(SCREEN_SEEDS)])
     setting = setting_seeds(results, case) if setting is None else setting
     peers = {s: m for s, (*_, m) in setting.items() if s < SCREEN_SEEDS}
+    peer = pool(list(peers.values())) if len(peers) == SCREEN_SEEDS else None  # pooled once
     if mine and len(peers) == SCREEN_SEEDS and len(mine) < SCREEN_SEEDS:
         # Settled before its other seeds where even fall-free ones (as many episodes as a
         # measured seed) cannot pool its falls below the peers' beyond the intervals: the
@@ -387,7 +388,7 @@ def screening(results: dict, case: str, candidate: str,
         best = pool(list(mine.values()) + [
             {"blocks": [dict(b, falls=0) for b in blocks], "gaits": {}, "steady_vx": 0.0}
         ] * (SCREEN_SEEDS - len(mine)))
-        if not falls_lower(best, pool(list(peers.values()))):
+        if not falls_lower(best, peer):
             rate, _, hi, _ = pooled(best)
             return False, (f"falls not lower beyond their intervals whatever its other seed "
                            f"gives ({len(mine)} of {SCREEN_SEEDS} seeds; fall-free, it would "
@@ -396,13 +397,13 @@ def screening(results: dict, case: str, candidate: str,
         why = (f"open ({len(mine)} of {SCREEN_SEEDS} seeds; the setting's peers: "
                f"{len(peers)} of {SCREEN_SEEDS})")
         if mine and len(peers) == SCREEN_SEEDS and SCREEN_SEEDS - len(mine) == 1:
-            most, n = falls_to_keep(list(mine.values()), pool(list(peers.values())))
+            most, n = falls_to_keep(list(mine.values()), peer)
             why += f"; its falls pass only if its other seed falls in ≤ {most} of {n} episodes"
-            lo, hi = speed_to_keep(list(mine.values()), pool(list(peers.values())))
+            lo, hi = speed_to_keep(list(mine.values()), peer)
             why += (f", its speed only if that seed's steady speed is {lo:.2f}–{hi:.2f} m/s"
                     if lo <= hi else ", and no steady speed of that seed passes its speed test")
         return None, why
-    return kept(pool(list(mine.values())), pool(list(peers.values())))
+    return kept(pool(list(mine.values())), peer)
 
 
 def table(results: dict) -> str:
